@@ -1,8 +1,8 @@
 """swarmfw firmware core: one robot's brain.
 
 Theory of operation: a robot is a :class:`agent.firmware.Firmware` object. Each control tick it receives
-:class:`agent.hal.TickInputs` (tick number, radio frames heard since the last tick, battery gauge) and returns
-:class:`agent.hal.TickOutputs` (wheel speeds, radio frames to broadcast, processing-load flag, telemetry).
+:class:`base.hal.TickInputs` (tick number, radio frames heard since the last tick, battery gauge) and returns
+:class:`base.hal.TickOutputs` (wheel speeds, radio frames to broadcast, processing-load flag, telemetry).
 
 This package imports only the Python standard library (and ``protocol.radio``, itself standard-library only), so
 the same code can run many-per-process in the simulator, one-per-process over Zenoh, or be ported to hardware.

@@ -25,10 +25,10 @@ from dataclasses import dataclass, field
 from agent import navigation as nav
 from agent.exchange import grants_exchange, wants_exchange
 from agent.fsm import NO_LABEL, Condition, Conditions, State, step
-from agent.hal import Telemetry, TickInputs, TickOutputs
 from agent.neighbours import Neighbour, NeighbourTable
 from agent.params import FirmwareParams
 from agent.tree import Tree
+from base.hal import Telemetry, TickInputs, TickOutputs
 from protocol import radio
 
 _IN_PATTERN = (State.JOINING, State.JOINED)  # robots a Free robot orbits around (Section IV-B)

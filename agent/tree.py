@@ -19,7 +19,7 @@ between them. The station only ever takes label 1 as a successor (Section II-B),
 Tables in the form of Table I and point clouds are read from CSV (``label,pred,dist_cm,bearing_deg`` or
 ``x_cm,y_cm``); every bad input raises :class:`TreeError` with one line naming the file and the line.
 
-Standard library only; this module must never import anything outside it (and ``agent.errors``).
+Standard library only; this module must never import anything outside it (and ``base.errors``).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from agent.errors import SwarmfwError
+from base.errors import SwarmfwError
 
 POINT_TOLERANCE_CM = 1e-6
 """Closer than this to a segment's line counts as on it; closer than this to another point is a duplicate."""

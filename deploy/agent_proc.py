@@ -43,8 +43,8 @@ from typing import Any
 
 import zenoh
 
-from agent.errors import SwarmfwError
-from agent.hal import Controller, RadioFrame, TickInputs
+from base.errors import SwarmfwError
+from base.hal import Controller, RadioFrame, TickInputs
 from deploy.scenario import CLOCKS, Scenario, firmware_for, load_scenario
 from deploy.zenoh_config import (
     StopFlag,

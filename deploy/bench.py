@@ -35,7 +35,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from agent.errors import SwarmfwError
+from base.errors import SwarmfwError
 from deploy.launcher import run_zenoh
 from deploy.run import run_inproc
 from deploy.scenario import Scenario, apply_overrides, default_scenario, scenario_tree

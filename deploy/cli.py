@@ -1,7 +1,7 @@
 """The ``swarmfw`` command: a thin dispatcher to one module per subcommand.
 
 Each subcommand module exposes ``main(argv: list[str]) -> int`` with its own argparse parser. User errors
-(:class:`agent.errors.SwarmfwError`) become one line on stderr and exit status 2, never a traceback.
+(:class:`base.errors.SwarmfwError`) become one line on stderr and exit status 2, never a traceback.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-from agent.errors import SwarmfwError
+from base.errors import SwarmfwError
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "tree": ("deploy.tree_cmd", "build and print the tree model of a pattern (Algorithm 1, Table I)"),

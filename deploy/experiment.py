@@ -21,8 +21,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from agent.errors import SwarmfwError
-from agent.hal import RadioFrame, TickInputs, TickOutputs
+from base.errors import SwarmfwError
+from base.hal import RadioFrame, TickInputs, TickOutputs
 from deploy import outputs
 from deploy.scenario import Scenario, scenario_tree
 from worldsim.world import World

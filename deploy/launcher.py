@@ -41,7 +41,7 @@ from pathlib import Path
 from types import FrameType
 from typing import IO, Any
 
-from agent.errors import SwarmfwError
+from base.errors import SwarmfwError
 from deploy import outputs
 from deploy.agent_proc import AgentReport, parse_report
 from deploy.scenario import Scenario, dump_scenario

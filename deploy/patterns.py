@@ -13,8 +13,8 @@ from __future__ import annotations
 import os
 from importlib import resources
 
-from agent.errors import SwarmfwError
 from agent.tree import Tree, load_tree_file, parse_pattern_csv
+from base.errors import SwarmfwError
 
 _BUILTIN_FILES = {
     "a": "a.tree.csv",

@@ -12,7 +12,7 @@ way the outputs land in ``--out`` (default ``out/<pattern>-<robots>-s<seed>``) a
 small progress bar on stderr (at most ~10 redraws a second) shows when stderr is a terminal, unless
 ``--no-progress``. ``--rerun SPEC`` also shows the run in Rerun through a :class:`deploy.viz.Viz`: ``save:PATH.rrd``,
 ``spawn`` or ``connect[:ADDR]``, drawn every ``--rerun-every`` steps (over Zenoh the world process draws it: the
-launcher passes both flags to ``swarmfw world``). A bad flag or value is a :class:`agent.errors.SwarmfwError` of
+launcher passes both flags to ``swarmfw world``). A bad flag or value is a :class:`base.errors.SwarmfwError` of
 one line (exit status 2).
 
 Imports deploy and (lazily) the firmware or the launcher; never pymunk, zenoh or rerun directly.
@@ -27,8 +27,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import NoReturn, TextIO
 
-from agent.errors import SwarmfwError
-from agent.hal import Controller
+from base.errors import SwarmfwError
+from base.hal import Controller
 from deploy import outputs
 from deploy.experiment import Experiment
 from deploy.scenario import CLOCKS, TRANSPORTS, Scenario, apply_overrides, default_scenario, firmware_for, load_scenario

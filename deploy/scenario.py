@@ -7,7 +7,7 @@ Theory of operation: a :class:`Scenario` is frozen data, read from a TOML file b
     [world]          any field of worldsim.params.WorldParams but ``radio``
     [world.radio]    any field of worldsim.params.RadioParams
 
-Every key is optional; an unknown key or a value of the wrong type is a :class:`agent.errors.SwarmfwError` of
+Every key is optional; an unknown key or a value of the wrong type is a :class:`base.errors.SwarmfwError` of
 one line naming the file and the key. ``robots`` defaults to one robot per label of the pattern. A pattern that
 names a CSV file is looked up relative to the scenario file first. :func:`apply_overrides` lays command-line flags
 over a scenario; :func:`dump_scenario` writes one back as TOML that loads to the same scenario (the Zenoh launcher
@@ -30,14 +30,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Union, get_args, get_origin, get_type_hints
 
-from agent.errors import SwarmfwError
 from agent.params import FirmwareParams
+from base.errors import SwarmfwError
 from deploy.patterns import BUILTIN_PATTERNS, resolve_pattern
 from worldsim.params import RadioParams, WorldParams
 
 if TYPE_CHECKING:
-    from agent.hal import Controller
     from agent.tree import Tree
+    from base.hal import Controller
 
 TRANSPORTS = ("inproc", "zenoh")
 CLOCKS = ("lockstep", "realtime")

@@ -1,6 +1,6 @@
 """``swarmfw tree FILE_OR_NAME [--json]``: build and print the tree model of a pattern (Algorithm 1, Table I).
 
-A bad pattern raises :class:`agent.errors.SwarmfwError`, which the ``swarmfw`` dispatcher prints as one line
+A bad pattern raises :class:`base.errors.SwarmfwError`, which the ``swarmfw`` dispatcher prints as one line
 on stderr with exit status 2. Imports only the standard library, ``agent`` and ``deploy.patterns``.
 """
 

@@ -27,7 +27,7 @@ every ``every``-th step is drawn, but transitions are looked for at every step a
 lost. rerun (and numpy) are imported only when a sink opens: building a spec or importing this module costs
 nothing, and a run without ``--rerun`` never loads them.
 
-Imports the standard library, ``agent.errors``/``agent.fsm`` and (lazily) rerun and numpy; never the firmware,
+Imports the standard library, ``base.errors``/``agent.fsm`` and (lazily) rerun and numpy; never the firmware,
 pymunk or zenoh.
 """
 
@@ -43,8 +43,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from agent.errors import SwarmfwError
 from agent.fsm import NO_LABEL, STATE_NAMES, State
+from base.errors import SwarmfwError
 
 if TYPE_CHECKING:
     import rerun

@@ -55,8 +55,8 @@ from typing import Any, Protocol
 
 import zenoh
 
-from agent.errors import SwarmfwError
-from agent.hal import RadioFrame, TickInputs, TickOutputs
+from base.errors import SwarmfwError
+from base.hal import RadioFrame, TickInputs, TickOutputs
 from deploy.agent_proc import PERIOD_S, STOP_PAYLOAD
 from deploy.experiment import Experiment
 from deploy.scenario import CLOCKS, load_scenario

@@ -31,7 +31,7 @@ from typing import Literal
 
 import zenoh
 
-from agent.errors import SwarmfwError
+from base.errors import SwarmfwError
 
 Role = Literal["router", "client"]
 

@@ -1,8 +1,8 @@
 """Envelopes: the frames the world and the robot processes exchange over Zenoh (msgpack arrays).
 
 Theory of operation: in lockstep mode the world publishes one *sensor* envelope per robot and step (the
-robot's :class:`~agent.hal.TickInputs`, radio frames included) and waits for one *actuator* envelope back (its
-:class:`~agent.hal.TickOutputs`). In real-time mode the radio frames the world delivers to one robot travel
+robot's :class:`~base.hal.TickInputs`, radio frames included) and waits for one *actuator* envelope back (its
+:class:`~base.hal.TickOutputs`). In real-time mode the radio frames the world delivers to one robot travel
 together, a few milliseconds' worth at a time, as one *radio rx batch* envelope. The world also publishes one
 *telemetry* envelope per robot and step for loggers and viewers.
 
@@ -14,7 +14,7 @@ msgpack cannot carry (an int beyond 64 bits). Decoders check the type of every e
 :class:`EnvelopeError`, and only that, for bytes that are not a well-formed envelope of the expected kind.
 
 No transport here: key expressions live in :mod:`protocol.keys`, sessions in deploy/. Imports msgpack and
-the HAL dataclasses of :mod:`agent.hal`; never zenoh, pymunk or numpy.
+the HAL dataclasses of :mod:`base.hal`; never zenoh, pymunk or numpy.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from typing import Any, NamedTuple
 
 import msgpack
 
-from agent.hal import RadioFrame, Telemetry, TickInputs, TickOutputs
+from base.hal import RadioFrame, Telemetry, TickInputs, TickOutputs
 
 
 class EnvelopeError(ValueError):

@@ -8,14 +8,14 @@ carries telemetry envelopes. ``all_*`` functions give the wildcard over every ro
 :func:`robot_id_from_key` reads the robot id back from a concrete per-robot key.
 
 Builds strings only: no Zenoh import, no session. Standard library plus :mod:`protocol.radio` (robot ids are
-the radio's u16) and :mod:`agent.errors`.
+the radio's u16) and :mod:`base.errors`.
 """
 
 from __future__ import annotations
 
 import re
 
-from agent.errors import SwarmfwError
+from base.errors import SwarmfwError
 from protocol.radio import ROBOT_ID_MAX
 
 ROOT = "swarmfw"
@@ -28,7 +28,7 @@ _ROBOT_KEY = re.compile(
 
 
 def validate_run_id(run: str) -> str:
-    """``run`` itself if it is a valid run id; otherwise :class:`agent.errors.SwarmfwError` (user input)."""
+    """``run`` itself if it is a valid run id; otherwise :class:`base.errors.SwarmfwError` (user input)."""
     if _RUN_ID.fullmatch(run) is None:
         raise SwarmfwError(f"run id {run!r} must be one or more of A-Z, a-z, 0-9, '_' and '-'")
     return run

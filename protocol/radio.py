@@ -3,7 +3,7 @@
 Theory of operation: a message is a frozen dataclass; :func:`encode` turns it into one frame of at most
 :data:`MTU_BYTES` bytes and :func:`decode` turns a frame back into a message. There is no I/O here: the caller
 hands the bytes to its radio, or takes them from it. The sender's id is not in the frame: the receiving radio
-stamps every delivered frame with the sender's id, range and bearing (``agent.hal.RadioFrame``).
+stamps every delivered frame with the sender's id, range and bearing (``base.hal.RadioFrame``).
 
 A frame is big-endian. Its first byte is the frame type (:class:`FrameType`); the body has a fixed layout per
 type, so the first byte fixes the length and the length must match exactly. The last byte is a CRC-8 trailer

@@ -4,9 +4,9 @@ Theory of operation: everything the world simulates is set here, in frozen datac
 set from a scenario file (``[world]`` and ``[world.radio]``). Defaults reproduce the paper's original simulations
 (Table III and the reference parameters): foot-bot-like robots, 0.1 s steps, a 200 mAh cell, a 15 A charger,
 a 3 m range-and-bearing radio with 10-byte frames. Values are checked when a dataclass is built; a bad value
-raises :class:`agent.errors.SwarmfwError` with one line naming the field.
+raises :class:`base.errors.SwarmfwError` with one line naming the field.
 
-Imports only the standard library, ``agent.errors`` and ``protocol.radio`` (the MTU); never pymunk or numpy.
+Imports only the standard library, ``base.errors`` and ``protocol.radio`` (the MTU); never pymunk or numpy.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from agent.errors import SwarmfwError
+from base.errors import SwarmfwError
 from protocol.radio import MTU_BYTES
 
 

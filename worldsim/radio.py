@@ -1,7 +1,7 @@
 """The range-and-bearing radio medium: who hears a broadcast, and the range and bearing stamped on it.
 
 Theory of operation: a robot broadcasts a payload; every other live agent within ``range_cm`` receives it as an
-:class:`agent.hal.RadioFrame` stamped with the sender's id and the sender's range and bearing in the *receiver's*
+:class:`base.hal.RadioFrame` stamped with the sender's id and the sender's range and bearing in the *receiver's*
 frame (bearing = atan2 of the sender's position in the receiver's body frame, wrapped to [-pi, pi); 0 = the
 receiver's forward axis, counter-clockwise positive). The sender never hears itself. Frames longer than the MTU
 are refused and counted. Dead robots are simply absent from the :class:`Poses` of the step: they neither send
@@ -19,7 +19,7 @@ noise, duplication (handed over twice) and delay (held back ``delay_ticks`` call
 :class:`RadioStats` counts frames sent, delivered, dropped per cause, and the longest frame offered.
 
 One component, one API: the world's step loop and a real-time radio proxy both call :meth:`RadioMedium.deliver`.
-Imports the standard library and ``agent.hal`` only; never pymunk, numpy or a transport.
+Imports the standard library and ``base.hal`` only; never pymunk, numpy or a transport.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import random
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
-from agent.hal import RadioFrame
+from base.hal import RadioFrame
 from worldsim.params import RadioParams
 
 Pose = tuple[float, float, float]  # x_cm, y_cm, heading_rad in the world frame

@@ -4,10 +4,10 @@ Theory of operation: agent 0 is the charging station, fixed at the origin with h
 tree's shared reference frame); agents 1..N are robots, starting Free in a seeded cluster around it. The world
 is driven in lock-step by whoever owns the agents (the in-process runner or the Zenoh world process):
 
-1. :meth:`World.sense` -> a :class:`agent.hal.TickInputs` for every live agent: the step number, the radio
+1. :meth:`World.sense` -> a :class:`base.hal.TickInputs` for every live agent: the step number, the radio
    frames delivered to it during the previous :meth:`advance`, and its battery gauge (the station reads 1.0).
 2. the agents tick;
-3. :meth:`World.advance` with their :class:`agent.hal.TickOutputs` (a missing agent idles): wheels are clamped
+3. :meth:`World.advance` with their :class:`base.hal.TickOutputs` (a missing agent idles): wheels are clamped
    and applied, physics steps, every robot's battery draws its Table III current and the charger pushes its
    current into the one robot nearest to the station within ``charger_radius_cm``; a robot whose battery is
    empty dies (it stops where it is, as an obstacle, and no longer senses, sends or receives); every broadcast
@@ -18,7 +18,7 @@ The telemetry of an agent is the last one it reported. Randomness comes from the
 independent streams for the starting cluster, the battery jitter and the radio, so switching on radio noise
 does not move the robots' starting points. Same seed and same agents -> bit-identical trajectory.
 
-Imports the standard library, ``agent.hal``/``agent.errors`` and the rest of worldsim; never the firmware.
+Imports the standard library, ``base.hal``/``base.errors`` and the rest of worldsim; never the firmware.
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ import random
 from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
-from agent.errors import SwarmfwError
-from agent.hal import IDLE_OUTPUTS, RadioFrame, Telemetry, TickInputs, TickOutputs
+from base.errors import SwarmfwError
+from base.hal import IDLE_OUTPUTS, RadioFrame, Telemetry, TickInputs, TickOutputs
 from worldsim.battery import Battery
 from worldsim.metrics import Metrics, PatternTree
 from worldsim.params import WorldParams

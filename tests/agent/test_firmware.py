@@ -9,8 +9,8 @@ import math
 
 from agent.firmware import Firmware
 from agent.fsm import NO_LABEL, State
-from agent.hal import RadioFrame, TickInputs, TickOutputs
 from agent.params import FirmwareParams
+from base.hal import RadioFrame, TickInputs, TickOutputs
 from deploy.patterns import resolve_pattern
 from protocol import radio
 

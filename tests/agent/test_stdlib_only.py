@@ -1,4 +1,4 @@
-"""The firmware runs on the standard library alone (plus protocol.radio, itself standard-library only).
+"""The firmware runs on the standard library alone (plus base and protocol.radio, themselves standard-library only).
 
 Two checks: every module of ``agent`` (found with pkgutil, so new modules are covered) and ``protocol.radio``
 import in a fresh interpreter where zenoh, pymunk, numpy, msgpack and rerun cannot be imported; and, statically,
@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 import agent
+import base
 
 REPO = Path(__file__).resolve().parents[2]
 BLOCKED = ("zenoh", "pymunk", "numpy", "msgpack", "rerun")
@@ -37,10 +38,13 @@ assert not preloaded, f"imported before the blocker: {{preloaded}}"
 
 _IMPORT_FIRMWARE = """
 import importlib, pkgutil
-import agent
+import agent, base
 def fail(name):
     raise ImportError(f"cannot import {name}")
-names = ["agent"] + [m.name for m in pkgutil.walk_packages(agent.__path__, "agent.", onerror=fail)]
+names = []
+for package in (agent, base):
+    prefix = package.__name__ + "."
+    names += [package.__name__] + [m.name for m in pkgutil.walk_packages(package.__path__, prefix, onerror=fail)]
 for name in [*names, "protocol.radio"]:
     importlib.import_module(name)
 leaked = sorted(m for m in sys.modules if m.partition(".")[0] in BLOCKED)
@@ -59,7 +63,7 @@ def test_every_firmware_module_imports_without_third_party_packages() -> None:
     result = _run_blocked(_IMPORT_FIRMWARE)
     assert result.returncode == 0, result.stderr
     imported = result.stdout.split()
-    assert {"agent", "agent.hal", "agent.fsm", "agent.params", "agent.errors"} <= set(imported)
+    assert {"agent", "base.hal", "agent.fsm", "agent.params", "base.errors"} <= set(imported)
 
 
 @pytest.mark.parametrize("package", BLOCKED)
@@ -87,7 +91,7 @@ def foreign_imports(source: str, *, allowed_first_party: bool = True) -> list[st
             top = module.partition(".")[0]
             if top in sys.stdlib_module_names and top not in FORBIDDEN_STDLIB:
                 continue
-            if allowed_first_party and (top == "agent" or module == "protocol.radio"):
+            if allowed_first_party and (top in ("agent", "base") or module == "protocol.radio"):
                 continue
             found.append(f"line {node.lineno}: {module}")
     return found
@@ -95,7 +99,7 @@ def foreign_imports(source: str, *, allowed_first_party: bool = True) -> list[st
 
 def test_the_static_check_finds_foreign_imports() -> None:
     source = "import math\nimport numpy.linalg\nfrom time import sleep\nfrom protocol import envelope\n"
-    source += "from protocol import radio\nfrom agent.hal import RadioFrame\nimport threading, struct\n"
+    source += "from protocol import radio\nfrom base.hal import RadioFrame\nimport threading, struct\n"
     assert foreign_imports(source) == [
         "line 2: numpy.linalg",
         "line 3: time",
@@ -105,7 +109,9 @@ def test_the_static_check_finds_foreign_imports() -> None:
 
 
 @pytest.mark.parametrize(
-    "path", sorted(Path(agent.__path__[0]).rglob("*.py")), ids=lambda p: p.relative_to(REPO).as_posix()
+    "path",
+    sorted([*Path(agent.__path__[0]).rglob("*.py"), *Path(base.__path__[0]).rglob("*.py")]),
+    ids=lambda p: p.relative_to(REPO).as_posix(),
 )
 def test_firmware_modules_import_only_the_standard_library(path: Path) -> None:
     assert foreign_imports(path.read_text(encoding="utf-8")) == []

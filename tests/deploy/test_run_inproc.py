@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from agent.errors import SwarmfwError
-from agent.hal import Controller
+from base.errors import SwarmfwError
+from base.hal import Controller
 from deploy import run
 from deploy.experiment import SUMMARY_KEYS, Experiment
 from deploy.outputs import TRACE_HEADER

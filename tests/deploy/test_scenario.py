@@ -9,8 +9,8 @@ from typing import Any
 
 import pytest
 
-from agent.errors import SwarmfwError
 from agent.params import FirmwareParams
+from base.errors import SwarmfwError
 from deploy.scenario import (
     Scenario,
     apply_overrides,

@@ -16,9 +16,9 @@ from typing import Any
 
 import pytest
 
-from agent.errors import SwarmfwError
 from agent.fsm import NO_LABEL, STATE_NAMES, State
-from agent.hal import Controller, Telemetry, TickInputs, TickOutputs
+from base.errors import SwarmfwError
+from base.hal import Controller, Telemetry, TickInputs, TickOutputs
 from deploy import cli, run
 from deploy.experiment import Experiment
 from deploy.scenario import Scenario, default_scenario, scenario_tree

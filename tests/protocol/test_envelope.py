@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agent.hal import RadioFrame, Telemetry, TickInputs, TickOutputs
+from base.hal import RadioFrame, Telemetry, TickInputs, TickOutputs
 from protocol import envelope
 from protocol.envelope import EnvelopeError, TelemetryRecord
 

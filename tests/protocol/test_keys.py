@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agent.errors import SwarmfwError
+from base.errors import SwarmfwError
 from protocol import keys
 
 PER_ROBOT: list[Callable[[str, int], str]] = [keys.sensor, keys.actuator, keys.radio_tx, keys.radio_rx, keys.alive]

@@ -8,7 +8,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from agent.hal import RadioFrame
+from base.hal import RadioFrame
 from deploy.world_proc import RadioBatcher
 from protocol.envelope import decode_radio_rx_batch
 

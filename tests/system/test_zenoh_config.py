@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from agent.errors import SwarmfwError
+from base.errors import SwarmfwError
 from deploy.zenoh_config import config_path, loopback_endpoint, session_config
 
 

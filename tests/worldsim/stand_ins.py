@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, field
 
 from agent.fsm import NO_LABEL, State
-from agent.hal import Telemetry, TickInputs, TickOutputs
+from base.hal import Telemetry, TickInputs, TickOutputs
 
 FREE = Telemetry(int(State.FREE), NO_LABEL)
 

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agent.errors import SwarmfwError
 from agent.fsm import State
-from agent.hal import Telemetry, TickOutputs
+from base.errors import SwarmfwError
+from base.hal import Telemetry, TickOutputs
 from worldsim.battery import CHARGE_KNOTS, DISCHARGE_KNOTS, EMPTY_DEPTH, Battery, gauge_soc, interpolate
 from worldsim.params import WorldParams
 from worldsim.world import World

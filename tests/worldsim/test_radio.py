@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agent.hal import RadioFrame
+from base.hal import RadioFrame
 from protocol.radio import MTU_BYTES
 from worldsim.params import RadioParams, WorldParams
 from worldsim.radio import Poses, RadioMedium, make_frame, wrap_pi

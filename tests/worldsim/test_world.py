@@ -7,9 +7,9 @@ import struct
 
 import pytest
 
-from agent.errors import SwarmfwError
 from agent.fsm import NO_LABEL, State
-from agent.hal import Telemetry, TickOutputs
+from base.errors import SwarmfwError
+from base.hal import Telemetry, TickOutputs
 from worldsim.metrics import Metrics, pattern_labels
 from worldsim.params import RadioParams, WorldParams
 from worldsim.world import World

@@ -32,12 +32,10 @@ import argparse
 import cProfile
 import dataclasses
 import gc
-import json
 import sys
 import threading
 import time
 import traceback
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +43,8 @@ import zenoh
 
 from base.errors import SwarmfwError
 from base.hal import Controller, RadioFrame, TickInputs
+from deploy.contract import PERIOD_S, STOP_PAYLOAD, AgentReport
+from deploy.pacing import Pacer
 from deploy.scenario import CLOCKS, Scenario, firmware_for, load_scenario
 from deploy.zenoh_config import (
     StopFlag,
@@ -58,46 +58,11 @@ from protocol import keys
 from protocol.envelope import EnvelopeError, decode_radio_rx_batch, decode_sensor, encode_actuator
 from protocol.radio import ROBOT_ID_MAX
 
-PERIOD_S = 0.1
-"""One control tick of wall-clock time in real-time mode, unless the scenario's ``world.step_s`` says otherwise."""
-
 RADIO_QUEUE_FRAMES = 4096
 """Real time: radio frames an agent holds between two ticks (its receive buffer); older ones are dropped."""
 RADIO_QUEUE_BATCHES = 1024
 """Real time: radio rx batch envelopes waiting for the next tick (the world sends one every few ms at most)."""
 POWER_POLL_S = 0.01
-
-REPORT_PREFIX = "swarmfw-agent-report "
-STOP_PAYLOAD = b"stop"
-"""What the world publishes on ``keys.control`` when a run is over."""
-
-
-@dataclass
-class AgentReport:
-    """What one firmware process did: printed as its last line on stdout."""
-
-    robot_id: int
-    clock: str
-    ticks: int = 0
-    late_ticks: int = 0
-    decode_errors: int = 0
-    cpu_s: float = 0.0  # process CPU time from the first sensor envelope to the stop
-    firmware_s: float = 0.0  # wall time inside Firmware.tick
-    stop_reason: str = ""
-
-    def line(self) -> str:
-        return REPORT_PREFIX + json.dumps(dataclasses.asdict(self), sort_keys=True)
-
-
-def parse_report(line: str) -> AgentReport | None:
-    """The report in one line of an agent's stdout, or ``None`` if the line is not a report."""
-    if not line.startswith(REPORT_PREFIX):
-        return None
-    try:
-        fields: dict[str, Any] = json.loads(line[len(REPORT_PREFIX) :])
-        return AgentReport(**fields)
-    except (ValueError, TypeError):
-        return None
 
 
 class AgentShell:
@@ -232,21 +197,25 @@ class AgentShell:
             if self._stop.wait(POWER_POLL_S):
                 return
             self._read_sensor()
-        start = time.monotonic()
+        pacer = Pacer(period_s, wait=self._stop.wait)
+        try:
+            self._paced_ticks(pacer)
+        finally:
+            self.report.late_ticks = pacer.late_ticks
+
+    def _paced_ticks(self, pacer: Pacer) -> None:
+        """Tick when due; a tick more than a whole period behind skips to the tick due now (each skip is late)."""
+        period_s = pacer.period_s
         tick = 0
         while not self._stop.is_set():
-            deadline = start + tick * period_s
-            wait_s = deadline - time.monotonic()
-            if wait_s > 0.0 and self._stop.wait(wait_s):
+            late_s = pacer.wait_for(tick)  # counts this tick late if it starts more than half a period late
+            if late_s is None:
                 return
-            behind_s = time.monotonic() - deadline
-            if behind_s >= period_s:  # a whole period lost: skip to the tick that is due now
-                skipped = int(behind_s / period_s)
-                self.report.late_ticks += skipped
+            if late_s >= period_s:
+                skipped = int(late_s / period_s)
+                still_late = late_s - skipped * period_s > period_s / 2
+                pacer.count_late(tick, skipped if still_late else skipped - 1)
                 tick += skipped
-                behind_s -= skipped * period_s
-            if behind_s > period_s / 2:
-                self.report.late_ticks += 1
             self._tick_realtime(tick)
             tick += 1
 

@@ -5,7 +5,7 @@ Theory of operation: four measurements, printed as they come and written togethe
 1. **lockstep, in process**: pattern c with 9 robots, ``--steps`` steps, :func:`deploy.run.run_inproc`;
 2. **lockstep over Zenoh**: the same scenario with the world and 10 agent processes (:func:`run_zenoh`); its
    steps/s, the ratio to in process (both from this one bench run), whether the trajectory hash is the same (it
-   must be), where a step's wall time goes in the world (``phase_s``: sense, publish, wait, advance) and the CPU
+   must be), where a step's wall time goes in the world (``phase_s``: the step driver's phases) and the CPU
    time of a step in the world and of a tick in an agent (firmware and the rest);
 3. **resident memory** of every agent process during run 2 (``VmRSS`` from ``/proc/PID/status``, sampled
    while it runs): mean and max MiB, and the world's;
@@ -38,7 +38,7 @@ from typing import Any
 from base.errors import SwarmfwError
 from deploy.launcher import run_zenoh
 from deploy.run import run_inproc
-from deploy.scenario import Scenario, apply_overrides, default_scenario, scenario_tree
+from deploy.scenario import Scenario, apply_overrides, default_scenario
 from worldsim.world import World
 
 REALTIME_LEVELS = (10, 25, 50, 75, 100, 150, 200)
@@ -203,7 +203,7 @@ def _profile_top(path: Path, rows: int = 12) -> list[dict[str, Any]]:
 
 def hearing_fraction(scenario: Scenario) -> float:
     """The share of ordered pairs of agents within radio range of each other at the start of ``scenario``."""
-    world = World(scenario_tree(scenario), scenario.world, scenario.robots, scenario.seed)
+    world = World(scenario.world, scenario.robots, scenario.seed)
     range2 = scenario.world.radio.range_cm**2
     points = [world.pose(agent_id)[:2] for agent_id in world.ids]
     heard = sum(

@@ -1,22 +1,23 @@
-"""An experiment: one scenario's world plus the recorder of its outputs. No firmware inside.
+"""An experiment: one scenario's world, what it measures (metrics, events) and what it writes. No firmware inside.
 
-Theory of operation: :class:`Experiment` builds the :class:`worldsim.world.World` of a scenario and wraps its
-step loop: :meth:`Experiment.sense` and :meth:`Experiment.advance` are the world's, and every advance also
-appends the step's rows to trace.csv. :meth:`Experiment.deliver` routes one broadcast for a real-time radio proxy.
-:meth:`Experiment.finish` closes the trace, writes summary.json and the two plots, and returns the summary. The
-in-process runner and the Zenoh world process both drive the same object: whoever owns the agents calls
-sense -> (agents tick) -> advance, then finish.
+Theory of operation: the experiment layer (ARGoS's loop functions). :class:`Experiment` builds the
+:class:`worldsim.world.World` of a scenario, its :class:`deploy.metrics.Metrics` and :class:`deploy.events.EventLog`,
+and wraps the world's step: :meth:`Experiment.sense` is the world's; :meth:`Experiment.advance` advances the world,
+then records the step's metrics and events, appends its rows to trace.csv and hands it to the Rerun view. Whoever
+owns the agents drives it through the one step driver (:mod:`deploy.stepper`), in process or over Zenoh alike;
+:meth:`Experiment.deliver` routes one broadcast for a real-time radio proxy. :meth:`Experiment.finish` closes the
+trace, writes summary.json, events.csv and the two plots, and returns the summary.
 
-The wall clock (for wall_s and steps_per_s) starts at the first sense or advance and stops at finish, so it
-measures the step loop, not the set-up or the plotting. With ``out_dir=None`` nothing is written. An optional
-:class:`deploy.viz.Viz` is started with the world, shown every step after the trace row, and closed with the trace.
+Faults that hit a robot's body (:meth:`kill`, :meth:`empty_battery`) go through here, so that the metrics know a
+robot removed on purpose from one that ran empty (``depleted`` counts only the latter). With ``out_dir=None``
+nothing is written. Errors writing outputs are one-line :class:`base.errors.SwarmfwError`.
 
 Imports worldsim and deploy; never the firmware or zenoh.
 """
 
 from __future__ import annotations
 
-import time
+import csv
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -24,6 +25,8 @@ from typing import TYPE_CHECKING
 from base.errors import SwarmfwError
 from base.hal import RadioFrame, TickInputs, TickOutputs
 from deploy import outputs
+from deploy.events import WARN, Event, EventLog
+from deploy.metrics import Metrics
 from deploy.scenario import Scenario, scenario_tree
 from worldsim.world import World
 
@@ -40,6 +43,7 @@ SUMMARY_KEYS = (
     "min_soc",
     "depleted",
     "formed_step",
+    "metrics_from_step",
     "joined_fraction_mean",
     "in_place_fraction_mean",
     "network_available_fraction",
@@ -55,17 +59,19 @@ SUMMARY_KEYS = (
 
 
 class Experiment:
-    """The world of one scenario and the recorder of its trace, summary and plots."""
+    """The world of one scenario, its metrics and events, and the recorder of its outputs."""
 
     def __init__(self, scenario: Scenario, out_dir: Path | None, viz: Viz | None = None) -> None:
         self.scenario = scenario
         self.tree = scenario_tree(scenario)
-        self.world = World(self.tree, scenario.world, scenario.robots, scenario.seed)
+        self.world = World(scenario.world, scenario.robots, scenario.seed)
+        self.metrics = Metrics(self.tree, scenario.world, scenario.robots)
+        columns = self.world.columns()
+        self.events = EventLog(self.world.robot_ids, columns.state, columns.alive)
+        self.removed: set[int] = set()  # robots killed or emptied by an injected fault
         self._viz: Viz | None = None
         if viz is not None:  # first: a viewer that is not there leaves no outputs behind
-            viz.start(
-                self.tree, self.world, f"pattern {scenario.pattern}, {scenario.robots} robots, seed {scenario.seed}"
-            )
+            viz.start(self, f"pattern {scenario.pattern}, {scenario.robots} robots, seed {scenario.seed}")
             self._viz = viz
         self.out_dir = None if out_dir is None else Path(out_dir)
         self._trace: outputs.TraceWriter | None = None
@@ -76,27 +82,52 @@ class Experiment:
             except OSError as err:
                 self.close()
                 raise SwarmfwError(f"cannot write outputs to {self.out_dir}: {err.strerror or err}") from None
-        self._started_s: float | None = None
         self.summary: dict[str, object] | None = None
 
+    # --- the step ---------------------------------------------------------------------------------------------
+
     def sense(self) -> dict[int, TickInputs]:
-        if self._started_s is None:
-            self._started_s = time.perf_counter()
         return self.world.sense()
 
     def advance(self, outputs: Mapping[int, TickOutputs]) -> None:
-        if self._started_s is None:
-            self._started_s = time.perf_counter()
         world = self.world
         step = world.step
         world.advance(outputs)
+        columns = world.columns()
+        metrics = self.metrics
+        metrics.record(step, columns, frozenset(self.removed))
+        self.events.observe(
+            step, columns.state, columns.label, columns.alive, metrics.formed_step, frozenset(self.removed)
+        )
         if self._trace is not None:
-            self._trace.write_step(step, *world.columns())
+            self._trace.write_step(step, *columns[:7])
         if self._viz is not None:
-            self._viz.log_step(step, world)
+            self._viz.log_step(step, self)
 
     def deliver(self, sender: int, payload: bytes) -> list[tuple[int, RadioFrame]]:
         return self.world.deliver(sender, payload)
+
+    # --- faults on bodies ---------------------------------------------------------------------------------------
+
+    def kill(self, robot_id: int, why: str) -> None:
+        """Stop a robot for good (its process was killed): it stays as an obstacle and is not counted depleted."""
+        if self.world.alive(robot_id):
+            self.removed.add(robot_id)
+            self.world.kill(robot_id)
+            self.note(robot_id, "fault", f"R{robot_id} {why}", WARN)
+
+    def empty_battery(self, robot_id: int) -> None:
+        """Empty a robot's battery (an injected fault): it dies at once and is not counted depleted."""
+        if self.world.alive(robot_id):
+            self.removed.add(robot_id)
+            self.world.empty_battery(robot_id)
+            self.note(robot_id, "fault", f"R{robot_id} dead: its battery was emptied", WARN)
+
+    def note(self, robot_id: int, kind: str, text: str, level: str = "INFO") -> None:
+        """Add an event at the current step (a fault applied, an agent lost or rejoined)."""
+        self.events.add(Event(self.world.step, kind, robot_id, text, level))
+
+    # --- the end ------------------------------------------------------------------------------------------------
 
     def close(self) -> None:
         """Close the trace and the viz (finish does it; call it when a run is abandoned)."""
@@ -107,9 +138,11 @@ class Experiment:
             self._viz.close()
             self._viz = None
 
-    def finish(self, extra: Mapping[str, object]) -> dict[str, object]:
-        """Write summary.json, trace.csv and the plots (when there is an output directory); return the summary."""
-        wall_s = 0.0 if self._started_s is None else time.perf_counter() - self._started_s
+    def finish(self, extra: Mapping[str, object], stepping_s: float) -> dict[str, object]:
+        """Write summary.json, events.csv, trace.csv and the plots (with an output directory); return the summary.
+
+        ``stepping_s`` is the wall time of the step loop alone (set-up, plotting and imports excluded).
+        """
         self.close()
         scenario, world = self.scenario, self.world
         stats = world.medium.stats
@@ -120,23 +153,32 @@ class Experiment:
             "seed": scenario.seed,
             "transport": scenario.transport,
             "clock": scenario.clock,
-            **world.metrics.summary(),
+            **self.metrics.summary(),
             "radio_max_frame_bytes": stats.max_frame_bytes,
             "radio_frames": stats.sent,
             "radio_oversize": stats.oversize,
             "radio": stats.as_dict(),
-            "wall_s": round(wall_s, 3),
-            "steps_per_s": round(world.step / wall_s, 1) if wall_s > 0 else None,
+            "events": len(self.events.events),
+            "wall_s": round(stepping_s, 3),
+            "steps_per_s": round(world.step / stepping_s, 1) if stepping_s > 0 else None,
         }
         summary.update(extra)
         if self.out_dir is not None:
             outputs.write_summary(self.out_dir / outputs.SUMMARY_FILE, summary)
+            self._write_events(self.out_dir / outputs.EVENTS_FILE)
             self._plot(self.out_dir)
         self.summary = summary
         return summary
 
+    def _write_events(self, path: Path) -> None:
+        with path.open("w", encoding="utf-8", newline="") as file:
+            writer = csv.writer(file)
+            writer.writerow(("step", "kind", "robot", "level", "text"))
+            for event in self.events.events:
+                writer.writerow((event.step, event.kind, event.robot, event.level, event.text))
+
     def _plot(self, out_dir: Path) -> None:
-        scenario, metrics = self.scenario, self.world.metrics
+        scenario, metrics = self.scenario, self.metrics
         step_s = scenario.world.step_s
         title = f"pattern {scenario.pattern}, {scenario.robots} robots, seed {scenario.seed}"
         soc = dict(zip(self.world.robot_ids, metrics.soc, strict=True))

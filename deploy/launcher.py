@@ -43,9 +43,8 @@ from typing import IO, Any
 
 from base.errors import SwarmfwError
 from deploy import outputs
-from deploy.agent_proc import AgentReport, parse_report
+from deploy.contract import AgentReport, loopback_endpoint, parse_report
 from deploy.scenario import Scenario, dump_scenario
-from deploy.zenoh_config import loopback_endpoint
 
 GRACE_S = 3.0
 """How long a child has between SIGTERM and SIGKILL."""

@@ -1,12 +1,14 @@
-"""The files a run leaves behind: summary.json, trace.csv, soc.png and availability.png.
+"""The files a run leaves behind: summary.json, trace.csv, events.csv, soc.png and availability.png.
 
 Theory of operation: :class:`TraceWriter` streams one CSV row per robot per step through a large write buffer,
-so a long run never holds its trace in memory. The charging station is not in the trace (it never moves, is
-always Joined with label 0 and has no battery): a run of R robots and S steps has R * S rows. A row is the state
-after the step: pose, the telemetry the robot last reported, and its battery gauge. :func:`write_summary` writes
-the summary as sorted, indented JSON. The two plots mirror the paper's figures: every robot's SoC over time
-(Fig. 5), and the share of pattern labels in place with network availability over time (Fig. 6/7). matplotlib
-is imported only when plotting, with the Agg backend.
+so a long run never holds its trace in memory, and hands the buffer to the operating system at least every
+:data:`TRACE_FLUSH_S` of wall time, so a process killed outright loses at most the last second of rows. The
+charging station is not in the trace (it never moves, is always Joined with label 0 and has no battery): a run of
+R robots and S steps has R * S rows. A row is the state after the step: pose, the telemetry the robot last
+reported, and its battery gauge. :func:`write_summary` writes the summary as sorted, indented JSON; events.csv
+lists the experiment's events (step, kind, robot, level, text). The two plots mirror the paper's figures: every
+robot's SoC over time (Fig. 5), and the share of pattern labels in place with network availability over time
+(Fig. 6/7). matplotlib is imported only when plotting, with the Agg backend.
 
 Imports the standard library (and matplotlib, lazily); never the firmware, pymunk or zenoh.
 """
@@ -14,18 +16,23 @@ Imports the standard library (and matplotlib, lazily); never the firmware, pymun
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TextIO
 
 SUMMARY_FILE = "summary.json"
 TRACE_FILE = "trace.csv"
+EVENTS_FILE = "events.csv"
 SOC_PLOT_FILE = "soc.png"
 AVAILABILITY_PLOT_FILE = "availability.png"
 
 TRACE_HEADER = "step,robot,x_cm,y_cm,heading_rad,state,label,soc\n"
 TRACE_ROW = "%d,%d,%.1f,%.1f,%.3f,%d,%d,%.5f\n"
 TRACE_BUFFER_BYTES = 1 << 20
+TRACE_FLUSH_S = 0.5
+"""The trace's buffer goes to the operating system at least this often (checked every TRACE_FLUSH_CHECK steps)."""
+TRACE_FLUSH_CHECK = 16
 
 
 class TraceWriter:
@@ -38,6 +45,7 @@ class TraceWriter:
         self._template_rows = 0
         self._file: TextIO = path.open("w", encoding="ascii", newline="", buffering=TRACE_BUFFER_BYTES)
         self._file.write(TRACE_HEADER)
+        self._flush_due_s = time.monotonic() + TRACE_FLUSH_S
 
     def write_step(
         self,
@@ -61,6 +69,13 @@ class TraceWriter:
             values.extend(row)
         self._file.write(self._template % tuple(values))
         self.rows += len(robot_ids)
+        if step % TRACE_FLUSH_CHECK == 0 and time.monotonic() >= self._flush_due_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """Hand every row written so far to the operating system."""
+        self._file.flush()
+        self._flush_due_s = time.monotonic() + TRACE_FLUSH_S
 
     def close(self) -> None:
         self._file.close()

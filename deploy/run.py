@@ -2,10 +2,9 @@
 
 Theory of operation: the scenario comes from ``--scenario FILE`` (or the paper's defaults on pattern c) with the
 command-line flags laid over it. ``--transport inproc`` runs :func:`run_inproc`: one :class:`Experiment` and one
-firmware object per agent in this process, stepped in lock-step (``--clock realtime`` only paces the loop
-to one step per 0.1 s of wall time)::
-
-    inputs = exp.sense(); outputs = {id: firmware[id].tick(inputs[id]) for id in inputs}; exp.advance(outputs)
+firmware object per agent in this process, stepped by the one step driver (:class:`deploy.stepper.StepDriver`
+with :class:`deploy.stepper.InProcessAgents`; ``--clock realtime`` only paces the loop to one step per
+``world.step_s`` of wall time).
 
 ``--transport zenoh`` hands the scenario to :func:`deploy.launcher.run_zenoh` (one process per agent). Either
 way the outputs land in ``--out`` (default ``out/<pattern>-<robots>-s<seed>``) and their paths are printed. A
@@ -22,23 +21,22 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import NoReturn, TextIO
+from typing import NoReturn
 
 from base.errors import SwarmfwError
 from base.hal import Controller
 from deploy import outputs
 from deploy.experiment import Experiment
+from deploy.pacing import Pacer
+from deploy.progress import Progress
 from deploy.scenario import CLOCKS, TRANSPORTS, Scenario, apply_overrides, default_scenario, firmware_for, load_scenario
+from deploy.stepper import InProcessAgents, StepDriver
 from deploy.viz import SPEC_HELP, Viz, VizSpec, parse_spec
 
 ControllerFactory = Callable[[int, bool], Controller]
 """Builds the controller of an agent: (robot_id, station) -> controller."""
-
-PROGRESS_PERIOD_S = 0.1
-PROGRESS_WIDTH = 30
 
 
 class _Parser(argparse.ArgumentParser):
@@ -70,36 +68,6 @@ def default_out_dir(scenario: Scenario) -> Path:
     return Path("out") / f"{name}-{scenario.robots}-s{scenario.seed}"
 
 
-class Progress:
-    """A one-line progress bar on a terminal, redrawn at most every PROGRESS_PERIOD_S."""
-
-    def __init__(self, total: int, stream: TextIO, enabled: bool) -> None:
-        self.total = total
-        self._stream = stream
-        self._enabled = enabled
-        self._start_s = time.monotonic()
-        self._next_s = 0.0
-
-    def update(self, done: int) -> None:
-        if not self._enabled:
-            return
-        now_s = time.monotonic()
-        if now_s < self._next_s and done < self.total:
-            return
-        self._next_s = now_s + PROGRESS_PERIOD_S
-        share = done / self.total if self.total else 1.0
-        filled = int(share * PROGRESS_WIDTH)
-        rate = done / (now_s - self._start_s) if now_s > self._start_s else 0.0
-        bar = "#" * filled + "." * (PROGRESS_WIDTH - filled)
-        self._stream.write(f"\r[{bar}] {share:6.1%} {done}/{self.total} steps {rate:7.0f} steps/s")
-        self._stream.flush()
-
-    def close(self) -> None:
-        if self._enabled:
-            self._stream.write("\n")
-            self._stream.flush()
-
-
 def run_inproc(
     scenario: Scenario,
     out_dir: Path | None,
@@ -116,21 +84,16 @@ def run_inproc(
     viz = None if rerun is None else Viz(rerun, every=rerun_every)
     exp = Experiment(scenario, out_dir, viz)
     build = controllers or (lambda robot_id, station: firmware_for(scenario, robot_id, station=station))
-    firmware = {agent_id: build(agent_id, agent_id == 0) for agent_id in exp.world.ids}
-    bar = Progress(scenario.steps, sys.stderr, progress)
-    paced = scenario.clock == "realtime"
-    start_s = time.monotonic()
+    agents = InProcessAgents({agent_id: build(agent_id, agent_id == 0) for agent_id in exp.world.ids})
+    bar = Progress(scenario.steps, sys.stderr, enabled=progress)
+    pacer = Pacer(scenario.world.step_s) if scenario.clock == "realtime" else None
+    driver = StepDriver(exp, agents, pacer=pacer, progress=bar.update)
     try:
-        for done in range(1, scenario.steps + 1):
-            if paced:  # one step per step_s of wall time
-                time.sleep(max(0.0, start_s + (done - 1) * scenario.world.step_s - time.monotonic()))
-            inputs = exp.sense()
-            exp.advance({agent_id: firmware[agent_id].tick(inputs[agent_id]) for agent_id in inputs})
-            bar.update(done)
+        driver.run(scenario.steps)
     finally:
         bar.close()
         exp.close()
-    return exp.finish({"transport": "inproc"})
+    return exp.finish({"transport": "inproc"}, driver.stepping_s)
 
 
 def main(argv: list[str]) -> int:

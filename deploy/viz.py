@@ -15,7 +15,8 @@ scene), :meth:`Viz.log_step` after every world step, and :meth:`Viz.close` at th
     soc/R<k>                    robot k's battery gauge (Scalars, 0..1)
     metrics/in_place_fraction   share of pattern labels in place (Scalars)
     metrics/network_available   1 when every pattern label is covered, else 0 (Scalars)
-    events                      TextLog: every FSM transition, every robot running empty, the pattern forming
+    events                      TextLog: the experiment's events (FSM transitions, robots running empty, the
+                                pattern forming, injected faults), each at the step it happened
 
 Positions are the world's, in cm, station at the origin; the Transform3D on ``swarm`` flips y so that the 2D view
 (whose y axis points down) shows them with y up. Every row is stamped on two timelines: ``step`` (a sequence)
@@ -23,7 +24,7 @@ and ``sim_time`` (a duration, step * step_s). What never changes (radii, draw or
 logged once, as static data. The drawn steps are gathered in :class:`_Frames` and go out as columns, one
 ``send_columns`` per entity for all the steps of the last SEND_PERIOD_S of wall time: a viewer still sees the run
 move ten times a second, at a small fraction of the cost of a dozen ``log`` calls a step. With ``every`` > 1 only
-every ``every``-th step is drawn, but transitions are looked for at every step and logged at once, so no event is
+every ``every``-th step is drawn, but the events of every step are logged at once, so no event is
 lost. rerun (and numpy) are imported only when a sink opens: building a spec or importing this module costs
 nothing, and a run without ``--rerun`` never loads them.
 
@@ -50,8 +51,7 @@ if TYPE_CHECKING:
     import rerun
     import rerun.blueprint
 
-    from agent.tree import Tree
-    from worldsim.world import World
+    from deploy.experiment import Experiment
 
 APPLICATION_ID = "swarmfw"
 SPEC_HELP = "save:PATH.rrd, spawn, or connect[:ADDR] (ADDR: PORT, HOST:PORT or rerun+http://HOST:PORT/proxy)"
@@ -139,13 +139,10 @@ class Viz:
         self.steps_logged = 0
         self._rec: rerun.RecordingStream | None = None
         self._frames = _Frames((), 0.1, 1.0)
-        self._state: list[int] = []
-        self._alive: list[bool] = []
-        self._formed = False
 
     # --- the run ----------------------------------------------------------------------------------------------
 
-    def start(self, tree: Tree, world: World, title: str) -> None:
+    def start(self, exp: Experiment, title: str) -> None:
         """Open the sink and log the static scene: colours, y-flip, station, targets, tree, SoC series names."""
         import numpy  # noqa: F401  (imported with rerun, so that the first step does not pay for it)
         import rerun as rr
@@ -154,31 +151,30 @@ class Viz:
         rec.set_log_time_enabled(False)  # the run's own timelines only: step and sim_time
         self._open(rec)
         rec.send_recording_name(title)
+        world = exp.world
         params = world.params
         self._frames = _Frames(world.robot_ids, params.step_s, HEADING_LENGTH * params.robot_radius_cm)
-        self._log_scene(rec, tree, world)
-        self._state = list(world.columns().state)
-        self._alive = [world.alive(robot_id) for robot_id in world.robot_ids]
+        self._log_scene(rec, exp)
         if self.spec.sink != "save":
             self._flush(rec, fatal=True)  # a viewer that is not there fails the run now, not at its end
         self._rec = rec
 
-    def log_step(self, step: int, world: World) -> None:
-        """Take the world after ``step``: its events now, its robots and scalars every ``every`` steps."""
+    def log_step(self, step: int, exp: Experiment) -> None:
+        """Take the experiment after ``step``: its events now, its robots and scalars every ``every`` steps."""
         rec = self._rec
         if rec is None:
             return
-        events = self._events(world)
+        events = exp.events.since()
         if events:
             import rerun as rr
 
             rec.set_time("step", sequence=step)
             rec.set_time("sim_time", duration=step * self._frames.step_s)
-            for text, level in events:
-                rec.log(EVENTS_PATH, rr.TextLog(text, level=level))
+            for event in events:
+                rec.log(EVENTS_PATH, rr.TextLog(event.text, level=event.level))
         if step % self.every == 0:
             frames = self._frames
-            frames.append(step, world, self._alive)
+            frames.append(step, exp)
             self.steps_logged += 1
             if len(frames.steps) >= SEND_MAX_STEPS or time.monotonic() >= frames.due_s:
                 frames.send(rec)
@@ -226,10 +222,10 @@ class Viz:
                 raise SwarmfwError(message + hint) from None
             print(f"swarmfw: warning: {message}", file=sys.stderr)
 
-    def _log_scene(self, rec: rerun.RecordingStream, tree: Tree, world: World) -> None:
+    def _log_scene(self, rec: rerun.RecordingStream, exp: Experiment) -> None:
         import rerun as rr
 
-        params = world.params
+        tree, params = exp.tree, exp.world.params
         rec.log(
             "swarm",
             rr.AnnotationContext(
@@ -250,7 +246,7 @@ class Viz:
             static=True,
         )
         labels = range(1, tree.n_labels + 1)
-        pattern = set(world.metrics.labels)
+        pattern = set(exp.metrics.labels)
         positions = [tree.position_cm(label) for label in labels]
         rec.log(
             "swarm/targets",
@@ -288,25 +284,6 @@ class Viz:
             static=True,
         )
 
-    def _events(self, world: World) -> list[tuple[str, str]]:
-        """(text, level) of every transition since the last step; the state bookkeeping moves on."""
-        columns = world.columns()
-        events: list[tuple[str, str]] = []
-        previous, alive = self._state, self._alive
-        for i, (robot_id, state) in enumerate(zip(columns.robot_id, columns.state, strict=True)):
-            if state != previous[i]:
-                label = columns.label[i]
-                where = "no label" if label == NO_LABEL else f"L{label}"
-                events.append((f"R{robot_id} {_name(previous[i])} -> {_name(state)}, {where}", "INFO"))
-                previous[i] = state
-            if alive[i] and not world.alive(robot_id):
-                alive[i] = False
-                events.append((f"R{robot_id} depleted: its battery ran empty", "WARN"))
-        if not self._formed and world.metrics.formed_step is not None:
-            self._formed = True
-            events.append(("pattern formed: every pattern label is in place", "INFO"))
-        return events
-
 
 class _Frames:
     """The drawn steps not sent yet: every robot's columns and every scalar, appended per step, sent as columns.
@@ -328,8 +305,9 @@ class _Frames:
         self.series: dict[str, list[float]] = {path: [] for path in (*self.soc_paths, IN_PLACE_PATH, NETWORK_PATH)}
         self.due_s = 0.0
 
-    def append(self, step: int, world: World, alive: Sequence[bool]) -> None:
-        columns = world.columns()
+    def append(self, step: int, exp: Experiment) -> None:
+        columns = exp.world.columns()
+        alive = columns.alive
         classes = [state if alive[i] else DEPLETED_CLASS for i, state in enumerate(columns.state)]
         self.steps.append(step)
         self.x_cm.extend(columns.x_cm)
@@ -343,7 +321,7 @@ class _Frames:
         series = self.series
         for path, soc in zip(self.soc_paths, columns.soc, strict=True):
             series[path].append(soc)
-        metrics = world.metrics
+        metrics = exp.metrics
         series[IN_PLACE_PATH].append(metrics.in_place_fraction[-1])
         series[NETWORK_PATH].append(float(metrics.network_available[-1]))
 

@@ -54,11 +54,6 @@ def config_path(role: Role) -> Path:
     return CONFIG_DIR / f"{role}.json5"
 
 
-def loopback_endpoint(port: int) -> str:
-    """``tcp/127.0.0.1:PORT``: where a launcher run's world listens and its agents connect."""
-    return f"tcp/127.0.0.1:{port}"
-
-
 def session_config(
     role: Role,
     *,

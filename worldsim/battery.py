@@ -3,8 +3,9 @@
 Theory of operation: a battery holds a charge in ampere-seconds (capacity 200 mAh = 720 A·s by default). Each
 step the world asks for the robot's draw (:meth:`Battery.draw_a`: idle electronics always, driving while the
 commanded wheel speed is non-zero, processing while the firmware reports load, so a Joined robot at rest draws
-0.2 + 1.0 = 1.2 A and a moving one 1.0 A), adds the charger's current when the robot is on the station spot, and
-integrates the net current over the step (:meth:`Battery.step`). The charge never exceeds the capacity.
+0.2 + 1.0 = 1.2 A, a robot driving without processing load 0.2 + 0.8 = 1.0 A), adds the charger's current when
+the robot is on the station spot, and integrates the net current over the step (:meth:`Battery.step`). The
+charge never exceeds the capacity.
 
 Two gauges:
 
@@ -95,6 +96,11 @@ class Battery:
         """Integrate ``net_current_a`` (positive into the cell) over ``dt_s`` seconds."""
         self._charging = net_current_a > 0.0
         self.charge_as = min(self.capacity_as, max(0.0, self.charge_as + net_current_a * dt_s))
+
+    def empty_now(self) -> None:
+        """Drain the cell to its empty point at once (an injected fault)."""
+        self._charging = False
+        self.charge_as = min(self.charge_as, self.empty_as)
 
     @property
     def empty(self) -> bool:

@@ -1,4 +1,4 @@
-"""One world: robots on a floor around a charging station, their batteries, the radio medium and the metrics.
+"""One world: robots on a floor around a charging station, their batteries, the charger and the radio medium.
 
 Theory of operation: agent 0 is the charging station, fixed at the origin with heading 0 (its frame is the
 tree's shared reference frame); agents 1..N are robots, starting Free in a seeded cluster around it. The world
@@ -11,14 +11,17 @@ is driven in lock-step by whoever owns the agents (the in-process runner or the 
    and applied, physics steps, every robot's battery draws its Table III current and the charger pushes its
    current into the one robot nearest to the station within ``charger_radius_cm``; a robot whose battery is
    empty dies (it stops where it is, as an obstacle, and no longer senses, sends or receives); every broadcast
-   goes through the radio medium, at the poses after the step, into the receivers' inboxes; metrics record the
-   step; ``step`` advances.
+   goes through the radio medium, at the poses after the step, into the receivers' inboxes; ``step`` advances.
+
+What a run achieved (metrics, events, the summary) is measured outside, by the experiment layer in ``deploy``,
+from :meth:`World.columns`; the world knows bodies, batteries and frames, never the firmware's states or the
+pattern. Faults that hit a body (:meth:`World.kill`, :meth:`World.empty_battery`) are applied between steps.
 
 The telemetry of an agent is the last one it reported. Randomness comes from the run's seed only, through
 independent streams for the starting cluster, the battery jitter and the radio, so switching on radio noise
 does not move the robots' starting points. Same seed and same agents -> bit-identical trajectory.
 
-Imports the standard library, ``base.hal``/``base.errors`` and the rest of worldsim; never the firmware.
+Imports the standard library, ``base.hal``/``base.errors`` and the rest of worldsim; never the firmware or deploy.
 """
 
 from __future__ import annotations
@@ -30,7 +33,6 @@ from typing import NamedTuple
 from base.errors import SwarmfwError
 from base.hal import IDLE_OUTPUTS, RadioFrame, Telemetry, TickInputs, TickOutputs
 from worldsim.battery import Battery
-from worldsim.metrics import Metrics, PatternTree
 from worldsim.params import WorldParams
 from worldsim.physics import Physics, spawn_cluster
 from worldsim.radio import Delivery, Pose, Poses, RadioMedium
@@ -49,15 +51,15 @@ class RobotColumns(NamedTuple):
     state: Sequence[int]
     label: Sequence[int]
     soc: Sequence[float]
+    alive: Sequence[bool]
 
 
 class World:
     """The simulated world of one run (see the module docstring for one step)."""
 
-    def __init__(self, tree: PatternTree, params: WorldParams, robots: int, seed: int) -> None:
+    def __init__(self, params: WorldParams, robots: int, seed: int) -> None:
         if robots < 1:
             raise SwarmfwError(f"robots = {robots}: a run needs at least 1 robot")
-        self.tree = tree
         self.params = params
         self.ids: tuple[int, ...] = tuple(range(robots + 1))
         self.robot_ids: tuple[int, ...] = self.ids[1:]
@@ -71,7 +73,6 @@ class World:
         self._alive = [True] * robots
         self._telemetry: list[Telemetry] = [IDLE_OUTPUTS.telemetry] * (robots + 1)
         self.medium = RadioMedium(params.radio, random.Random(f"{seed}/radio"))
-        self.metrics = Metrics(tree, params, robots)
         self._inbox: dict[int, list[RadioFrame]] = {}
         self._charger2 = params.charger_radius_cm**2
         self._poses = self._live_poses()
@@ -111,10 +112,7 @@ class World:
         self._drain(loads)
         poses = self._poses = self._live_poses()
         self._inbox = self._route(outputs, poses)
-        columns = self._columns = self._make_columns()
-        self.metrics.record(
-            self.step, columns.x_cm, columns.y_cm, columns.heading_rad, alive, columns.state, columns.label, columns.soc
-        )
+        self._columns = self._make_columns()
         self.step += 1
 
     def deliver(self, sender: int, payload: bytes) -> list[Delivery]:
@@ -125,6 +123,26 @@ class World:
         """Put a robot at a pose, at rest, before or between steps (test set-ups and hand-made scenes)."""
         self._physics.place(self._index(robot_id), x_cm, y_cm, heading_rad)
         self._poses = self._live_poses()
+        self._columns = self._make_columns()
+
+    def kill(self, robot_id: int) -> None:
+        """The robot stops for good where it is, as an obstacle, and no longer senses, sends or receives."""
+        index = self._index(robot_id)
+        self._alive[index] = False
+        self._physics.stop(index)
+        self._poses = self._live_poses()
+        self._columns = self._make_columns()
+
+    def empty_battery(self, robot_id: int) -> None:
+        """Drain the robot's battery: it dies at once, exactly as a robot that ran empty."""
+        index = self._index(robot_id)
+        self._batteries[index].empty_now()
+        self.kill(robot_id)
+
+    def reset_telemetry(self, robot_id: int) -> None:
+        """Forget what the robot last reported (a restarted firmware has said nothing yet)."""
+        self._index(robot_id)
+        self._telemetry[robot_id] = IDLE_OUTPUTS.telemetry
         self._columns = self._make_columns()
 
     # --- queries ------------------------------------------------------------------------------------------------
@@ -171,6 +189,7 @@ class World:
             [t.state for t in telemetry],
             [t.label for t in telemetry],
             [battery.soc for battery in self._batteries],
+            tuple(self._alive),
         )
 
     def _live_poses(self) -> Poses:

@@ -15,6 +15,7 @@ from base.hal import Controller
 from deploy import run
 from deploy.experiment import SUMMARY_KEYS, Experiment
 from deploy.outputs import TRACE_HEADER
+from deploy.progress import Progress
 from deploy.scenario import Scenario, default_scenario
 from tests.worldsim.stand_ins import Circler
 
@@ -60,7 +61,7 @@ def test_the_trace_follows_the_world(tmp_path: Path) -> None:
         exp.sense()
         exp.advance({})
     x, y, heading = exp.world.pose(2)
-    exp.finish({"note": "extra keys land in the summary"})
+    exp.finish({"note": "extra keys land in the summary"}, 1.0)
     last = (tmp_path / "trace.csv").read_text().splitlines()[-1].split(",")
     assert last[:2] == ["2", "2"]
     assert (float(last[2]), float(last[3]), float(last[4])) == pytest.approx((x, y, heading), abs=0.05)
@@ -83,12 +84,12 @@ def test_same_scenario_same_digest() -> None:
 
 def test_progress_bar_draws_only_when_enabled() -> None:
     stream = io.StringIO()
-    bar = run.Progress(10, stream, enabled=True)
+    bar = Progress(10, stream, enabled=True)
     bar.update(10)
     bar.close()
     assert "10/10 steps" in stream.getvalue() and "100.0%" in stream.getvalue()
     quiet = io.StringIO()
-    off = run.Progress(10, quiet, enabled=False)
+    off = Progress(10, quiet, enabled=False)
     off.update(10)
     off.close()
     assert quiet.getvalue() == ""

@@ -9,7 +9,7 @@ from collections.abc import Iterator
 import pytest
 
 from base.hal import RadioFrame
-from deploy.world_proc import RadioBatcher
+from deploy.radio_batcher import RadioBatcher
 from protocol.envelope import decode_radio_rx_batch
 
 

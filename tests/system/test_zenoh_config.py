@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from base.errors import SwarmfwError
-from deploy.zenoh_config import config_path, loopback_endpoint, session_config
+from deploy.contract import loopback_endpoint
+from deploy.zenoh_config import config_path, session_config
 
 
 @pytest.mark.parametrize("role", ["router", "client"])

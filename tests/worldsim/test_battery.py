@@ -16,7 +16,7 @@ from worldsim.battery import CHARGE_KNOTS, DISCHARGE_KNOTS, EMPTY_DEPTH, Battery
 from worldsim.params import WorldParams
 from worldsim.world import World
 
-from .stand_ins import LineTree, Scripted
+from .stand_ins import Scripted
 
 CAPACITY_AS = 200.0 * 3.6  # 200 mAh
 JOINED = Telemetry(int(State.JOINED), 2)
@@ -46,7 +46,7 @@ def test_table_iii_currents() -> None:
     ],
 )
 def test_soc_drop_over_steps_matches_the_current(robot: Scripted, expected_a: float) -> None:
-    world = World(LineTree(), WorldParams(), robots=1, seed=3)
+    world = World(WorldParams(), robots=1, seed=3)
     steps = 200
     run(world, {0: Scripted(), 1: robot}, steps)
     assert world.soc(1) == pytest.approx(1.0 - expected_a * 0.1 * steps / CAPACITY_AS, abs=1e-9)
@@ -54,7 +54,7 @@ def test_soc_drop_over_steps_matches_the_current(robot: Scripted, expected_a: fl
 
 
 def test_a_missing_output_counts_as_idle() -> None:
-    world = World(LineTree(), WorldParams(), robots=2, seed=3)
+    world = World(WorldParams(), robots=2, seed=3)
     run(world, {0: Scripted(), 1: Scripted(25.0, 25.0)}, 100)  # robot 2 never answers
     assert world.soc(2) == pytest.approx(1.0 - 0.2 * 10.0 / CAPACITY_AS)
     assert world.soc(1) == pytest.approx(1.0 - 1.0 * 10.0 / CAPACITY_AS)
@@ -62,7 +62,7 @@ def test_a_missing_output_counts_as_idle() -> None:
 
 def test_the_charger_raises_only_the_robot_on_the_pad() -> None:
     params = WorldParams(initial_soc=0.5)
-    world = World(LineTree(), params, robots=3, seed=3)
+    world = World(params, robots=3, seed=3)
     world.place(1, 3.0, -2.0, 0.5)  # within 8 cm of the station
     world.place(2, 0.0, 17.5, 0.0)  # touching robot 1, but its centre is off the spot
     world.place(3, 100.0, 0.0, 0.0)
@@ -75,7 +75,7 @@ def test_the_charger_raises_only_the_robot_on_the_pad() -> None:
 
 def test_only_the_nearest_robot_charges_and_never_above_full() -> None:
     params = WorldParams(charger_radius_cm=30.0)
-    world = World(LineTree(), params, robots=2, seed=3)
+    world = World(params, robots=2, seed=3)
     world.place(1, -15.0, 0.0, 0.0)
     world.place(2, 5.0, 0.0, 0.0)  # nearer
     run(world, {0: Scripted(), 1: Scripted(), 2: Scripted()}, 30)
@@ -85,7 +85,7 @@ def test_only_the_nearest_robot_charges_and_never_above_full() -> None:
 
 def test_depletion_makes_a_robot_dead_silent_and_deaf() -> None:
     params = WorldParams(initial_soc=0.01)  # 7.2 A·s
-    world = World(LineTree(), params, robots=2, seed=3)
+    world = World(params, robots=2, seed=3)
     world.place(1, 50.0, 0.0, 0.0)
     world.place(2, 100.0, 0.0, 0.0)
     hungry = Scripted(processing_load=True, broadcasts=(b"one",), telemetry=JOINED)  # 1.2 A: empty after 60 steps
@@ -96,7 +96,7 @@ def test_depletion_makes_a_robot_dead_silent_and_deaf() -> None:
     run(world, controllers, 4)
     assert not world.alive(1)
     assert world.alive(2)
-    assert world.metrics.depleted == 1
+    assert world.columns().alive == (False, True)
     assert world.soc(1) == 0.0
     pose = world.pose(1)
     heard_by_1 = len(hungry.heard)
@@ -151,16 +151,16 @@ def test_curve_gauge_is_within_0_1_and_monotone_in_charge(depth: float, charging
 
 def test_current_jitter_scales_each_robot_once_and_is_seeded() -> None:
     params = WorldParams(current_jitter=(0.8, 1.2))
-    world = World(LineTree(), params, robots=5, seed=11)
+    world = World(params, robots=5, seed=11)
     scales = world.current_scale
     assert all(0.8 <= s <= 1.2 for s in scales)
     assert len(set(scales)) == 5
-    assert World(LineTree(), params, robots=5, seed=11).current_scale == scales
-    assert World(LineTree(), params, robots=5, seed=12).current_scale != scales
+    assert World(params, robots=5, seed=11).current_scale == scales
+    assert World(params, robots=5, seed=12).current_scale != scales
     run(world, {i: Scripted() for i in range(6)}, 100)
     for robot_id, scale in zip(world.robot_ids, scales, strict=True):
         assert world.soc(robot_id) == pytest.approx(1.0 - 0.2 * scale * 10.0 / CAPACITY_AS)
-    assert World(LineTree(), WorldParams(), robots=2, seed=11).current_scale == (1.0, 1.0)
+    assert World(WorldParams(), robots=2, seed=11).current_scale == (1.0, 1.0)
 
 
 @pytest.mark.parametrize(

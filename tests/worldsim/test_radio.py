@@ -15,7 +15,7 @@ from worldsim.params import RadioParams, WorldParams
 from worldsim.radio import Poses, RadioMedium, make_frame, wrap_pi
 from worldsim.world import World
 
-from .stand_ins import LineTree, Scripted
+from .stand_ins import Scripted
 
 PI = math.pi
 
@@ -206,7 +206,7 @@ def test_wrap_pi_interval(angle: float) -> None:
 
 
 def test_the_world_delivers_frames_at_the_next_sense() -> None:
-    world = World(LineTree(), WorldParams(), robots=2, seed=1)
+    world = World(WorldParams(), robots=2, seed=1)
     world.place(1, 100.0, 0.0, PI / 2)
     world.place(2, 100.0, 400.0, 0.0)  # 400 cm from robot 1, 412 cm from the station: out of range
     talk = {0: Scripted(broadcasts=(b"station",)), 1: Scripted(broadcasts=(b"one", b"uno")), 2: Scripted()}

@@ -1,9 +1,11 @@
-"""What a run achieved, measured by the world from the outside (the firmware never sees any of it).
+"""What a run achieved, measured from the outside (neither the firmware nor the world sees any of it).
 
-Theory of operation: after every step :meth:`Metrics.record` gets every robot's pose, liveness, reported
-telemetry and gauge SoC, and keeps:
+Theory of operation: part of the experiment layer (ARGoS's loop functions). After every world step the
+:class:`deploy.experiment.Experiment` hands :meth:`Metrics.record` every robot's pose, liveness, reported
+telemetry and gauge SoC, and it keeps:
 
-- the SoC of every robot over time (the paper's Fig. 5), its minimum, and how many robots ran empty;
+- the SoC of every robot over time (the paper's Fig. 5), its minimum, and how many robots ran empty (``depleted``;
+  a robot killed or emptied by an injected fault is not counted);
 - which pattern labels are *in place*: held by a live robot whose telemetry says Joined with that label, within
   ``in_place_tolerance_cm`` of the label's true position (station position + ``tree.position_cm(label)``, in the
   world frame, whose x axis is the tree's shared reference direction);
@@ -12,7 +14,8 @@ telemetry and gauge SoC, and keeps:
 - completed *exchanges*: a robot's telemetry going from GoUp to Joined;
 - ``formed_step``: the first step with every pattern label in place, and from it on the means of the share of
   robots in Joined, the share of labels in place, the share of labels covered, and the share of steps with the
-  network available;
+  network available; when the pattern never forms, the same means are taken over the whole run
+  (``metrics_from_step`` in the summary says which window was used: the formed step, or 0);
 - ``trajectory_sha256``: SHA-256 over every robot's pose at every step, quantised to mm and mrad
   (``round(x_cm * 10)``, ``round(y_cm * 10)``, ``round(heading_rad * 1000)``), packed little-endian int32 in id
   order. Same seed, same firmware -> same digest.
@@ -20,7 +23,8 @@ telemetry and gauge SoC, and keeps:
 The pattern labels are 1..K with K = min(robots, N): with fewer robots than labels the pattern to form is the
 subtree of the first K labels (Algorithm 1 numbers labels so that every prefix is a subtree, cf. Corollary 1.1).
 
-Imports the standard library and ``agent.fsm`` only; never pymunk, numpy or the firmware.
+Imports the standard library and ``agent.fsm`` (the state numbers telemetry reports); never pymunk, numpy or the
+firmware's logic.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from typing import Protocol
 
 from agent.fsm import State
 from worldsim.params import WorldParams
+from worldsim.world import RobotColumns
 
 JOINED = int(State.JOINED)
 GO_UP = int(State.GO_UP)
@@ -75,25 +80,14 @@ class Metrics:
         self.exchanges = 0
         self.formed_step: int | None = None
         self._previous_state = [-1] * robots
-        self._joined_sum = 0.0
-        self._in_place_sum = 0.0
-        self._network_sum = 0
-        self._covered_sum = 0.0
-        self._formed_steps = 0
+        self._formed_sums = _Sums()  # from the formed step on
+        self._run_sums = _Sums()  # over every step (used when the pattern never forms)
         self.depleted = 0
 
-    def record(
-        self,
-        step: int,
-        x_cm: Sequence[float],
-        y_cm: Sequence[float],
-        heading_rad: Sequence[float],
-        alive: Sequence[bool],
-        states: Sequence[int],
-        labels: Sequence[int],
-        soc: Sequence[float],
-    ) -> None:
-        """Measure the world after ``step``; every sequence is indexed by robot (id - 1)."""
+    def record(self, step: int, robots: RobotColumns, removed: frozenset[int] = frozenset()) -> None:
+        """Measure the world after ``step``; ``removed`` robots were taken out by a fault (not depleted)."""
+        x_cm, y_cm, heading_rad = robots.x_cm, robots.y_cm, robots.heading_rad
+        alive, states, labels, soc = robots.alive, robots.state, robots.label, robots.soc
         self.steps += 1
         rnd = round
         self._digest.update(
@@ -112,7 +106,7 @@ class Metrics:
         for i in range(self._robots):
             level = soc[i]
             self.soc[i].append(level)
-            if level < self.min_soc:
+            if level < self.min_soc and (not removed or robots.robot_id[i] not in removed):
                 self.min_soc = level
             state = states[i]
             if state == JOINED and self._previous_state[i] == GO_UP:
@@ -126,7 +120,7 @@ class Metrics:
                 dx, dy = x_cm[i] - target[0], y_cm[i] - target[1]
                 if dx * dx + dy * dy <= tolerance2:
                     in_place.add(labels[i])
-        self.depleted = len(alive) - sum(alive)
+        self.depleted = len(alive) - sum(alive) - len(removed)
         in_place_fraction = len(in_place) / len(positions) if positions else 1.0
         covered = self._covered(x_cm, y_cm, alive)
         covered_fraction = covered / len(positions) if positions else 1.0
@@ -136,12 +130,10 @@ class Metrics:
         self.network_available.append(network)
         if self.formed_step is None and len(in_place) == len(positions):
             self.formed_step = step
+        joined_fraction = joined / self._robots
+        self._run_sums.add(joined_fraction, in_place_fraction, network, covered_fraction)
         if self.formed_step is not None:
-            self._formed_steps += 1
-            self._joined_sum += joined / self._robots
-            self._in_place_sum += in_place_fraction
-            self._network_sum += network
-            self._covered_sum += covered_fraction
+            self._formed_sums.add(joined_fraction, in_place_fraction, network, covered_fraction)
 
     def _covered(self, x_cm: Sequence[float], y_cm: Sequence[float], alive: Sequence[bool]) -> int:
         """How many pattern labels have some live robot within the network tolerance."""
@@ -160,19 +152,39 @@ class Metrics:
     def trajectory_sha256(self) -> str:
         return self._digest.hexdigest()
 
-    def _formed_mean(self, total: float) -> float | None:
-        return total / self._formed_steps if self._formed_steps else None
-
     def summary(self) -> dict[str, object]:
-        """The run's figures; the means are None when the pattern never formed."""
+        """The run's figures; the means run from the formed step, or over the whole run if it never formed."""
+        sums = self._formed_sums if self.formed_step is not None else self._run_sums
         return {
             "min_soc": None if math.isinf(self.min_soc) else round(self.min_soc, 6),
             "depleted": self.depleted,
             "formed_step": self.formed_step,
-            "joined_fraction_mean": self._formed_mean(self._joined_sum),
-            "in_place_fraction_mean": self._formed_mean(self._in_place_sum),
-            "network_available_fraction": self._formed_mean(self._network_sum),
-            "covered_fraction_mean": self._formed_mean(self._covered_sum),
+            "metrics_from_step": self.formed_step if self.formed_step is not None else 0,
+            "joined_fraction_mean": sums.mean(sums.joined),
+            "in_place_fraction_mean": sums.mean(sums.in_place),
+            "network_available_fraction": sums.mean(sums.network),
+            "covered_fraction_mean": sums.mean(sums.covered),
             "exchanges": self.exchanges,
             "trajectory_sha256": self.trajectory_sha256,
         }
+
+
+class _Sums:
+    """Running sums of the per-step shares over a window of steps."""
+
+    __slots__ = ("covered", "in_place", "joined", "network", "steps")
+
+    def __init__(self) -> None:
+        self.steps = 0
+        self.joined = self.in_place = self.covered = 0.0
+        self.network = 0
+
+    def add(self, joined: float, in_place: float, network: int, covered: float) -> None:
+        self.steps += 1
+        self.joined += joined
+        self.in_place += in_place
+        self.network += network
+        self.covered += covered
+
+    def mean(self, total: float) -> float | None:
+        return total / self.steps if self.steps else None

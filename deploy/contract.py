@@ -1,0 +1,59 @@
+"""What the launcher, the world process and the agent processes agree on, in one small module without Zenoh.
+
+Theory of operation: the processes of a Zenoh run share a few conventions besides the key expressions (those live
+in :mod:`protocol.keys`): the payload the world puts on ``keys.control`` when a run is over, the one-line report
+an agent prints on stdout when it stops (read by the launcher and merged into the summary), the default
+wall-clock length of a real-time tick, and the loopback endpoint a launched run listens on. The launcher imports
+this module, never the process modules, so importing the launcher loads no Zenoh.
+
+Standard library only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from typing import Any
+
+PERIOD_S = 0.1
+"""One control tick of wall-clock time in real-time mode, unless the scenario's ``world.step_s`` says otherwise."""
+
+STOP_PAYLOAD = b"stop"
+"""What the world publishes on ``keys.control`` when a run is over."""
+
+REPORT_PREFIX = "swarmfw-agent-report "
+"""An agent's last stdout line starts with this, followed by its :class:`AgentReport` as JSON."""
+
+
+@dataclass
+class AgentReport:
+    """What one firmware process did: printed as its last line on stdout."""
+
+    robot_id: int
+    clock: str
+    ticks: int = 0
+    late_ticks: int = 0
+    decode_errors: int = 0
+    cpu_s: float = 0.0  # process CPU time from the first sensor envelope to the stop
+    firmware_s: float = 0.0  # wall time inside Firmware.tick
+    stop_reason: str = ""
+
+    def line(self) -> str:
+        return REPORT_PREFIX + json.dumps(dataclasses.asdict(self), sort_keys=True)
+
+
+def loopback_endpoint(port: int) -> str:
+    """``tcp/127.0.0.1:PORT``: where a launcher run's world listens and its agents connect."""
+    return f"tcp/127.0.0.1:{port}"
+
+
+def parse_report(line: str) -> AgentReport | None:
+    """The report in one line of an agent's stdout, or ``None`` if the line is not a report."""
+    if not line.startswith(REPORT_PREFIX):
+        return None
+    try:
+        fields: dict[str, Any] = json.loads(line[len(REPORT_PREFIX) :])
+        return AgentReport(**fields)
+    except (ValueError, TypeError):
+        return None

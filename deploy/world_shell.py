@@ -1,0 +1,346 @@
+"""The Zenoh side of the world process: the agents' keys, their liveliness, and the two kinds of agents it steps.
+
+Theory of operation: :class:`WorldShell` owns no physics. It declares the world's liveliness token, subscribes to
+every robot's actuator (and, in real time, radio tx) keys and to every robot's liveliness (with history), waits
+until the station and every robot have been alive once, then steps the experiment with the one step driver
+(:class:`deploy.stepper.StepDriver`) and one of two :class:`deploy.stepper.StepAgents`:
+
+- **lockstep** (:class:`LockstepAgents`, the world is the clock master): for step k it publishes each live agent
+  its sensor envelope and waits (:class:`deploy.barrier.LockstepBarrier`) until every live agent's actuator
+  envelope for step k has arrived or ``deadline_s`` has passed. A robot that missed the deadline is counted
+  (``lagging_ticks``) and idles for that step; a robot whose liveliness token goes away is dropped from the
+  barrier. The broadcasts of step k ride inside the actuator envelopes and reach their receivers in the sensor
+  envelopes of step k+1, exactly as in process, so the trajectory hash equals the in-process run's. Actuator
+  envelopes are decoded and counted in on the Zenoh threads that receive them
+  (:func:`deploy.zenoh_config.direct_callback`).
+- **real time** (:class:`RealtimeAgents`): a world step every ``period_s`` (:class:`deploy.pacing.Pacer`; a step
+  more than half a period late is counted in ``late_ticks``), applying each agent's latest actuator envelope; the
+  sensor envelope carries only the tick and the battery reading. The radio proxy routes each radio tx frame the
+  moment it arrives: the medium (``exp.deliver``) decides who hears it, stamped in the receiver's frame, and the
+  frame joins its receiver's batch (:class:`deploy.radio_batcher.RadioBatcher`), sent within ``radio_flush_s``
+  and at once after every world step. One lock keeps the proxy (Zenoh threads) and the step off the world at once.
+
+With telemetry on, a boundary hook publishes every agent's telemetry envelope after each step on
+``keys.telemetry``. Lost agents are logged on stderr as ``agent K lost at T=<time.monotonic()>``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import threading
+import time
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol
+
+import zenoh
+
+from base.errors import SwarmfwError
+from base.hal import RadioFrame, TickInputs, TickOutputs
+from deploy.barrier import LockstepBarrier
+from deploy.contract import PERIOD_S, STOP_PAYLOAD
+from deploy.pacing import Pacer
+from deploy.progress import Progress
+from deploy.radio_batcher import RadioBatcher
+from deploy.stepper import BoundaryHook, StepDriver
+from deploy.zenoh_config import StopFlag, direct_callback
+from protocol import keys
+from protocol.envelope import EnvelopeError, decode_actuator, encode_sensor
+
+DEFAULT_DEADLINE_S = 2.0
+DEFAULT_RADIO_FLUSH_S = 0.005
+"""Real time: a frame waits at most this long in the proxy before its receiver's batch is sent."""
+
+
+class ExperimentLike(Protocol):
+    """What the world process needs of :class:`deploy.experiment.Experiment`."""
+
+    def sense(self) -> dict[int, TickInputs]: ...
+
+    def advance(self, outputs: Mapping[int, TickOutputs]) -> None: ...
+
+    def deliver(self, sender: int, payload: bytes) -> list[tuple[int, RadioFrame]]: ...
+
+    def finish(self, extra: Mapping[str, Any], stepping_s: float) -> dict[str, Any]: ...
+
+
+@dataclasses.dataclass
+class WorldStats:
+    """The transport's own counters, added to the summary."""
+
+    transport: str = "zenoh"
+    clock: str = "lockstep"
+    steps_done: int = 0
+    lagging_ticks: int = 0
+    agents_lost: int = 0
+    late_ticks: int = 0
+    late_steps: list[int] = dataclasses.field(default_factory=list)  # real time: the first late steps
+    decode_errors: int = 0
+    radio_rx_sent: int = 0  # radio frames delivered to agents (real time)
+    radio_rx_batches: int = 0  # radio rx batch envelopes they travelled in
+    radio_rx_wait_max_ms: float = 0.0  # the longest a delivered frame stayed in the proxy before it was sent
+    start_wait_s: float = 0.0
+    loop_cpu_s: float = 0.0  # process CPU time of the step loop (all threads: barrier, proxy, physics)
+    phase_s: dict[str, float] = dataclasses.field(default_factory=dict)  # the step loop's wall time, by phase
+
+
+def log(message: str) -> None:
+    print(f"swarmfw world: {message}", file=sys.stderr, flush=True)
+
+
+class WorldShell:
+    """The Zenoh side of the world: keys, liveliness, and the step loop over the agents (module docstring)."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        run: str,
+        exp: ExperimentLike,
+        robot_ids: frozenset[int],
+        clock: str,
+        stop: StopFlag,
+        *,
+        deadline_s: float = DEFAULT_DEADLINE_S,
+        period_s: float = PERIOD_S,
+        radio_flush_s: float = DEFAULT_RADIO_FLUSH_S,
+        progress: bool = False,
+        telemetry: Callable[[int], list[bytes]] | None = None,
+    ) -> None:
+        self._session = session
+        self._run = run
+        self._exp = exp
+        self._robot_ids = robot_ids
+        self._clock = clock
+        self._stop = stop
+        self._deadline_s = deadline_s
+        self._period_s = period_s
+        self._progress = progress
+        self._telemetry = telemetry
+        self.stats = WorldStats(clock=clock)
+        self.lock = threading.Lock()  # guards the liveness sets, the barrier and, in real time, the experiment
+        self.live: set[int] = set()
+        self._ever_live: set[int] = set()
+        self._all_alive = threading.Event()
+        self._stopping = False  # the run is over: agents leaving now are not lost
+        self._key_ids: dict[str, int] = {}
+        self.barrier: LockstepBarrier | None = None  # lockstep: the step waiting for its actuator envelopes
+        self.latest: dict[int, tuple[int, TickOutputs]] = {}  # real time: the latest command of each agent
+        # lockstep waits for a slow link rather than lose a step; real time drops (a stale reading is useless)
+        congestion = zenoh.CongestionControl.BLOCK if clock == "lockstep" else zenoh.CongestionControl.DROP
+        self.sensor_pubs = {
+            rid: session.declare_publisher(keys.sensor(run, rid), congestion_control=congestion) for rid in robot_ids
+        }
+        self.radio: RadioBatcher | None = None
+        if clock == "realtime":
+            radio_pubs = {rid: session.declare_publisher(keys.radio_rx(run, rid)) for rid in robot_ids}
+            self.radio = RadioBatcher(radio_pubs, radio_flush_s)
+        self._telemetry_pub = None
+        if telemetry is not None:
+            self._telemetry_pub = session.declare_publisher(keys.telemetry(run), congestion_control=congestion)
+        self._declared: list[Any] = []
+
+    def declare(self) -> None:
+        """Token first (agents watch it), then the subscriptions."""
+        liveliness = self._session.liveliness()
+        self._declared.append(liveliness.declare_token(keys.world_alive(self._run)))
+        on_actuator = self._on_actuator_lockstep if self._clock == "lockstep" else self._on_actuator_realtime
+        session = self._session
+        self._declared.append(session.declare_subscriber(keys.all_actuators(self._run), direct_callback(on_actuator)))
+        if self._clock == "realtime":
+            radio_tx = keys.all_radio_tx(self._run)
+            self._declared.append(session.declare_subscriber(radio_tx, direct_callback(self._on_radio_tx)))
+        self._declared.append(liveliness.declare_subscriber(keys.all_alive(self._run), self._on_alive, history=True))
+
+    # --- liveliness ----------------------------------------------------------------------------------------------
+
+    def _robot_id(self, key: str) -> int | None:
+        rid = self._key_ids.get(key)
+        if rid is None:
+            try:
+                rid = keys.robot_id_from_key(key)
+            except ValueError:
+                return None
+            self._key_ids[key] = rid
+        return rid if rid in self._robot_ids else None
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        rid = self._robot_id(str(sample.key_expr))
+        if rid is None:
+            return
+        now = time.monotonic()
+        with self.lock:
+            if sample.kind == zenoh.SampleKind.DELETE:
+                if rid not in self.live:
+                    return
+                self.live.discard(rid)
+                self.stats.agents_lost += 1
+                if self.barrier is not None:
+                    self.barrier.drop(rid)
+                if not (self._stopping or self._stop.is_set()):  # agents leaving at the end are not news
+                    log(f"agent {rid} lost at T={now:.6f}")
+            else:
+                self.live.add(rid)
+                self._ever_live.add(rid)
+                if self._ever_live >= self._robot_ids:
+                    self._all_alive.set()
+
+    def wait_for_agents(self, timeout_s: float) -> None:
+        """Block until the station and every robot have been alive once (or raise after ``timeout_s``)."""
+        start = time.monotonic()
+        while not self._all_alive.wait(0.05):
+            if self._stop.is_set():
+                return
+            if time.monotonic() - start > timeout_s:
+                with self.lock:
+                    missing = sorted(self._robot_ids - self._ever_live)
+                shown = ", ".join(map(str, missing[:10])) + (" ..." if len(missing) > 10 else "")
+                raise SwarmfwError(f"agents {shown} did not come alive within {timeout_s:g} s")
+        self.stats.start_wait_s = time.monotonic() - start
+        if self._progress:
+            log(f"{len(self._robot_ids)} agents alive after {self.stats.start_wait_s:.1f} s")
+
+    # --- the actuator and radio keys -----------------------------------------------------------------------------
+
+    def _decoded_actuator(self, sample: zenoh.Sample) -> tuple[int, int, TickOutputs] | None:
+        rid = self._robot_id(str(sample.key_expr))
+        if rid is None:
+            return None
+        try:
+            step, outputs = decode_actuator(sample.payload.to_bytes())
+        except EnvelopeError:
+            with self.lock:
+                self.stats.decode_errors += 1
+            return None
+        return rid, step, outputs
+
+    def _on_actuator_lockstep(self, sample: zenoh.Sample) -> None:
+        decoded = self._decoded_actuator(sample)
+        if decoded is not None:
+            with self.lock:
+                if self.barrier is not None:
+                    self.barrier.answer(*decoded)
+
+    def _on_actuator_realtime(self, sample: zenoh.Sample) -> None:
+        decoded = self._decoded_actuator(sample)
+        if decoded is not None:
+            rid, tick, outputs = decoded
+            with self.lock:
+                previous = self.latest.get(rid)
+                if previous is None or tick > previous[0]:
+                    self.latest[rid] = (tick, outputs)
+
+    def _on_radio_tx(self, sample: zenoh.Sample) -> None:
+        sender = self._robot_id(str(sample.key_expr))
+        if sender is None or self.radio is None:
+            return
+        payload = sample.payload.to_bytes()
+        with self.lock:
+            if sender not in self.live:
+                return
+            live = self.live
+            deliveries = [(rid, frame) for rid, frame in self._exp.deliver(sender, payload) if rid in live]
+        self.radio.add(deliveries)
+
+    # --- stepping -------------------------------------------------------------------------------------------------
+
+    def run(self, steps: int, hooks: list[BoundaryHook] | None = None) -> StepDriver:
+        """Step the experiment ``steps`` times (or until stopped) with this shell's clock; return the driver."""
+        hooks = list(hooks or [])
+        if self._telemetry is not None:
+            hooks.append(self._telemetry_hook)
+        bar = Progress(steps, sys.stderr, enabled=self._progress, style="lines", prefix="swarmfw world: ")
+        if self._clock == "lockstep":
+            driver = StepDriver(
+                self._exp, LockstepAgents(self), hooks=hooks, stop=self._stop.is_set, progress=bar.update
+            )
+            driver.run(steps)
+        else:
+            radio = self.radio
+            assert radio is not None
+            pacer = Pacer(self._period_s, wait=self._stop.wait)
+            driver = StepDriver(
+                self._exp,
+                RealtimeAgents(self),
+                pacer=pacer,
+                hooks=hooks,
+                lock=self.lock,
+                stop=self._stop.is_set,
+                progress=bar.update,
+            )
+            radio.start()
+            try:
+                driver.run(steps)
+            finally:
+                radio.close()
+                self.stats.radio_rx_sent = radio.frames_sent
+                self.stats.radio_rx_batches = radio.batches_sent
+                self.stats.radio_rx_wait_max_ms = round(radio.max_wait_s * 1000.0, 2)
+                self.stats.late_ticks = pacer.late_ticks
+                self.stats.late_steps = list(pacer.late_list)
+        self.stats.steps_done = driver.steps_done
+        self.stats.phase_s = {name: round(seconds, 3) for name, seconds in driver.phase_s.items()}
+        return driver
+
+    def _telemetry_hook(self, step: int) -> None:
+        """At the boundary before ``step``: the telemetry of the step just done."""
+        if step > 0 and self._telemetry is not None and self._telemetry_pub is not None:
+            for envelope in self._telemetry(step - 1):
+                self._telemetry_pub.put(envelope)
+
+    # --- end -----------------------------------------------------------------------------------------------------
+
+    def announce_stop(self) -> None:
+        self._stopping = True
+        self._session.put(keys.control(self._run), STOP_PAYLOAD)
+
+
+class LockstepAgents:
+    """Agent processes behind a barrier: publish each live agent its sensor envelope, wait for its answer."""
+
+    def __init__(self, shell: WorldShell) -> None:
+        self._shell = shell
+
+    def answer(self, step: int, inputs: Mapping[int, TickInputs]) -> dict[int, TickOutputs]:
+        shell = self._shell
+        with shell.lock:
+            live = shell.live
+            barrier = shell.barrier = LockstepBarrier(step, [rid for rid in inputs if rid in live])
+        publishers = shell.sensor_pubs
+        for rid in barrier.waiting:
+            publishers[rid].put(encode_sensor(step, inputs[rid]))
+        barrier.wait(shell._deadline_s)
+        with shell.lock:
+            shell.barrier = None
+            shell.stats.lagging_ticks += len(barrier.pending)
+        return barrier.outputs
+
+    def after(self, step: int, inputs: Mapping[int, TickInputs]) -> None:
+        return None
+
+
+class RealtimeAgents:
+    """Free-running agent processes: apply each one's latest command; then hand out readings and radio frames."""
+
+    def __init__(self, shell: WorldShell) -> None:
+        self._shell = shell
+
+    def answer(self, step: int, inputs: Mapping[int, TickInputs]) -> dict[int, TickOutputs]:
+        """Runs under the shell's lock (the driver holds it around sense, answer and advance)."""
+        shell = self._shell
+        latest, live = shell.latest, shell.live
+        return {
+            rid: dataclasses.replace(latest[rid][1], broadcasts=()) for rid in inputs if rid in live and rid in latest
+        }
+
+    def after(self, step: int, inputs: Mapping[int, TickInputs]) -> None:
+        shell = self._shell
+        radio = shell.radio
+        assert radio is not None
+        publishers = shell.sensor_pubs
+        for rid, reading in inputs.items():
+            publisher = publishers.get(rid)
+            if publisher is not None:
+                publisher.put(encode_sensor(step, TickInputs(reading.tick, (), reading.battery_soc)))
+        # frames the medium held back (fault model), released this step; then every batch goes out
+        radio.add([(rid, frame) for rid, reading in inputs.items() for frame in reading.frames])
+        radio.flush_now()

@@ -5,7 +5,8 @@ paper's Fig. 4 as tree tables, and fig2, the point cloud of Fig. 2 turned into a
 path to a CSV file holding a tree table or a point cloud. The built-in files ship as package data in
 ``deploy/patterns/``.
 
-Imports only the standard library and ``agent``; never worldsim, protocol transports or zenoh.
+Imports only the standard library, ``agent`` and ``deploy.pattern_files``; never worldsim, protocol transports or
+zenoh.
 """
 
 from __future__ import annotations
@@ -13,8 +14,9 @@ from __future__ import annotations
 import os
 from importlib import resources
 
-from agent.tree import Tree, load_tree_file, parse_pattern_csv
+from agent.tree import Tree
 from base.errors import SwarmfwError
+from deploy.pattern_files import load_tree_file, parse_pattern_csv
 
 _BUILTIN_FILES = {
     "a": "a.tree.csv",

@@ -1,14 +1,14 @@
 """``swarmfw tree FILE_OR_NAME [--json]``: build and print the tree model of a pattern (Algorithm 1, Table I).
 
 A bad pattern raises :class:`base.errors.SwarmfwError`, which the ``swarmfw`` dispatcher prints as one line
-on stderr with exit status 2. Imports only the standard library, ``agent`` and ``deploy.patterns``.
+on stderr with exit status 2. Imports only the standard library, ``deploy.pattern_files`` and ``deploy.patterns``.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from agent.tree import format_table, tree_to_json
+from deploy.pattern_files import format_table, tree_to_json
 from deploy.patterns import BUILTIN_PATTERNS, resolve_pattern
 
 

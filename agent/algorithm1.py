@@ -1,0 +1,104 @@
+"""Algorithm 1 of the paper: the tree model of a point cloud G.
+
+Theory of operation: :func:`build_tree` takes the points of G, the first being the charging station v0, and
+returns a :class:`agent.tree.Tree`. Points are taken in order of distance to v0; each hangs on the nearest
+labelled point it can see, i.e. with no point of G on the segment between them. The station only ever takes
+label 1 as a successor (Section II-B), so later labels see label 1 (which sits on the station) instead. Two
+numerical rules make the result reproducible:
+
+- a point lies on a segment if it is within :data:`POINT_TOLERANCE_CM` of the segment's line and its
+  projection falls inside the segment, more than :data:`POINT_TOLERANCE_CM` from either end; two points closer
+  than :data:`POINT_TOLERANCE_CM` are duplicates (:func:`find_duplicate`);
+- when several visible predecessors are equally near (within :data:`TIE_TOLERANCE_CM`), the lowest label wins.
+
+This module owns the construction and its tolerances; a bad cloud raises :class:`agent.tree.TreeError`. It
+is a pure function of the points: standard library and ``agent.tree`` only; it must never read files, parse
+CSV or import ``deploy`` or anything outside the standard library.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+from agent.tree import STATION, Point, Tree, TreeError, Vertex
+
+POINT_TOLERANCE_CM = 1e-6
+"""Closer than this to a segment's line counts as on it; closer than this to another point is a duplicate."""
+
+TIE_TOLERANCE_CM = 1e-9
+"""Candidate predecessors whose distances differ by no more than this are tied; the lowest label wins."""
+
+
+def build_tree(points: Sequence[Point]) -> Tree:
+    """Algorithm 1: the tree model of a point cloud whose first point is the charging station v0."""
+    cloud = [(float(x), float(y)) for x, y in points]
+    if not cloud:
+        raise TreeError("a point cloud needs at least one point: the charging station v0")
+    for index, (x, y) in enumerate(cloud):
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise TreeError(f"point {index} ({x}, {y}) is not finite")
+    duplicate = find_duplicate(cloud)
+    if duplicate is not None:
+        first, second = duplicate
+        raise TreeError(f"points {first} and {second} coincide at ({cloud[second][0]:g}, {cloud[second][1]:g})")
+    station = cloud[0]
+    # Line 3: the copy of v0 (distance 0) comes first; the sort is stable, so ties keep the input order.
+    unlabelled = sorted([station, *cloud[1:]], key=lambda point: math.dist(point, station))
+    labelled = [station]
+    vertices = [STATION]
+    for candidate in unlabelled:
+        label = len(labelled)
+        pred = _nearest_visible(candidate, labelled, cloud, station_allowed=label == 1)
+        if pred is None:  # impossible by Theorem 2; kept so a numerical surprise is an error, not a bad tree
+            raise TreeError(f"point ({candidate[0]:g}, {candidate[1]:g}) sees no labelled point")
+        vertices.append(_record(label, pred, labelled[pred], candidate))
+        labelled.append(candidate)
+    return Tree(vertices)
+
+
+def find_duplicate(cloud: Sequence[Point]) -> tuple[int, int] | None:
+    """Indices (i, j), i < j, of the first pair of points closer than POINT_TOLERANCE_CM, or None."""
+    for second in range(len(cloud)):
+        for first in range(second):
+            if math.dist(cloud[first], cloud[second]) <= POINT_TOLERANCE_CM:
+                return first, second
+    return None
+
+
+def _nearest_visible(
+    candidate: Point, labelled: Sequence[Point], cloud: Sequence[Point], station_allowed: bool
+) -> int | None:
+    """Lines 7-8: the label of the nearest labelled point that sees ``candidate``; ties go to the lowest."""
+    best: int | None = None
+    best_dist_cm = math.inf
+    for label in range(0 if station_allowed else 1, len(labelled)):
+        dist_cm = math.dist(labelled[label], candidate)
+        if dist_cm < best_dist_cm - TIE_TOLERANCE_CM and _visible(labelled[label], candidate, cloud):
+            best, best_dist_cm = label, dist_cm
+    return best
+
+
+def _visible(a: Point, b: Point, cloud: Iterable[Point]) -> bool:
+    """No point of the cloud lies on the segment ab (its ends excluded)."""
+    return not any(_on_segment(point, a, b) for point in cloud)
+
+
+def _on_segment(point: Point, a: Point, b: Point) -> bool:
+    length_cm = math.dist(a, b)
+    if length_cm <= POINT_TOLERANCE_CM:
+        return False
+    ux, uy = (b[0] - a[0]) / length_cm, (b[1] - a[1]) / length_cm
+    px, py = point[0] - a[0], point[1] - a[1]
+    along_cm = px * ux + py * uy
+    across_cm = abs(px * uy - py * ux)
+    return across_cm <= POINT_TOLERANCE_CM and POINT_TOLERANCE_CM < along_cm < length_cm - POINT_TOLERANCE_CM
+
+
+def _record(label: int, pred: int, pred_point: Point, point: Point) -> Vertex:
+    """Lines 13-20: the table row of ``point`` seen from its predecessor."""
+    dx, dy = point[0] - pred_point[0], point[1] - pred_point[1]
+    bearing_deg = math.degrees(math.atan2(dy, dx)) % 360.0
+    if bearing_deg >= 360.0:  # a tiny negative angle rounds up to 360
+        bearing_deg = 0.0
+    return Vertex(label, pred, math.hypot(dx, dy), bearing_deg)

@@ -16,7 +16,7 @@ from deploy import run
 from deploy.experiment import SUMMARY_KEYS, Experiment
 from deploy.outputs import TRACE_HEADER
 from deploy.scenario import Scenario, default_scenario
-from tests.worldsim.stand_ins import Circler
+from tests.helpers.stand_ins import Circler
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

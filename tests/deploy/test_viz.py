@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import math
 import socket
 import subprocess
 import sys
 import time
-import warnings
-from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
@@ -23,51 +20,14 @@ from deploy import cli, run
 from deploy.experiment import Experiment
 from deploy.scenario import Scenario, default_scenario, scenario_tree
 from deploy.viz import DEPLETED_CLASS, HEADING_LENGTH, Viz, VizSpec, parse_spec
-from tests.worldsim.stand_ins import Circler
-
-Columns = dict[str, list[Any]]
-
-
-def read_rrd(path: Path) -> tuple[dict[str, Columns], dict[str, Columns]]:
-    """(static, temporal): entity path -> column name -> values, every chunk of the file's recording in turn."""
-    from rerun.chunk import RrdReader
-
-    static: dict[str, Columns] = defaultdict(lambda: defaultdict(list))
-    temporal: dict[str, Columns] = defaultdict(lambda: defaultdict(list))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # a receiver's file has no footer: read by a whole-file scan
-        for chunk in RrdReader(path).stream():
-            batch = chunk.to_record_batch()
-            into = static if chunk.is_static else temporal
-            for name in batch.schema.names:
-                if not name.startswith("rerun.controls"):
-                    into[chunk.entity_path][name].extend(batch.column(name).to_pylist())
-    return static, temporal
+from tests.helpers.recordings import read_rrd, read_trace
+from tests.helpers.stand_ins import Circler
 
 
 def mono(column: list[Any]) -> list[Any]:
     """The values of a one-instance component, row by row (every cell is a batch of one)."""
     assert all(len(cell) == 1 for cell in column)
     return [cell[0] for cell in column]
-
-
-def read_trace(path: Path) -> dict[int, list[tuple[int, float, float, float, int, int, float]]]:
-    """robot -> its rows (step, x_cm, y_cm, heading_rad, state, label, soc) in step order."""
-    rows: dict[int, list[tuple[int, float, float, float, int, int, float]]] = defaultdict(list)
-    with path.open() as file:
-        for row in csv.DictReader(file):
-            rows[int(row["robot"])].append(
-                (
-                    int(row["step"]),
-                    float(row["x_cm"]),
-                    float(row["y_cm"]),
-                    float(row["heading_rad"]),
-                    int(row["state"]),
-                    int(row["label"]),
-                    float(row["soc"]),
-                )
-            )
-    return rows
 
 
 def small(steps: int, robots: int = 3) -> Scenario:

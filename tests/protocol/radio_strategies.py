@@ -5,7 +5,7 @@ from __future__ import annotations
 from hypothesis import strategies as st
 
 from protocol import radio
-from tests.protocol.test_radio_golden import framed
+from tests.protocol.golden import framed
 
 WIRE_SIZES = {0x01: 6, 0x02: 4, 0x03: 6, 0x04: 6, 0x05: 10, 0x06: 5, 0x07: 6, 0x08: 6, 0x09: 4}
 """Frame length by type byte, CRC trailer included, from protocol/SPEC.md."""

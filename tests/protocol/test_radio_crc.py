@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 
 from protocol import radio
 from protocol.radio import RemoteProtocolError
+from tests.protocol.golden import GOLDEN, reference_crc8
 from tests.protocol.radio_strategies import WIRE_SIZES, messages, valid_frames
-from tests.protocol.test_radio_golden import GOLDEN, reference_crc8
 
 GOLDEN_WIRES = sorted({wire for _, wire, _ in GOLDEN})
 ONE_FRAME_PER_TYPE = sorted({wire[0]: wire for wire in GOLDEN_WIRES}.values())

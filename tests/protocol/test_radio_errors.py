@@ -24,8 +24,8 @@ from protocol.radio import (
     ProtocolError,
     RemoteProtocolError,
 )
+from tests.protocol.golden import GOLDEN, framed, reference_crc8
 from tests.protocol.radio_strategies import WIRE_SIZES
-from tests.protocol.test_radio_golden import GOLDEN, framed, reference_crc8
 
 NAN = math.nan
 INF = math.inf

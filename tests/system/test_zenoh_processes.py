@@ -27,7 +27,7 @@ from deploy.scenario import apply_overrides, default_scenario
 from deploy.zenoh_config import close_session, open_session, session_config
 from protocol import keys
 from protocol.envelope import TelemetryRecord, decode_telemetry
-from tests.system.conftest import children_of, wait_gone
+from tests.helpers.processes import children_of, wait_gone
 
 pytestmark = pytest.mark.system
 

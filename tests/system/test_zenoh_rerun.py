@@ -8,7 +8,7 @@ import pytest
 
 from agent.fsm import NO_LABEL, STATE_NAMES, State
 from deploy import run
-from tests.deploy.test_viz import read_rrd, read_trace
+from tests.helpers.recordings import read_rrd, read_trace
 
 pytestmark = pytest.mark.system
 

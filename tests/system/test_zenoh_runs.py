@@ -12,7 +12,7 @@ import pytest
 from deploy.launcher import run_zenoh
 from deploy.run import run_inproc
 from deploy.scenario import apply_overrides, default_scenario
-from tests.system.conftest import pid_running
+from tests.helpers.processes import pid_running
 
 pytestmark = pytest.mark.system
 

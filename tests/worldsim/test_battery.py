@@ -12,11 +12,10 @@ from hypothesis import strategies as st
 from agent.fsm import State
 from base.errors import SwarmfwError
 from base.hal import Telemetry, TickOutputs
+from tests.helpers.stand_ins import LineTree, Scripted
 from worldsim.battery import CHARGE_KNOTS, DISCHARGE_KNOTS, EMPTY_DEPTH, Battery, gauge_soc, interpolate
 from worldsim.params import WorldParams
 from worldsim.world import World
-
-from .stand_ins import LineTree, Scripted
 
 CAPACITY_AS = 200.0 * 3.6  # 200 mAh
 JOINED = Telemetry(int(State.JOINED), 2)

@@ -11,11 +11,10 @@ from hypothesis import strategies as st
 
 from base.hal import RadioFrame
 from protocol.radio import MTU_BYTES
+from tests.helpers.stand_ins import LineTree, Scripted
 from worldsim.params import RadioParams, WorldParams
 from worldsim.radio import Poses, RadioMedium, make_frame, wrap_pi
 from worldsim.world import World
-
-from .stand_ins import LineTree, Scripted
 
 PI = math.pi
 

@@ -10,11 +10,10 @@ import pytest
 from agent.fsm import NO_LABEL, State
 from base.errors import SwarmfwError
 from base.hal import Telemetry, TickOutputs
+from tests.helpers.stand_ins import Circler, LineTree, Scripted
 from worldsim.metrics import Metrics, pattern_labels
 from worldsim.params import RadioParams, WorldParams
 from worldsim.world import World
-
-from .stand_ins import Circler, LineTree, Scripted
 
 JOINED, GO_UP, FREE = int(State.JOINED), int(State.GO_UP), int(State.FREE)
 

@@ -1,4 +1,4 @@
-"""Stand-ins for the world's tests: a hand-made tree and controllers that need no firmware."""
+"""Stand-ins for the world's and the runners' tests: a hand-made tree and controllers that need no firmware."""
 
 from __future__ import annotations
 

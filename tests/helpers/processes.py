@@ -1,0 +1,61 @@
+"""OS processes by pid, for the system tests: liveness and children read from /proc, waiting, killing.
+
+Theory of operation: every process a test starts is tracked by its pid and stopped by that pid alone, never by a
+name. Linux /proc only. Shared by tests/system's conftest (its ``reaper`` fixture) and tests; never imports a test
+module, zenoh or the code under test.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import time
+from collections.abc import Iterable
+from pathlib import Path
+
+
+def pid_running(pid: int) -> bool:
+    """True while ``pid`` is a process that has not exited (a zombie counts as exited)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def children_of(pid: int) -> list[int]:
+    """The pids whose parent is ``pid`` (read from /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+            found.append(int(entry.name))
+    return found
+
+
+def wait_gone(pids: Iterable[int], timeout_s: float) -> list[int]:
+    """Wait up to ``timeout_s`` for every pid to exit; return those still running."""
+    deadline = time.monotonic() + timeout_s
+    left = [pid for pid in pids if pid_running(pid)]
+    while left and time.monotonic() < deadline:
+        time.sleep(0.05)
+        left = [pid for pid in left if pid_running(pid)]
+    return left
+
+
+def kill_all(pids: Iterable[int]) -> None:
+    for pid in pids:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.kill(pid, signal.SIGKILL)

@@ -1,0 +1,53 @@
+"""Recordings read back for the tests: a Rerun .rrd file as columns, and a run's trace.csv as rows per robot.
+
+Theory of operation: :func:`read_rrd` reads every chunk of a recording (saved by ``--rerun save:`` or written by a
+receiver) into entity path -> column -> values, static and temporal apart; :func:`read_trace` reads the trace the
+runner writes. Shared by tests/deploy and tests/system; imports rerun only inside :func:`read_rrd`, and never a
+test module.
+"""
+
+from __future__ import annotations
+
+import csv
+import warnings
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+Columns = dict[str, list[Any]]
+
+
+def read_rrd(path: Path) -> tuple[dict[str, Columns], dict[str, Columns]]:
+    """(static, temporal): entity path -> column name -> values, every chunk of the file's recording in turn."""
+    from rerun.chunk import RrdReader
+
+    static: dict[str, Columns] = defaultdict(lambda: defaultdict(list))
+    temporal: dict[str, Columns] = defaultdict(lambda: defaultdict(list))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a receiver's file has no footer: read by a whole-file scan
+        for chunk in RrdReader(path).stream():
+            batch = chunk.to_record_batch()
+            into = static if chunk.is_static else temporal
+            for name in batch.schema.names:
+                if not name.startswith("rerun.controls"):
+                    into[chunk.entity_path][name].extend(batch.column(name).to_pylist())
+    return static, temporal
+
+
+def read_trace(path: Path) -> dict[int, list[tuple[int, float, float, float, int, int, float]]]:
+    """robot -> its rows (step, x_cm, y_cm, heading_rad, state, label, soc) in step order."""
+    rows: dict[int, list[tuple[int, float, float, float, int, int, float]]] = defaultdict(list)
+    with path.open() as file:
+        for row in csv.DictReader(file):
+            rows[int(row["robot"])].append(
+                (
+                    int(row["step"]),
+                    float(row["x_cm"]),
+                    float(row["y_cm"]),
+                    float(row["heading_rad"]),
+                    int(row["state"]),
+                    int(row["label"]),
+                    float(row["soc"]),
+                )
+            )
+    return rows

@@ -8,7 +8,7 @@ from agent.fsm import State
 from base.hal import Telemetry
 from deploy.metrics import Metrics, pattern_labels
 from deploy.stepper import InProcessAgents, StepDriver
-from tests.worldsim.stand_ins import LineTree, Scripted
+from tests.helpers.stand_ins import LineTree, Scripted
 from worldsim.params import WorldParams
 from worldsim.world import World
 

@@ -13,10 +13,9 @@ from base.errors import SwarmfwError
 from base.hal import Telemetry, TickInputs, TickOutputs
 from deploy.metrics import Metrics
 from deploy.stepper import InProcessAgents, StepDriver
+from tests.helpers.stand_ins import Circler, LineTree
 from worldsim.params import RadioParams, WorldParams
 from worldsim.world import World
-
-from .stand_ins import Circler, LineTree
 
 JOINED, GO_UP, FREE = int(State.JOINED), int(State.GO_UP), int(State.FREE)
 

@@ -7,7 +7,7 @@ OUT    ?= out/run-c9
 
 export RERUN_ANALYTICS := 0
 
-.PHONY: install run test lint typecheck pytest bench clean
+.PHONY: install run test test-fast lint typecheck pytest bench clean
 
 install: $(STAMP)
 
@@ -31,6 +31,10 @@ pytest: install
 	$(BIN)/pytest
 
 test: lint typecheck pytest
+
+# the edit loop: lint, types and every test that starts no process and runs no long scenario
+test-fast: lint typecheck
+	$(BIN)/pytest -m "not slow and not system"
 
 bench: install
 	$(BIN)/swarmfw bench --out out/bench

@@ -17,6 +17,7 @@ from deploy.scenario import load_scenario
 SCENARIOS = Path(__file__).resolve().parents[2] / "deploy" / "scenarios"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["c9", "a6", "b7", "d9"])
 def test_paper_pattern_is_stable_for_8000_steps(name: str) -> None:
     scenario = load_scenario(SCENARIOS / f"{name}.toml")

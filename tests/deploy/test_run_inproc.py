@@ -158,6 +158,7 @@ def test_an_output_directory_that_is_a_file_is_a_user_error(tmp_path: Path) -> N
         run.main(["--steps", "2", "--out", str(blocker), "--no-progress"])
 
 
+@pytest.mark.slow
 def test_the_paper_pattern_c_forms_with_the_real_firmware() -> None:
     scenario = dataclasses.replace(default_scenario("c"), steps=2500)
     summary = run.run_inproc(scenario, None, progress=False)

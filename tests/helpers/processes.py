@@ -11,7 +11,7 @@ import contextlib
 import os
 import signal
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 
@@ -59,3 +59,15 @@ def kill_all(pids: Iterable[int]) -> None:
     for pid in pids:
         with contextlib.suppress(ProcessLookupError, PermissionError):
             os.kill(pid, signal.SIGKILL)
+
+
+def wait_until(predicate: Callable[[], object], timeout_s: float, poll_s: float = 0.05) -> bool:
+    """Poll ``predicate`` until it is truthy (True) or ``timeout_s`` has passed (False): wait on an event, with a
+    generous timeout, instead of sleeping a fixed time."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        if predicate():
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(poll_s)

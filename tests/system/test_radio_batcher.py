@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import threading
-import time
 from collections.abc import Iterator
 
 import pytest
@@ -11,6 +10,7 @@ import pytest
 from base.hal import RadioFrame
 from deploy.radio_batcher import RadioBatcher
 from protocol.envelope import decode_radio_rx_batch
+from tests.helpers.processes import wait_until
 
 
 class Recorder:
@@ -46,9 +46,7 @@ def batcher(recorders: dict[int, Recorder]) -> Iterator[RadioBatcher]:
 
 
 def wait_all(recorders: dict[int, Recorder], rids: tuple[int, ...], count: int) -> None:
-    deadline = time.monotonic() + 10.0
-    while any(len(recorders[rid].sent) < count for rid in rids) and time.monotonic() < deadline:
-        time.sleep(0.01)
+    wait_until(lambda: all(len(recorders[rid].sent) >= count for rid in rids), 10.0, poll_s=0.01)
 
 
 def test_a_flush_sends_one_envelope_per_receiver_in_delivery_order(

@@ -32,6 +32,7 @@ def test_lockstep_over_zenoh_reproduces_the_inproc_run_exactly(tmp_path: Path, r
         assert (tmp_path / "zenoh" / name).is_file()
 
 
+@pytest.mark.slow
 def test_realtime_run_forms_the_pattern(tmp_path: Path, tiny_pattern: Path, reaper: list[int]) -> None:
     scenario = apply_overrides(
         default_scenario("c"), pattern=str(tiny_pattern), robots=3, steps=320, seed=1, transport="zenoh"

@@ -47,9 +47,13 @@ def _check_probability(owner: object, names: tuple[str, ...]) -> None:
 class RadioParams:
     """The range-and-bearing radio medium: reach, frame size, measurement noise and injected faults.
 
-    Faults are all off by default and all drawn from the medium's seeded rng. ``partitions`` lists groups of
-    robot ids: a frame crosses no group boundary, and every id listed in no group belongs to one more, implicit
-    group (so ``[[1, 2, 3]]`` cuts robots 1-3 off from the station and the other robots).
+    Faults are all off by default and all drawn from the medium's seeded rng; they hold for the whole run (a
+    step driver may change them between steps through :meth:`worldsim.radio.RadioMedium.set_faults`, which
+    takes a :class:`worldsim.radio.RadioFaults`). ``partitions`` lists groups of robot ids: a frame crosses no
+    group boundary, and every id listed in no group belongs to one more, implicit group (so ``[[1, 2, 3]]`` cuts
+    robots 1-3 off from the station and the other robots). Burst loss is a Gilbert-Elliott chain per directed
+    link: ``burst_probability`` is the long-run share of the link's frames lost in bursts, ``burst_length`` the
+    mean number of frames a burst lasts (so the share can be at most L / (L + 1)).
     """
 
     range_cm: float = 300.0  # foot-bot range-and-bearing default
@@ -59,26 +63,41 @@ class RadioParams:
     loss_probability: float = 0.0  # per receiver: the frame is lost
     duplicate_probability: float = 0.0  # per receiver: the frame is handed over twice
     corrupt_probability: float = 0.0  # per receiver: one payload byte is flipped
-    delay_probability: float = 0.0  # per receiver: the frame arrives delay_ticks steps late
-    delay_ticks: int = 1
+    delay_probability: float = 0.0  # per receiver: the frame arrives delay_ticks (+ jitter) steps late
+    delay_ticks: int = 1  # >= 0 (0 and no jitter: on time)
+    delay_jitter_ticks: int = 0  # a delayed frame arrives 0..delay_jitter_ticks more steps late (uniform)
+    burst_probability: float = 0.0  # per link: the stationary share of frames lost in bursts
+    burst_length: float = 10.0  # per link: the mean burst, in frames (>= 1)
     partitions: tuple[tuple[int, ...], ...] = ()
 
     def __post_init__(self) -> None:
         _check_positive(self, ("range_cm",))
         _check_non_negative(self, ("range_noise_cm", "bearing_noise_rad"))
-        _check_probability(
-            self, ("loss_probability", "duplicate_probability", "corrupt_probability", "delay_probability")
-        )
+        RadioParams.check_faults(self)
         if self.mtu_bytes < 1:
             raise _fail("RadioParams", "mtu_bytes", self.mtu_bytes, "an integer >= 1")
-        if self.delay_ticks < 1:
-            raise _fail("RadioParams", "delay_ticks", self.delay_ticks, "an integer >= 1")
         seen: set[int] = set()
         for group in self.partitions:
             for robot_id in group:
                 if robot_id < 0 or robot_id in seen:
                     raise _fail("RadioParams", "partitions", self.partitions, "groups of distinct ids >= 0")
                 seen.add(robot_id)
+
+    @staticmethod
+    def check_faults(owner: object) -> None:
+        """Check the fault fields (probabilities, delay, burst) of ``owner``: this class or a RadioFaults."""
+        probabilities = ("loss_probability", "duplicate_probability", "corrupt_probability", "delay_probability")
+        _check_probability(owner, (*probabilities, "burst_probability"))
+        name = type(owner).__name__
+        for ticks in ("delay_ticks", "delay_jitter_ticks"):
+            value = getattr(owner, ticks)
+            if not (isinstance(value, int) and value >= 0):
+                raise _fail(name, ticks, value, "an integer >= 0")
+        share, length = (float(getattr(owner, field)) for field in ("burst_probability", "burst_length"))
+        if not (math.isfinite(length) and length >= 1.0):
+            raise _fail(name, "burst_length", length, "a finite number >= 1 (frames)")
+        if share > length / (length + 1.0):
+            raise _fail(name, "burst_probability", share, f"<= L / (L + 1) = {length / (length + 1.0):.6g}")
 
     @property
     def faulty(self) -> bool:
@@ -90,6 +109,7 @@ class RadioParams:
             or self.duplicate_probability
             or self.corrupt_probability
             or self.delay_probability
+            or self.burst_probability
             or self.partitions
         )
 

@@ -13,13 +13,30 @@ of a step costs only the frame objects. Plain ``math``, computed lazily per send
 for ten agents a numpy all-pairs matrix costs about the same (measured: 21 us against 26 us for all 90 ordered
 pairs, about 0.3 us a pair), and the per-sender lists would still have to be built in Python.
 
-Faults, all drawn from the medium's own seeded ``random.Random`` and all off by default, act per receiver:
-partition (the frame crosses no group boundary), loss, corruption (one byte flipped), Gaussian range/bearing
-noise, duplication (handed over twice) and delay (held back ``delay_ticks`` calls of :meth:`RadioMedium.release`).
+Faults act per receiver, in this order, on each frame as it is sent; all are off by default, and all draw from
+the medium's one seeded ``random.Random`` only while switched on (so a run without them consumes the stream
+exactly as a medium that has never heard of them):
+
+1. partition: the frame is dropped when it crosses a cut (exactly one of sender and receiver is in some cut);
+2. burst loss: a Gilbert-Elliott chain per directed link (sender, receiver), a link's fade. It starts good and
+   steps once per frame offered on that link; a frame is lost while the link is bad. Good -> bad with
+   probability ``P / (L (1 - P))``, bad -> good with ``1 / L``: the stationary share of frames lost is
+   ``P = burst_probability`` and a burst lasts ``L = burst_length`` frames on average (so ``P <= L / (L + 1)``);
+3. loss (independent, ``loss_probability``);
+4. corruption: one byte flipped; then Gaussian range/bearing noise;
+5. duplication: handed over twice;
+6. delay: with ``delay_probability`` held back ``delay_ticks`` plus a uniform 0..``delay_jitter_ticks`` calls of
+   :meth:`RadioMedium.release` (jitter can reorder frames; 0 steps late is on time). The deterministic form
+   "every frame T..T+J steps late" is ``delay_probability = 1``.
+
+The noise and the whole-run faults come from :class:`worldsim.params.RadioParams`; the faults (all but the
+noise) can be switched between steps with :meth:`RadioMedium.set_faults` and a :class:`RadioFaults`, which draws
+nothing: frames already delayed stay due, and switching burst loss off heals every faded link.
 :class:`RadioStats` counts frames sent, delivered, dropped per cause, and the longest frame offered.
 
 One component, one API: the world's step loop and a real-time radio proxy both call :meth:`RadioMedium.deliver`.
-Imports the standard library and ``base.hal`` only; never pymunk, numpy or a transport.
+Imports the standard library, ``base`` and ``worldsim.params`` only; never pymunk, numpy, a transport, the
+firmware (``agent``) or ``deploy``.
 """
 
 from __future__ import annotations
@@ -29,6 +46,7 @@ import random
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
+from base.errors import SwarmfwError
 from base.hal import RadioFrame
 from worldsim.params import RadioParams
 
@@ -117,7 +135,8 @@ class RadioStats:
     delivered: int = 0  # frames handed to receivers (a broadcast heard by 3 robots counts 3)
     oversize: int = 0  # broadcasts refused: longer than the MTU
     dead: int = 0  # broadcasts from a dead or unknown sender, and delayed frames whose receiver died
-    lost: int = 0  # per receiver: dropped by the loss fault
+    lost: int = 0  # per receiver: dropped by the (independent) loss fault
+    burst_lost: int = 0  # per receiver: dropped in a burst of the link's Gilbert-Elliott chain
     partitioned: int = 0  # per receiver: dropped because sender and receiver are in different groups
     corrupted: int = 0  # per receiver: a byte flipped
     duplicated: int = 0  # per receiver: extra copies handed over
@@ -128,6 +147,69 @@ class RadioStats:
         return asdict(self)
 
 
+@dataclass(frozen=True, slots=True)
+class RadioFaults:
+    """The medium's switchable faults: what a step driver may turn on or off between two steps.
+
+    The fields mean what the fields of the same names in :class:`worldsim.params.RadioParams` mean, except
+    ``partitions``: cuts, each a set of ids (the station is 0) that hears nobody outside it and is heard by nobody
+    outside it; several cuts may overlap. RadioParams' disjoint groups are the same cuts.
+    """
+
+    loss_probability: float = 0.0
+    duplicate_probability: float = 0.0
+    corrupt_probability: float = 0.0
+    delay_probability: float = 0.0
+    delay_ticks: int = 1
+    delay_jitter_ticks: int = 0
+    burst_probability: float = 0.0
+    burst_length: float = 10.0
+    partitions: tuple[frozenset[int], ...] = ()
+
+    def __post_init__(self) -> None:
+        RadioParams.check_faults(self)
+        if any(agent_id < 0 for cut in self.partitions for agent_id in cut):
+            raise SwarmfwError(f"RadioFaults.partitions = {self.partitions!r}: must be sets of ids >= 0")
+
+    @classmethod
+    def of(cls, params: RadioParams) -> RadioFaults:
+        """The whole-run faults of ``params``."""
+        return cls(
+            params.loss_probability,
+            params.duplicate_probability,
+            params.corrupt_probability,
+            params.delay_probability,
+            params.delay_ticks,
+            params.delay_jitter_ticks,
+            params.burst_probability,
+            params.burst_length,
+            tuple(frozenset(group) for group in params.partitions),
+        )
+
+    @property
+    def on(self) -> bool:
+        """True when any fault or partition is switched on."""
+        return bool(
+            self.loss_probability
+            or self.duplicate_probability
+            or self.corrupt_probability
+            or self.delay_probability
+            or self.burst_probability
+            or self.partitions
+        )
+
+    @property
+    def burst_enter_probability(self) -> float:
+        """Per frame on a good link: the chance it turns bad, ``P / (L (1 - P))`` (0 when burst loss is off)."""
+        share, length = self.burst_probability, self.burst_length
+        return min(1.0, share / (length * (1.0 - share))) if share else 0.0
+
+    @property
+    def burst_exit_probability(self) -> float:
+        """Per frame on a bad link: the chance it turns good again, ``1 / L``."""
+        return 1.0 / self.burst_length
+
+
 class RadioMedium:
     """The shared medium of one run: range cut-off, MTU, noise and faults, all seeded."""
 
@@ -135,10 +217,30 @@ class RadioMedium:
         self.params = params
         self.stats = RadioStats()
         self._rng = rng
-        self._faulty = params.faulty
-        self._group = {agent_id: index for index, group in enumerate(params.partitions) for agent_id in group}
+        self._noisy = bool(params.range_noise_cm or params.bearing_noise_rad)
         self._pending: dict[int, list[Delivery]] = {}
         self._releases = 0
+        self._faded: set[tuple[int, int]] = set()  # the directed links (sender, receiver) in a burst
+        self.set_faults(RadioFaults.of(params))
+
+    @property
+    def faults(self) -> RadioFaults:
+        """The faults in force."""
+        return self._faults
+
+    def set_faults(self, faults: RadioFaults) -> None:
+        """Put ``faults`` in force from the next broadcast on. Draws nothing; delayed frames stay due."""
+        self._faults = faults
+        self._faulty = self._noisy or faults.on
+        cells: dict[int, int] = {}  # id -> the bit mask of the cuts it is in; a frame crosses when masks differ
+        for bit, cut in enumerate(faults.partitions):
+            for agent_id in cut:
+                cells[agent_id] = cells.get(agent_id, 0) | 1 << bit
+        self._cells = cells
+        self._burst_enter = faults.burst_enter_probability
+        self._burst_exit = faults.burst_exit_probability
+        if not faults.burst_probability:
+            self._faded.clear()
 
     def deliver(self, sender: int, payload: bytes, poses: Poses) -> list[Delivery]:
         """The frames to hand to each receiver now for one broadcast of ``payload`` by ``sender``."""
@@ -186,18 +288,23 @@ class RadioMedium:
         return poses.links(sender, self.params.range_cm)
 
     def _deliver_faulty(self, sender: int, payload: bytes, links: list[Link]) -> list[Delivery]:
-        params, stats, rng = self.params, self.stats, self._rng
-        sender_group = self._group.get(sender, -1)
+        params, faults, stats, rng = self.params, self._faults, self.stats, self._rng
+        cells = self._cells
+        sender_cell = cells.get(sender, 0)
+        bursts = faults.burst_probability
         out: list[Delivery] = []
         for receiver, range_cm, bearing in links:
-            if self._group and self._group.get(receiver, -1) != sender_group:
+            if cells and cells.get(receiver, 0) != sender_cell:
                 stats.partitioned += 1
                 continue
-            if params.loss_probability and rng.random() < params.loss_probability:
+            if bursts and self._in_burst((sender, receiver)):
+                stats.burst_lost += 1
+                continue
+            if faults.loss_probability and rng.random() < faults.loss_probability:
                 stats.lost += 1
                 continue
             data = payload
-            if params.corrupt_probability and data and rng.random() < params.corrupt_probability:
+            if faults.corrupt_probability and data and rng.random() < faults.corrupt_probability:
                 data = _flip_one_byte(data, rng)
                 stats.corrupted += 1
             measured_cm, measured_rad = range_cm, bearing
@@ -207,17 +314,33 @@ class RadioMedium:
                 measured_rad = wrap_pi(measured_rad + rng.gauss(0.0, params.bearing_noise_rad))
             delivery = (receiver, make_frame(sender, measured_cm, measured_rad, data))
             copies = 1
-            if params.duplicate_probability and rng.random() < params.duplicate_probability:
+            if faults.duplicate_probability and rng.random() < faults.duplicate_probability:
                 copies = 2
                 stats.duplicated += 1
-            if params.delay_probability and rng.random() < params.delay_probability:
-                due = self._releases + params.delay_ticks
-                self._pending.setdefault(due, []).extend([delivery] * copies)
-                stats.delayed += copies
-                continue
+            if faults.delay_probability and rng.random() < faults.delay_probability:
+                late = faults.delay_ticks
+                if faults.delay_jitter_ticks:
+                    late += rng.randint(0, faults.delay_jitter_ticks)
+                if late:
+                    self._pending.setdefault(self._releases + late, []).extend([delivery] * copies)
+                    stats.delayed += copies
+                    continue
             out.extend([delivery] * copies)
             stats.delivered += copies
         return out
+
+    def _in_burst(self, link: tuple[int, int]) -> bool:
+        """Step the link's Gilbert-Elliott chain by one frame: True when the frame falls in a burst."""
+        faded = self._faded
+        if link in faded:
+            if self._rng.random() < self._burst_exit:
+                faded.discard(link)
+                return False
+            return True
+        if self._rng.random() < self._burst_enter:
+            faded.add(link)
+            return True
+        return False
 
     def release(self, poses: Poses) -> list[Delivery]:
         """Once per step, before the step's broadcasts: the delayed frames now due, to receivers still alive."""

@@ -12,11 +12,10 @@ import pytest
 
 from base.errors import SwarmfwError
 from base.hal import RadioFrame
+from tests.helpers.stand_ins import Scripted
 from worldsim.params import RadioParams, WorldParams
 from worldsim.radio import Delivery, Poses, RadioFaults, RadioMedium
 from worldsim.world import World
-
-from .stand_ins import LineTree, Scripted
 
 # Digests of the deliveries of stream_digest() computed with worldsim/radio.py as it was before burst loss,
 # jitter and switchable faults existed (commit 0953486): the stream must be consumed exactly as then.
@@ -301,7 +300,7 @@ def test_burst_chain_probabilities() -> None:
 
 
 def test_the_world_s_medium_can_be_partitioned_between_steps() -> None:
-    world = World(LineTree(), WorldParams(), robots=2, seed=1)
+    world = World(WorldParams(), robots=2, seed=1)
     world.place(1, 50.0, 0.0, 0.0)
     world.place(2, 100.0, 0.0, 0.0)
     talk = {i: Scripted(broadcasts=(bytes([i]),)) for i in range(3)}

@@ -56,6 +56,11 @@ class TickOutputs:
 IDLE_OUTPUTS = TickOutputs(0.0, 0.0, (), False, Telemetry(0, -1))
 """What the world applies for a robot that produced no outputs this tick (lagging, dead or not started)."""
 
+OFF_STATE = -1
+"""The state a robot reports when no firmware runs on it (its process was killed): never an FSM state."""
+
+OFF_TELEMETRY = Telemetry(OFF_STATE, -1)
+
 
 class Controller(Protocol):
     """Anything that can run as a robot's firmware (the real one, or a test double)."""

@@ -100,7 +100,7 @@ class Experiment:
             step, columns.state, columns.label, columns.alive, metrics.formed_step, frozenset(self.removed)
         )
         if self._trace is not None:
-            self._trace.write_step(step, *columns[:7])
+            self._trace.write_step(step, *columns)
         if self._viz is not None:
             self._viz.log_step(step, self)
 
@@ -122,6 +122,13 @@ class Experiment:
             self.removed.add(robot_id)
             self.world.empty_battery(robot_id)
             self.note(robot_id, "fault", f"R{robot_id} dead: its battery was emptied", WARN)
+
+    def revive(self, robot_id: int) -> bool:
+        """A killed robot comes back (a fresh firmware boots on it), if its battery allows; True if it did."""
+        if self.world.revive(robot_id):
+            self.removed.discard(robot_id)
+            return True
+        return False
 
     def note(self, robot_id: int, kind: str, text: str, level: str = "INFO") -> None:
         """Add an event at the current step (a fault applied, an agent lost or rejoined)."""

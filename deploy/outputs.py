@@ -27,8 +27,8 @@ EVENTS_FILE = "events.csv"
 SOC_PLOT_FILE = "soc.png"
 AVAILABILITY_PLOT_FILE = "availability.png"
 
-TRACE_HEADER = "step,robot,x_cm,y_cm,heading_rad,state,label,soc\n"
-TRACE_ROW = "%d,%d,%.1f,%.1f,%.3f,%d,%d,%.5f\n"
+TRACE_HEADER = "step,robot,x_cm,y_cm,heading_rad,state,label,soc,alive\n"
+TRACE_ROW = "%d,%d,%.1f,%.1f,%.3f,%d,%d,%.5f,%d\n"
 TRACE_BUFFER_BYTES = 1 << 20
 TRACE_FLUSH_S = 0.5
 """The trace's buffer goes to the operating system at least this often (checked every TRACE_FLUSH_CHECK steps)."""
@@ -36,7 +36,10 @@ TRACE_FLUSH_CHECK = 16
 
 
 class TraceWriter:
-    """trace.csv, written as the run goes: ``step,robot,x_cm,y_cm,heading_rad,state,label,soc``."""
+    """trace.csv, written as the run goes: ``step,robot,x_cm,y_cm,heading_rad,state,label,soc,alive``.
+
+    ``state`` -1 means no firmware runs on the robot (killed, or its battery emptied by a fault); ``alive`` 0 means
+    its body is dead (killed, emptied or run empty): it stands still and is silent."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
@@ -57,6 +60,7 @@ class TraceWriter:
         states: Sequence[int],
         labels: Sequence[int],
         soc: Sequence[float],
+        alive: Sequence[bool],
     ) -> None:
         """One row per robot (sequences indexed like ``robot_ids``): mm, mrad and 1e-5 SoC resolution."""
         count = len(robot_ids)
@@ -64,7 +68,7 @@ class TraceWriter:
             self._template = TRACE_ROW * count
             self._template_rows = count
         values: list[object] = []
-        for row in zip(robot_ids, x_cm, y_cm, heading_rad, states, labels, soc, strict=True):
+        for row in zip(robot_ids, x_cm, y_cm, heading_rad, states, labels, soc, alive, strict=True):
             values.append(step)
             values.extend(row)
         self._file.write(self._template % tuple(values))

@@ -21,22 +21,28 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
 from pathlib import Path
 from typing import NoReturn
 
 from base.errors import SwarmfwError
-from base.hal import Controller
 from deploy import outputs
 from deploy.experiment import Experiment
+from deploy.faults import FAULTS_HELP
+from deploy.injector import FaultInjector, InProcessControl
 from deploy.pacing import Pacer
 from deploy.progress import Progress
-from deploy.scenario import CLOCKS, TRANSPORTS, Scenario, apply_overrides, default_scenario, firmware_for, load_scenario
-from deploy.stepper import InProcessAgents, StepDriver
+from deploy.scenario import (
+    CLOCKS,
+    TRANSPORTS,
+    Scenario,
+    apply_overrides,
+    default_scenario,
+    fault_plan,
+    firmware_for,
+    load_scenario,
+)
+from deploy.stepper import ControllerFactory, InProcessAgents, StepDriver
 from deploy.viz import SPEC_HELP, Viz, VizSpec, parse_spec
-
-ControllerFactory = Callable[[int, bool], Controller]
-"""Builds the controller of an agent: (robot_id, station) -> controller."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -55,6 +61,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, help="random seed")
     parser.add_argument("--out", type=Path, help="output directory (default: out/<pattern>-<robots>-s<seed>)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    parser.add_argument(
+        "--faults", metavar="SPEC", action="append", default=[], help=f"inject faults on a schedule: {FAULTS_HELP}"
+    )
+    parser.add_argument(
+        "--restart-lost", action="store_true", default=None, help="zenoh: restart an agent process that dies"
+    )
     parser.add_argument("--rerun", metavar="SPEC", help=f"show the run in Rerun: {SPEC_HELP}")
     parser.add_argument("--rerun-every", metavar="N", type=int, default=1, help="draw every N-th step (default 1)")
     return parser
@@ -85,15 +97,16 @@ def run_inproc(
     exp = Experiment(scenario, out_dir, viz)
     build = controllers or (lambda robot_id, station: firmware_for(scenario, robot_id, station=station))
     agents = InProcessAgents({agent_id: build(agent_id, agent_id == 0) for agent_id in exp.world.ids})
+    injector = FaultInjector(fault_plan(scenario), exp, InProcessControl(agents, build))
     bar = Progress(scenario.steps, sys.stderr, enabled=progress)
     pacer = Pacer(scenario.world.step_s) if scenario.clock == "realtime" else None
-    driver = StepDriver(exp, agents, pacer=pacer, progress=bar.update)
+    driver = StepDriver(exp, agents, pacer=pacer, hooks=[injector], progress=bar.update)
     try:
         driver.run(scenario.steps)
     finally:
         bar.close()
         exp.close()
-    return exp.finish({"transport": "inproc"}, driver.stepping_s)
+    return exp.finish({"transport": "inproc", "faults": injector.summary()}, driver.stepping_s)
 
 
 def main(argv: list[str]) -> int:
@@ -110,6 +123,8 @@ def main(argv: list[str]) -> int:
         seed=args.seed,
         transport=args.transport,
         clock=args.clock,
+        faults=tuple(args.faults),
+        restart_lost=args.restart_lost,
     )
     out_dir: Path = args.out if args.out is not None else default_out_dir(scenario)
     progress = not args.no_progress and sys.stderr.isatty()

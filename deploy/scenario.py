@@ -6,6 +6,7 @@ Theory of operation: a :class:`Scenario` is frozen data, read from a TOML file b
     [firmware]       any field of agent.params.FirmwareParams
     [world]          any field of worldsim.params.WorldParams but ``radio``
     [world.radio]    any field of worldsim.params.RadioParams
+    [faults]         schedule = ["kill=3@2500", "loss=0.2", ...] (the grammar of deploy.faults), restart_lost
 
 Every key is optional; an unknown key or a value of the wrong type is a :class:`base.errors.SwarmfwError` of
 one line naming the file and the key. ``robots`` defaults to one robot per label of the pattern. A pattern that
@@ -14,7 +15,8 @@ over a scenario; :func:`dump_scenario` writes one back as TOML that loads to the
 hands its children the resolved scenario this way), and :func:`firmware_for` builds an agent's firmware from it,
 the same way for the in-process runner and for an agent process.
 
-Imports the standard library, ``agent``, ``worldsim.params`` and ``deploy.patterns``; never pymunk or zenoh.
+Imports the standard library, ``agent``, ``worldsim.params``, ``deploy.patterns`` and ``deploy.faults``; never
+pymunk or zenoh.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from typing import TYPE_CHECKING, Any, Union, get_args, get_origin, get_type_hin
 
 from agent.params import FirmwareParams
 from base.errors import SwarmfwError
+from deploy.faults import FaultPlan, parse_faults
 from deploy.patterns import BUILTIN_PATTERNS, resolve_pattern
 from worldsim.params import RadioParams, WorldParams
 
@@ -57,6 +60,8 @@ class Scenario:
     clock: str = "lockstep"  # "lockstep": the world waits for every agent; "realtime": 10 Hz wall clock
     firmware: FirmwareParams = field(default_factory=FirmwareParams)
     world: WorldParams = field(default_factory=WorldParams)
+    faults: tuple[str, ...] = ()  # the fault schedule, in the grammar of deploy.faults (e.g. "kill=3@2500")
+    restart_lost: bool = False  # Zenoh runs: restart an agent process that died unscheduled, as a supervisor
     # robots was not given: one per label, re-derived if apply_overrides changes the pattern
     robots_from_pattern: bool = field(default=False, compare=False)
 
@@ -71,6 +76,12 @@ class Scenario:
             raise SwarmfwError(f"transport = {self.transport!r}: must be one of {', '.join(TRANSPORTS)}")
         if self.clock not in CLOCKS:
             raise SwarmfwError(f"clock = {self.clock!r}: must be one of {', '.join(CLOCKS)}")
+        fault_plan(self)  # a bad schedule is a one-line error now, not at its step
+
+
+def fault_plan(scenario: Scenario) -> FaultPlan:
+    """The scenario's checked fault schedule."""
+    return parse_faults(scenario.faults, scenario.robots, scenario.steps)
 
 
 def scenario_tree(scenario: Scenario) -> Tree:
@@ -103,9 +114,16 @@ def apply_overrides(
     seed: int | None = None,
     transport: str | None = None,
     clock: str | None = None,
+    faults: tuple[str, ...] = (),
+    restart_lost: bool | None = None,
 ) -> Scenario:
-    """The scenario with every flag that is not None laid over it (command line beats file)."""
+    """The scenario with every flag that is not None laid over it (command line beats file; ``faults`` are added to
+    the file's)."""
     changes: dict[str, Any] = {}
+    if faults:
+        changes["faults"] = (*scenario.faults, *faults)
+    if restart_lost is not None:
+        changes["restart_lost"] = restart_lost
     if pattern is not None:
         tree = resolve_pattern(pattern)
         changes["pattern"] = pattern
@@ -139,8 +157,10 @@ def load_scenario(path: str | Path) -> Scenario:
 def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: Path | None = None) -> Scenario:
     """A scenario from a parsed TOML document; ``source`` names it in error messages."""
     for key, value in document.items():
-        if key not in ("run", "firmware", "world"):
-            raise SwarmfwError(f"{source}: unknown section or key {key!r} (expected [run], [firmware], [world])")
+        if key not in ("run", "firmware", "world", "faults"):
+            raise SwarmfwError(
+                f"{source}: unknown section or key {key!r} (expected [run], [firmware], [world], [faults])"
+            )
         if not isinstance(value, dict):
             raise SwarmfwError(f"{source}: {key} must be a table [{key}]")
     run = dict(document.get("run", {}))
@@ -160,6 +180,7 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
         values["world"] = _build(
             WorldParams, world, f"{source}: [world]", radio=_build(RadioParams, radio, f"{source}: [world.radio]")
         )
+        values.update(_faults_table(document.get("faults", {}), f"{source}: [faults]"))
         if "robots" not in values:
             values["robots"] = resolve_pattern(values["pattern"]).n_labels
             values["robots_from_pattern"] = True
@@ -169,6 +190,22 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
     except SwarmfwError as err:
         message = str(err)
         raise SwarmfwError(message if message.startswith(source) else f"{source}: {message}") from None
+
+
+FAULT_KEYS = ("schedule", "restart_lost")
+
+
+def _faults_table(table: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """``[faults]``: ``schedule = ["kill=3@2500", ...]`` (strings of the fault grammar), ``restart_lost = true``."""
+    values: dict[str, Any] = {}
+    for key in table:
+        if key not in FAULT_KEYS:
+            raise SwarmfwError(f"{where} unknown key {key!r} (expected one of {', '.join(FAULT_KEYS)})")
+    if "schedule" in table:
+        values["faults"] = _coerce(table["schedule"], tuple[str, ...], f"{where} schedule")
+    if "restart_lost" in table:
+        values["restart_lost"] = _coerce(table["restart_lost"], bool, f"{where} restart_lost")
+    return values
 
 
 def _locate_pattern(pattern: str, base_dir: Path | None) -> str:
@@ -243,8 +280,10 @@ def dump_scenario(scenario: Scenario) -> str:
     world = {f.name: getattr(scenario.world, f.name) for f in dataclasses.fields(WorldParams) if f.name != "radio"}
     radio = {f.name: getattr(scenario.world.radio, f.name) for f in dataclasses.fields(RadioParams)}
     firmware = {f.name: getattr(scenario.firmware, f.name) for f in dataclasses.fields(FirmwareParams)}
+    faults = {"schedule": scenario.faults, "restart_lost": scenario.restart_lost}
     lines: list[str] = []
-    for section, table in (("run", run), ("firmware", firmware), ("world", world), ("world.radio", radio)):
+    sections = (("run", run), ("firmware", firmware), ("world", world), ("world.radio", radio), ("faults", faults))
+    for section, table in sections:
         lines.append(f"[{section}]")
         lines += [f"{key} = {_toml_value(value)}" for key, value in table.items() if value is not None]
         lines.append("")

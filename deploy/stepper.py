@@ -35,6 +35,9 @@ from deploy.pacing import Pacer
 BoundaryHook = Callable[[int], None]
 """Called with the number of the step about to run (or, once at the end, the number of steps done)."""
 
+ControllerFactory = Callable[[int, bool], Controller]
+"""Builds the controller of an agent: (robot_id, station) -> controller."""
+
 PHASES = ("pace", "boundary", "sense", "answer", "advance", "after")
 
 
@@ -59,13 +62,22 @@ class StepAgents(Protocol):
 
 
 class InProcessAgents:
-    """Firmware objects in this process: each live agent's controller ticks on its inputs."""
+    """Firmware objects in this process: each live agent's controller ticks on its inputs (a paused one does not,
+    and idles: its firmware is frozen)."""
 
     def __init__(self, controllers: dict[int, Controller]) -> None:
         self.controllers = controllers
+        self.paused: set[int] = set()
 
     def answer(self, step: int, inputs: Mapping[int, TickInputs]) -> dict[int, TickOutputs]:
         controllers = self.controllers
+        if self.paused:
+            paused = self.paused
+            return {
+                agent_id: controllers[agent_id].tick(reading)
+                for agent_id, reading in inputs.items()
+                if agent_id not in paused
+            }
         return {agent_id: controllers[agent_id].tick(reading) for agent_id, reading in inputs.items()}
 
     def after(self, step: int, inputs: Mapping[int, TickInputs]) -> None:

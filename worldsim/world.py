@@ -31,7 +31,7 @@ from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 from base.errors import SwarmfwError
-from base.hal import IDLE_OUTPUTS, RadioFrame, Telemetry, TickInputs, TickOutputs
+from base.hal import IDLE_OUTPUTS, OFF_TELEMETRY, RadioFrame, Telemetry, TickInputs, TickOutputs
 from worldsim.battery import Battery
 from worldsim.params import WorldParams
 from worldsim.physics import Physics, spawn_cluster
@@ -126,18 +126,36 @@ class World:
         self._columns = self._make_columns()
 
     def kill(self, robot_id: int) -> None:
-        """The robot stops for good where it is, as an obstacle, and no longer senses, sends or receives."""
+        """The robot stops where it is, as an obstacle, and no longer senses, sends, receives or draws current;
+        it reports the off state (no firmware runs on it) until :meth:`revive`."""
         index = self._index(robot_id)
         self._alive[index] = False
         self._physics.stop(index)
+        self._telemetry[robot_id] = OFF_TELEMETRY
         self._poses = self._live_poses()
         self._columns = self._make_columns()
 
+    def revive(self, robot_id: int) -> bool:
+        """A killed robot whose battery is not empty comes back (a fresh firmware boots on it); True if it did."""
+        index = self._index(robot_id)
+        if self._alive[index] or self._batteries[index].empty:
+            return False
+        self._alive[index] = True
+        self._telemetry[robot_id] = IDLE_OUTPUTS.telemetry
+        self._poses = self._live_poses()
+        self._columns = self._make_columns()
+        return True
+
     def empty_battery(self, robot_id: int) -> None:
-        """Drain the robot's battery: it dies at once, exactly as a robot that ran empty."""
+        """Drain the robot's battery (an injected fault): it dies at once, as a robot that ran empty, and reports
+        the off state."""
         index = self._index(robot_id)
         self._batteries[index].empty_now()
-        self.kill(robot_id)
+        self._alive[index] = False
+        self._physics.stop(index)
+        self._telemetry[robot_id] = OFF_TELEMETRY
+        self._poses = self._live_poses()
+        self._columns = self._make_columns()
 
     def reset_telemetry(self, robot_id: int) -> None:
         """Forget what the robot last reported (a restarted firmware has said nothing yet)."""

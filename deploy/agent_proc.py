@@ -18,10 +18,11 @@ token last, so that the world sees it alive only once its subscriptions are in p
   half a period late is counted late; a tick more than a whole period behind is skipped (and counted late), never
   replayed.
 
-The process ends on the world's stop announcement, when the world's liveliness token goes away, or on
-SIGTERM/SIGINT; it always closes its session (a Zenoh session left open hangs the interpreter at exit) and prints
-one report line, ``swarmfw-agent-report {json}``, on stdout (ticks, late ticks, CPU and firmware seconds) for the
-launcher.
+The process ends on the world's stop announcement, when the world's liveliness token has been gone for
+``WORLD_GONE_GRACE_S`` (a process frozen past the Zenoh lease sees the token go and come back when it resumes,
+and carries on), or on SIGTERM/SIGINT; it always closes its session (a Zenoh session left open hangs the
+interpreter at exit) and prints one report line, ``swarmfw-agent-report {json}``, on stdout (ticks, late ticks,
+CPU and firmware seconds) for the launcher.
 
 Imports the firmware and the protocol; never worldsim (no physics in a robot).
 """
@@ -63,6 +64,8 @@ RADIO_QUEUE_FRAMES = 4096
 RADIO_QUEUE_BATCHES = 1024
 """Real time: radio rx batch envelopes waiting for the next tick (the world sends one every few ms at most)."""
 POWER_POLL_S = 0.01
+WORLD_GONE_GRACE_S = 3.0
+"""How long the world's liveliness token may be gone before the agent gives up (a frozen agent reconnects)."""
 
 
 class AgentShell:
@@ -98,6 +101,8 @@ class AgentShell:
         self._actuator = session.declare_publisher(keys.actuator(run, robot_id), congestion_control=congestion)
         self._radio_tx = session.declare_publisher(keys.radio_tx(run, robot_id))
         self._subscribers: list[Any] = []
+        self._world_lock = threading.Lock()
+        self._world_timer: threading.Timer | None = None
         # real time: samples wait in Zenoh's own queues until the next tick drains them (no Python callback each)
         self._sensor_queue: zenoh.Subscriber[zenoh.handlers.Handler[zenoh.Sample]] | None = None
         self._radio_queue: zenoh.Subscriber[zenoh.handlers.Handler[zenoh.Sample]] | None = None
@@ -241,8 +246,16 @@ class AgentShell:
             self._stop.set("world stop")
 
     def _on_world_alive(self, sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.DELETE:
-            self._stop.set("world gone")
+        """The world's token: gone for longer than WORLD_GONE_GRACE_S ends the process. A token that comes back
+        within the grace (this process was frozen past the Zenoh lease, and its session reconnected) does not."""
+        with self._world_lock:
+            if self._world_timer is not None:
+                self._world_timer.cancel()
+                self._world_timer = None
+            if sample.kind == zenoh.SampleKind.DELETE:
+                self._world_timer = threading.Timer(WORLD_GONE_GRACE_S, self._stop.set, args=("world gone",))
+                self._world_timer.daemon = True
+                self._world_timer.start()
 
     def _fail(self) -> None:
         if self._failure is None:

@@ -3,8 +3,9 @@
 Theory of operation: the processes of a Zenoh run share a few conventions besides the key expressions (those live
 in :mod:`protocol.keys`): the payload the world puts on ``keys.control`` when a run is over, the one-line report
 an agent prints on stdout when it stops (read by the launcher and merged into the summary), the default
-wall-clock length of a real-time tick, and the loopback endpoint a launched run listens on. The launcher imports
-this module, never the process modules, so importing the launcher loads no Zenoh.
+wall-clock length of a real-time tick, the loopback endpoint a launched run listens on, and the request lines
+the world prints for the launcher to carry out a fault on an agent process (kill, restart, pause, resume). The
+launcher imports this module, never the process modules, so importing the launcher loads no Zenoh.
 
 Standard library only.
 """
@@ -21,6 +22,11 @@ PERIOD_S = 0.1
 
 STOP_PAYLOAD = b"stop"
 """What the world publishes on ``keys.control`` when a run is over."""
+
+FAULT_REQUEST_PREFIX = "swarmfw-fault-request "
+"""A line on the world's stdout asking the launcher to act on an agent process: kill, restart, pause, resume."""
+
+FAULT_ACTIONS = ("kill", "restart", "pause", "resume")
 
 REPORT_PREFIX = "swarmfw-agent-report "
 """An agent's last stdout line starts with this, followed by its :class:`AgentReport` as JSON."""
@@ -41,6 +47,27 @@ class AgentReport:
 
     def line(self) -> str:
         return REPORT_PREFIX + json.dumps(dataclasses.asdict(self), sort_keys=True)
+
+
+def fault_request_line(action: str, robot_id: int) -> str:
+    """``swarmfw-fault-request {"action": "kill", "robot": 3}``."""
+    if action not in FAULT_ACTIONS:
+        raise ValueError(f"unknown fault action {action!r}")
+    return FAULT_REQUEST_PREFIX + json.dumps({"action": action, "robot": robot_id}, sort_keys=True)
+
+
+def parse_fault_request(line: str) -> tuple[str, int] | None:
+    """(action, robot) of a fault request line, or None if the line is not one."""
+    if not line.startswith(FAULT_REQUEST_PREFIX):
+        return None
+    try:
+        fields = json.loads(line[len(FAULT_REQUEST_PREFIX) :])
+        action, robot = fields["action"], fields["robot"]
+    except (ValueError, TypeError, KeyError):
+        return None
+    if action not in FAULT_ACTIONS or not isinstance(robot, int) or isinstance(robot, bool):
+        return None
+    return action, robot
 
 
 def loopback_endpoint(port: int) -> str:

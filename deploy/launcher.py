@@ -9,15 +9,18 @@ or a key), and starts, each as its own OS process in its own session (``start_ne
     swarmfw agent --id 0 --station --run RUN --connect tcp/127.0.0.1:PORT --scenario ... --clock C
     swarmfw agent --id K           --run RUN --connect tcp/127.0.0.1:PORT --scenario ... --clock C   (K = 1..N)
 
-It then watches them: the world's exit ends the run (0: outputs written); a child that fails first (a non-zero
-exit status, or killed by a signal) stops the run. Whatever happens (completion, a crash, Ctrl-C, SIGTERM to the
+It then watches them (:class:`Supervisor`): the world's exit ends the run (0: outputs written). An agent that dies
+does not: it is logged, the world stops its robot and goes on, and with ``restart_lost`` (``--restart-lost``) a
+fresh process takes its place. The supervisor also carries out the fault schedule's process faults, which the
+world asks for on its stdout at the step boundary they belong to (SIGKILL, restart, SIGSTOP, SIGCONT, by pid).
+Whatever happens (completion, a crash, Ctrl-C, SIGTERM to the
 launcher), every child still running is sent SIGTERM, then SIGKILL after a grace period, by pid, and reaped, in a
 ``finally``: no orphans. Should the launcher itself be killed outright, the world notices that its parent is gone
 and stops, and the agents stop when the world's liveliness token goes away.
 
 The agents' report lines (ticks, late ticks) are read from their stdout and added to the summary.
 
-Never imports ``worldsim`` or ``agent.firmware``: the children do the work.
+Never imports ``worldsim``, ``agent.firmware`` or zenoh: the children do the work.
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ from typing import IO, Any
 
 from base.errors import SwarmfwError
 from deploy import outputs
-from deploy.contract import AgentReport, loopback_endpoint, parse_report
+from deploy.contract import AgentReport, loopback_endpoint, parse_fault_request, parse_report
 from deploy.scenario import Scenario, dump_scenario
 
 GRACE_S = 3.0
@@ -116,6 +119,7 @@ class Child:
     popen: subprocess.Popen[bytes]
     stdout_lines: list[str] = field(default_factory=list)
     reader: threading.Thread | None = None
+    on_line: Callable[[str], None] | None = None  # called with each stdout line as it comes (reader thread)
 
     @property
     def pid(self) -> int:
@@ -147,8 +151,10 @@ class ProcessGroup:
         capture_stdout: bool = False,
         stderr: IO[bytes] | int | None = None,
         env: dict[str, str] | None = None,
+        on_line: Callable[[str], None] | None = None,
     ) -> Child:
-        """Start ``argv`` in its own session; with ``capture_stdout`` its stdout lines are kept in memory."""
+        """Start ``argv`` in its own session; with ``capture_stdout`` its stdout lines are kept in memory (and
+        handed to ``on_line`` as they come)."""
         popen = subprocess.Popen(
             list(argv),
             stdin=subprocess.DEVNULL,
@@ -157,7 +163,7 @@ class ProcessGroup:
             start_new_session=True,
             env=env,
         )
-        child = Child(name, popen)
+        child = Child(name, popen, on_line=on_line)
         if capture_stdout:
             child.reader = threading.Thread(target=_read_lines, args=(child,), name=f"{name}-stdout", daemon=True)
             child.reader.start()
@@ -188,6 +194,7 @@ class ProcessGroup:
         for child in self.children:
             if child.popen.poll() is None:
                 _signal(child.pid, signal.SIGTERM)
+                _signal(child.pid, signal.SIGCONT)  # a paused child handles its SIGTERM only once it runs
         deadline = time.monotonic() + self._grace_s
         for child in self.children:
             left = deadline - time.monotonic()
@@ -218,7 +225,10 @@ def _read_lines(child: Child) -> None:
     if stream is None:
         return
     for raw in stream:
-        child.stdout_lines.append(raw.decode("utf-8", errors="replace").rstrip("\n"))
+        line = raw.decode("utf-8", errors="replace").rstrip("\n")
+        child.stdout_lines.append(line)
+        if child.on_line is not None:
+            child.on_line(line)
 
 
 def _signal(pid: int, signum: int) -> None:
@@ -252,21 +262,27 @@ def start_run(
     world_extra: Sequence[str] = (),
     world_stderr: IO[bytes] | int | None = None,
     agent_extra: Mapping[int, Sequence[str]] | None = None,
-) -> tuple[Child, list[Child]]:
-    """Start the world, then the station and robots 1..``robots``; return (world, agents).
+    restart_lost: bool = False,
+) -> tuple[Child, list[Child], Supervisor]:
+    """Start the world, then the station and robots 1..``robots``; return (world, agents, their supervisor).
 
-    ``agent_extra`` maps a robot id to arguments appended to that agent's command line.
+    ``agent_extra`` maps a robot id to arguments appended to that agent's command line. The supervisor carries
+    out the fault requests the world prints on stdout and watches the agents (``restart_lost``: restart the dead).
     """
-    world = group.spawn("world", layout.world_argv(progress=progress, extra=world_extra), stderr=world_stderr)
-    wait_listening(world, layout.port)
     env = dict(os.environ)
     env.setdefault("RERUN_ANALYTICS", "0")
+    supervisor = Supervisor(group, layout, env, restart_lost=restart_lost)
+    world = group.spawn(
+        "world",
+        layout.world_argv(progress=progress, extra=world_extra),
+        stderr=world_stderr,
+        capture_stdout=True,
+        on_line=supervisor.on_world_line,
+    )
+    wait_listening(world, layout.port)
     extra = agent_extra or {}
-    agents = [
-        group.spawn(f"agent {rid}", layout.agent_argv(rid, extra.get(rid, ())), capture_stdout=True, env=env)
-        for rid in range(robots + 1)
-    ]
-    return world, agents
+    agents = [supervisor.spawn_agent(rid, extra.get(rid, ())) for rid in range(robots + 1)]
+    return world, agents, supervisor
 
 
 def wait_listening(world: Child, port: int, timeout_s: float = LISTEN_TIMEOUT_S) -> None:
@@ -285,18 +301,97 @@ def wait_listening(world: Child, port: int, timeout_s: float = LISTEN_TIMEOUT_S)
             time.sleep(POLL_S)
 
 
-def supervise(group: ProcessGroup, world: Child, agents: Sequence[Child]) -> None:
-    """Return when the world has exited with status 0; raise :class:`SwarmfwError` if it or an agent failed."""
+class Supervisor:
+    """Keeps a run going whatever happens to its agent processes.
+
+    It carries out the world's fault requests (:func:`deploy.contract.parse_fault_request` lines on the world's
+    stdout): SIGKILL, a fresh process with the same command line, SIGSTOP, SIGCONT, each by pid. An agent that
+    exits unscheduled is logged and the run goes on (the world stops its robot); with ``restart_lost`` it is
+    started again, as a supervisor would. Every process it starts joins the run's :class:`ProcessGroup`, so the
+    teardown stops it by pid like the others.
+    """
+
+    def __init__(
+        self, group: ProcessGroup, layout: RunLayout, env: dict[str, str], *, restart_lost: bool = False
+    ) -> None:
+        self._group = group
+        self._layout = layout
+        self._env = env
+        self._restart_lost = restart_lost
+        self._lock = threading.Lock()
+        self.agents: dict[int, Child] = {}
+        self._expected: set[int] = set()  # pids killed on purpose
+        self._noticed: set[int] = set()  # pids whose exit was already dealt with
+        self.exited: list[dict[str, int]] = []  # unscheduled exits: robot, exit status
+        self.restarted_lost = 0
+        self.requests: Counter[str] = Counter()
+
+    def spawn_agent(self, robot_id: int, extra: Sequence[str] = ()) -> Child:
+        child = self._group.spawn(
+            f"agent {robot_id}",
+            self._layout.agent_argv(robot_id, extra),
+            capture_stdout=True,
+            env=self._env,
+        )
+        self.agents[robot_id] = child
+        return child
+
+    def on_world_line(self, line: str) -> None:
+        """A line of the world's stdout (reader thread): carry out a fault request."""
+        request = parse_fault_request(line)
+        if request is None:
+            return
+        action, robot_id = request
+        with self._lock:
+            child = self.agents.get(robot_id)
+            self.requests[action] += 1
+            if action in ("kill", "restart") and child is not None and child.popen.poll() is None:
+                self._expected.add(child.pid)
+                _signal(child.pid, signal.SIGKILL)
+                child.popen.wait()
+            if action == "restart":
+                self.spawn_agent(robot_id)
+            elif action == "pause" and child is not None:
+                _signal(child.pid, signal.SIGSTOP)
+            elif action == "resume" and child is not None:
+                _signal(child.pid, signal.SIGCONT)
+
+    def poll(self) -> None:
+        """Notice agents that exited unscheduled; restart them when asked to."""
+        with self._lock:
+            for robot_id, child in list(self.agents.items()):
+                code = child.popen.poll()
+                if code is None or child.pid in self._noticed or child.pid in self._expected:
+                    continue
+                self._noticed.add(child.pid)
+                if code == 0:  # told to stop (the world is done): not news
+                    continue
+                self.exited.append({"robot": robot_id, "status": code})
+                what = f"signal {-code}" if code < 0 else f"status {code}"
+                print(f"swarmfw: agent {robot_id} exited ({what}); the run goes on", file=sys.stderr, flush=True)
+                if self._restart_lost:
+                    self.spawn_agent(robot_id)
+                    self.restarted_lost += 1
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "agents_exited": self.exited,
+            "agents_restarted_lost": self.restarted_lost,
+            "fault_requests": dict(sorted(self.requests.items())),
+        }
+
+
+def supervise(world: Child, supervisor: Supervisor) -> None:
+    """Return when the world has exited with status 0; raise :class:`SwarmfwError` if the world failed. Agents
+    that die do not end the run."""
     while True:
         code = world.popen.poll()
         if code is not None:
+            supervisor.poll()
             if code != 0:
                 raise SwarmfwError(f"the world process failed (exit status {code}); see its messages above")
             return
-        crashed = group.first_failed(agents)
-        if crashed is not None:
-            code = crashed.popen.returncode
-            raise SwarmfwError(f"{crashed.name} failed (exit status {code}); the run was stopped")
+        supervisor.poll()
         time.sleep(POLL_S)
 
 
@@ -353,16 +448,23 @@ def run_zenoh(
     summary_path = out_dir / outputs.SUMMARY_FILE
     summary_path.unlink(missing_ok=True)
     with _sigterm_raises(), ProcessGroup() as group:
-        world, agents = start_run(
-            group, layout, scenario.robots, progress=progress, world_extra=world_extra, agent_extra=agent_extra
+        world, _, supervisor = start_run(
+            group,
+            layout,
+            scenario.robots,
+            progress=progress,
+            world_extra=world_extra,
+            agent_extra=agent_extra,
+            restart_lost=scenario.restart_lost,
         )
         if on_start is not None:
             on_start(group.pids)
-        supervise(group, world, agents)
+        supervise(world, supervisor)
         group.wait_all(GRACE_S)  # agents leave on the world's stop; give them time to report
     if not summary_path.exists():
         raise SwarmfwError(f"the world process wrote no {summary_path}")
     summary: dict[str, Any] = json.loads(summary_path.read_text(encoding="utf-8"))
     summary = merge_reports(summary, group.reports())
+    summary["launcher"] = supervisor.summary()
     outputs.write_summary(summary_path, summary)
     return summary

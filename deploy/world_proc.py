@@ -5,8 +5,12 @@ runner drives), opens the Zenoh **router** session every agent connects to, and 
 :class:`deploy.world_shell.WorldShell`, which waits for the agents and steps the experiment with the one step
 driver, in lockstep or real time (see that module). When the steps are done the world announces stop on
 ``keys.control`` and writes summary, trace, events and plots through ``exp.finish``. SIGTERM/SIGINT end the run
-early (no summary, exit status 130); the session is always closed. With ``--exit-with-parent`` (the launcher
-passes it) the world also stops if its parent disappears, so that no run outlives the command that started it.
+early (exit status 130) with a summary marked ``"complete": false``; a SIGKILL loses at most the last second of
+the trace (it is flushed as the run goes). The session is always closed. The run's fault schedule is applied at
+the step boundaries (:class:`deploy.injector.FaultInjector`); what it does to agent processes goes to the
+launcher as request lines on stdout (:class:`deploy.world_shell.ZenohControl`). With ``--exit-with-parent`` (the
+launcher passes it) the world also stops if its parent disappears, so that no run outlives the command that
+started it.
 
 With ``--telemetry`` the world also publishes, after every step, one telemetry envelope per agent on
 ``keys.telemetry`` (true pose, reported state and label, SoC) for loggers and viewers; off by default, since it
@@ -29,9 +33,10 @@ from pathlib import Path
 
 from base.errors import SwarmfwError
 from deploy.experiment import Experiment
-from deploy.scenario import CLOCKS, load_scenario
+from deploy.injector import FaultInjector
+from deploy.scenario import CLOCKS, fault_plan, load_scenario
 from deploy.viz import SPEC_HELP, Viz, parse_spec
-from deploy.world_shell import DEFAULT_DEADLINE_S, DEFAULT_RADIO_FLUSH_S, WorldShell, log
+from deploy.world_shell import DEFAULT_DEADLINE_S, DEFAULT_RADIO_FLUSH_S, WorldShell, ZenohControl, log
 from deploy.zenoh_config import StopFlag, close_session, open_session, session_config
 from protocol import keys
 from protocol.envelope import encode_telemetry
@@ -141,22 +146,26 @@ def main(argv: list[str]) -> int:
             progress=args.progress,
             telemetry=telemetry_of(exp.world) if args.telemetry else None,
         )
+        injector = FaultInjector(fault_plan(scenario), exp, ZenohControl(shell))
         shell.declare()
         shell.wait_for_agents(args.start_timeout_s)
         gc.freeze()  # the start-up heap (modules, physics, scenario) is never walked by a collection again
         cpu_start_s = time.process_time()
         if args.profile is None:
-            driver = shell.run(scenario.steps)
+            driver = shell.run(scenario.steps, [injector])
         else:
             profiler = cProfile.Profile()
-            driver = profiler.runcall(shell.run, scenario.steps)
+            driver = profiler.runcall(shell.run, scenario.steps, [injector])
             profiler.dump_stats(args.profile)
         shell.stats.loop_cpu_s = round(time.process_time() - cpu_start_s, 3)
         shell.announce_stop()
-        if stop.is_set():
-            log(f"stopped early ({stop.reason}) after {shell.stats.steps_done} steps; no summary written")
+        extra = {**dataclasses.asdict(shell.stats), "faults": injector.summary()}
+        if stop.is_set():  # cut short: what was recorded is kept, and the summary says it is incomplete
+            extra |= {"complete": False, "stop_reason": stop.reason}
+            exp.finish(extra, driver.stepping_s)
+            log(f"stopped early ({stop.reason}) after {shell.stats.steps_done} steps; summary marked incomplete")
             return 130
-        summary = exp.finish(dataclasses.asdict(shell.stats), driver.stepping_s)
+        summary = exp.finish({**extra, "complete": True}, driver.stepping_s)
     finally:
         close_session(session)
         exp.close()  # idempotent: finish closed it already unless the run was cut short

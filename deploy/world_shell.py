@@ -38,7 +38,7 @@ import zenoh
 from base.errors import SwarmfwError
 from base.hal import RadioFrame, TickInputs, TickOutputs
 from deploy.barrier import LockstepBarrier
-from deploy.contract import PERIOD_S, STOP_PAYLOAD
+from deploy.contract import PERIOD_S, STOP_PAYLOAD, fault_request_line
 from deploy.pacing import Pacer
 from deploy.progress import Progress
 from deploy.radio_batcher import RadioBatcher
@@ -50,6 +50,8 @@ from protocol.envelope import EnvelopeError, decode_actuator, encode_sensor
 DEFAULT_DEADLINE_S = 2.0
 DEFAULT_RADIO_FLUSH_S = 0.005
 """Real time: a frame waits at most this long in the proxy before its receiver's batch is sent."""
+RESTART_TIMEOUT_S = 60.0
+"""Lockstep: how long the world waits at a restart's boundary for the fresh agent process to come alive."""
 
 
 class ExperimentLike(Protocol):
@@ -63,6 +65,12 @@ class ExperimentLike(Protocol):
 
     def finish(self, extra: Mapping[str, Any], stepping_s: float) -> dict[str, Any]: ...
 
+    def kill(self, robot_id: int, why: str) -> None: ...
+
+    def revive(self, robot_id: int) -> bool: ...
+
+    def note(self, robot_id: int, kind: str, text: str, level: str = "INFO") -> None: ...
+
 
 @dataclasses.dataclass
 class WorldStats:
@@ -72,7 +80,9 @@ class WorldStats:
     clock: str = "lockstep"
     steps_done: int = 0
     lagging_ticks: int = 0
-    agents_lost: int = 0
+    agents_lost: int = 0  # agent processes that went away unscheduled
+    agents_lost_steps: list[list[int]] = dataclasses.field(default_factory=list)  # [robot, step] of each loss
+    agents_rejoined_steps: list[list[int]] = dataclasses.field(default_factory=list)  # [robot, step] back again
     late_ticks: int = 0
     late_steps: list[int] = dataclasses.field(default_factory=list)  # real time: the first late steps
     decode_errors: int = 0
@@ -111,18 +121,25 @@ class WorldShell:
         self._exp = exp
         self._robot_ids = robot_ids
         self._clock = clock
+        self.clock = clock
         self._stop = stop
         self._deadline_s = deadline_s
         self._period_s = period_s
         self._progress = progress
         self._telemetry = telemetry
         self.stats = WorldStats(clock=clock)
-        self.lock = threading.Lock()  # guards the liveness sets, the barrier and, in real time, the experiment
+        self.lock = threading.RLock()  # guards the liveness sets, the barrier and, in real time, the experiment
         self.live: set[int] = set()
         self._ever_live: set[int] = set()
         self._all_alive = threading.Event()
         self._stopping = False  # the run is over: agents leaving now are not lost
         self._key_ids: dict[str, int] = {}
+        self._incarnations: dict[int, int] = {}  # liveliness PUTs seen per robot: a restarted process is a new one
+        self.expected_exit: set[int] = set()  # robots whose process is being killed on purpose (a fault)
+        self.paused: set[int] = set()  # robots whose firmware is frozen (a fault): no sensor, no command
+        self._lost: list[int] = []  # unscheduled losses, applied to the world at the next boundary
+        self._back: list[int] = []  # lost robots whose process came back, likewise
+        self._gone: set[int] = set()  # robots lost and not back
         self.barrier: LockstepBarrier | None = None  # lockstep: the step waiting for its actuator envelopes
         self.latest: dict[int, tuple[int, TickOutputs]] = {}  # real time: the latest command of each agent
         # lockstep waits for a slow link rather than lose a step; real time drops (a stale reading is useless)
@@ -169,20 +186,63 @@ class WorldShell:
             return
         now = time.monotonic()
         with self.lock:
+            self.latest.pop(rid, None)  # real time: a lost or fresh process's commands count from its own first
             if sample.kind == zenoh.SampleKind.DELETE:
                 if rid not in self.live:
                     return
                 self.live.discard(rid)
-                self.stats.agents_lost += 1
                 if self.barrier is not None:
                     self.barrier.drop(rid)
-                if not (self._stopping or self._stop.is_set()):  # agents leaving at the end are not news
+                if rid in self.expected_exit:  # killed on purpose: the fault injector has dealt with the body
+                    self.expected_exit.discard(rid)
+                elif not (self._stopping or self._stop.is_set()):  # agents leaving at the end are not news
+                    self.stats.agents_lost += 1
+                    self._lost.append(rid)
                     log(f"agent {rid} lost at T={now:.6f}")
             else:
                 self.live.add(rid)
+                self._incarnations[rid] = self._incarnations.get(rid, 0) + 1
                 self._ever_live.add(rid)
                 if self._ever_live >= self._robot_ids:
                     self._all_alive.set()
+                if rid in self._gone:
+                    self._back.append(rid)
+                    log(f"agent {rid} back at T={now:.6f}")
+
+    def incarnation(self, rid: int) -> int:
+        """How many times robot ``rid``'s liveliness token has appeared (each new process declares it anew)."""
+        with self.lock:
+            return self._incarnations.get(rid, 0)
+
+    def wait_alive(self, rid: int, after: int, timeout_s: float) -> bool:
+        """Block until robot ``rid`` is alive in an incarnation later than ``after`` (or ``timeout_s`` passes)."""
+        deadline = time.monotonic() + timeout_s
+        while not self._stop.is_set():
+            with self.lock:
+                if rid in self.live and self._incarnations.get(rid, 0) > after:
+                    return True
+            if time.monotonic() >= deadline:
+                return False
+            self._stop.wait(0.005)
+        return False
+
+    def _liveness_hook(self, step: int) -> None:
+        """At a boundary: an agent lost since the last one stops and falls silent; one that came back boots anew."""
+        with self.lock:
+            lost, self._lost = self._lost, []
+            back, self._back = self._back, []
+        exp = self._exp
+        for rid in lost:
+            if rid == 0:  # the station has no body to stop; its guidance simply falls silent
+                continue
+            exp.kill(rid, "lost: its agent process is gone")
+            self._gone.add(rid)
+            self.stats.agents_lost_steps.append([rid, step])
+        for rid in back:
+            self._gone.discard(rid)
+            if rid == 0 or exp.revive(rid):
+                exp.note(rid, "rejoined", f"R{rid} back: a fresh agent process boots Free")
+                self.stats.agents_rejoined_steps.append([rid, step])
 
     def wait_for_agents(self, timeout_s: float) -> None:
         """Block until the station and every robot have been alive once (or raise after ``timeout_s``)."""
@@ -244,8 +304,13 @@ class WorldShell:
     # --- stepping -------------------------------------------------------------------------------------------------
 
     def run(self, steps: int, hooks: list[BoundaryHook] | None = None) -> StepDriver:
-        """Step the experiment ``steps`` times (or until stopped) with this shell's clock; return the driver."""
-        hooks = list(hooks or [])
+        """Step the experiment ``steps`` times (or until stopped) with this shell's clock; return the driver.
+
+        ``hooks`` run at every step boundary after the liveness changes (lost and returning agents) are applied.
+        In real time they run under the shell's lock (the radio proxy shares the world)."""
+        hooks = [self._liveness_hook, *(hooks or [])]
+        if self._clock == "realtime":
+            hooks = [self._locked(hook) for hook in hooks]
         if self._telemetry is not None:
             hooks.append(self._telemetry_hook)
         bar = Progress(steps, sys.stderr, enabled=self._progress, style="lines", prefix="swarmfw world: ")
@@ -281,6 +346,13 @@ class WorldShell:
         self.stats.phase_s = {name: round(seconds, 3) for name, seconds in driver.phase_s.items()}
         return driver
 
+    def _locked(self, hook: BoundaryHook) -> BoundaryHook:
+        def locked(step: int) -> None:
+            with self.lock:
+                hook(step)
+
+        return locked
+
     def _telemetry_hook(self, step: int) -> None:
         """At the boundary before ``step``: the telemetry of the step just done."""
         if step > 0 and self._telemetry is not None and self._telemetry_pub is not None:
@@ -304,7 +376,10 @@ class LockstepAgents:
         shell = self._shell
         with shell.lock:
             live = shell.live
-            barrier = shell.barrier = LockstepBarrier(step, [rid for rid in inputs if rid in live])
+            paused = shell.paused
+            barrier = shell.barrier = LockstepBarrier(
+                step, [rid for rid in inputs if rid in live and rid not in paused]
+            )
         publishers = shell.sensor_pubs
         for rid in barrier.waiting:
             publishers[rid].put(encode_sensor(step, inputs[rid]))
@@ -344,3 +419,50 @@ class RealtimeAgents:
         # frames the medium held back (fault model), released this step; then every batch goes out
         radio.add([(rid, frame) for rid, reading in inputs.items() for frame in reading.frames])
         radio.flush_now()
+
+
+class ZenohControl:
+    """Faults on agent processes: the launcher sends the real signals; the world keeps its barrier in step.
+
+    Each action is one request line on the world's stdout (:func:`deploy.contract.fault_request_line`), which the
+    launcher reads and carries out: SIGKILL, a fresh process, SIGSTOP, SIGCONT. The world does not wait for a kill
+    (the body is already stopped and out of the barrier) nor for a pause or resume; in lockstep it waits at a
+    restart's boundary until the fresh process is alive, so that its first step is the same as in process. A
+    world started by hand (no launcher reading its stdout) still applies every effect on the world's side.
+    """
+
+    def __init__(self, shell: WorldShell, restart_timeout_s: float = RESTART_TIMEOUT_S) -> None:
+        self._shell = shell
+        self._timeout_s = restart_timeout_s
+
+    def _request(self, action: str, robot_id: int) -> None:
+        print(fault_request_line(action, robot_id), flush=True)
+
+    def kill(self, robot_id: int) -> None:
+        shell = self._shell
+        with shell.lock:
+            shell.paused.discard(robot_id)
+            if robot_id in shell.live:
+                shell.expected_exit.add(robot_id)
+        self._request("kill", robot_id)
+
+    def restart(self, robot_id: int) -> None:
+        shell = self._shell
+        before = shell.incarnation(robot_id)
+        with shell.lock:
+            shell.paused.discard(robot_id)
+            if robot_id in shell.live:
+                shell.expected_exit.add(robot_id)
+        self._request("restart", robot_id)
+        if shell.clock == "lockstep" and not shell.wait_alive(robot_id, before, self._timeout_s):
+            log(f"agent {robot_id} did not come back within {self._timeout_s:g} s of its restart")
+
+    def pause(self, robot_id: int) -> None:
+        with self._shell.lock:
+            self._shell.paused.add(robot_id)
+        self._request("pause", robot_id)
+
+    def resume(self, robot_id: int) -> None:
+        self._request("resume", robot_id)
+        with self._shell.lock:
+            self._shell.paused.discard(robot_id)

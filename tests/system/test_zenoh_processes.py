@@ -87,7 +87,7 @@ def test_a_killed_agent_is_noticed_through_liveliness(tmp_path: Path, reaper: li
     layout = RunLayout(new_run_id(), free_port(), scenario_path, tmp_path / "out", "lockstep")
     lines: list[tuple[float, str]] = []
     with ProcessGroup() as group:
-        world, agents = start_run(group, layout, scenario.robots, progress=True, world_stderr=subprocess.PIPE)
+        world, agents, _ = start_run(group, layout, scenario.robots, progress=True, world_stderr=subprocess.PIPE)
         reaper.extend(group.pids)
         assert world.popen.stderr is not None
         stream = world.popen.stderr

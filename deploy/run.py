@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import NoReturn
 
@@ -80,6 +81,43 @@ def default_out_dir(scenario: Scenario) -> Path:
     return Path("out") / f"{name}-{scenario.robots}-s{scenario.seed}"
 
 
+class InProcessRun:
+    """One scenario with every agent's firmware in this process: the experiment, the agents, the fault injector and
+    the step driver, built once; :meth:`run_to` steps it (as often as wanted), :meth:`finish` writes the outputs."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        out_dir: Path | None,
+        controllers: ControllerFactory | None = None,
+        *,
+        viz: Viz | None = None,
+        progress: Callable[[int], None] | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.exp = Experiment(scenario, out_dir, viz)
+        build = controllers or (lambda robot_id, station: firmware_for(scenario, robot_id, station=station))
+        self.agents = InProcessAgents({agent_id: build(agent_id, agent_id == 0) for agent_id in self.exp.world.ids})
+        self.injector = FaultInjector(fault_plan(scenario), self.exp, InProcessControl(self.agents, build))
+        pacer = Pacer(scenario.world.step_s) if scenario.clock == "realtime" else None
+        self.driver = StepDriver(self.exp, self.agents, pacer=pacer, hooks=[self.injector], progress=progress)
+
+    @property
+    def step(self) -> int:
+        """Steps done so far."""
+        return self.driver.steps_done
+
+    def run_to(self, step: int) -> None:
+        """Step until ``step`` steps are done (at most the scenario's)."""
+        self.driver.run(min(step, self.scenario.steps))
+
+    def close(self) -> None:
+        self.exp.close()
+
+    def finish(self) -> dict[str, object]:
+        return self.exp.finish({"transport": "inproc", "faults": self.injector.summary()}, self.driver.stepping_s)
+
+
 def run_inproc(
     scenario: Scenario,
     out_dir: Path | None,
@@ -94,19 +132,14 @@ def run_inproc(
     ``rerun`` (a --rerun SPEC or a parsed one) also shows the run in Rerun, every ``rerun_every`` steps.
     """
     viz = None if rerun is None else Viz(rerun, every=rerun_every)
-    exp = Experiment(scenario, out_dir, viz)
-    build = controllers or (lambda robot_id, station: firmware_for(scenario, robot_id, station=station))
-    agents = InProcessAgents({agent_id: build(agent_id, agent_id == 0) for agent_id in exp.world.ids})
-    injector = FaultInjector(fault_plan(scenario), exp, InProcessControl(agents, build))
     bar = Progress(scenario.steps, sys.stderr, enabled=progress)
-    pacer = Pacer(scenario.world.step_s) if scenario.clock == "realtime" else None
-    driver = StepDriver(exp, agents, pacer=pacer, hooks=[injector], progress=bar.update)
+    run = InProcessRun(scenario, out_dir, controllers, viz=viz, progress=bar.update)
     try:
-        driver.run(scenario.steps)
+        run.run_to(scenario.steps)
     finally:
         bar.close()
-        exp.close()
-    return exp.finish({"transport": "inproc", "faults": injector.summary()}, driver.stepping_s)
+        run.close()
+    return run.finish()
 
 
 def main(argv: list[str]) -> int:

@@ -11,8 +11,9 @@ does, for step k = 0, 1, ...::
         experiment.advance(outputs)     actuation, physics, battery, radio; metrics, events, trace
     agents.after(k, inputs)             hand the world's news out (real time: sensor readings, radio batches)
 
-and, when the loop ends (all steps done or stopped), calls the boundary hooks once more with the number of steps
-done, so that work which follows a step (telemetry of the last step, say) also runs after the last one.
+and, when the loop ends (all steps done or stopped), calls the boundary hooks of the next step, so that work which
+follows a step (telemetry of the last step, say) also runs after the last one. Each boundary's hooks run once,
+however often :meth:`StepDriver.run` is called to go on stepping.
 
 Who the agents are is a :class:`StepAgents`: firmware objects in this process (:class:`InProcessAgents`), agent
 processes behind a lockstep barrier, or the latest commands of free-running agent processes in real time (both in
@@ -106,12 +107,13 @@ class StepDriver:
         self._stop = stop
         self._progress = progress
         self.steps_done = 0
+        self._last_boundary = -1
         self.stepping_s = 0.0  # wall time of the loop itself (no set-up, no plotting)
         self.phase_s = dict.fromkeys(PHASES, 0.0)
 
     def run(self, steps: int) -> int:
         """Step until ``steps`` steps are done or ``stop`` says so; return the number of steps done."""
-        exp, agents, pacer, hooks, lock = self.experiment, self.agents, self.pacer, self.hooks, self._lock
+        exp, agents, pacer, lock = self.experiment, self.agents, self.pacer, self._lock
         stop, progress, phase = self._stop, self._progress, self.phase_s
         clock = time.perf_counter
         loop_start = clock()
@@ -125,8 +127,7 @@ class StepDriver:
             if pacer is not None and pacer.wait_for(step) is None:
                 break
             paced = clock()
-            for hook in hooks:
-                hook(step)
+            self._boundary(step)
             bounded = clock()
             with lock:
                 inputs = exp.sense()
@@ -147,7 +148,13 @@ class StepDriver:
             self.steps_done = step
             if progress is not None:
                 progress(step)
-        for hook in hooks:
-            hook(step)
+        self._boundary(step)
         self.stepping_s += clock() - loop_start
         return step
+
+    def _boundary(self, step: int) -> None:
+        """The hooks of boundary ``step``, once, however often :meth:`run` is called."""
+        if step != self._last_boundary:
+            self._last_boundary = step
+            for hook in self.hooks:
+                hook(step)

@@ -31,8 +31,7 @@ TRACE_HEADER = "step,robot,x_cm,y_cm,heading_rad,state,label,soc,alive\n"
 TRACE_ROW = "%d,%d,%.1f,%.1f,%.3f,%d,%d,%.5f,%d\n"
 TRACE_BUFFER_BYTES = 1 << 20
 TRACE_FLUSH_S = 0.5
-"""The trace's buffer goes to the operating system at least this often (checked every TRACE_FLUSH_CHECK steps)."""
-TRACE_FLUSH_CHECK = 16
+"""The trace's buffer goes to the operating system at least this often (checked after every step's rows)."""
 
 
 class TraceWriter:
@@ -73,7 +72,7 @@ class TraceWriter:
             values.extend(row)
         self._file.write(self._template % tuple(values))
         self.rows += len(robot_ids)
-        if step % TRACE_FLUSH_CHECK == 0 and time.monotonic() >= self._flush_due_s:
+        if time.monotonic() >= self._flush_due_s:
             self.flush()
 
     def flush(self) -> None:

@@ -57,7 +57,7 @@ class Swarm:
 
     def __init__(
         self,
-        scenario: Scenario | str | Path = "c",
+        scenario: Scenario | str | Path = "c",  # a Scenario, a scenario .toml file, or a pattern (name or CSV)
         *,
         out_dir: Path,
         transport: str = "inproc",
@@ -70,9 +70,9 @@ class Swarm:
     ) -> None:
         if isinstance(scenario, Scenario):
             base = scenario
-        elif isinstance(scenario, Path) or str(scenario).endswith(".toml"):
+        elif str(scenario).endswith(".toml"):
             base = load_scenario(scenario)
-        else:
+        else:  # a pattern: a built-in name or a CSV file
             base = default_scenario(str(scenario))
         self.scenario = apply_overrides(
             base,

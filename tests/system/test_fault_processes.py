@@ -1,0 +1,154 @@
+"""Faults on real processes: scheduled kill/restart/pause over Zenoh equal in process; hand kills do not end a run.
+
+Every process is started through the launcher (or the test's own ``reaper``) and stopped by pid.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from deploy.launcher import swarmfw_command
+from deploy.testing import Swarm
+from tests.helpers.processes import children_of, wait_until
+
+
+def test_a_scheduled_kill_restart_and_pause_over_zenoh_equal_the_same_run_in_process(
+    tiny_pattern: Path, tmp_path: Path
+) -> None:
+    faults = ["kill=2@120", "restart=2@200", "pause=3@60-140", "loss=0.2@100-250"]
+    with Swarm(
+        tiny_pattern, out_dir=tmp_path / "zenoh", transport="zenoh", robots=3, steps=320, seed=3, faults=faults
+    ) as over_zenoh:
+        over_zenoh.run_to(320)
+    with Swarm(tiny_pattern, out_dir=tmp_path / "inproc", robots=3, steps=320, seed=3, faults=faults) as inproc:
+        inproc.finish()
+    assert over_zenoh.summary["trajectory_sha256"] == inproc.summary["trajectory_sha256"]
+    assert over_zenoh.summary["faults"]["robots"] == inproc.summary["faults"]["robots"]
+    assert over_zenoh.summary["launcher"]["fault_requests"] == {"kill": 1, "pause": 1, "restart": 1, "resume": 1}
+    assert over_zenoh.summary["launcher"]["agents_exited"] == []  # a scheduled kill is no loss
+    assert over_zenoh.summary["agents_lost"] == 0
+    assert (tmp_path / "zenoh" / "trace.csv").read_bytes() == (tmp_path / "inproc" / "trace.csv").read_bytes()
+
+
+def _launch(
+    tmp_path: Path, pattern: Path, steps: int, clock: str, extra: tuple[str, ...] = ()
+) -> subprocess.Popen[bytes]:
+    argv = [*swarmfw_command(), "run", "--transport", "zenoh", "--clock", clock, "--pattern", str(pattern)]
+    argv += ["--robots", "3", "--steps", str(steps), "--out", str(tmp_path / "out"), "--no-progress", *extra]
+    env = {**os.environ, "RERUN_ANALYTICS": "0"}
+    return subprocess.Popen(argv, start_new_session=True, env=env, stderr=subprocess.PIPE, stdout=subprocess.PIPE)
+
+
+def _agent_pid(launcher: subprocess.Popen[bytes], robot: int) -> int | None:
+    for pid in children_of(launcher.pid):
+        try:
+            argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"agent" in argv and argv[argv.index(b"--id") + 1] == str(robot).encode():
+            return pid
+    return None
+
+
+def _trace_steps(path: Path) -> int:
+    if not path.exists():
+        return 0
+    with path.open(encoding="ascii") as file:
+        rows = list(csv.reader(file))[1:]
+    return int(rows[-1][0]) + 1 if rows else 0
+
+
+@pytest.mark.parametrize("clock", ["lockstep", "realtime"])
+def test_an_agent_killed_by_hand_does_not_end_the_run(
+    clock: str, tiny_pattern: Path, tmp_path: Path, reaper: list[int]
+) -> None:
+    steps = 150 if clock == "realtime" else 3000
+    launcher = _launch(tmp_path, tiny_pattern, steps, clock)
+    reaper.append(launcher.pid)
+    trace = tmp_path / "out" / "trace.csv"
+    assert wait_until(lambda: _trace_steps(trace) > 20, 60.0), "the run never started stepping"
+    reaper.extend(children_of(launcher.pid))
+    victim = _agent_pid(launcher, 2)
+    assert victim is not None
+    os.kill(victim, signal.SIGKILL)
+    _, stderr = launcher.communicate(timeout=120.0)
+    assert launcher.returncode == 0, stderr.decode(errors="replace")
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["steps"] == steps and summary["complete"] is True
+    assert summary["agents_lost"] == 1 and summary["agents_lost_steps"][0][0] == 2
+    assert summary["launcher"]["agents_exited"] == [{"robot": 2, "status": -signal.SIGKILL}]
+    lost_at = summary["agents_lost_steps"][0][1]
+    with trace.open(encoding="ascii") as file:
+        robot2 = [row for row in csv.DictReader(file) if row["robot"] == "2" and int(row["step"]) >= lost_at]
+    assert robot2 and all(row["alive"] == "0" and row["state"] == "-1" for row in robot2)
+    assert "agent 2 exited" in stderr.decode(errors="replace")
+
+
+@pytest.mark.slow
+def test_restart_lost_brings_a_dead_agent_back(tiny_pattern: Path, tmp_path: Path, reaper: list[int]) -> None:
+    launcher = _launch(tmp_path, tiny_pattern, 200, "realtime", ("--restart-lost",))
+    reaper.append(launcher.pid)
+    trace = tmp_path / "out" / "trace.csv"
+    assert wait_until(lambda: _trace_steps(trace) > 20, 60.0)
+    reaper.extend(children_of(launcher.pid))
+    victim = _agent_pid(launcher, 3)
+    assert victim is not None
+    os.kill(victim, signal.SIGKILL)
+    assert wait_until(lambda: (pid := _agent_pid(launcher, 3)) is not None and pid != victim, 30.0)
+    reaper.extend(children_of(launcher.pid))
+    _, stderr = launcher.communicate(timeout=120.0)
+    assert launcher.returncode == 0, stderr.decode(errors="replace")
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["launcher"]["agents_restarted_lost"] == 1
+    assert [robot for robot, _ in summary["agents_rejoined_steps"]] == [3]
+
+
+@pytest.mark.slow
+def test_an_agent_frozen_past_the_lease_rejoins(tiny_pattern: Path, tmp_path: Path, reaper: list[int]) -> None:
+    launcher = _launch(tmp_path, tiny_pattern, 400, "realtime")
+    reaper.append(launcher.pid)
+    trace = tmp_path / "out" / "trace.csv"
+    assert wait_until(lambda: _trace_steps(trace) > 20, 60.0)
+    reaper.extend(children_of(launcher.pid))
+    frozen = _agent_pid(launcher, 1)
+    assert frozen is not None
+    os.kill(frozen, signal.SIGSTOP)
+    try:
+        time.sleep(14.0)  # past the Zenoh lease (10 s): the world sees the agent go
+    finally:
+        os.kill(frozen, signal.SIGCONT)
+    _, stderr = launcher.communicate(timeout=120.0)
+    assert launcher.returncode == 0, stderr.decode(errors="replace")
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["agents_lost"] == 1
+    assert [robot for robot, _ in summary["agents_rejoined_steps"]] == [1]
+    reasons = summary["agent_stop_reasons"]
+    assert reasons == {"world stop": 4}, reasons  # robot 1 did not give up on the world
+
+
+def test_a_world_killed_outright_leaves_its_trace_up_to_the_last_second(
+    tiny_pattern: Path, tmp_path: Path, reaper: list[int]
+) -> None:
+    launcher = _launch(tmp_path, tiny_pattern, 100_000, "realtime")
+    reaper.append(launcher.pid)
+    trace = tmp_path / "out" / "trace.csv"
+    assert wait_until(lambda: _trace_steps(trace) > 10, 60.0)
+    seen, seen_at = _trace_steps(trace), time.monotonic()
+    reaper.extend(children_of(launcher.pid))
+    world = next(
+        pid for pid in children_of(launcher.pid) if b"world" in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    )
+    time.sleep(3.0)  # a few seconds of stepping, 10 steps a second
+    os.kill(world, signal.SIGKILL)
+    stepped = seen + int((time.monotonic() - seen_at) * 10)  # about where the world was when it was killed
+    launcher.communicate(timeout=60.0)
+    on_disk = _trace_steps(trace)
+    assert on_disk >= stepped - 10 - 3, (on_disk, stepped)  # at most the last second (10 steps) lost, +3 of slack

@@ -17,12 +17,13 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "world": ("deploy.world_proc", "the world process: physics, battery, charger, radio proxy, metrics"),
     "agent": ("deploy.agent_proc", "one robot (or the charging station) as a firmware process over Zenoh"),
     "bench": ("deploy.bench", "benchmarks: in-process and Zenoh steps/s, real-time capacity, memory"),
+    "reliability": ("deploy.reliability", "the fault runs of docs/RELIABILITY.md: run them, check them, write it"),
 }
 
 
 def _usage() -> str:
     lines = ["usage: swarmfw <command> [options]", "", "commands:"]
-    lines += [f"  {name:<7} {help_}" for name, (_, help_) in SUBCOMMANDS.items()]
+    lines += [f"  {name:<11} {help_}" for name, (_, help_) in SUBCOMMANDS.items()]
     lines.append("")
     lines.append("swarmfw <command> --help shows a command's options.")
     return "\n".join(lines)

@@ -114,6 +114,7 @@ class Experiment:
         if self.world.alive(robot_id):
             self.removed.add(robot_id)
             self.world.kill(robot_id)
+            self.metrics.disrupted(self.world.step)
             self.note(robot_id, "fault", f"R{robot_id} {why}", WARN)
 
     def empty_battery(self, robot_id: int) -> None:
@@ -121,6 +122,7 @@ class Experiment:
         if self.world.alive(robot_id):
             self.removed.add(robot_id)
             self.world.empty_battery(robot_id)
+            self.metrics.disrupted(self.world.step)
             self.note(robot_id, "fault", f"R{robot_id} dead: its battery was emptied", WARN)
 
     def revive(self, robot_id: int) -> bool:

@@ -16,6 +16,9 @@ telemetry and gauge SoC, and it keeps:
   robots in Joined, the share of labels in place, the share of labels covered, and the share of steps with the
   network available; when the pattern never forms, the same means are taken over the whole run
   (``metrics_from_step`` in the summary says which window was used: the formed step, or 0);
+- after a robot is removed (:meth:`Metrics.disrupted`), ``healed_step``: the first step at which labels
+  1..(live robots) are each held by a Joined robot within ``network_tolerance_cm`` (the swarm holds the tree's
+  prefix again), and per step the share of live robots in Joined;
 - ``trajectory_sha256``: SHA-256 over every robot's pose at every step, quantised to mm and mrad
   (``round(x_cm * 10)``, ``round(y_cm * 10)``, ``round(heading_rad * 1000)``), packed little-endian int32 in id
   order. Same seed, same firmware -> same digest.
@@ -76,6 +79,9 @@ class Metrics:
         self.in_place_fraction: array[float] = array("d")  # per step
         self.covered_fraction: array[float] = array("d")  # per step
         self.network_available: array[int] = array("b")  # per step, 0 or 1
+        self.joined_live_fraction: array[float] = array("d")  # per step: share of live robots in Joined
+        self.prefix_held: array[int] = array("b")  # per step: labels 1..live robots each held by a Joined robot
+        self.disrupted_step: int | None = None  # the last step a robot was removed (killed, emptied, lost)
         self.min_soc = math.inf
         self.exchanges = 0
         self.formed_step: int | None = None
@@ -101,8 +107,9 @@ class Metrics:
         )
         joined = 0
         in_place: set[int] = set()
+        held: set[int] = set()  # labels with a Joined holder within the coverage tolerance
         positions = self.label_positions
-        tolerance2 = self._in_place2
+        tolerance2, network2 = self._in_place2, self._network2
         for i in range(self._robots):
             level = soc[i]
             self.soc[i].append(level)
@@ -118,9 +125,16 @@ class Metrics:
             target = positions.get(labels[i])
             if target is not None:
                 dx, dy = x_cm[i] - target[0], y_cm[i] - target[1]
-                if dx * dx + dy * dy <= tolerance2:
+                dist2 = dx * dx + dy * dy
+                if dist2 <= tolerance2:
                     in_place.add(labels[i])
-        self.depleted = len(alive) - sum(alive) - len(removed)
+                if dist2 <= network2:
+                    held.add(labels[i])
+        live = sum(alive)
+        self.depleted = len(alive) - live - len(removed)
+        self.joined_live_fraction.append(joined / live if live else 0.0)
+        prefix = min(live, len(positions))
+        self.prefix_held.append(all(label in held for label in range(1, prefix + 1)))
         in_place_fraction = len(in_place) / len(positions) if positions else 1.0
         covered = self._covered(x_cm, y_cm, alive)
         covered_fraction = covered / len(positions) if positions else 1.0
@@ -152,10 +166,31 @@ class Metrics:
     def trajectory_sha256(self) -> str:
         return self._digest.hexdigest()
 
+    def disrupted(self, step: int) -> None:
+        """A robot was removed at ``step``: the pattern has to heal from there."""
+        self.disrupted_step = step
+
+    @property
+    def healed_step(self) -> int | None:
+        """After the last removal: the first step with labels 1..(live robots) each held by a Joined robot within
+        the coverage tolerance (the swarm holds the tree's prefix again); None if it never did (or nothing broke)."""
+        start = self.disrupted_step
+        if start is None:
+            return None
+        held = self.prefix_held
+        return next((step for step in range(start, len(held)) if held[step]), None)
+
+    def joined_live_mean(self, from_step: int) -> float | None:
+        """The mean share of live robots in Joined over the steps from ``from_step`` on."""
+        shares = self.joined_live_fraction[from_step:]
+        return sum(shares) / len(shares) if shares else None
+
     def summary(self) -> dict[str, object]:
         """The run's figures; the means run from the formed step, or over the whole run if it never formed."""
         sums = self._formed_sums if self.formed_step is not None else self._run_sums
         return {
+            "disrupted_step": self.disrupted_step,
+            "healed_step": self.healed_step,
             "min_soc": None if math.isinf(self.min_soc) else round(self.min_soc, 6),
             "depleted": self.depleted,
             "formed_step": self.formed_step,

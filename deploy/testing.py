@@ -29,12 +29,16 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from agent.fsm import State
 from base.errors import SwarmfwError
 from deploy import outputs
-from deploy.scenario import Scenario, apply_overrides, default_scenario, fault_plan, load_scenario
+from deploy.metrics import pattern_labels
+from deploy.scenario import Scenario, apply_overrides, default_scenario, fault_plan, load_scenario, scenario_tree
 
 if TYPE_CHECKING:
     from deploy.run import InProcessRun
+
+JOINED = int(State.JOINED)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -196,12 +200,27 @@ class Swarm:
         if self._run is not None:
             self.close()
 
+    def formed_again(self, from_step: int) -> int | None:
+        """The first step from ``from_step`` on with every pattern label in place (from the trace), or None."""
+        tree = scenario_tree(self.scenario)
+        labels = pattern_labels(tree, self.scenario.robots)
+        positions = {label: tree.position_cm(label) for label in labels}
+        tolerance2 = self.scenario.world.in_place_tolerance_cm**2
+        in_place: dict[int, set[int]] = {}
+        for row in self.trace():
+            if row.step < from_step or not row.alive or row.state != JOINED or row.label not in positions:
+                continue
+            x, y = positions[row.label]
+            if (row.x_cm - x) ** 2 + (row.y_cm - y) ** 2 <= tolerance2:
+                in_place.setdefault(row.step, set()).add(row.label)
+        return next((step for step in sorted(in_place) if len(in_place[step]) == len(positions)), None)
+
     def joined_share(self, from_step: int) -> float:
         """The mean share of live robots in Joined over the steps from ``from_step`` on (from the trace)."""
         per_step: dict[int, list[int]] = {}
         for row in self.trace():
             if row.step >= from_step and row.alive:
-                per_step.setdefault(row.step, []).append(row.state == 3)
+                per_step.setdefault(row.step, []).append(row.state == JOINED)
         shares = [sum(flags) / len(flags) for flags in per_step.values() if flags]
         return sum(shares) / len(shares) if shares else 0.0
 

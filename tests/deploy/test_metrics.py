@@ -130,3 +130,26 @@ def test_a_robot_removed_by_a_fault_is_not_depleted_nor_the_minimum() -> None:
     assert summary["min_soc"] == pytest.approx(1.0, abs=1e-3)
     scene.world.empty_battery(1)  # not on purpose, as far as the metrics know
     assert scene.step().summary()["depleted"] == 1
+
+
+def test_healed_is_the_first_step_the_survivors_hold_the_prefix_again() -> None:
+    scene = Scene(robots=3)
+    scene.put(1, 0.0, 0.0, JOINED, 1)
+    scene.put(2, 100.0, 0.0, JOINED, 2)
+    scene.put(3, 200.0, 0.0, JOINED, 3)
+    scene.step()
+    assert scene.metrics.healed_step is None  # nothing broke
+    scene.world.kill(2)  # label 2's holder is gone: 2 live robots must hold labels 1 and 2
+    scene.removed = frozenset({2})
+    scene.metrics.disrupted(scene.world.step)
+    scene.step()
+    assert scene.metrics.healed_step is None
+    assert scene.metrics.joined_live_fraction[-1] == 1.0  # both survivors Joined, one of them on label 3
+    scene.put(3, 120.0, 0.0, JOINING, 2)  # moving up into the hole
+    scene.step()
+    assert scene.metrics.joined_live_fraction[-1] == 0.5
+    scene.put(3, 125.0, 0.0, JOINED, 2)  # 25 cm off: within the 30 cm coverage tolerance
+    scene.step()
+    assert scene.metrics.healed_step == 3
+    assert scene.metrics.summary()["healed_step"] == 3
+    assert scene.metrics.joined_live_mean(2) == 0.75

@@ -29,6 +29,7 @@ import contextlib
 import dataclasses
 import json
 import os
+import resource
 import secrets
 import shutil
 import signal
@@ -58,6 +59,39 @@ START_S_PER_AGENT = 0.5
 LISTEN_TIMEOUT_S = 60.0
 """How long the world process may take to open its router before the run is given up."""
 SCENARIO_FILE = "scenario.toml"
+
+
+AGENT_MEMORY_MIB = 40
+"""What one agent process needs, with margin (about 32 MiB measured): the capacity check's unit."""
+
+
+def check_capacity(processes: int) -> None:
+    """A one-line error if this machine cannot hold ``processes`` processes (memory, process and file limits)."""
+    need_mib = processes * AGENT_MEMORY_MIB
+    available_mib = _available_memory_mib()
+    if available_mib is not None and need_mib > available_mib:
+        raise SwarmfwError(
+            f"{processes} processes need about {need_mib / 1024:.1f} GiB; this machine has "
+            f"{available_mib / 1024:.1f} GiB available (at most {int(available_mib // AGENT_MEMORY_MIB)} processes)"
+        )
+    procs_soft, _ = resource.getrlimit(resource.RLIMIT_NPROC)
+    if procs_soft != resource.RLIM_INFINITY and processes > procs_soft:
+        raise SwarmfwError(f"{processes} processes exceed this user's process limit ({procs_soft}, ulimit -u)")
+    files_soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if files_soft != resource.RLIM_INFINITY and 2 * processes + 64 > files_soft:
+        raise SwarmfwError(
+            f"{processes} processes need about {2 * processes + 64} open files; the limit is {files_soft} (ulimit -n)"
+        )
+
+
+def _available_memory_mib() -> float | None:
+    try:
+        for line in Path("/proc/meminfo").read_text(encoding="ascii").splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) / 1024.0
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
 
 
 def free_port() -> int:
@@ -434,7 +468,12 @@ def run_zenoh(
     arguments appended to that agent's command line.
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    check_capacity(scenario.robots + 2)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / SCENARIO_FILE).touch()
+    except OSError as err:
+        raise SwarmfwError(f"cannot write outputs to {out_dir}: {err.strerror or err}") from None
     scenario_path = out_dir / SCENARIO_FILE
     if clock is not None:
         scenario = dataclasses.replace(scenario, clock=clock)

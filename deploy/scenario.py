@@ -36,6 +36,7 @@ from agent.params import FirmwareParams
 from base.errors import SwarmfwError
 from deploy.faults import FaultPlan, parse_faults
 from deploy.patterns import BUILTIN_PATTERNS, resolve_pattern
+from protocol.radio import ROBOT_ID_MAX
 from worldsim.params import RadioParams, WorldParams
 
 if TYPE_CHECKING:
@@ -68,6 +69,8 @@ class Scenario:
     def __post_init__(self) -> None:
         if self.robots < 1:
             raise SwarmfwError(f"robots = {self.robots}: must be at least 1")
+        if self.robots > ROBOT_ID_MAX:
+            raise SwarmfwError(f"robots = {self.robots}: robot ids are 1..{ROBOT_ID_MAX} (the radio's u16)")
         if self.steps < 1:
             raise SwarmfwError(f"steps = {self.steps}: must be at least 1")
         if self.seed < 0:
@@ -76,7 +79,34 @@ class Scenario:
             raise SwarmfwError(f"transport = {self.transport!r}: must be one of {', '.join(TRANSPORTS)}")
         if self.clock not in CLOCKS:
             raise SwarmfwError(f"clock = {self.clock!r}: must be one of {', '.join(CLOCKS)}")
+        check_firmware(self.firmware)
         fault_plan(self)  # a bad schedule is a one-line error now, not at its step
+
+
+def check_firmware(params: FirmwareParams) -> None:
+    """The firmware's thresholds must make sense: finite, 0 <= lower < upper <= 1 (one-line error otherwise)."""
+    values = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
+    for name, value in values.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise SwarmfwError(f"[firmware] {name} = {value!r}: must be a finite number")
+        if isinstance(value, int | float) and not isinstance(value, bool) and value < 0:
+            raise SwarmfwError(f"[firmware] {name} = {value!r}: must not be negative")
+    lower, upper = params.lower_threshold_soc, params.upper_threshold_soc
+    if not 0.0 <= lower < upper <= 1.0:
+        raise SwarmfwError(
+            f"[firmware] lower_threshold_soc = {lower!r}, upper_threshold_soc = {upper!r}: "
+            "must be 0 <= lower < upper <= 1"
+        )
+    if not 0.0 <= params.exchange_below_soc <= 1.0:
+        raise SwarmfwError(f"[firmware] exchange_below_soc = {params.exchange_below_soc!r}: must be in [0, 1]")
+
+
+def pattern_tree(pattern: str) -> Tree:
+    """The tree of a pattern, which must have a position besides the charging station (else: nothing to form)."""
+    tree = resolve_pattern(pattern)
+    if tree.n_labels < 2 and tree.position_cm(1) == (0.0, 0.0):
+        raise SwarmfwError(f"pattern {pattern!r} has no position besides the charging station: nothing to form")
+    return tree
 
 
 def fault_plan(scenario: Scenario) -> FaultPlan:
@@ -87,7 +117,7 @@ def fault_plan(scenario: Scenario) -> FaultPlan:
 def scenario_tree(scenario: Scenario) -> Tree:
     """The tree model the scenario's robots share: the pattern's labels 1..robots (all of them when there are at
     least as many robots as labels)."""
-    return resolve_pattern(scenario.pattern).prefix(scenario.robots)
+    return pattern_tree(scenario.pattern).prefix(scenario.robots)
 
 
 def firmware_for(scenario: Scenario, robot_id: int, station: bool = False) -> Controller:
@@ -99,7 +129,7 @@ def firmware_for(scenario: Scenario, robot_id: int, station: bool = False) -> Co
 
 def default_scenario(pattern: str = DEFAULT_PATTERN) -> Scenario:
     """The paper's setup on ``pattern``: one robot per label, 8000 steps, seed 1, every default."""
-    return Scenario(pattern=pattern, robots=resolve_pattern(pattern).n_labels, robots_from_pattern=True)
+    return Scenario(pattern=pattern, robots=pattern_tree(pattern).n_labels, robots_from_pattern=True)
 
 
 # --- overrides --------------------------------------------------------------------------------------------------
@@ -125,7 +155,7 @@ def apply_overrides(
     if restart_lost is not None:
         changes["restart_lost"] = restart_lost
     if pattern is not None:
-        tree = resolve_pattern(pattern)
+        tree = pattern_tree(pattern)
         changes["pattern"] = pattern
         if robots is None and scenario.robots_from_pattern:
             changes["robots"] = tree.n_labels
@@ -182,10 +212,10 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
         )
         values.update(_faults_table(document.get("faults", {}), f"{source}: [faults]"))
         if "robots" not in values:
-            values["robots"] = resolve_pattern(values["pattern"]).n_labels
+            values["robots"] = pattern_tree(values["pattern"]).n_labels
             values["robots_from_pattern"] = True
         else:
-            resolve_pattern(values["pattern"])
+            pattern_tree(values["pattern"])
         return Scenario(**values)
     except SwarmfwError as err:
         message = str(err)

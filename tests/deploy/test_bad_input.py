@@ -1,0 +1,69 @@
+"""Bad input at the command line: one clear line on stderr, exit status 2, nothing started and nothing lost."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from deploy import cli
+
+POINTS_ONLY_STATION = "x_cm,y_cm\n0,0\n"
+
+
+def run_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    code = cli.main(["run", "--no-progress", *argv])
+    return code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("toml", "message"),
+    [
+        ("[firmware]\nlower_threshold_soc = 0.9\n", "must be 0 <= lower < upper <= 1"),
+        ("[firmware]\nupper_threshold_soc = 1.5\n", "must be 0 <= lower < upper <= 1"),
+        ("[firmware]\nlower_threshold_soc = -0.1\n", "must not be negative"),
+        ("[firmware]\nupper_threshold_soc = nan\n", "finite"),
+        ("[firmware]\nexchange_margin_soc = inf\n", "finite"),
+        ('[faults]\nschedule = ["partition=10-20:1+42"]\n', "42"),
+        ('[faults]\nschedule = "kill=1@2"\n', "expected an array"),
+        ("[faults]\nwhen = 3\n", "unknown key 'when'"),
+    ],
+)
+def test_a_bad_scenario_value_is_one_line(
+    toml: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scenario = tmp_path / "bad.toml"
+    scenario.write_text("[run]\nrobots = 3\nsteps = 20\n" + toml, encoding="utf-8")
+    code, err = run_cli(["--scenario", str(scenario), "--out", str(tmp_path / "out")], capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and message in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_more_robots_than_the_radio_can_name(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = run_cli(["--robots", "70000", "--steps", "1", "--out", str(tmp_path / "out")], capsys)
+    assert code == 2 and "1..65535" in err and len(err.strip().splitlines()) == 1
+
+
+def test_more_agent_processes_than_the_machine_holds(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["--transport", "zenoh", "--robots", "60000", "--steps", "1", "--out", str(tmp_path / "out")]
+    code, err = run_cli(argv, capsys)
+    assert code == 2 and "processes" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("transport", ["inproc", "zenoh"])
+def test_an_out_that_is_a_file(transport: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "a-file"
+    out.write_text("keep me", encoding="utf-8")
+    argv = ["--transport", transport, "--robots", "2", "--steps", "2", "--out", str(out)]
+    code, err = run_cli(argv, capsys)
+    assert code == 2 and "cannot write outputs" in err and len(err.strip().splitlines()) == 1
+    assert out.read_text(encoding="utf-8") == "keep me"
+
+
+def test_a_pattern_with_nothing_besides_the_station(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pattern = tmp_path / "lonely.points.csv"
+    pattern.write_text(POINTS_ONLY_STATION, encoding="utf-8")
+    code, err = run_cli(["--pattern", str(pattern), "--steps", "2", "--out", str(tmp_path / "out")], capsys)
+    assert code == 2 and "nothing to form" in err

@@ -24,7 +24,9 @@ ALLOWED: dict[str, frozenset[str]] = {
     "protocol": frozenset({"base", "msgpack"}),
     "agent": frozenset({"base", "protocol.radio"}),
     "worldsim": frozenset({"base", "protocol.radio", "pymunk"}),
-    "deploy": frozenset({"base", "protocol", "agent", "worldsim", "zenoh", "rerun", "numpy", "matplotlib", "msgpack"}),
+    "deploy": frozenset(
+        {"base", "protocol", "agent", "worldsim", "zenoh", "rerun", "numpy", "matplotlib", "msgpack", "pytest"}
+    ),
 }
 """What each package may import besides the standard library and itself."""
 
@@ -57,13 +59,15 @@ def violations(package: str, source: str) -> list[str]:
     return bad
 
 
-def _modules() -> list[tuple[str, Path]]:
-    return [(package, path) for package in FIRST_PARTY for path in sorted((REPO / package).rglob("*.py"))]
+def _modules() -> list[object]:
+    return [
+        pytest.param(package, path, id=path.relative_to(REPO).as_posix())
+        for package in FIRST_PARTY
+        for path in sorted((REPO / package).rglob("*.py"))
+    ]
 
 
-@pytest.mark.parametrize(
-    ("package", "path"), _modules(), ids=lambda v: v.relative_to(REPO).as_posix() if isinstance(v, Path) else ""
-)
+@pytest.mark.parametrize(("package", "path"), _modules())
 def test_every_module_imports_only_what_its_layer_allows(package: str, path: Path) -> None:
     assert violations(package, path.read_text(encoding="utf-8")) == []
 

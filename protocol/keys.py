@@ -96,7 +96,7 @@ def world_alive(run: str) -> str:
 
 
 def control(run: str) -> str:
-    """The world's start and stop announcements."""
+    """The world's announcement that the run is over (``b"stop"``)."""
     return f"{_run(run)}/world/control"
 
 

@@ -16,6 +16,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "run": ("deploy.run", "run a scenario (in-process or over Zenoh) and write summary, trace and plots"),
     "world": ("deploy.world_proc", "the world process: physics, battery, charger, radio proxy, metrics"),
     "agent": ("deploy.agent_proc", "one robot (or the charging station) as a firmware process over Zenoh"),
+    "router": ("deploy.router_proc", "a Zenoh router that carries a run's traffic to agents on another machine"),
     "bench": ("deploy.bench", "benchmarks: in-process and Zenoh steps/s, real-time capacity, memory"),
     "reliability": ("deploy.reliability", "the fault runs of docs/RELIABILITY.md: run them, check them, write it"),
 }

@@ -1,0 +1,52 @@
+"""``swarmfw router``: a plain Zenoh router, to carry a run's traffic between machines.
+
+Theory of operation: a run's world is itself a router (``swarmfw world``); agents on the world's machine connect to
+it directly. On a second machine, a ``swarmfw router`` listens for that machine's agents and connects to the
+world's router, so the agents there reach the world through one link, whatever their number::
+
+    machine A:  swarmfw world --listen tcp/0.0.0.0:7447 ...
+                swarmfw agent --id 1 --connect tcp/127.0.0.1:7447 ...
+    machine B:  swarmfw router --listen tcp/127.0.0.1:7448 --connect tcp/<A>:7447
+                swarmfw agent --id 5 --connect tcp/127.0.0.1:7448 ...
+
+The router forwards and stores nothing; multicast scouting and gossip stay off (``deploy/zenoh/router.json5``).
+It runs until SIGTERM or SIGINT (or ``--seconds``), and always closes its session.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from base.errors import SwarmfwError
+from deploy.zenoh_config import StopFlag, close_session, open_session, session_config
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="swarmfw router", description="A Zenoh router between machines of a run.")
+    parser.add_argument("--listen", action="append", metavar="ENDPOINT", required=True, help="endpoint to listen on")
+    parser.add_argument("--connect", action="append", metavar="ENDPOINT", help="a router to connect to (the world)")
+    parser.add_argument("--zenoh-config", type=Path, help="router session JSON5 (default: deploy/zenoh/router.json5)")
+    parser.add_argument("--seconds", type=float, help="stop after this long (default: run until stopped)")
+    return parser
+
+
+def main(argv: list[str]) -> int:
+    args = _parser().parse_args(argv)
+    if args.seconds is not None and not args.seconds > 0:
+        raise SwarmfwError(f"--seconds {args.seconds:g}: must be positive")
+    config = session_config("router", config_file=args.zenoh_config, listen=args.listen, connect=args.connect or [])
+    stop = StopFlag()
+    stop.install_signal_handlers()
+    session = open_session(config, "router")
+    try:
+        print(f"swarmfw router: listening on {', '.join(args.listen)}", file=sys.stderr, flush=True)
+        waited = 0.0
+        while not stop.wait(0.25):
+            waited += 0.25
+            if args.seconds is not None and waited >= args.seconds:
+                break
+    finally:
+        close_session(session)
+    return 0

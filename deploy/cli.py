@@ -19,6 +19,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "router": ("deploy.router_proc", "a Zenoh router that carries a run's traffic to agents on another machine"),
     "bench": ("deploy.bench", "benchmarks: in-process and Zenoh steps/s, real-time capacity, memory"),
     "reliability": ("deploy.reliability", "the fault runs of docs/RELIABILITY.md: run them, check them, write it"),
+    "fuzz": ("deploy.fuzz", "feed every bus decoder random and mutated inputs; count crashes (must be 0)"),
 }
 
 

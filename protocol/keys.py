@@ -7,6 +7,10 @@ and ``-``) keeps concurrent runs on one Zenoh network apart. Each robot has its 
 carries telemetry envelopes. ``all_*`` functions give the wildcard over every robot, and
 :func:`robot_id_from_key` reads the robot id back from a concrete per-robot key.
 
+:data:`ROBOT_KEYS` and :data:`WORLD_KEYS` list every kind of key with who writes it and who reads it, so that
+code which must treat every key (the router's access control, deploy/bus_auth.py) is generated from this table
+and a new key cannot be forgotten (tests/protocol/test_keys.py checks that every builder here is in a table).
+
 Builds strings only: no Zenoh import, no session. Standard library plus :mod:`protocol.radio` (robot ids are
 the radio's u16) and :mod:`base.errors`.
 """
@@ -14,14 +18,48 @@ the radio's u16) and :mod:`base.errors`.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
+from dataclasses import dataclass
 
 from base.errors import SwarmfwError
 from protocol.radio import ROBOT_ID_MAX
 
 ROOT = "swarmfw"
 
+
+@dataclass(frozen=True)
+class RobotKey:
+    """One kind of per-robot key, ``swarmfw/<run>/robot/<id>/<suffix>``, and its direction.
+
+    ``from_robot``: the robot writes it and the world reads it (else the world writes, the robot reads);
+    ``token``: a liveliness token (declared, not put).
+    """
+
+    suffix: str
+    from_robot: bool
+    token: bool = False
+
+    def key(self, run: str, robot_id: int) -> str:
+        """This kind's key for robot ``robot_id``."""
+        return _robot(run, robot_id, self.suffix)
+
+    def every(self, run: str) -> str:
+        """This kind's wildcard over every robot."""
+        return _every_robot(run, self.suffix)
+
+
+ROBOT_KEYS: tuple[RobotKey, ...] = (
+    RobotKey("sensor", from_robot=False),
+    RobotKey("actuator", from_robot=True),
+    RobotKey("radio/tx", from_robot=True),
+    RobotKey("radio/rx", from_robot=False),
+    RobotKey("alive", from_robot=True, token=True),
+)
+"""Every kind of per-robot key (:func:`sensor`, :func:`actuator`, :func:`radio_tx`, :func:`radio_rx`,
+:func:`alive`)."""
+
 _RUN_ID = re.compile(r"[A-Za-z0-9_-]+")
-_ROBOT_SUFFIXES = ("sensor", "actuator", "radio/tx", "radio/rx", "alive")
+_ROBOT_SUFFIXES = tuple(kind.suffix for kind in ROBOT_KEYS)
 _ROBOT_KEY = re.compile(
     rf"{ROOT}/{_RUN_ID.pattern}/robot/(0|[1-9][0-9]*)/(?:{'|'.join(map(re.escape, _ROBOT_SUFFIXES))})"
 )
@@ -106,3 +144,22 @@ def robot_id_from_key(key: str) -> int:
     if match is None or int(match[1]) > ROBOT_ID_MAX:
         raise ValueError(f"{key!r} is not a per-robot swarmfw key")
     return int(match[1])
+
+
+@dataclass(frozen=True)
+class WorldKey:
+    """One kind of key only the world writes, and who may read it: the robots, the telemetry readers, or both."""
+
+    name: str
+    build: Callable[[str], str]
+    token: bool
+    robots_read: bool
+    monitors_read: bool
+
+
+WORLD_KEYS: tuple[WorldKey, ...] = (
+    WorldKey("control", control, token=False, robots_read=True, monitors_read=False),
+    WorldKey("alive", world_alive, token=True, robots_read=True, monitors_read=True),
+    WorldKey("telemetry", telemetry, token=False, robots_read=False, monitors_read=True),
+)
+"""Every key of the world's own (:func:`control`, :func:`world_alive`, :func:`telemetry`)."""

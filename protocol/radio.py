@@ -98,7 +98,15 @@ class LocalProtocolError(ProtocolError):
 
 
 class RemoteProtocolError(ProtocolError):
-    """The received bytes are not a valid frame (the peer, or the channel, is at fault)."""
+    """The received bytes are not a valid frame (the peer, or the channel, is at fault).
+
+    ``reason`` says why in one word a receiver can count by: ``"empty"``, ``"unknown_type"``, ``"bad_length"``,
+    ``"bad_crc"`` or ``"out_of_range"`` (a beacon's state byte).
+    """
+
+    def __init__(self, message: str, reason: str) -> None:
+        super().__init__(message)
+        self.reason = reason
 
 
 class FrameType(IntEnum):
@@ -277,7 +285,7 @@ def _encode_beacon(frame_type: int, m: Beacon) -> bytes:
 def _decode_beacon(cls: type[Beacon], data: bytes) -> Beacon:
     _, state, label, soc = _BEACON.unpack_from(data)
     if state > STATE_MAX:
-        raise RemoteProtocolError(f"beacon state byte {state} is outside 0..{STATE_MAX}")
+        raise RemoteProtocolError(f"beacon state byte {state} is outside 0..{STATE_MAX}", "out_of_range")
     return cls(state, _label_in(label), soc / 255.0)
 
 
@@ -374,12 +382,13 @@ def decode(data: bytes) -> Message:
     try:
         size, cls, decoder = _DECODERS[data[0]]
     except IndexError:
-        raise RemoteProtocolError("empty frame") from None
+        raise RemoteProtocolError("empty frame", "empty") from None
     except KeyError:
-        raise RemoteProtocolError(f"unknown frame type {data[0]!r}") from None
+        raise RemoteProtocolError(f"unknown frame type {data[0]!r}", "unknown_type") from None
     if len(data) != size:
-        raise RemoteProtocolError(f"{cls.__name__} frame is {size} bytes, got {len(data)}")
+        raise RemoteProtocolError(f"{cls.__name__} frame is {size} bytes, got {len(data)}", "bad_length")
     crc = crc8(data[:-1])
     if crc != data[-1]:
-        raise RemoteProtocolError(f"{cls.__name__} frame checksum {data[-1]:#04x} does not match its CRC-8 {crc:#04x}")
+        message = f"{cls.__name__} frame checksum {data[-1]:#04x} does not match its CRC-8 {crc:#04x}"
+        raise RemoteProtocolError(message, "bad_crc")
     return decoder(cls, data)

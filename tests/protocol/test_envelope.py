@@ -14,23 +14,30 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from base.hal import RadioFrame, Telemetry, TickInputs, TickOutputs
-from protocol import envelope
+from protocol import checks, envelope
 from protocol.envelope import EnvelopeError, TelemetryRecord
+from protocol.radio import MTU_BYTES, ROBOT_ID_MAX, STATE_MAX
 
-ints64 = st.integers(min_value=-(2**63), max_value=2**64 - 1)  # everything msgpack carries
-floats = st.floats()  # NaN, infinities and negative zero included
-payloads = st.binary(max_size=10)
-radio_frames = st.builds(RadioFrame, ints64, floats, floats, payloads)
-tick_inputs = st.builds(TickInputs, ints64, st.lists(radio_frames, max_size=20).map(tuple), floats)
+# The valid domain of every field (protocol/checks.py); tests/protocol/test_envelope_checks.py covers the rest.
+steps = st.integers(min_value=0, max_value=checks.STEP_MAX)
+robot_ids = st.integers(min_value=0, max_value=ROBOT_ID_MAX)
+states = st.integers(min_value=checks.TELEMETRY_STATE_MIN, max_value=STATE_MAX)
+labels = st.integers(min_value=checks.LABEL_MIN, max_value=checks.LABEL_FIELD_MAX)
+floats = st.floats(allow_nan=False, allow_infinity=False)  # negative zero, subnormals and the largest included
+ranges = st.floats(min_value=-0.0, allow_infinity=False)
+payloads = st.binary(max_size=MTU_BYTES)
+radio_frames = st.builds(RadioFrame, robot_ids, ranges, floats, payloads)
+tick_inputs = st.builds(TickInputs, steps, st.lists(radio_frames, max_size=20).map(tuple), floats)
 tick_outputs = st.builds(
     TickOutputs,
     floats,
     floats,
     st.lists(payloads, max_size=8).map(tuple),
     st.booleans(),
-    st.builds(Telemetry, ints64, ints64),
+    st.builds(Telemetry, states, labels),
 )
-telemetry_records = st.builds(TelemetryRecord, ints64, ints64, floats, floats, floats, ints64, ints64, floats)
+telemetry_records = st.builds(TelemetryRecord, steps, robot_ids, floats, floats, floats, states, labels, floats)
+ints64 = st.integers(min_value=-(2**63), max_value=2**64 - 1)  # everything msgpack carries
 
 
 def exact(value: Any) -> Any:
@@ -48,12 +55,12 @@ def exact(value: Any) -> Any:
 # --- round trips ---------------------------------------------------------------------------------------------
 
 
-@given(ints64, tick_inputs)
+@given(steps, tick_inputs)
 def test_sensor_round_trips_exactly(step: int, inputs: TickInputs) -> None:
     assert exact(envelope.decode_sensor(envelope.encode_sensor(step, inputs))) == exact((step, inputs))
 
 
-@given(ints64, tick_outputs)
+@given(steps, tick_outputs)
 def test_actuator_round_trips_exactly(step: int, outputs: TickOutputs) -> None:
     assert exact(envelope.decode_actuator(envelope.encode_actuator(step, outputs))) == exact((step, outputs))
 
@@ -176,7 +183,7 @@ def test_any_bytes_decode_or_raise_envelope_error(decode: Callable[[bytes], obje
 
 
 msgpack_values = st.recursive(
-    st.none() | st.booleans() | ints64 | floats | st.text(max_size=4) | st.binary(max_size=4),
+    st.none() | st.booleans() | ints64 | st.floats() | st.text(max_size=4) | st.binary(max_size=4),
     lambda inner: st.lists(inner, max_size=9) | st.dictionaries(st.text(max_size=3), inner, max_size=3),
     max_leaves=24,
 )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 
 import pytest
@@ -90,3 +91,47 @@ def test_robot_ids_outside_u16_are_rejected(robot_id: int) -> None:
     for key_of in PER_ROBOT:
         with pytest.raises(ValueError):
             key_of("run", robot_id)
+
+
+# --- the tables of every key kind (the router's access control is generated from them) ---------------------------
+
+
+def _builders(arity: int) -> dict[str, Callable[..., str]]:
+    """The public key builders of protocol/keys.py taking ``arity`` arguments (the run, and maybe a robot id)."""
+    found: dict[str, Callable[..., str]] = {}
+    for name, value in vars(keys).items():
+        if name.startswith("_") or not inspect.isfunction(value) or value.__module__ != keys.__name__:
+            continue
+        signature = inspect.signature(value)
+        params = list(signature.parameters)
+        if params[:1] != ["run"] or len(params) != arity or signature.return_annotation != "str":
+            continue
+        if value(*["run", 7][:arity]).startswith(f"{keys.ROOT}/"):  # a key (validate_run_id is not one)
+            found[name] = value
+    return found
+
+
+def test_every_per_robot_key_builder_is_in_the_robot_key_table() -> None:
+    per_robot = _builders(2)
+    assert set(per_robot) == {"sensor", "actuator", "radio_tx", "radio_rx", "alive"}
+    table = {kind.key("run", 7): kind for kind in keys.ROBOT_KEYS}
+    assert {build("run", 7) for build in per_robot.values()} == set(table)
+    assert len(table) == len(keys.ROBOT_KEYS)
+    assert {kind.suffix: (kind.from_robot, kind.token) for kind in keys.ROBOT_KEYS} == {
+        "sensor": (False, False),
+        "actuator": (True, False),
+        "radio/tx": (True, False),
+        "radio/rx": (False, False),
+        "alive": (True, True),
+    }
+
+
+def test_every_wildcard_is_a_robot_kind_over_every_robot_and_every_world_key_is_in_its_table() -> None:
+    one_arg = _builders(1)
+    wildcards = {name for name in one_arg if name.startswith("all_")}
+    assert {one_arg[name]("run") for name in wildcards} <= {kind.every("run") for kind in keys.ROBOT_KEYS}
+    world = {one_arg[name]("run") for name in set(one_arg) - wildcards}
+    assert world == {world_key.build("run") for world_key in keys.WORLD_KEYS}
+    assert len(world) == len(keys.WORLD_KEYS)
+    for kind in keys.ROBOT_KEYS:
+        assert keys.robot_id_from_key(kind.key("run", 65535)) == 65535

@@ -44,6 +44,7 @@ import zenoh
 
 from base.errors import SwarmfwError
 from base.hal import Controller, RadioFrame, TickInputs
+from deploy import bus_auth
 from deploy.contract import PERIOD_S, STOP_PAYLOAD, AgentReport
 from deploy.pacing import Pacer
 from deploy.scenario import CLOCKS, Scenario, firmware_for, load_scenario
@@ -154,8 +155,8 @@ class AgentShell:
         self._power_on()
         try:
             step, inputs = decode_sensor(sample.payload.to_bytes())
-        except EnvelopeError:
-            self.report.decode_errors += 1
+        except EnvelopeError as err:
+            self._reject(err.reason)
             return
         try:
             started = time.perf_counter()
@@ -179,8 +180,8 @@ class AgentShell:
             return
         try:
             _, inputs = decode_sensor(latest.payload.to_bytes())
-        except EnvelopeError:
-            self.report.decode_errors += 1
+        except EnvelopeError as err:
+            self._reject(err.reason)
             return
         self._soc = inputs.battery_soc
         self._power_on()
@@ -192,8 +193,8 @@ class AgentShell:
         while (sample := self._radio_queue.try_recv()) is not None:
             try:
                 frames.extend(decode_radio_rx_batch(sample.payload.to_bytes()))
-            except EnvelopeError:
-                self.report.decode_errors += 1
+            except EnvelopeError as err:
+                self._reject(err.reason)
         return tuple(frames[-RADIO_QUEUE_FRAMES:])
 
     def _tick_loop(self) -> None:
@@ -257,6 +258,11 @@ class AgentShell:
                 self._world_timer.daemon = True
                 self._world_timer.start()
 
+    def _reject(self, reason: str) -> None:
+        """An envelope from the world that did not decode: dropped, counted by reason, never acted on."""
+        self.report.decode_errors += 1
+        self.report.rejected[reason] = self.report.rejected.get(reason, 0) + 1
+
     def _fail(self) -> None:
         if self._failure is None:
             self._failure = traceback.format_exc()
@@ -276,6 +282,7 @@ def _parser() -> argparse.ArgumentParser:
         "--connect", action="append", metavar="ENDPOINT", help="router endpoint (default: from client.json5)"
     )
     parser.add_argument("--zenoh-config", type=Path, help="client session JSON5 (default: deploy/zenoh/client.json5)")
+    parser.add_argument("--credentials", type=Path, help="this robot's credentials file (from the run's bus-auth/)")
     parser.add_argument("--profile", type=Path, help="write a cProfile of the thread that ticks the firmware here")
     return parser
 
@@ -300,6 +307,8 @@ def main(argv: list[str]) -> int:
     clock: str = args.clock or scenario.clock
     firmware = build_firmware(scenario, robot_id, station)
     config = session_config("client", config_file=args.zenoh_config, connect=args.connect)
+    if args.credentials is not None:
+        bus_auth.apply(config, bus_auth.client_security(args.credentials, run))
     stop = StopFlag()
     stop.install_signal_handlers()
     use_small_runtime()

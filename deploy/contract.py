@@ -41,6 +41,7 @@ class AgentReport:
     ticks: int = 0
     late_ticks: int = 0
     decode_errors: int = 0
+    rejected: dict[str, int] = dataclasses.field(default_factory=dict)  # envelopes dropped, by reason
     cpu_s: float = 0.0  # process CPU time from the first sensor envelope to the stop
     firmware_s: float = 0.0  # wall time inside Firmware.tick
     stop_reason: str = ""

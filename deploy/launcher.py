@@ -47,6 +47,7 @@ from typing import IO, Any
 
 from base.errors import SwarmfwError
 from deploy import outputs
+from deploy.bus_auth import RunCredentials, create_credentials
 from deploy.contract import AgentReport, loopback_endpoint, parse_fault_request, parse_report
 from deploy.scenario import Scenario, dump_scenario
 
@@ -120,13 +121,14 @@ def swarmfw_command() -> list[str]:
 
 @dataclass(frozen=True)
 class RunLayout:
-    """Everything the command lines of one run share."""
+    """Everything the command lines of one run share (``auth``: the run's bus credentials, None for an open bus)."""
 
     run: str
     port: int
     scenario_path: Path
     out_dir: Path
     clock: str
+    auth: RunCredentials | None = None
 
     @property
     def endpoint(self) -> str:
@@ -137,6 +139,8 @@ class RunLayout:
         argv += ["--scenario", str(self.scenario_path), "--out", str(self.out_dir), "--clock", self.clock]
         if progress:
             argv.append("--progress")
+        if self.auth is not None:
+            argv += ["--credentials", str(self.auth.world)]
         return [*argv, *extra]
 
     def agent_argv(self, robot_id: int, extra: Sequence[str] = ()) -> list[str]:
@@ -144,6 +148,8 @@ class RunLayout:
         if robot_id == 0:
             argv.append("--station")
         argv += ["--run", self.run, "--connect", self.endpoint, "--scenario", str(self.scenario_path)]
+        if self.auth is not None:
+            argv += ["--credentials", str(self.auth.robot(robot_id))]
         return [*argv, "--clock", self.clock, *extra]
 
 
@@ -445,6 +451,10 @@ def merge_reports(summary: dict[str, Any], reports: Sequence[AgentReport]) -> di
     summary["agent_cpu_s"] = round(sum(report.cpu_s for report in reports), 3)
     summary["agent_firmware_s"] = round(sum(report.firmware_s for report in reports), 3)
     summary["agent_stop_reasons"] = dict(sorted(Counter(report.stop_reason for report in reports).items()))
+    rejected: Counter[str] = Counter()
+    for report in reports:
+        rejected.update(report.rejected)
+    summary["agent_rejected"] = dict(sorted(rejected.items()))
     return summary
 
 
@@ -459,8 +469,12 @@ def run_zenoh(
     rerun: str | None = None,
     rerun_every: int = 1,
     agent_extra: Mapping[int, Sequence[str]] | None = None,
+    secure: bool = True,
 ) -> dict[str, Any]:
     """Run ``scenario`` with every robot its own process over Zenoh; return the summary (also in summary.json).
+
+    ``secure`` (the default) gives the run fresh per-process credentials and the router's access control
+    (:mod:`deploy.bus_auth`, files in ``OUT/bus-auth/``); without it the bus is open to anyone on loopback.
 
     ``clock`` overrides the scenario's; ``world_extra`` is appended to the world's command line; ``on_start`` is
     called with the pids of every process of the run once they are all started. ``rerun`` (a ``--rerun`` SPEC)
@@ -479,7 +493,9 @@ def run_zenoh(
         scenario = dataclasses.replace(scenario, clock=clock)
     scenario = dataclasses.replace(scenario, transport="zenoh")
     write_scenario(scenario, scenario_path)
-    layout = RunLayout(new_run_id(), free_port(), scenario_path, out_dir, scenario.clock)
+    run = new_run_id()
+    auth = create_credentials(run, range(scenario.robots + 1), out_dir) if secure else None
+    layout = RunLayout(run, free_port(), scenario_path, out_dir, scenario.clock, auth)
     # many agent processes take a while to start on a small machine; world_extra may still override this
     start_timeout_s = max(60.0, START_S_PER_AGENT * (scenario.robots + 1))
     viz_args = [] if rerun is None else ["--rerun", rerun, "--rerun-every", str(rerun_every)]
@@ -505,5 +521,6 @@ def run_zenoh(
     summary: dict[str, Any] = json.loads(summary_path.read_text(encoding="utf-8"))
     summary = merge_reports(summary, group.reports())
     summary["launcher"] = supervisor.summary()
+    summary["bus_auth"] = secure
     outputs.write_summary(summary_path, summary)
     return summary

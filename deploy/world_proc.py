@@ -32,6 +32,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from base.errors import SwarmfwError
+from deploy import bus_auth
 from deploy.experiment import Experiment
 from deploy.injector import FaultInjector
 from deploy.scenario import CLOCKS, fault_plan, load_scenario
@@ -57,6 +58,11 @@ def _parser() -> argparse.ArgumentParser:
         "--listen", action="append", metavar="ENDPOINT", help="endpoint to listen on (default: from router.json5)"
     )
     parser.add_argument("--zenoh-config", type=Path, help="router session JSON5 (default: deploy/zenoh/router.json5)")
+    parser.add_argument(
+        "--credentials",
+        type=Path,
+        help="the world's credentials file (OUT/bus-auth/world.credentials.json): password and access control on",
+    )
     parser.add_argument(
         "--deadline-s", type=float, default=DEFAULT_DEADLINE_S, help="lockstep: wait this long for a lagging agent"
     )
@@ -127,6 +133,10 @@ def main(argv: list[str]) -> int:
     exp = Experiment(scenario, args.out, viz)
     robot_ids = frozenset(exp.world.ids)
     config = session_config("router", config_file=args.zenoh_config, listen=args.listen)
+    if args.credentials is not None:
+        bus_auth.apply(config, bus_auth.router_security(args.credentials, run, robot_ids))
+    else:
+        log("no --credentials: the bus is open to anyone who reaches its port")
     stop = StopFlag()
     stop.install_signal_handlers()
     if args.exit_with_parent:
@@ -145,6 +155,7 @@ def main(argv: list[str]) -> int:
             radio_flush_s=args.radio_flush_ms / 1000.0,
             progress=args.progress,
             telemetry=telemetry_of(exp.world) if args.telemetry else None,
+            max_speed_cm_s=scenario.world.max_wheel_speed_cm_s,
         )
         injector = FaultInjector(fault_plan(scenario), exp, ZenohControl(shell))
         shell.declare()

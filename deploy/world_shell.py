@@ -20,6 +20,10 @@ until the station and every robot have been alive once, then steps the experimen
   frame joins its receiver's batch (:class:`deploy.radio_batcher.RadioBatcher`), sent within ``radio_flush_s``
   and at once after every world step. One lock keeps the proxy (Zenoh threads) and the step off the world at once.
 
+The world trusts nothing it decodes: every actuator and radio tx envelope is checked (types, lengths, finite
+values, wheel speeds within the robot's limit, the sender known by its key) and a bad one is dropped and counted
+by kind and reason (``rejected`` in the summary), never acted on: in lockstep the step goes on waiting for the
+robot's good answer (or its deadline), so a bad envelope can neither move a robot nor end its step early.
 With telemetry on, a boundary hook publishes every agent's telemetry envelope after each step on
 ``keys.telemetry``. Lost agents are logged on stderr as ``agent K lost at T=<time.monotonic()>``.
 """
@@ -27,6 +31,7 @@ With telemetry on, a boundary hook publishes every agent's telemetry envelope af
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 import threading
 import time
@@ -45,7 +50,8 @@ from deploy.radio_batcher import RadioBatcher
 from deploy.stepper import BoundaryHook, StepDriver
 from deploy.zenoh_config import StopFlag, direct_callback
 from protocol import keys
-from protocol.envelope import EnvelopeError, decode_actuator, encode_sensor
+from protocol.checks import check_outputs
+from protocol.envelope import EnvelopeError, decode_actuator, decode_radio_tx, encode_sensor
 
 DEFAULT_DEADLINE_S = 2.0
 DEFAULT_RADIO_FLUSH_S = 0.005
@@ -85,7 +91,8 @@ class WorldStats:
     agents_rejoined_steps: list[list[int]] = dataclasses.field(default_factory=list)  # [robot, step] back again
     late_ticks: int = 0
     late_steps: list[int] = dataclasses.field(default_factory=list)  # real time: the first late steps
-    decode_errors: int = 0
+    decode_errors: int = 0  # envelopes rejected, all kinds and reasons together
+    rejected: dict[str, dict[str, int]] = dataclasses.field(default_factory=dict)  # kind -> reason -> count
     radio_rx_sent: int = 0  # radio frames delivered to agents (real time)
     radio_rx_batches: int = 0  # radio rx batch envelopes they travelled in
     radio_rx_wait_max_ms: float = 0.0  # the longest a delivered frame stayed in the proxy before it was sent
@@ -115,8 +122,10 @@ class WorldShell:
         radio_flush_s: float = DEFAULT_RADIO_FLUSH_S,
         progress: bool = False,
         telemetry: Callable[[int], list[bytes]] | None = None,
+        max_speed_cm_s: float = math.inf,
     ) -> None:
         self._session = session
+        self._max_speed_cm_s = max_speed_cm_s
         self._run = run
         self._exp = exp
         self._robot_ids = robot_ids
@@ -261,15 +270,27 @@ class WorldShell:
 
     # --- the actuator and radio keys -----------------------------------------------------------------------------
 
+    def _reject(self, kind: str, reason: str) -> None:
+        """Count an envelope that was dropped, never acted on (call under the lock)."""
+        self.stats.decode_errors += 1
+        by_reason = self.stats.rejected.setdefault(kind, {})
+        by_reason[reason] = by_reason.get(reason, 0) + 1
+
     def _decoded_actuator(self, sample: zenoh.Sample) -> tuple[int, int, TickOutputs] | None:
+        """The robot, step and outputs of an actuator envelope; None (counted) for a bad one."""
         rid = self._robot_id(str(sample.key_expr))
         if rid is None:
             return None
         try:
             step, outputs = decode_actuator(sample.payload.to_bytes())
-        except EnvelopeError:
+        except EnvelopeError as err:
             with self.lock:
-                self.stats.decode_errors += 1
+                self._reject("actuator", err.reason)
+            return None
+        reason = check_outputs(outputs, self._max_speed_cm_s)
+        if reason is not None:  # well formed but not what a robot can do: dropped; the step waits for a good one
+            with self.lock:
+                self._reject("outputs", reason)
             return None
         return rid, step, outputs
 
@@ -293,7 +314,12 @@ class WorldShell:
         sender = self._robot_id(str(sample.key_expr))
         if sender is None or self.radio is None:
             return
-        payload = sample.payload.to_bytes()
+        try:
+            payload = decode_radio_tx(sample.payload.to_bytes())
+        except EnvelopeError as err:
+            with self.lock:
+                self._reject("radio_tx", err.reason)
+            return
         with self.lock:
             if sender not in self.live:
                 return

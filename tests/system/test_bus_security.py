@@ -309,26 +309,20 @@ def write_session_file(path: Path, settings: dict[str, str]) -> Path:
 
 @pytest.mark.parametrize("clock", ["lockstep", pytest.param("realtime", marks=pytest.mark.slow)])
 def test_a_whole_run_on_the_secured_bus_runs_as_an_open_one(tmp_path: Path, reaper: list[int], clock: str) -> None:
-    """The world and every agent process with their own credentials and the generated ACL (through today's
-    ``--zenoh-config`` and ``--run`` flags): nothing the real processes say is refused."""
+    """The launcher gives the world and every agent their own credentials and the generated ACL (its default):
+    nothing the real processes say is refused, and the run equals one on an open bus."""
     scenario = apply_overrides(default_scenario("c"), robots=4, steps=150, seed=3, transport="zenoh")
-    run, ids = "secrun", range(scenario.robots + 1)
-    credentials = bus_auth.create_credentials(run, ids, tmp_path / "auth")
-    router_file = write_session_file(tmp_path / "router.json", bus_auth.router_security(credentials.world, run, ids))
-    agent_extra = {
-        rid: ["--run", run, "--zenoh-config", str(write_session_file(
-            tmp_path / f"agent-{rid}.json", bus_auth.client_security(credentials.robot(rid), run)))]
-        for rid in ids
-    }  # fmt: skip
-    world_extra = ["--run", run, "--zenoh-config", str(router_file)]
-    secured = run_zenoh(
-        scenario, tmp_path / "secured", clock=clock, world_extra=world_extra, agent_extra=agent_extra,
-        on_start=reaper.extend,
-    )  # fmt: skip
+    ids = range(scenario.robots + 1)
+    secured = run_zenoh(scenario, tmp_path / "secured", clock=clock, on_start=reaper.extend)
+    assert secured["bus_auth"] is True
+    auth_dir = tmp_path / "secured" / bus_auth.AUTH_DIR
+    for path in auth_dir.iterdir():
+        assert path.stat().st_mode & 0o077 == 0, path  # readable by the user alone
     assert secured["agent_reports"] == len(ids) and secured["agents_lost"] == 0
-    assert secured["decode_errors"] == 0
+    assert secured["decode_errors"] == 0 and secured["agent_rejected"] == {}
     if clock == "lockstep":
-        plain = run_zenoh(scenario, tmp_path / "plain", on_start=reaper.extend)
+        plain = run_zenoh(scenario, tmp_path / "plain", on_start=reaper.extend, secure=False)
+        assert plain["bus_auth"] is False
         assert secured["trajectory_sha256"] == plain["trajectory_sha256"]
         assert secured["lagging_ticks"] == 0 and secured["agent_ticks"] == len(ids) * scenario.steps
     else:

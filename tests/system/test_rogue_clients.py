@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -26,7 +27,7 @@ from deploy.zenoh_config import close_session, open_session, session_config
 from protocol import keys, radio
 from protocol.envelope import encode_actuator
 
-STEPS = 600
+STEPS = 2500
 
 
 def _client(layout: RunLayout, credentials: Path | None, connect_ms: int = 20000) -> zenoh.Session:
@@ -39,16 +40,22 @@ def _client(layout: RunLayout, credentials: Path | None, connect_ms: int = 20000
 
 def _attack(layout: RunLayout, auth: bus_auth.RunCredentials, stop: threading.Event, tried: dict[str, int]) -> None:
     run = layout.run
-    try:
-        _client(layout, None, connect_ms=1500)
-        tried["open_without_credentials"] = 1  # it must not get this far
-    except SwarmfwError:
-        tried["refused_without_credentials"] = 1
+
+    def without_credentials() -> None:
+        try:
+            close_session(_client(layout, None, connect_ms=1500))
+            tried["open_without_credentials"] = 1  # it must not get this far on a secured bus
+        except SwarmfwError:
+            tried["refused_without_credentials"] = 1
+
+    stranger = threading.Thread(target=without_credentials, daemon=True)
+    stranger.start()
     insider = _client(layout, auth.robot(2))
     monitor = _client(layout, auth.monitor)
     beacon = radio.encode(radio.Beacon(3, 1, 1.0))
     spoof = encode_actuator(0, TickOutputs(25.0, -25.0, (beacon,), True, Telemetry(3, 1)))
     absurd = encode_actuator(0, TickOutputs(1e9, -1e9, (), False, Telemetry(3, 2)))
+    tried["attack_started_at"] = int(time.monotonic() * 1000)
     try:
         while not stop.is_set():
             for step in range(0, STEPS, 7):
@@ -73,6 +80,7 @@ def _attack(layout: RunLayout, auth: bus_auth.RunCredentials, stop: threading.Ev
     finally:
         close_session(insider)
         close_session(monitor)
+        stranger.join(timeout=30)
 
 
 @pytest.mark.parametrize("secured", [True, False], ids=["secured", "open-bus"])
@@ -98,7 +106,8 @@ def test_rogue_clients_change_nothing_in_a_secured_lockstep_run(
         attacker = threading.Thread(target=_attack, args=(layout, auth, stop, tried), daemon=True)
         attacker.start()
         try:
-            assert world.popen.wait(timeout=180) == 0
+            assert world.popen.wait(timeout=300) == 0
+            world_done_at = int(time.monotonic() * 1000)
         finally:
             stop.set()
             attacker.join(timeout=30)
@@ -109,7 +118,7 @@ def test_rogue_clients_change_nothing_in_a_secured_lockstep_run(
         assert summary["trajectory_sha256"] != inproc["trajectory_sha256"] or summary["agents_lost"] > 0  # ... and hurt
         return
     assert tried.get("refused_without_credentials") == 1 and "open_without_credentials" not in tried
-    assert tried["puts"] > 0
+    assert tried["puts"] > 0 and tried["attack_started_at"] < world_done_at  # the attack ran during the run
     assert summary["steps"] == STEPS and summary["complete"] is True
     assert summary["trajectory_sha256"] == inproc["trajectory_sha256"]
     assert summary["agents_lost"] == 0 and supervisor.exited == []

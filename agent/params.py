@@ -1,7 +1,7 @@
 """Firmware parameters: thresholds, timeouts, speeds and navigation gains, each overridable from a scenario.
 
 Defaults reproduce the paper's original simulations (see README, "Parameters"). Timeouts are in control ticks
-(0.1 s each). Standard library only.
+(``tick_s`` each). No constant that shapes behaviour lives anywhere else in the firmware. Standard library only.
 """
 
 from __future__ import annotations
@@ -13,24 +13,29 @@ from dataclasses import dataclass
 class FirmwareParams:
     # --- energy (Section II-B, IV-C) ---
     upper_threshold_soc: float = 0.80  # the robot on the station refuses exchanges until its SoC exceeds this
-    lower_threshold_soc: float = 0.50  # below this a Joined robot asks to exchange on any energy difference
+    lower_threshold_soc: float = 0.50  # at or below this a Joined robot asks once its predecessor has more energy
     exchange_below_soc: float = 0.80  # a robot charged to this (the upper threshold) does not ask to exchange
     exchange_margin_soc: float = 0.08  # lead a full predecessor needs; shrinks to 0 at the lower threshold
     # --- timeouts in ticks (Table II conditions 2, 4, 9) ---
     reply_timeout: int = 15  # Asking / UpAsking: no reply for this long counts as rejected / denied
     label_search_wait: int = 15  # Free: ticks between two label applications
     refused_label_wait: int = 100  # Free: a label refused to us is not asked for again for this long
+    retry_jitter_modulus: int = 7  # Free: the back-off on entering Free grows by robot_id % this, to stagger retries
     predecessor_lost_timeout: int = 50  # Joining / GoUp: predecessor unheard "for a while"
     godown_wait: int = 50  # GoDown: the robot taking our place unheard for this long -> Free
+    godown_timeout_factor: int = 10  # GoDown: after this many godown_wait in all, give up (-> Free) even if heard
     request_period: int = 5  # ticks between two repeats of an application or exchange request
     neighbour_expiry: int = 10  # a neighbour unheard for this many ticks is forgotten
+    tick_s: float = 0.1  # the control tick period in seconds (turns distances at full speed into ticks)
     # --- motion (foot-bot-like differential drive) ---
     max_speed_cm_s: float = 25.0
     wheel_base_cm: float = 14.0
     arrive_tolerance_cm: float = 6.0  # per axis, in the shared reference frame
     settle_tolerance_cm: float = 3.0  # a Joined robot farther than this from its target keeps closing in
     safety_distance_cm: float = 40.0  # collision avoidance around Joined robots
+    repulsion_gain: float = 1.5  # cm of push per cm a Joined robot is inside the safety distance
     godown_sidestep_cm: float = 25.0  # how far a GoDown robot steps aside for its successor
+    godown_sidestep_slack_ticks: int = 10  # ticks it keeps stepping aside beyond the time to cover that at full speed
     # --- Free / Asking orbit (Section IV-B force field) ---
     orbit_distance_cm: float = 200.0  # d_o: preferred distance to robots in the pattern
     orbit_tangential: float = 0.6  # d_m relative to the radial term: strength of the orbiting term
@@ -38,8 +43,16 @@ class FirmwareParams:
     heading_gain: float = 2.0  # rad/s of turn per rad of heading error
     distance_gain: float = 1.0  # cm/s of forward speed per cm of distance
     min_pred_range_cm: float = 0.5  # below this range a bearing is too ill-conditioned to update error angles
+    guidance_fresh_ticks: int = 0  # the target is steered to only on guidance this old: after a turn it is stale
     # --- radio duty: a robot that holds still needs to say so less often ---
     beacon_period: int = 1  # ticks between two state beacons of a moving robot (any state change is sent at once)
     beacon_period_still: int = 5  # ... of a robot holding its place (Joined, UpAsking, the station)
     guidance_period: int = 1  # ticks between two guidance frames to a moving successor (Joining, GoUp)
     guidance_period_still: int = 5  # ... to a successor holding its place
+    # --- implementation ---
+    decode_cache_size: int = 256  # decoded payloads remembered per robot (beacons and guidance repeat byte for byte)
+
+    @property
+    def sidestep_ticks(self) -> int:
+        """How many ticks a GoDown robot steps aside: the sidestep at full speed, plus the slack."""
+        return round(self.godown_sidestep_cm / self.max_speed_cm_s / self.tick_s) + self.godown_sidestep_slack_ticks

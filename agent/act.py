@@ -1,0 +1,106 @@
+"""Act: wheel speeds and radio frames from the state value after the transition (paper Section IV-B).
+
+Theory of operation. :func:`wheels` applies the navigation rule of the robot's state: Free and Asking robots orbit
+the pattern, Joining and GoUp robots drive to their target, Joined and UpAsking robots close in on it when they
+drifted, a GoDown robot steps aside at right angles to its partner for the first ``sidestep_ticks``; every moving
+robot is pushed away from Joined robots nearer than the safety distance. :func:`broadcasts` sends this tick's
+replies, then the state beacon (at once on entering a state, else every beacon period, staggered by id), the
+repeated application or exchange request of Asking, GoDown and UpAsking, and a Joined robot's guidance.
+
+Pure functions of the state value (they read, never change it); imports the state, estimate, navigation and
+``protocol.radio``; never sense, decide, entry nor the firmware shell. Standard library only.
+"""
+
+from __future__ import annotations
+
+import math
+
+from agent import navigation as nav
+from agent.estimate import arrived, target_shared
+from agent.fsm import State
+from agent.state import FirmwareState, Setup
+from protocol import radio
+
+IN_PATTERN = (State.JOINING, State.JOINED)  # robots a Free robot orbits around (Section IV-B)
+GUIDED = (State.JOINING, State.JOINED, State.UP_ASKING, State.GO_UP)  # states that receive guidance
+STILL = (State.JOINED, State.UP_ASKING)  # states that hold their place
+
+
+def wheels(setup: Setup, s: FirmwareState, t: int) -> tuple[float, float]:
+    """(left, right) wheel speeds in cm/s."""
+    p = setup.params
+    state = s.state
+    u: tuple[float, float] | None = None
+    if state is State.FREE or state is State.ASKING:
+        pattern = [(n.range_cm, n.bearing_rad) for n in s.neighbours.by_id.values() if n.state in IN_PATTERN]
+        if pattern:
+            u = nav.orbit_force(pattern, p.orbit_distance_cm, p.orbit_tangential)
+    elif state is State.JOINING or state is State.GO_UP:
+        v = target_shared(setup.tree, p, s, t)
+        if v is not None and s.error_angle_rad is not None and not arrived(p, v):
+            u = nav.shared_to_local(v, s.error_angle_rad)
+    elif state is State.JOINED or state is State.UP_ASKING:
+        v = target_shared(setup.tree, p, s, t)
+        if v is not None and s.error_angle_rad is not None and math.hypot(*v) > p.settle_tolerance_cm:
+            u = nav.shared_to_local(v, s.error_angle_rad)
+    elif state is State.GO_DOWN:
+        partner = s.neighbours.get(s.partner_id)
+        if partner is not None and t - s.entered_tick < p.sidestep_ticks:
+            u = nav.polar(p.godown_sidestep_cm, partner.bearing_rad + s.sidestep_sign * math.pi / 2)
+    if u is None:
+        return (0.0, 0.0)
+    ux, uy = u
+    rx, ry = nav.repulsion(obstacles(s), p.safety_distance_cm, p.repulsion_gain)
+    return nav.wheel_speeds((ux + rx, uy + ry), p.max_speed_cm_s, p.wheel_base_cm, p.heading_gain, p.distance_gain)
+
+
+def obstacles(s: FirmwareState) -> list[tuple[float, float]]:
+    """Joined robots to keep clear of; the robot we navigate to (our predecessor) is not an obstacle."""
+    fix = s.fix
+    pred_id = fix.pred_id if fix is not None else -1
+    return [
+        (n.range_cm, n.bearing_rad)
+        for n in s.neighbours.by_id.values()
+        if n.state == State.JOINED and n.robot_id != pred_id
+    ]
+
+
+def broadcasts(
+    setup: Setup, s: FirmwareState, replies: tuple[radio.Message, ...], t: int, soc: float
+) -> tuple[bytes, ...]:
+    """Every frame this robot sends at tick ``t``, replies first."""
+    p = setup.params
+    out = [radio.encode(reply) for reply in replies] if replies else []
+    state = s.state
+    period = p.beacon_period_still if state in STILL else p.beacon_period
+    if t == s.entered_tick or (t + setup.robot_id) % period == 0:  # staggered by id
+        out.append(radio.encode(radio.Beacon(int(state), s.announced_label, soc)))
+    resend = (t - s.entered_tick) % p.request_period == 0
+    if state is State.ASKING and resend:
+        out.append(radio.encode(radio.LabelApply(s.target_label)))
+    elif state is State.GO_DOWN and resend:
+        out.append(radio.encode(radio.GoDownApply(s.target_label)))
+    elif state is State.UP_ASKING and resend:
+        out.append(radio.encode(radio.ExchangeRequest(s.label, soc)))
+    elif state is State.JOINED and s.error_angle_rad is not None:
+        out.extend(guidance(setup, s, t, s.error_angle_rad))
+    return tuple(out)
+
+
+def guidance(setup: Setup, s: FirmwareState, t: int, error_angle_rad: float) -> list[bytes]:
+    """A guidance frame for every successor label that some robot holds (Section IV-B, Joining): every
+    ``guidance_period`` ticks to a moving successor, every ``guidance_period_still`` to one holding its place
+    (staggered by label). Of several robots announcing a label, the lowest-id one in a guided state is guided."""
+    frames: list[bytes] = []
+    p = setup.params
+    for child in setup.tree.children(s.label):
+        for n in s.neighbours.holders(child):
+            if n.state in GUIDED:
+                period = p.guidance_period_still if n.state in STILL else p.guidance_period
+                if (t + child) % period:
+                    break
+                frames.append(
+                    radio.encode(radio.Guidance(child, n.bearing_rad % nav.TWO_PI, n.range_cm, error_angle_rad))
+                )
+                break
+    return frames

@@ -1,0 +1,123 @@
+"""Entry actions: what a robot's state value becomes when the FSM enters a state (paper Section IV).
+
+Theory of operation. After :func:`agent.fsm.step` picks a new state, :func:`enter` returns the state value after
+the transition: the new state and its entry tick, and whatever the new state needs set up, from the old state and
+this tick's :class:`agent.decide.Decision`. :data:`ENTRY_ACTIONS` is the table, one pure function per state:
+
+- Asking: from Free, apply for the proper label found; after losing the predecessor (Joining, GoUp), apply again
+  for the label we were heading to.
+- Joining: take the confirmed label; the old fix is for another target.
+- Free: drop the label; back off (staggered by id); a label refused to us is left alone for a while.
+- Joined: after a denied exchange, back off; after an aborted GoDown, take our old label back.
+- GoUp: take our predecessor's label.
+- GoDown: give our label up, apply for the approved successor's; step aside on the side with more room.
+
+Pure functions; imports the state, the decision and navigation; never sense, act nor the firmware shell.
+Standard library only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import replace
+
+from agent import navigation as nav
+from agent.decide import Decision
+from agent.fsm import NO_LABEL, State
+from agent.neighbours import NeighbourTable
+from agent.state import FirmwareState, Setup
+
+EntryAction = Callable[[Setup, FirmwareState, State, Decision, int], FirmwareState]
+"""(setup, state value already in the new state, old state, decision, tick) -> state value."""
+
+
+def enter(setup: Setup, s: FirmwareState, new: State, decision: Decision, t: int) -> FirmwareState:
+    """The state value after the transition from ``s.state`` to ``new`` at tick ``t``."""
+    return ENTRY_ACTIONS[new](setup, replace(s, state=new, entered_tick=t), s.state, decision, t)
+
+
+def _enter_asking(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
+    if old is State.FREE:
+        return replace(s, target_label=decision.candidate_label)
+    # lost the predecessor while Joining or going up: apply again for the same label
+    return replace(s, target_label=s.label, label=NO_LABEL)
+
+
+def _enter_joining(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
+    return replace(s, label=s.target_label, target_label=NO_LABEL, fix=None, last_guidance_tick=t)
+
+
+def _enter_free(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
+    p = setup.params
+    refused_until = s.refused_until
+    if old is State.ASKING:  # refused: a robot we cannot hear may hold it; try other labels first
+        refused_until = {**refused_until, s.target_label: t + p.refused_label_wait}
+    retry = t + p.label_search_wait + setup.robot_id % p.retry_jitter_modulus
+    return replace(
+        s, label=NO_LABEL, target_label=NO_LABEL, fix=None, retry_after_tick=retry, refused_until=refused_until
+    )
+
+
+def _enter_joined(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
+    if old is State.UP_ASKING:
+        return replace(s, retry_after_tick=t + setup.params.reply_timeout)
+    if old is State.GO_DOWN:
+        return replace(s, label=s.old_label, target_label=NO_LABEL)
+    return s
+
+
+def _enter_up_asking(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
+    return s
+
+
+def _enter_go_up(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
+    return replace(s, label=setup.tree.pred(s.label), fix=None, last_guidance_tick=t)
+
+
+def _enter_go_down(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
+    partner = decision.partner_id
+    return replace(
+        s,
+        old_label=s.label,
+        target_label=decision.candidate_label,
+        label=NO_LABEL,
+        fix=None,
+        partner_id=partner,
+        sidestep_sign=sidestep_side(s.neighbours, partner, setup.params.godown_sidestep_cm),
+    )
+
+
+ENTRY_ACTIONS: Mapping[State, EntryAction] = {
+    State.FREE: _enter_free,
+    State.ASKING: _enter_asking,
+    State.JOINING: _enter_joining,
+    State.JOINED: _enter_joined,
+    State.UP_ASKING: _enter_up_asking,
+    State.GO_UP: _enter_go_up,
+    State.GO_DOWN: _enter_go_down,
+}
+"""The entry action of every state."""
+
+
+def sidestep_side(neighbours: NeighbourTable, partner_id: int, step_cm: float) -> float:
+    """Which way a GoDown robot steps aside, at right angles to its partner's bearing: +1 (to the left) or -1, the
+    side whose end point is farther from the nearest other robot; +1 on a tie or when the partner is not heard."""
+    partner = neighbours.get(partner_id)
+    if partner is None:
+        return 1.0
+    best_sign, best_room = 1.0, -1.0
+    for sign in (1.0, -1.0):
+        sx, sy = nav.polar(step_cm, partner.bearing_rad + sign * math.pi / 2)
+        room = min(
+            (
+                math.hypot(sx - ox, sy - oy)
+                for n in neighbours.by_id.values()
+                if n.robot_id != partner_id
+                for ox, oy in (nav.polar(n.range_cm, n.bearing_rad),)
+            ),
+            default=math.inf,
+        )
+        if room > best_room:
+            best_sign, best_room = sign, room
+    return best_sign

@@ -1,0 +1,41 @@
+"""Estimate: the error angle from fresh guidance, and the vector to the target (paper Section II-A).
+
+Theory of operation. A guidance frame heard this tick becomes the robot's fix (the shell stores it, with the tick,
+as the time the predecessor was last heard) and gives the error angle (:func:`updated_error_angle`). The vector to
+the target, in the shared frame, is only trusted on a fix no older than ``guidance_fresh_ticks``: after any turn of
+the robot, an older fix no longer matches its heading.
+
+Pure functions; imports the state value's records, the parameters, the tree and navigation; never sense, decide,
+entry, act nor the firmware shell. Standard library only.
+"""
+
+from __future__ import annotations
+
+from agent import navigation as nav
+from agent.params import FirmwareParams
+from agent.state import FirmwareState, GuidanceFix
+from agent.tree import Tree
+
+
+def updated_error_angle(params: FirmwareParams, guidance: GuidanceFix, error_angle_rad: float | None) -> float:
+    """The error angle after a guidance frame: from the frame, unless the predecessor is too close for its bearing
+    to mean anything and we already have one."""
+    if guidance.range_to_pred_cm >= params.min_pred_range_cm or error_angle_rad is None:
+        return nav.error_angle(
+            guidance.bearing_to_pred_rad, guidance.bearing_from_pred_rad, guidance.pred_error_angle_rad
+        )
+    return error_angle_rad
+
+
+def target_shared(tree: Tree, params: FirmwareParams, s: FirmwareState, t: int) -> tuple[float, float] | None:
+    """The vector to this robot's target in the shared frame, when fresh guidance allows it."""
+    fix, e = s.fix, s.error_angle_rad
+    if fix is None or e is None or s.label <= 0 or t - fix.tick > params.guidance_fresh_ticks:
+        return None
+    return nav.target_vector_shared(fix.range_to_pred_cm, fix.bearing_to_pred_rad, e, tree.offset_cm(s.label))
+
+
+def arrived(params: FirmwareParams, target: tuple[float, float] | None) -> bool:
+    """Within the arrival tolerance of the target on both axes of the shared frame."""
+    tol = params.arrive_tolerance_cm
+    return target is not None and abs(target[0]) < tol and abs(target[1]) < tol

@@ -1,0 +1,99 @@
+"""Sense: the radio frames and the battery gauge of one tick, turned into what matters to this robot.
+
+Theory of operation. :func:`sense` decodes every frame heard since the last tick, stamps its sender into the
+neighbour table (range, bearing; state, label and energy from beacons) and sorts the rest into a :class:`Heard`
+record: applications and exchange requests for our successor labels, replies to our own application or request,
+and the latest guidance for our label from our predecessor. It updates the neighbour table the state holds and
+nothing else; what the guidance means for the estimate is :mod:`agent.estimate`'s business.
+
+:class:`FrameDecoder` is the shell's memo of recent payloads and its count of bad frames; it is not robot state.
+
+Imports the state value and ``protocol.radio``; never the later phases (estimate, decide, entry, act) nor the
+firmware shell. Standard library only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from agent.state import FirmwareState, GuidanceFix, Setup
+from base.hal import RadioFrame
+from protocol import radio
+
+
+@dataclass(slots=True)
+class Heard:
+    """Frames of one tick that matter to this robot, sorted by kind."""
+
+    applications: list[tuple[int, int, bool]] = field(default_factory=list)  # (sender, label, is_go_down)
+    exchange_requests: list[tuple[int, int, float]] = field(default_factory=list)  # (sender, label, soc)
+    label_reply: bool | None = None  # True confirmed, False rejected, None no reply
+    exchange_reply: bool | None = None  # True approved, False denied, None no reply
+    guidance: GuidanceFix | None = None  # the last guidance this tick for our label from our predecessor
+
+
+Decode = Callable[[bytes], radio.Message | None]
+
+
+class FrameDecoder:
+    """Decode frames, remembering recent payloads: beacons and guidance repeat byte for byte while robots hold
+    still, so most frames are decoded once. A bad frame is counted and dropped."""
+
+    __slots__ = ("_cache", "_cache_size", "bad_frames")
+
+    def __init__(self, cache_size: int) -> None:
+        self._cache: dict[bytes, radio.Message] = {}
+        self._cache_size = cache_size
+        self.bad_frames = 0
+
+    def decode(self, payload: bytes) -> radio.Message | None:
+        cache = self._cache
+        msg = cache.get(payload)
+        if msg is None:
+            try:
+                msg = radio.decode(payload)
+            except radio.RemoteProtocolError:
+                self.bad_frames += 1
+                return None
+            if len(cache) >= self._cache_size:
+                cache.clear()
+            cache[payload] = msg
+        return msg
+
+
+def sense(setup: Setup, s: FirmwareState, frames: tuple[RadioFrame, ...], t: int, decode: Decode) -> Heard:
+    """Everything heard at tick ``t``; ``s.neighbours`` is brought up to date (and stale neighbours forgotten)."""
+    heard = Heard()
+    table = s.neighbours
+    me, label, target_label = setup.robot_id, s.label, s.target_label
+    tree = setup.tree
+    for frame in frames:
+        nb = table.heard(frame.sender, frame.range_cm, frame.bearing_rad, t)
+        msg = decode(frame.payload)
+        if msg is None:
+            continue
+        if isinstance(msg, radio.Beacon):
+            nb.state, nb.label, nb.soc = msg.state, msg.label, msg.soc
+        elif isinstance(msg, radio.Guidance):
+            # from our predecessor (or a sender whose beacon we have not heard yet: it gets the benefit)
+            if msg.label == label and label > 0 and (nb.state < 0 or nb.label == tree.pred(label)):
+                heard.guidance = GuidanceFix(
+                    t, frame.sender, frame.range_cm, frame.bearing_rad, msg.bearing_rad, msg.error_angle_rad
+                )
+        elif isinstance(msg, radio.LabelApply | radio.GoDownApply):
+            heard.applications.append((frame.sender, msg.label, isinstance(msg, radio.GoDownApply)))
+        elif isinstance(msg, radio.LabelConfirm | radio.LabelReject):
+            if msg.applicant == me and msg.label == target_label:
+                heard.label_reply = isinstance(msg, radio.LabelConfirm)
+        elif isinstance(msg, radio.ExchangeRequest):
+            heard.exchange_requests.append((frame.sender, msg.label, msg.soc))
+        elif isinstance(msg, radio.ExchangeApprove | radio.ExchangeDeny) and msg.requester == me and msg.label == label:
+            heard.exchange_reply = isinstance(msg, radio.ExchangeApprove)  # a reply to our own request
+    table.expire(t)
+    return heard
+
+
+def quantised_soc(soc: float) -> float:
+    """The energy as the radio carries it, so that a robot compares like with like."""
+    return round(min(1.0, max(0.0, soc)) * 255.0) / 255.0

@@ -1,9 +1,11 @@
 """The energy rule of the exchange operation (paper Section II-B, Theorem 1), as pure functions.
 
-Theory of operation: a Joined robot asks its predecessor to swap places when the predecessor has more energy
-(by a margin that shrinks to nothing at the lower threshold, so that a full swarm does not shuffle for nothing); the
-predecessor agrees when it really has more energy than the asker and, if it is the robot on the charging station
-(label 1), only once it has charged past the upper threshold. The firmware applies these rules one hop at a time;
+Theory of operation: a Joined robot charged to ``exchange_below_soc`` or more never asks to swap places. Below
+that it asks its predecessor when the predecessor has more energy by more than a margin, the full
+``exchange_margin_soc`` on a full battery and shrinking linearly to nothing at the lower threshold (at or below it,
+any lead will do), so that a well-charged swarm does not shuffle for nothing. The predecessor agrees when it really
+has more energy than the asker and, if it is the robot on the charging station (label 1), only once it has charged
+past the upper threshold. The firmware applies these rules one hop at a time;
 :mod:`tests.agent.test_exchange_theorem` applies them to whole trees to check Theorem 1. Standard library only.
 """
 
@@ -13,7 +15,7 @@ from agent.params import FirmwareParams
 
 
 def wants_exchange(own_soc: float, pred_soc: float, params: FirmwareParams) -> bool:
-    """Condition (8): the predecessor has more energy, or our own is below the lower threshold."""
+    """Condition (8): we are below ``exchange_below_soc`` and the predecessor leads us by more than the margin."""
     if own_soc >= params.exchange_below_soc:
         return False
     return pred_soc > own_soc + exchange_margin(own_soc, params)

@@ -1,8 +1,9 @@
 """The behaviour FSM of the paper's Section IV, as data plus one pure step function.
 
-Theory of operation (after crazyflie-firmware's supervisor): the firmware shell gathers the eleven conditions of
-Table II from its inputs into a :class:`Conditions` value; :func:`step` then looks the current state up in
-:data:`TRANSITIONS` and takes the first row whose condition holds. Nothing here reads inputs or keeps state.
+Theory of operation (after crazyflie-firmware's supervisor): the firmware (:mod:`agent.decide`) gathers the
+conditions that hold, the eleven of Table II and two recovery conditions, into a :class:`Conditions` value;
+:func:`step` then looks the current state up in :data:`TRANSITIONS` and takes the first row whose condition holds.
+Nothing here reads inputs or keeps state.
 
 Table II of the paper, and the transition each condition drives (Fig. 3):
 
@@ -20,11 +21,14 @@ Table II of the paper, and the transition each condition drives (Fig. 3):
 (11)  Arrived at the target position (going up)                      GoUp      -> Joined
 ====  ==============================================================  ===========================
 
-Three recovery rows are not in Table II; without them a robot could wait forever after losing a peer or a frame:
-GoUp + (4) -> Asking (re-apply for the label it was going up to); GoDown + ``GODOWN_LOST`` -> Free (the robot
-that was taking our place is gone); GoDown + ``EXCHANGE_ABORTED`` -> Joined (the successor we approved never went
-up, e.g. our approval crossed its time-out: we keep our place). The station runs the same firmware but never
-leaves Joined.
+Row (8) is the paper's wording; the energy rule the firmware applies is :func:`agent.exchange.wants_exchange`.
+
+Three recovery rows are not in Table II; without them a robot could wait forever after losing a peer or a frame.
+The first reuses condition (4), the other two have recovery conditions of their own (12, 13): GoUp + (4) -> Asking
+(re-apply for the label it was going up to); GoDown + ``GODOWN_LOST`` -> Free (the robot that was taking our place
+is gone); GoDown + ``EXCHANGE_ABORTED`` -> Joined (the successor we approved never went up, e.g. our approval
+crossed its time-out: we keep our place). The station never leaves Joined (it takes no FSM step at all, see
+:mod:`agent.firmware`).
 
 Standard library only.
 """
@@ -60,7 +64,7 @@ STATE_NAMES: dict[State, str] = {
 
 
 class Condition(IntEnum):
-    """Table II's conditions, numbered as in the paper, plus the one recovery condition."""
+    """Table II's eleven conditions, numbered as in the paper, plus the two recovery conditions."""
 
     GOT_PROPER_LABEL = 1
     LABEL_REJECTED = 2

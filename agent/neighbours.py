@@ -48,9 +48,6 @@ class NeighbourTable:
     def get(self, robot_id: int) -> Neighbour | None:
         return self.by_id.get(robot_id)
 
-    def values(self) -> list[Neighbour]:
-        return list(self.by_id.values())
-
 
 def _by_id(n: Neighbour) -> int:
     return n.robot_id

@@ -281,6 +281,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--connect", action="append", metavar="ENDPOINT", help="router endpoint (default: from client.json5)"
     )
+    bus_auth.add_tls_arguments(parser)
     parser.add_argument("--zenoh-config", type=Path, help="client session JSON5 (default: deploy/zenoh/client.json5)")
     parser.add_argument("--credentials", type=Path, help="this robot's credentials file (from the run's bus-auth/)")
     parser.add_argument("--profile", type=Path, help="write a cProfile of the thread that ticks the firmware here")
@@ -309,6 +310,7 @@ def main(argv: list[str]) -> int:
     config = session_config("client", config_file=args.zenoh_config, connect=args.connect)
     if args.credentials is not None:
         bus_auth.apply(config, bus_auth.client_security(args.credentials, run))
+    bus_auth.apply(config, bus_auth.tls_from_arguments("client", args))
     stop = StopFlag()
     stop.install_signal_handlers()
     use_small_runtime()

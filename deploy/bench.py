@@ -6,7 +6,9 @@ Theory of operation: four measurements, printed as they come and written togethe
 2. **lockstep over Zenoh**: the same scenario with the world and 10 agent processes (:func:`run_zenoh`); its
    steps/s, the ratio to in process (both from this one bench run), whether the trajectory hash is the same (it
    must be), where a step's wall time goes in the world (``phase_s``: the step driver's phases) and the CPU
-   time of a step in the world and of a tick in an agent (firmware and the rest);
+   time of a step in the world and of a tick in an agent (firmware and the rest); every launched run is on an
+   authenticated bus with access control, so the same run follows on an open bus, and their ratio is the cost
+   of the security;
 3. **resident memory** of every agent process during run 2 (``VmRSS`` from ``/proc/PID/status``, sampled
    while it runs): mean and max MiB, and the world's;
 4. **real-time capacity**: real-time runs of pattern c with more and more agent processes (robots beyond the
@@ -143,9 +145,18 @@ def bench_lockstep(out: Path, steps: int, profile: bool) -> dict[str, Any]:
         f"memory per agent process: mean {memory['agent_rss_mib_mean']} MiB, max {memory['agent_rss_mib_max']} MiB "
         f"(world {memory['world_rss_mib']} MiB)"
     )
+    open_bus = run_zenoh(dataclasses.replace(scenario, transport="zenoh"), out / "zenoh-open", secure=False)
+    auth_cost = float(zenoh["steps_per_s"]) / float(open_bus["steps_per_s"])
+    _say(
+        f"the same on an open bus (no authentication, no access control): {open_bus['steps_per_s']} steps/s; "
+        f"authenticated / open = {auth_cost:.3f} (same trajectory: "
+        f"{open_bus['trajectory_sha256'] == zenoh['trajectory_sha256']})"
+    )
     result: dict[str, Any] = {
         "scenario": "c-9",
         "steps": steps,
+        "zenoh_open_bus_steps_per_s": open_bus["steps_per_s"],
+        "zenoh_authenticated_over_open": round(auth_cost, 3),
         "inproc_steps_per_s": inproc["steps_per_s"],
         "zenoh_steps_per_s": zenoh["steps_per_s"],
         "zenoh_over_inproc": round(ratio, 3),

@@ -338,3 +338,22 @@ def apply(config: ConfigLike, settings: Mapping[str, str]) -> None:
     """Insert every ``{json5 key: JSON value}`` of ``settings`` into ``config`` (a ``zenoh.Config``)."""
     for key, value in settings.items():
         config.insert_json5(key, value)
+
+
+def add_tls_arguments(parser: Any) -> None:
+    """``--tls-ca``, ``--tls-cert``, ``--tls-key``, ``--tls-mutual``: TLS with certificates the user supplies."""
+    parser.add_argument("--tls-ca", type=Path, help="TLS: the CA certificate (PEM); endpoints become tls/HOST:PORT")
+    parser.add_argument("--tls-cert", type=Path, help="TLS: this process's certificate (PEM)")
+    parser.add_argument("--tls-key", type=Path, help="TLS: this process's private key (PEM)")
+    parser.add_argument("--tls-mutual", action="store_true", help="TLS: clients show certificates too (mTLS)")
+
+
+def tls_from_arguments(role: Literal["router", "client"], args: Any) -> dict[str, str]:
+    """The TLS settings the ``--tls-*`` arguments ask for (none without ``--tls-ca``)."""
+    if args.tls_ca is None:
+        if args.tls_cert is not None or args.tls_key is not None or args.tls_mutual:
+            raise SwarmfwError("--tls-cert, --tls-key and --tls-mutual need --tls-ca")
+        return {}
+    return tls_security(
+        role, ca_file=args.tls_ca, cert_file=args.tls_cert, key_file=args.tls_key, mutual=args.tls_mutual
+    )

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from base.errors import SwarmfwError
+from deploy.fuzz import FuzzReport, fuzz
 from deploy.testing import Swarm
 
 Summary = dict[str, Any]
@@ -124,6 +125,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", type=Path, default=Path("docs/RELIABILITY.md"))
     parser.add_argument("--work", type=Path, default=Path("out/reliability"), help="where the runs' outputs go")
     parser.add_argument("--only", metavar="N", type=int, action="append", help="run only the N-th run (1-based)")
+    parser.add_argument(
+        "--fuzz", metavar="N", type=int, default=1_000_000, help="inputs for the decoders' fuzz section (0: none)"
+    )
     return parser
 
 
@@ -151,15 +155,58 @@ def main(argv: list[str]) -> int:
         )
         marks = ", ".join(f"{name}: {'met' if ok else 'NOT met'}" for name, ok in verdicts)
         print(f"{run.faults or 'none'}: {marks} ({time.monotonic() - started:.0f} s)", flush=True)
+    fuzz_report = None
+    if args.fuzz > 0:
+        fuzz_report = fuzz(seed=1, inputs=args.fuzz)
+        print(f"fuzz: {fuzz_report.inputs:,} inputs, {fuzz_report.crashes} crashes ({fuzz_report.seconds:.0f} s)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(_report(rows, args), encoding="utf-8")
+    args.out.write_text(_report(rows, args) + _fuzz_section(fuzz_report) + ROGUE_SECTION, encoding="utf-8")
     args.out.with_suffix(".json").write_text(
         json.dumps([{"faults": r["run"].faults, "summary": r["summary"]} for r in rows], indent=1, sort_keys=True)
         + "\n",
         encoding="utf-8",
     )
     print(f"  {args.out}")
-    return 0 if all(ok for row in rows for _, ok in row["verdicts"]) else 1
+    crashed = fuzz_report is not None and fuzz_report.crashes > 0
+    return 0 if all(ok for row in rows for _, ok in row["verdicts"]) and not crashed else 1
+
+
+def _fuzz_section(report: FuzzReport | None) -> str:
+    if report is None:
+        return ""
+    data = report.as_dict()
+    lines = [
+        "## Hostile input: the decoders under fuzzing",
+        "",
+        f"`swarmfw fuzz --inputs {data['inputs']} --seed {data['seed']}` fed {data['inputs']:,} random and mutated "
+        "inputs (bit flips, truncations, extensions, type swaps, NaN, infinities and huge numbers in valid frames) "
+        "through every decoder the world and the agents use: radio frames, the sensor, actuator, radio rx batch, "
+        "telemetry and radio tx envelopes, and the world's check of a robot's commands. Every input is accepted "
+        "(and must re-encode to itself) or rejected with a counted reason; anything else is a crash.",
+        "",
+        f"**{data['crashes']} crashes**, {data['accepted']:,} accepted, in {data['seconds']:.0f} s.",
+        "",
+        "| rejected because | inputs |",
+        "|---|---|",
+        *(f"| `{reason}` | {count:,} |" for reason, count in sorted(data["rejected"].items(), key=lambda kv: -kv[1])),
+        "",
+    ]
+    return "\n".join(lines)
+
+
+ROGUE_SECTION = """## Rogue clients on a run's bus
+
+Every launched run gets fresh per-process credentials (`OUT/bus-auth/`, each file 0600) and a router access
+control generated from `protocol/keys.py` (default deny). `tests/system/test_rogue_clients.py` attacks a lockstep
+run while it steps: a client without credentials (refused: it cannot open a session), the telemetry monitor
+publishing `stop` and commands, and a client holding robot 2's own credentials that puts robot 3's commands and
+radio frames, the station's frames, sensor frames and the world's `stop` (all dropped by the router's access
+control), and garbage, NaN and 1e9 cm/s wheel speeds on robot 2's own key (dropped by the world and counted in
+`rejected`, by reason). The run's `trajectory_sha256` equals the undisturbed in-process run's, no agent is lost,
+and the same attack on an open bus does change the run (its twin in the same test). What is not covered: a thief
+of robot K's credentials can still speak as robot K (one login per robot, not per process); a second router
+(`swarmfw router`, agents on another host) joins without its own login today.
+"""
 
 
 def _report(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:

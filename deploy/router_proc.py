@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 from base.errors import SwarmfwError
+from deploy import bus_auth
 from deploy.zenoh_config import StopFlag, close_session, open_session, session_config
 
 
@@ -27,6 +28,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="swarmfw router", description="A Zenoh router between machines of a run.")
     parser.add_argument("--listen", action="append", metavar="ENDPOINT", required=True, help="endpoint to listen on")
     parser.add_argument("--connect", action="append", metavar="ENDPOINT", help="a router to connect to (the world)")
+    bus_auth.add_tls_arguments(parser)
     parser.add_argument("--zenoh-config", type=Path, help="router session JSON5 (default: deploy/zenoh/router.json5)")
     parser.add_argument("--seconds", type=float, help="stop after this long (default: run until stopped)")
     return parser
@@ -37,6 +39,7 @@ def main(argv: list[str]) -> int:
     if args.seconds is not None and not args.seconds > 0:
         raise SwarmfwError(f"--seconds {args.seconds:g}: must be positive")
     config = session_config("router", config_file=args.zenoh_config, listen=args.listen, connect=args.connect or [])
+    bus_auth.apply(config, bus_auth.tls_from_arguments("router", args))
     stop = StopFlag()
     stop.install_signal_handlers()
     session = open_session(config, "router")

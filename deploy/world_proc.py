@@ -57,6 +57,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--listen", action="append", metavar="ENDPOINT", help="endpoint to listen on (default: from router.json5)"
     )
+    bus_auth.add_tls_arguments(parser)
     parser.add_argument("--zenoh-config", type=Path, help="router session JSON5 (default: deploy/zenoh/router.json5)")
     parser.add_argument(
         "--credentials",
@@ -137,6 +138,7 @@ def main(argv: list[str]) -> int:
         bus_auth.apply(config, bus_auth.router_security(args.credentials, run, robot_ids))
     else:
         log("no --credentials: the bus is open to anyone who reaches its port")
+    bus_auth.apply(config, bus_auth.tls_from_arguments("router", args))
     stop = StopFlag()
     stop.install_signal_handlers()
     if args.exit_with_parent:

@@ -13,10 +13,9 @@ already stopped every process by pid, also when the run failed or was interrupte
 (registered as the ``swarmfw`` pytest plugin) makes swarms in the test's own temporary directory and closes
 them after the test::
 
-    def test_a_killed_robot_is_replaced(swarm):
-        s = swarm("c", robots=9, seed=5, faults=["kill=3@2500"])
-        s.run_to(3500)
-        assert s.summary["depleted"] == 0
+    def test_a_killed_robot_is_not_depleted(swarm: SwarmFactory) -> None:
+        s = swarm("c", robots=9, seed=5, steps=4000, faults=["kill=3@2500"])
+        assert s.finish()["depleted"] == 0
 
 Imports deploy; pytest only inside the fixture.
 """
@@ -233,7 +232,11 @@ def _first_step(item: str) -> int | None:
     return int(digits) if digits.isdigit() else None
 
 
-def swarm_factory(tmp_path: Path) -> Iterator[Callable[..., Swarm]]:
+SwarmFactory = Callable[..., "Swarm"]
+"""What the ``swarm`` fixture gives a test: ``swarm(scenario, transport=..., faults=[...], ...) -> Swarm``."""
+
+
+def swarm_factory(tmp_path: Path) -> Iterator[SwarmFactory]:
     """Make swarms in ``tmp_path``; close them all afterwards."""
     made: list[Swarm] = []
 
@@ -253,7 +256,7 @@ try:  # the pytest plugin: only when pytest is there (it is a test dependency, n
     import pytest as _pytest
 
     @_pytest.fixture
-    def swarm(tmp_path: Path) -> Iterator[Callable[..., Swarm]]:
+    def swarm(tmp_path: Path) -> Iterator[SwarmFactory]:
         """``swarm(scenario, transport=..., robots=..., seed=..., faults=[...])`` -> a :class:`Swarm`."""
         yield from swarm_factory(tmp_path)
 

@@ -35,7 +35,7 @@ import json
 import os
 import secrets
 import stat
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Protocol
@@ -50,6 +50,9 @@ DICTIONARY_FILE = "router.usrpwd"
 CREDENTIALS_SUFFIX = ".credentials.json"
 WORLD_USER = "world"
 MONITOR_USER = "monitor"
+RELAY_USER = "relay"
+UPSTREAM_SUBJECT = "upstream"
+"""A ``swarmfw router`` on another machine: it speaks for the robots behind it, whose own router checks them."""
 PASSWORD_BYTES = 32
 """Random bytes in each password (sent as 43 URL-safe base64 characters)."""
 
@@ -84,6 +87,7 @@ class RunCredentials:
     world: Path
     monitor: Path
     robots: Mapping[int, Path]
+    relay: Path | None = None
 
     def robot(self, robot_id: int) -> Path:
         """The credentials file of robot ``robot_id`` (0: the station)."""
@@ -105,7 +109,7 @@ def create_credentials(run: str, robot_ids: Iterable[int], run_dir: Path) -> Run
     ``run_dir/bus-auth/``; the credentials of an earlier run there are removed first."""
     run = keys.validate_run_id(run)
     ids = sorted(set(robot_ids))
-    users = [WORLD_USER, MONITOR_USER, *(robot_user(rid) for rid in ids)]
+    users = [WORLD_USER, MONITOR_USER, RELAY_USER, *(robot_user(rid) for rid in ids)]
     directory = Path(run_dir) / AUTH_DIR
     _fresh_directory(directory)
     logins = [Credentials(run, user, secrets.token_urlsafe(PASSWORD_BYTES)) for user in users]
@@ -116,7 +120,7 @@ def create_credentials(run: str, robot_ids: Iterable[int], run_dir: Path) -> Run
         paths[login.user] = path = directory / f"{login.user}{CREDENTIALS_SUFFIX}"
         _write_secret(path, json.dumps({"run": login.run, "user": login.user, "password": login.password}) + "\n")
     robots = {rid: paths[robot_user(rid)] for rid in ids}
-    return RunCredentials(directory, dictionary, paths[WORLD_USER], paths[MONITOR_USER], robots)
+    return RunCredentials(directory, dictionary, paths[WORLD_USER], paths[MONITOR_USER], robots, paths[RELAY_USER])
 
 
 def read_credentials(path: Path, run: str | None = None) -> Credentials:
@@ -219,6 +223,19 @@ def _monitor_grants(run: str) -> list[_Grant]:
     return grants
 
 
+def _relay_grants(run: str) -> list[_Grant]:
+    """A relay router speaks for any robot (its own access control checks each of its robots): every robot's
+    outgoing keys, every robot's incoming keys and the world's announcements."""
+    grants: list[_Grant] = []
+    for kind in keys.ROBOT_KEYS:
+        every = [kind.every(run)]
+        grants += _writes(every, kind.token, every) if kind.from_robot else _reads(every, kind.token)
+    for world_key in keys.WORLD_KEYS:
+        if world_key.robots_read:
+            grants += _reads([world_key.build(run)], world_key.token)
+    return grants
+
+
 def _world_grants(run: str) -> list[_Grant]:
     grants: list[_Grant] = []
     for kind in keys.ROBOT_KEYS:
@@ -230,14 +247,21 @@ def _world_grants(run: str) -> list[_Grant]:
     return grants
 
 
-def access_control(run: str, robot_ids: Iterable[int]) -> dict[str, Any]:
+def access_control(run: str, robot_ids: Iterable[int], upstream_interfaces: Sequence[str] = ()) -> dict[str, Any]:
     """The router's ``access_control`` section for one run: default deny, one subject per user (module docstring).
 
     Grants the same for several users (the world's keys every robot reads) become one rule shared by their
     policies. Robots not in ``robot_ids`` match no subject, so everything they send is dropped.
+    ``upstream_interfaces`` (a relay router's): the link to the world's router leaves on these network interfaces
+    and carries the world's rights (the router it connects to does not log in back, so it has no user name; the
+    relay listens for its agents on another interface, loopback, so nothing else arrives there).
     """
     run = keys.validate_run_id(run)
-    grants_of: dict[str, list[_Grant]] = {WORLD_USER: _world_grants(run), MONITOR_USER: _monitor_grants(run)}
+    grants_of: dict[str, list[_Grant]] = {
+        WORLD_USER: _world_grants(run),
+        MONITOR_USER: _monitor_grants(run),
+        RELAY_USER: _relay_grants(run),
+    }
     for rid in sorted(set(robot_ids)):
         grants_of[robot_user(rid)] = _robot_grants(run, rid)
     rule_ids: dict[_Grant, str] = {}
@@ -260,7 +284,10 @@ def access_control(run: str, robot_ids: Iterable[int]) -> dict[str, Any]:
                 )
             ids.append(rule_ids[grant])
         policies.append({"id": user, "subjects": [user], "rules": ids})
-    subjects = [{"id": user, "usernames": [user]} for user in grants_of]
+    subjects: list[dict[str, Any]] = [{"id": user, "usernames": [user]} for user in grants_of]
+    if upstream_interfaces:
+        subjects.append({"id": UPSTREAM_SUBJECT, "interfaces": list(upstream_interfaces)})
+        policies.append({"id": UPSTREAM_SUBJECT, "subjects": [UPSTREAM_SUBJECT], "rules": policies[0]["rules"]})
     return {
         "enabled": True,
         "default_permission": "deny",
@@ -273,9 +300,12 @@ def access_control(run: str, robot_ids: Iterable[int]) -> dict[str, Any]:
 # --- session settings -------------------------------------------------------------------------------------------
 
 
-def router_security(credentials_file: Path, run: str, robot_ids: Iterable[int]) -> dict[str, str]:
-    """The router's settings: its own login (the world's), the dictionary next to ``credentials_file``, and
-    :func:`access_control` for ``run`` and ``robot_ids``."""
+def router_security(
+    credentials_file: Path, run: str, robot_ids: Iterable[int], upstream_interfaces: Sequence[str] = ()
+) -> dict[str, str]:
+    """The router's settings: its own login (the world's, or a relay's), the dictionary next to
+    ``credentials_file``, and :func:`access_control` for ``run`` and ``robot_ids`` (``upstream_interfaces``: a
+    relay's link to the world)."""
     login = read_credentials(credentials_file, run)
     dictionary = Path(credentials_file).resolve().parent / DICTIONARY_FILE
     _read_secret(dictionary)  # present, readable and private, or a SwarmfwError now rather than Zenoh's later
@@ -283,7 +313,7 @@ def router_security(credentials_file: Path, run: str, robot_ids: Iterable[int]) 
         f"{_USRPWD}/user": json.dumps(login.user),
         f"{_USRPWD}/password": json.dumps(login.password),
         f"{_USRPWD}/dictionary_file": json.dumps(str(dictionary)),
-        "access_control": json.dumps(access_control(run, robot_ids)),
+        "access_control": json.dumps(access_control(run, robot_ids, upstream_interfaces)),
     }
 
 

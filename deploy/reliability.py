@@ -204,8 +204,8 @@ radio frames, the station's frames, sensor frames and the world's `stop` (all dr
 control), and garbage, NaN and 1e9 cm/s wheel speeds on robot 2's own key (dropped by the world and counted in
 `rejected`, by reason). The run's `trajectory_sha256` equals the undisturbed in-process run's, no agent is lost,
 and the same attack on an open bus does change the run (its twin in the same test). What is not covered: a thief
-of robot K's credentials can still speak as robot K (one login per robot, not per process); a second router
-(`swarmfw router`, agents on another host) joins without its own login today.
+of robot K's credentials can still speak as robot K (one login per robot, not per process), and a relay router's
+link to the world carries the world's rights on the relay's side (it listens for its agents on loopback only).
 """
 
 

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from deploy import bus_auth
 from deploy.launcher import new_run_id, swarmfw_command, write_scenario
 from deploy.run import run_inproc
 from deploy.scenario import apply_overrides, default_scenario
@@ -63,9 +64,12 @@ def two_hosts() -> Iterator[tuple[str, str]]:
             _ip("netns", "del", name)
 
 
+@pytest.mark.parametrize("secured", [True, False], ids=["authenticated", "open-bus"])
 def test_a_lockstep_run_across_two_hosts_equals_the_in_process_run(
-    two_hosts: tuple[str, str], tiny_pattern: Path, tmp_path: Path, reaper: list[int]
+    secured: bool, two_hosts: tuple[str, str], tiny_pattern: Path, tmp_path: Path, reaper: list[int]
 ) -> None:
+    """Authenticated: every process logs in with its own credentials, the relay router as the run's relay and
+    checking its own agents with the run's access control."""
     host_a, host_b = two_hosts
     scenario = apply_overrides(
         default_scenario("c"), pattern=str(tiny_pattern), robots=3, steps=300, seed=4, transport="zenoh"
@@ -85,13 +89,31 @@ def test_a_lockstep_run_across_two_hosts_equals_the_in_process_run(
         return proc
 
     common = ["--run", run, "--scenario", str(scenario_path), "--clock", "lockstep"]
+    auth = bus_auth.create_credentials(run, range(scenario.robots + 1), tmp_path) if secured else None
+
+    def login(path: Path | None) -> list[str]:
+        return [] if path is None or not secured else ["--credentials", str(path)]
+
     try:
-        world = start(host_a, "world", *common[:4], "--out", str(out), "--listen", world_endpoint)
-        start(host_b, "router", "--listen", f"tcp/127.0.0.1:{ROUTER_PORT}", "--connect", world_endpoint)
+        world = start(
+            host_a,
+            "world",
+            *common[:4],
+            "--out",
+            str(out),
+            "--listen",
+            world_endpoint,
+            *login(auth.world if auth else None),
+        )
+        relay = ["--listen", f"tcp/127.0.0.1:{ROUTER_PORT}", "--connect", world_endpoint]
+        upstream = ["--upstream-interface", f"swb{os.getpid() % 100000}"] if secured else []
+        start(host_b, "router", *relay, *common[:4], *login(auth.relay if auth else None), *upstream)
         for robot in (0, 1):  # on the world's host
-            start(host_a, "agent", "--id", str(robot), *common, "--connect", world_endpoint)
+            me = login(auth.robot(robot) if auth else None)
+            start(host_a, "agent", "--id", str(robot), *common, "--connect", world_endpoint, *me)
         for robot in (2, 3):  # on the second host, through its own router
-            start(host_b, "agent", "--id", str(robot), *common, "--connect", f"tcp/127.0.0.1:{ROUTER_PORT}")
+            me = login(auth.robot(robot) if auth else None)
+            start(host_b, "agent", "--id", str(robot), *common, "--connect", f"tcp/127.0.0.1:{ROUTER_PORT}", *me)
         _, world_err = world.communicate(timeout=180)
         assert world.returncode == 0, world_err.decode(errors="replace")
     finally:
@@ -106,3 +128,4 @@ def test_a_lockstep_run_across_two_hosts_equals_the_in_process_run(
     inproc = run_inproc(apply_overrides(scenario, transport="inproc"), None, progress=False)
     assert summary["steps"] == 300
     assert summary["trajectory_sha256"] == inproc["trajectory_sha256"]
+    assert summary["decode_errors"] == 0

@@ -51,6 +51,7 @@ def test_files_are_created_private_never_chmodded(tmp_path: Path, no_umask: None
         "router.usrpwd",
         "world.credentials.json",
         "monitor.credentials.json",
+        "relay.credentials.json",
         *(f"robot-{rid}.credentials.json" for rid in IDS),
     }
     assert all(mode(f) == 0o600 for f in files)
@@ -58,14 +59,17 @@ def test_files_are_created_private_never_chmodded(tmp_path: Path, no_umask: None
 
 def test_every_process_gets_its_own_fresh_password(tmp_path: Path) -> None:
     made = bus_auth.create_credentials(RUN, IDS, tmp_path)
-    logins = [bus_auth.read_credentials(path, RUN) for path in (made.world, made.monitor, *made.robots.values())]
-    assert [login.user for login in logins] == ["world", "monitor", "robot-0", "robot-1", "robot-2", "robot-3"]
+    assert made.relay is not None
+    paths = (made.world, made.monitor, made.relay, *made.robots.values())
+    logins = [bus_auth.read_credentials(path, RUN) for path in paths]
+    users = ["world", "monitor", "relay", "robot-0", "robot-1", "robot-2", "robot-3"]
+    assert [login.user for login in logins] == users
     passwords = [login.password for login in logins]
     assert len(set(passwords)) == len(passwords)
     assert all(len(password) >= 43 and ":" not in password for password in passwords)
     lines = made.dictionary_file.read_text(encoding="utf-8").splitlines()
     assert lines == [f"{login.user}:{login.password}" for login in logins]
-    assert bus_auth.client_credentials(made.robot(2)) == (logins[4].user, logins[4].password)
+    assert bus_auth.client_credentials(made.robot(2)) == (logins[5].user, logins[5].password)
     again = bus_auth.create_credentials(RUN, IDS[:2], tmp_path)
     assert not (again.directory / "robot-3.credentials.json").exists()  # an earlier run's files are gone
     assert bus_auth.read_credentials(again.world).password not in passwords
@@ -155,7 +159,7 @@ def test_the_world_writes_what_robots_read_and_reads_what_they_write() -> None:
 
 def test_robots_outside_the_run_match_no_subject_and_shared_rules_are_written_once() -> None:
     acl = bus_auth.access_control(RUN, IDS)
-    assert {s["id"] for s in acl["subjects"]} == {"world", "monitor", *(f"robot-{rid}" for rid in IDS)}
+    assert {s["id"] for s in acl["subjects"]} == {"world", "monitor", "relay", *(f"robot-{rid}" for rid in IDS)}
     assert all(subject["usernames"] == [subject["id"]] for subject in acl["subjects"])
     bodies = {json.dumps({**rule, "id": ""}, sort_keys=True) for rule in acl["rules"]}
     assert len(bodies) == len(acl["rules"])  # no rule twice
@@ -180,7 +184,7 @@ def test_the_settings_are_zenoh_config_keys(tmp_path: Path) -> None:
     assert usrpwd["user"] == "world"
     assert Path(usrpwd["dictionary_file"]) == made.dictionary_file.resolve()
     assert json.loads(router.get_json("access_control/default_permission")) == "deny"
-    assert len(json.loads(router.get_json("access_control/policies"))) == len(IDS) + 2
+    assert len(json.loads(router.get_json("access_control/policies"))) == len(IDS) + 3
     client = zenoh.Config()
     bus_auth.apply(client, bus_auth.client_security(made.robot(3), RUN))
     assert json.loads(client.get_json("transport/auth/usrpwd/user")) == "robot-3"
@@ -209,3 +213,12 @@ def test_tls_settings_name_the_certificate_files(tmp_path: Path) -> None:
         bus_auth.tls_security("router", ca_file=ca)
     with pytest.raises(SwarmfwError, match="cannot read TLS file"):
         bus_auth.tls_security("client", ca_file=tmp_path / "absent.pem")
+
+
+def test_a_relays_upstream_link_gets_the_worlds_rights_by_its_interface() -> None:
+    plain = bus_auth.access_control(RUN, IDS)
+    relay = bus_auth.access_control(RUN, IDS, upstream_interfaces=["eth7"])
+    assert [s for s in relay["subjects"] if s["id"] == "upstream"] == [{"id": "upstream", "interfaces": ["eth7"]}]
+    world_rules = next(p["rules"] for p in plain["policies"] if p["id"] == "world")
+    assert next(p["rules"] for p in relay["policies"] if p["id"] == "upstream") == world_rules
+    assert all(s["id"] != "upstream" for s in plain["subjects"])

@@ -18,7 +18,8 @@ measured in crowds of nine driving into each other). A robot driving into anothe
 step) short of touching, as pymunk's penetration bias pushes the predicted overlap apart, and pushes it when it
 keeps driving; more ``physics_substeps`` shrink that gap. Contacts are frictionless, so they never spin a robot.
 
-A dead robot becomes a static body: an obstacle that never moves again. The charging station has no shape; it is
+A dead robot becomes a static body: an obstacle that never moves by itself or by a push; a robot brought back
+(a killed one restarted) becomes a moving body again. The charging station has no shape; it is
 a pad that robots drive onto.
 
 Starting cluster: robots are placed uniformly at random (seeded) in the ring spawn_min_cm..spawn_max_cm around
@@ -83,6 +84,7 @@ class Physics:
         self.space.damping = 1.0
         self.space.on_collision(post_solve=self._touched)
         moment = pymunk.moment_for_circle(ROBOT_MASS, 0.0, params.robot_radius_cm)
+        self._mass, self._moment = ROBOT_MASS, moment
         self._bodies: list[pymunk.Body] = []
         for x, y, heading in starts:
             body = pymunk.Body(ROBOT_MASS, moment)
@@ -215,3 +217,15 @@ class Physics:
         body.body_type = pymunk.Body.STATIC
         self.space.reindex_shapes_for_body(body)
         self._moving[index] = False
+
+    def start(self, index: int) -> None:
+        """Undo :meth:`stop`: robot ``index`` moves again, at rest where it stood (a robot brought back to life)."""
+        if self._moving[index]:
+            return
+        body = self._bodies[index]
+        body.body_type = pymunk.Body.DYNAMIC  # a static body has infinite mass; the switch leaves it none at all
+        body.mass, body.moment = self._mass, self._moment
+        body.velocity = (0.0, 0.0)
+        body.angular_velocity = 0.0
+        self.space.reindex_shapes_for_body(body)
+        self._moving[index] = True

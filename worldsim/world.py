@@ -141,6 +141,7 @@ class World:
         if self._alive[index] or self._batteries[index].empty:
             return False
         self._alive[index] = True
+        self._physics.start(index)  # its body moves again
         self._telemetry[robot_id] = IDLE_OUTPUTS.telemetry
         self._poses = self._live_poses()
         self._columns = self._make_columns()

@@ -125,6 +125,19 @@ def test_a_dead_robot_is_an_obstacle_that_never_moves() -> None:
     assert physics.x_cm[0] >= 30.0 - DIAMETER_CM - 3.0  # it got there and stopped
 
 
+def test_a_robot_brought_back_moves_again_from_where_it_stood() -> None:
+    physics = Physics(PARAMS, [(0.0, 0.0, 0.0), (30.0, 0.0, 1.0)])
+    physics.stop(1)
+    drive(physics, [(0.0, 0.0), (25.0, 25.0)], 5)
+    assert (physics.x_cm[1], physics.y_cm[1]) == (30.0, 0.0)
+    physics.start(1)
+    drive(physics, [(0.0, 0.0), (25.0, 25.0)], 10)  # 25 cm along its heading of 1 rad, as any robot
+    assert physics.x_cm[1] == pytest.approx(30.0 + 25.0 * math.cos(1.0), abs=0.01)
+    assert physics.y_cm[1] == pytest.approx(25.0 * math.sin(1.0), abs=0.01)
+    drive(physics, [(25.0, 25.0), (0.0, 0.0)], 40)
+    assert physics.x_cm[0] > 90.0  # nothing is left standing where robot 1 was stopped
+
+
 @given(st.integers(0, 10_000), st.integers(1, 40))
 def test_spawn_cluster_is_seeded_in_the_ring_and_non_overlapping(seed: int, count: int) -> None:
     poses = spawn_cluster(PARAMS, count, random.Random(seed))

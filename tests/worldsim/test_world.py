@@ -124,6 +124,16 @@ def test_a_killed_robot_stops_falls_silent_and_stays_as_an_obstacle() -> None:
     assert world.soc(1) > 0.9  # killed, not emptied
 
 
+def test_a_revived_robot_moves_again() -> None:
+    world = World(WorldParams(), robots=2, seed=1)
+    world.place(1, 0.0, 100.0, 0.0)
+    world.place(2, 0.0, -100.0, 0.0)
+    world.kill(1)
+    assert world.revive(1) and world.alive(1)
+    world.advance({1: TickOutputs(25.0, 25.0, (), False, Telemetry(FREE, NO_LABEL))})
+    assert world.pose(1)[0] == pytest.approx(2.5)  # a tenth of a second at 25 cm/s along its heading
+
+
 def test_an_emptied_battery_kills_at_once() -> None:
     world = World(WorldParams(), robots=2, seed=1)
     world.empty_battery(2)

@@ -4,7 +4,8 @@ Theory of operation: a robot is a :class:`agent.firmware.Firmware` object. Each 
 :class:`base.hal.TickInputs` (tick number, radio frames heard since the last tick, battery gauge) and returns
 :class:`base.hal.TickOutputs` (wheel speeds, radio frames to broadcast, processing-load flag, telemetry).
 Everything it remembers is one :class:`agent.state.FirmwareState` value; the tick's phases are modules of their
-own (``sense``, ``estimate``, ``decide``, ``fsm``, ``entry``, ``act``), all parameters live in ``params``.
+own (``sense``, ``estimate``, ``decide``, ``fsm``, ``entry``, ``act``), the rules that close the pattern around a
+lost robot are ``healing``, all parameters live in ``params``.
 
 This package imports only the Python standard library (and ``protocol.radio``, itself standard-library only), so
 the same code can run many-per-process in the simulator, one-per-process over Zenoh, or be ported to hardware.

@@ -1,11 +1,13 @@
 """Act: wheel speeds and radio frames from the state value after the transition (paper Section IV-B).
 
 Theory of operation. :func:`wheels` applies the navigation rule of the robot's state: Free and Asking robots orbit
-the pattern, Joining and GoUp robots drive to their target, Joined and UpAsking robots close in on it when they
-drifted, a GoDown robot steps aside at right angles to its partner for the first ``sidestep_ticks``; every moving
-robot is pushed away from Joined robots nearer than the safety distance. :func:`broadcasts` sends this tick's
-replies, then the state beacon (at once on entering a state, else every beacon period, staggered by id), the
-repeated application or exchange request of Asking, GoDown and UpAsking, and a Joined robot's guidance.
+the pattern (a Joined robot applying to move, healing, holds still instead), Joining and GoUp robots drive to their
+target, Joined and UpAsking robots close in on it when they drifted (beyond where they came to rest, if they were
+blocked short of it: :mod:`agent.healing`), a GoDown robot steps aside at right angles to its partner for the first
+``sidestep_ticks``; every moving robot is pushed away from Joined robots nearer than the safety distance.
+:func:`broadcasts` sends this tick's replies, then the state beacon (at once on entering a state, else every
+beacon period, staggered by id), the repeated application or exchange request of Asking, GoDown and UpAsking, and
+a Joined robot's guidance.
 
 Pure functions of the state value (they read, never change it); imports the state, estimate, navigation and
 ``protocol.radio``; never sense, decide, entry nor the firmware shell. Standard library only.
@@ -17,7 +19,7 @@ import math
 
 from agent import navigation as nav
 from agent.estimate import arrived, target_shared
-from agent.fsm import State
+from agent.fsm import NO_LABEL, State
 from agent.state import FirmwareState, Setup
 from protocol import radio
 
@@ -31,7 +33,7 @@ def wheels(setup: Setup, s: FirmwareState, t: int) -> tuple[float, float]:
     p = setup.params
     state = s.state
     u: tuple[float, float] | None = None
-    if state is State.FREE or state is State.ASKING:
+    if state is State.FREE or (state is State.ASKING and s.old_label == NO_LABEL):
         pattern = [(n.range_cm, n.bearing_rad) for n in s.neighbours.by_id.values() if n.state in IN_PATTERN]
         if pattern:
             u = nav.orbit_force(pattern, p.orbit_distance_cm, p.orbit_tangential)
@@ -41,7 +43,8 @@ def wheels(setup: Setup, s: FirmwareState, t: int) -> tuple[float, float]:
             u = nav.shared_to_local(v, s.error_angle_rad)
     elif state is State.JOINED or state is State.UP_ASKING:
         v = target_shared(setup.tree, p, s, t)
-        if v is not None and s.error_angle_rad is not None and math.hypot(*v) > p.settle_tolerance_cm:
+        # a robot that came to rest blocked short of its target (healing) does not push on toward it
+        if v is not None and s.error_angle_rad is not None and math.hypot(*v) > p.settle_tolerance_cm + s.rest_cm:
             u = nav.shared_to_local(v, s.error_angle_rad)
     elif state is State.GO_DOWN:
         partner = s.neighbours.get(s.partner_id)

@@ -4,15 +4,17 @@ Theory of operation. :func:`decide` reads the state value and what was heard and
 anything: the conditions of Table II that hold (for :func:`agent.fsm.step`), the replies this robot owes as a
 predecessor (a confirmation or rejection for each application, an approval or denial for each exchange request of
 its successors), the successor labels it has confirmed, and the label and partner an entry action will need: the
-proper label a Free robot applies for, or the label and id of the successor whose exchange a Joined robot approved.
+proper label a Free robot applies for, the label and id of the successor whose exchange a Joined robot approved,
+or the vacant label a Joined robot applies for to heal the pattern (:mod:`agent.healing`, which goes before any
+exchange wish of its own).
 
 As a predecessor, a robot confirms one applicant per successor label (GoDown applicants first, then by id) while it
 is Joined and not handing over its own place, and approves at most one exchange request per tick (the weakest
 requester) while it is Joined, its successors hold still, someone can guide the robot going up, and no Free or
 Asking robot is about to take a free successor label. The station gives the same answers, but denies every exchange.
 
-Pure functions; imports the state, sense's :class:`Heard`, estimate, the energy rule, the FSM's names and
-``protocol.radio``; never entry, act nor the firmware shell. Standard library only.
+Pure functions; imports the state, sense's :class:`Heard`, estimate, the energy rule, healing, the FSM's names
+and ``protocol.radio``; never entry, act nor the firmware shell. Standard library only.
 """
 
 from __future__ import annotations
@@ -20,16 +22,16 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from agent import healing
 from agent.estimate import arrived, target_shared
 from agent.exchange import grants_exchange, wants_exchange
-from agent.fsm import NO_LABEL, Condition, Conditions, State
+from agent.fsm import HOLDING, NO_LABEL, Condition, Conditions, State
 from agent.neighbours import Neighbour
 from agent.sense import Heard
 from agent.state import FirmwareState, Setup
 from agent.tree import Tree
 from protocol import radio
 
-HOLDING = (State.JOINING, State.JOINED, State.UP_ASKING, State.GO_UP, State.GO_DOWN)  # states that occupy a label
 BUSY_SUCCESSOR = (State.JOINING, State.GO_UP, State.GO_DOWN)  # a successor in these blocks exchanges
 
 Granted = Mapping[int, tuple[int, int]]  # successor label -> (applicant id, tick confirmed)
@@ -50,7 +52,9 @@ class Decision:
     conditions: Conditions
     replies: tuple[radio.Message, ...] = ()  # as predecessor, in the order they go out
     granted: Granted | None = None  # the successor labels confirmed, when this tick confirmed any (else unchanged)
-    candidate_label: int = NO_LABEL  # Free: the proper label to apply for. Joined: the label of the approved successor
+    # Free: the proper label to apply for. Joined: the label of the approved successor, or the vacant label to
+    # apply for (healing)
+    candidate_label: int = NO_LABEL
     partner_id: int = -1  # Joined: the successor approved to take our place
 
 
@@ -69,6 +73,8 @@ def decide(setup: Setup, s: FirmwareState, heard: Heard, t: int, soc: float) -> 
     if s.state is State.FREE:
         candidate = candidate_label(setup, s, t)
         holds = Condition.GOT_PROPER_LABEL if candidate != NO_LABEL else None
+    elif s.state is State.JOINED and (move := healing.move(setup, s, t)) is not None:
+        holds, candidate = move  # conditions (14), (15), (17): healing goes before any exchange
     else:
         candidate, holds = NO_LABEL, condition(setup, s, heard, t, soc)
     if holds is None:
@@ -84,16 +90,19 @@ def candidate_label(setup: Setup, s: FirmwareState, t: int) -> int:
 
 
 def condition(setup: Setup, s: FirmwareState, heard: Heard, t: int, soc: float) -> Condition | None:
-    """The condition that holds in every state but Free, besides (10); at most one does at a time."""
+    """The condition that holds in every state but Free, besides (10) and a Joined robot's healing moves (14, 15,
+    17); at most one does at a time."""
     p = setup.params
     state = s.state
     if state is State.ASKING:
         if heard.label_reply is True:
             return Condition.LABEL_ACCEPTED
         if heard.label_reply is False or t - s.entered_tick > p.reply_timeout:
-            return Condition.LABEL_REJECTED
+            # a Joined robot applying to move (healing) keeps the label it holds
+            return Condition.LABEL_REJECTED if s.old_label == NO_LABEL else Condition.MOVE_REFUSED
     elif state is State.JOINING or state is State.GO_UP:
-        if arrived(p, target_shared(setup.tree, p, s, t)):
+        target = target_shared(setup.tree, p, s, t)
+        if arrived(p, target) or healing.arrived_blocked(p, s, target, t):
             return Condition.ARRIVED if state is State.JOINING else Condition.ARRIVED_UP
         if t - s.last_guidance_tick > p.predecessor_lost_timeout:
             return Condition.PREDECESSOR_LOST

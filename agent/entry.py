@@ -5,14 +5,18 @@ the transition: the new state and its entry tick, and whatever the new state nee
 this tick's :class:`agent.decide.Decision`. :data:`ENTRY_ACTIONS` is the table, one pure function per state:
 
 - Asking: from Free, apply for the proper label found; after losing the predecessor (Joining, GoUp), apply again
-  for the label we were heading to.
+  for the label we were heading to; from Joined (healing), apply for the vacant label found, our own kept aside.
 - Joining: take the confirmed label; the old fix is for another target.
 - Free: drop the label; back off (staggered by id); a label refused to us is left alone for a while.
-- Joined: after a denied exchange, back off; after an aborted GoDown, take our old label back.
+- Joined: after a denied exchange, back off; after an arrival blocked short of the target, rest there; after an
+  aborted GoDown, take our old label back; after a refused healing move, take our label back, back off and leave
+  the label refused alone for a while.
 - GoUp: take our predecessor's label.
 - GoDown: give our label up, apply for the approved successor's; step aside on the side with more room.
 
-Pure functions; imports the state, the decision and navigation; never sense, act nor the firmware shell.
+Whenever the label changes, the record of how the robot gets on toward its target starts afresh.
+
+Pure functions; imports the state, the decision, healing and navigation; never sense, act nor the firmware shell.
 Standard library only.
 """
 
@@ -25,6 +29,7 @@ from dataclasses import replace
 from agent import navigation as nav
 from agent.decide import Decision
 from agent.fsm import NO_LABEL, State
+from agent.healing import blocked
 from agent.neighbours import NeighbourTable
 from agent.state import FirmwareState, Setup
 
@@ -34,14 +39,19 @@ EntryAction = Callable[[Setup, FirmwareState, State, Decision, int], FirmwareSta
 
 def enter(setup: Setup, s: FirmwareState, new: State, decision: Decision, t: int) -> FirmwareState:
     """The state value after the transition from ``s.state`` to ``new`` at tick ``t``."""
-    return ENTRY_ACTIONS[new](setup, replace(s, state=new, entered_tick=t), s.state, decision, t)
+    after = ENTRY_ACTIONS[new](setup, replace(s, state=new, entered_tick=t), s.state, decision, t)
+    if after.label != s.label:  # a new target: how we got on toward the old one does not count
+        return replace(after, progress_cm=math.inf, progress_tick=t, rest_cm=0.0)
+    return after
 
 
 def _enter_asking(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
     if old is State.FREE:
-        return replace(s, target_label=decision.candidate_label)
+        return replace(s, target_label=decision.candidate_label, old_label=NO_LABEL)
+    if old is State.JOINED:  # healing: apply for a vacant label, keeping ours aside in case we are refused
+        return replace(s, target_label=decision.candidate_label, old_label=s.label, label=NO_LABEL)
     # lost the predecessor while Joining or going up: apply again for the same label
-    return replace(s, target_label=s.label, label=NO_LABEL)
+    return replace(s, target_label=s.label, label=NO_LABEL, old_label=NO_LABEL)
 
 
 def _enter_joining(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
@@ -60,10 +70,23 @@ def _enter_free(setup: Setup, s: FirmwareState, old: State, decision: Decision, 
 
 
 def _enter_joined(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
+    p = setup.params
     if old is State.UP_ASKING:
-        return replace(s, retry_after_tick=t + setup.params.reply_timeout)
+        return replace(s, retry_after_tick=t + p.reply_timeout)
+    if (old is State.JOINING or old is State.GO_UP) and blocked(p, s, t):  # arrived as close as it gets
+        return replace(s, rest_cm=s.progress_cm)
     if old is State.GO_DOWN:
         return replace(s, label=s.old_label, target_label=NO_LABEL)
+    if old is State.ASKING:  # healing: our move was refused; keep our label, leave that one alone for a while
+        refused_until = {**s.refused_until, s.target_label: t + p.refused_label_wait}
+        return replace(
+            s,
+            label=s.old_label,
+            old_label=NO_LABEL,
+            target_label=NO_LABEL,
+            retry_after_tick=t + p.reply_timeout,
+            refused_until=refused_until,
+        )
     return s
 
 

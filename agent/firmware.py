@@ -5,7 +5,9 @@ runs the same fixed pipeline over it:
 
 1. **sense**    (:mod:`agent.sense`)    decode the frames heard since the last tick, update the neighbour table,
                 sort out what concerns us: replies, guidance, applications and requests for our successor labels;
-2. **estimate** (:mod:`agent.estimate`) the error angle from fresh guidance (Section II-A);
+2. **estimate** (:mod:`agent.estimate`) the error angle from fresh guidance (Section II-A), and how the robot
+                gets on toward its target (:func:`agent.healing.progress`: a robot that no longer gets closer is
+                blocked);
 3. **decide**   (:mod:`agent.decide`)   the conditions of Table II, our replies as a predecessor, the label and
                 partner an entry action needs: a :class:`agent.decide.Decision`;
 4. **step**     (:func:`agent.fsm.step`) one pure FSM transition, then the new state's entry action
@@ -35,6 +37,7 @@ from agent.decide import answer_applications, decide, deny_exchange_requests
 from agent.entry import enter
 from agent.estimate import target_shared, updated_error_angle
 from agent.fsm import State, step
+from agent.healing import progress
 from agent.params import FirmwareParams
 from agent.sense import FrameDecoder, quantised_soc, sense
 from agent.state import FirmwareState, Setup, free_robot_state, station_state
@@ -78,9 +81,12 @@ class Firmware:
         setup, t, s = self.setup, inputs.tick, self._state
         soc = quantised_soc(inputs.battery_soc)
         heard = sense(setup, s, inputs.frames, t, self._decoder.decode)  # 1. sense (updates s.neighbours)
-        if heard.guidance is not None:  # 2. estimate
+        if heard.guidance is not None:  # 2. estimate (and how we get on toward the target)
             s.error_angle_rad = updated_error_angle(setup.params, heard.guidance, s.error_angle_rad)
             s.fix, s.last_guidance_tick = heard.guidance, t
+            target = target_shared(setup.tree, setup.params, s, t)
+            if target is not None:
+                s.progress_cm, s.progress_tick = progress(setup.params, s, target, t)
         decision = decide(setup, s, heard, t, soc)  # 3. decide
         if decision.granted is not None:
             s.granted = decision.granted

@@ -1,7 +1,7 @@
 """The behaviour FSM of the paper's Section IV, as data plus one pure step function.
 
 Theory of operation (after crazyflie-firmware's supervisor): the firmware (:mod:`agent.decide`) gathers the
-conditions that hold, the eleven of Table II and two recovery conditions, into a :class:`Conditions` value;
+conditions that hold (the eleven of Table II, two recovery and four healing conditions) into a :class:`Conditions`;
 :func:`step` then looks the current state up in :data:`TRANSITIONS` and takes the first row whose condition holds.
 Nothing here reads inputs or keeps state.
 
@@ -30,6 +30,15 @@ is gone); GoDown + ``EXCHANGE_ABORTED`` -> Joined (the successor we approved nev
 crossed its time-out: we keep our place). The station never leaves Joined (it takes no FSM step at all, see
 :mod:`agent.firmware`).
 
+Four healing rows (the paper leaves a lost robot to future work; :mod:`agent.healing` says when a label is
+*vacant*): Joined + ``PREDECESSOR_VACANT`` (14) -> Asking (move up: apply for the nearest vacant label above us
+whose own predecessor is Joined); Joined + ``LOWER_LABEL_VACANT`` (15) -> Asking (a leaf fills a lower vacant label,
+so the hole drifts to the highest label and the swarm holds the tree's prefix); Asking + ``MOVE_REFUSED`` (16) ->
+Joined (that application was rejected or unanswered: keep the label we hold); Joined + ``DUPLICATE_LABEL`` (17) ->
+Free (a robot with a lower id is Joined at our label too, e.g. after a partition or a pause: we give it up and look
+for a free label). Condition (5)/(11), "arrived", also holds for a robot blocked short of its target (a dead
+robot's body stands on it, see :mod:`agent.healing`).
+
 Standard library only.
 """
 
@@ -51,6 +60,9 @@ class State(IntEnum):
     GO_DOWN = 6
 
 
+HOLDING = frozenset({State.JOINING, State.JOINED, State.UP_ASKING, State.GO_UP, State.GO_DOWN})
+"""The states whose beacon says the robot occupies the label it announces."""
+
 STATE_NAMES: dict[State, str] = {
     State.FREE: "Free",
     State.ASKING: "Asking",
@@ -64,7 +76,7 @@ STATE_NAMES: dict[State, str] = {
 
 
 class Condition(IntEnum):
-    """Table II's eleven conditions, numbered as in the paper, plus the two recovery conditions."""
+    """Table II's eleven conditions, numbered as in the paper, plus the recovery and healing conditions."""
 
     GOT_PROPER_LABEL = 1
     LABEL_REJECTED = 2
@@ -79,6 +91,10 @@ class Condition(IntEnum):
     ARRIVED_UP = 11
     GODOWN_LOST = 12  # recovery, not in Table II
     EXCHANGE_ABORTED = 13  # recovery, not in Table II
+    PREDECESSOR_VACANT = 14  # healing: move up into a vacant label above us
+    LOWER_LABEL_VACANT = 15  # healing: a leaf fills a lower vacant label
+    MOVE_REFUSED = 16  # healing: our application to move was rejected or unanswered; we keep our label
+    DUPLICATE_LABEL = 17  # healing: a robot with a lower id is Joined at our label too; we give it up
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,6 +126,11 @@ TRANSITIONS: tuple[tuple[State, Condition, State], ...] = (
     (State.GO_DOWN, Condition.SUCCESSOR_TAKING_PLACE, State.JOINING),
     (State.GO_DOWN, Condition.GODOWN_LOST, State.FREE),
     (State.GO_DOWN, Condition.EXCHANGE_ABORTED, State.JOINED),
+    # healing: a label whose holder is gone is filled from below
+    (State.JOINED, Condition.PREDECESSOR_VACANT, State.ASKING),
+    (State.JOINED, Condition.LOWER_LABEL_VACANT, State.ASKING),
+    (State.ASKING, Condition.MOVE_REFUSED, State.JOINED),
+    (State.JOINED, Condition.DUPLICATE_LABEL, State.FREE),
 )
 """Rows in priority order: for a state, the first row whose condition holds is taken."""
 

@@ -2,7 +2,10 @@
 
 Theory of operation: every received frame is stamped by the radio with the sender's id, range and bearing; state
 beacons add the sender's state, label and energy. The table keeps the latest of each per sender and forgets a
-sender unheard for ``expiry`` ticks. Standard library only; one table per firmware object.
+sender unheard for ``expiry`` ticks. It also remembers, per label, the last tick some neighbour was heard
+holding it (``held_tick``; sensing fills it in): a label's holder is forgotten after ``expiry`` ticks, the label's
+last sign of life is kept for good, so that healing (:mod:`agent.healing`) can tell how long a label has been
+unheard. Standard library only; one table per firmware object.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ class NeighbourTable:
     def __init__(self, expiry_ticks: int) -> None:
         self.expiry_ticks = expiry_ticks
         self.by_id: dict[int, Neighbour] = {}
+        self.held_tick: dict[int, int] = {}  # label -> last tick a neighbour in a holding state announced it
 
     def heard(self, robot_id: int, range_cm: float, bearing_rad: float, tick: int) -> Neighbour:
         """Record a frame's stamp; return the neighbour's entry."""

@@ -27,6 +27,12 @@ class FirmwareParams:
     godown_timeout_factor: int = 10  # GoDown: after this many godown_wait in all, give up (-> Free) even if heard
     request_period: int = 5  # ticks between two repeats of an application or exchange request
     neighbour_expiry: int = 10  # a neighbour unheard for this many ticks is forgotten
+    # --- healing (agent/healing.py): a label whose holder is gone ---
+    vacancy_timeout: int = 100  # a label once heard held and unheard for longer than this is vacant
+    vacancy_earshot_cm: float = 230.0  # ... judged only this near: the radio's 300 cm range less a margin
+    blocked_wait: int = 100  # ticks without getting closer to the target that count as blocked
+    blocked_arrive_cm: float = 25.0  # Joining / GoUp: blocked this near the target counts as arrived
+    progress_cm: float = 1.0  # getting this much closer to the target counts as progress
     tick_s: float = 0.1  # the control tick period in seconds (turns distances at full speed into ticks)
     # --- motion (foot-bot-like differential drive) ---
     max_speed_cm_s: float = 25.0

@@ -1,15 +1,16 @@
 """Sense: the radio frames and the battery gauge of one tick, turned into what matters to this robot.
 
 Theory of operation. :func:`sense` decodes every frame heard since the last tick, stamps its sender into the
-neighbour table (range, bearing; state, label and energy from beacons) and sorts the rest into a :class:`Heard`
+neighbour table (range, bearing; state, label and energy from beacons; the tick, as the last time the label it
+announces was heard held, when that is a holding state) and sorts the rest into a :class:`Heard`
 record: applications and exchange requests for our successor labels, replies to our own application or request,
 and the latest guidance for our label from our predecessor. It updates the neighbour table the state holds and
 nothing else; what the guidance means for the estimate is :mod:`agent.estimate`'s business.
 
 :class:`FrameDecoder` is the shell's memo of recent payloads and its count of bad frames; it is not robot state.
 
-Imports the state value and ``protocol.radio``; never the later phases (estimate, decide, entry, act) nor the
-firmware shell. Standard library only.
+Imports the state value, the FSM's names and ``protocol.radio``; never the later phases (estimate, decide, entry,
+act) nor the firmware shell. Standard library only.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from agent.fsm import HOLDING
 from agent.state import FirmwareState, GuidanceFix, Setup
 from base.hal import RadioFrame
 from protocol import radio
@@ -66,6 +68,7 @@ def sense(setup: Setup, s: FirmwareState, frames: tuple[RadioFrame, ...], t: int
     """Everything heard at tick ``t``; ``s.neighbours`` is brought up to date (and stale neighbours forgotten)."""
     heard = Heard()
     table = s.neighbours
+    held_tick = table.held_tick
     me, label, target_label = setup.robot_id, s.label, s.target_label
     tree = setup.tree
     for frame in frames:
@@ -90,6 +93,8 @@ def sense(setup: Setup, s: FirmwareState, frames: tuple[RadioFrame, ...], t: int
             heard.exchange_requests.append((frame.sender, msg.label, msg.soc))
         elif isinstance(msg, radio.ExchangeApprove | radio.ExchangeDeny) and msg.requester == me and msg.label == label:
             heard.exchange_reply = isinstance(msg, radio.ExchangeApprove)  # a reply to our own request
+        if nb.state in HOLDING:  # the label its beacon announces is held, as of now
+            held_tick[nb.label] = t
     table.expire(t)
     return heard
 

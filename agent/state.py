@@ -3,7 +3,8 @@
 Theory of operation. Everything a robot remembers from one tick to the next is a field of one
 :class:`FirmwareState`: its FSM state and label, the label it applies for, when it entered its state, its back-off,
 its estimate (error angle and the guidance fix it rests on), its partner in an exchange, the labels it confirmed as
-predecessor and the ones refused to it, and the :class:`agent.neighbours.NeighbourTable` of the robots it hears.
+predecessor and the ones refused to it, how it is getting on toward its target (to tell when it is blocked), and
+the :class:`agent.neighbours.NeighbourTable` of the robots it hears (with the last tick each label was heard held).
 
 The phases of a tick read this value and return values (a :class:`agent.decide.Decision`, an error angle, the
 value an entry action builds with ``dataclasses.replace``); none of them assigns to its fields. Only the shell
@@ -19,6 +20,7 @@ Imports the FSM's names, the neighbour table, the parameters and the tree; never
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -63,11 +65,16 @@ class FirmwareState:
     fix: GuidanceFix | None = None  # the guidance the estimate rests on; reset whenever the target changes
     last_guidance_tick: int = 0  # Joining / GoUp: when the predecessor was last heard guiding us (or we set off)
     partner_id: int = -1  # GoDown: the robot taking our place
-    old_label: int = NO_LABEL  # GoDown: the label we gave up
+    old_label: int = NO_LABEL  # GoDown: the label we gave up. Asking from Joined: the label we keep if refused
     sidestep_sign: float = 1.0  # GoDown: +1 steps aside to the left of the partner's bearing, -1 to the right
     # successor label -> (applicant id, tick confirmed); never changed in place, replaced by a new mapping
     granted: Mapping[int, tuple[int, int]] = field(default_factory=dict)
     refused_until: Mapping[int, int] = field(default_factory=dict)  # label -> tick before which we do not reapply
+    # the distance to our target when we last got closer to it (or were pushed away), and when: a robot that has
+    # not got closer for a while is blocked (agent.healing); reset whenever our label changes
+    progress_cm: float = math.inf
+    progress_tick: int = 0
+    rest_cm: float = 0.0  # Joined: how far short of its target the robot came to rest, blocked (else 0)
 
     @property
     def announced_label(self) -> int:

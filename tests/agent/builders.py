@@ -1,6 +1,8 @@
 """Hand-built firmware states, neighbour tables and radio frames for the firmware's tests.
 
-The tree is pattern c: label 1 on the station; 2 and 3 hang on 1 at 0 and 180 degrees, 100 cm away; 4 on 2, 5 on 3.
+The tree is pattern c: label 1 on the station; 2 and 3 hang on 1 at 0 and 180 degrees, 100 cm away; 4 on 2, 5 on 3,
+6 on 4, 7 on 5, 8 on 6, 9 on 7. Positions (cm): 1 (0, 0), 2 (100, 0), 3 (-100, 0), 4 (100, -100), 5 (-100, -100),
+6 (200, -100), 7 (-200, -100), 8 (200, 0), 9 (-200, 0).
 """
 
 from __future__ import annotations
@@ -48,9 +50,12 @@ def table(*neighbours: Neighbour, params: FirmwareParams = PARAMS) -> NeighbourT
     return nt
 
 
-def joined(label: int, *neighbours: Neighbour) -> FirmwareState:
-    """A Joined robot at ``label`` that has been guided before (error angle 0), hearing ``neighbours``."""
-    return FirmwareState(neighbours=table(*neighbours), state=State.JOINED, label=label, error_angle_rad=0.0)
+def joined(label: int, *neighbours: Neighbour, held: dict[int, int] | None = None) -> FirmwareState:
+    """A Joined robot at ``label`` that has been guided before (error angle 0), hearing ``neighbours``; ``held``:
+    label -> the last tick it heard some robot holding that label (besides the neighbours heard now)."""
+    s = FirmwareState(neighbours=table(*neighbours), state=State.JOINED, label=label, error_angle_rad=0.0)
+    s.neighbours.held_tick.update(held or {})
+    return s
 
 
 def firmware(start: FirmwareState | None = None, robot_id: int = ME, params: FirmwareParams = PARAMS) -> Firmware:

@@ -53,11 +53,36 @@ def test_exchange_granted_wins_over_own_exchange_wish() -> None:
     assert step(State.JOINED, both) is State.GO_DOWN
 
 
-def test_recovery_rows_are_the_only_extra_rows() -> None:
+RECOVERY_ROWS = {
+    (State.GO_UP, Condition.PREDECESSOR_LOST, State.ASKING),
+    (State.GO_DOWN, Condition.GODOWN_LOST, State.FREE),
+    (State.GO_DOWN, Condition.EXCHANGE_ABORTED, State.JOINED),
+}
+
+HEALING_ROWS = {
+    (State.JOINED, Condition.PREDECESSOR_VACANT, State.ASKING),  # move up into a vacant label
+    (State.JOINED, Condition.LOWER_LABEL_VACANT, State.ASKING),  # a leaf fills a lower vacant label
+    (State.ASKING, Condition.MOVE_REFUSED, State.JOINED),  # refused: keep the label we hold
+    (State.JOINED, Condition.DUPLICATE_LABEL, State.FREE),  # a lower id holds our label too: give it up
+}
+
+
+def test_recovery_and_healing_rows_are_the_only_extra_rows() -> None:
     table = {(src, dst) for src, dst in TABLE_II.values()}
     extra = {(src, cond, dst) for src, cond, dst in TRANSITIONS if (src, dst) not in table}
-    assert extra == {
-        (State.GO_UP, Condition.PREDECESSOR_LOST, State.ASKING),
-        (State.GO_DOWN, Condition.GODOWN_LOST, State.FREE),
-        (State.GO_DOWN, Condition.EXCHANGE_ABORTED, State.JOINED),
-    }
+    assert extra == RECOVERY_ROWS | HEALING_ROWS
+
+
+def test_every_healing_condition_drives_its_row() -> None:
+    for src, cond, dst in HEALING_ROWS:
+        assert step(src, Conditions.of(cond)) is dst, cond
+
+
+def test_an_exchange_granted_to_a_successor_wins_over_a_healing_move() -> None:
+    for heal in (Condition.PREDECESSOR_VACANT, Condition.LOWER_LABEL_VACANT, Condition.DUPLICATE_LABEL):
+        assert step(State.JOINED, Conditions.of(Condition.EXCHANGE_GRANTED, heal)) is State.GO_DOWN
+
+
+def test_a_refused_move_and_a_refused_application_lead_to_different_states() -> None:
+    assert step(State.ASKING, Conditions.of(Condition.MOVE_REFUSED)) is State.JOINED
+    assert step(State.ASKING, Conditions.of(Condition.LABEL_REJECTED)) is State.FREE

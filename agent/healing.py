@@ -1,0 +1,158 @@
+"""Healing: when a label's holder is gone, the pattern closes around the hole (the paper leaves it as future work).
+
+Theory of operation. A robot that dies, is switched off or drifts out of reach leaves its label empty, and the
+robots behind it would wait for ever for a predecessor to guide them and to exchange with. Healing moves robots up
+the tree so that, with fewer robots, the swarm holds the tree's prefix again: labels 1..K, as a run with fewer
+robots than labels does (Algorithm 1 numbers labels so that every prefix is a subtree and a predecessor always has
+a lower label), and every survivor can still reach the station through exchanges. The rules:
+
+- **vacant**: a label counts as vacant for a Joined robot when some neighbour was once heard holding it (any
+  frame from a neighbour whose beacon announced it in a holding state, :data:`agent.fsm.HOLDING`; the neighbour
+  table keeps the tick) and none has been for more than ``vacancy_timeout`` ticks, and only when a holder there
+  would be heard: the label's position is within ``vacancy_earshot_cm`` (the radio's range less a margin) of our
+  own label's position (a Joined robot stands at its label's position, so the distance is the tree's). Exchanges
+  never look like a vacancy: the robots going up and down announce the labels they move between all the way.
+  A label never heard held is never vacant (deployment is not healing).
+- **move up** (condition 14): a Joined robot whose predecessor's label is vacant applies for the nearest vacant
+  label above it whose own predecessor is heard Joined (usually its predecessor's label, its grandparent being
+  Joined). Its own successors follow it up in turn, so a hole travels down its branch.
+- **leaf fill** (condition 15): a Joined robot none of whose successor labels is held (a leaf) applies for the
+  lowest vacant label below its own whose predecessor is heard Joined: the hole drifts to the highest label.
+- The robot applies while holding still (Asking, its old label kept aside); the predecessor of the label confirms
+  only when it hears no holder of that label (:func:`agent.decide.answer_applications`); a rejected or unanswered
+  application (condition 16) returns it to Joined at its old label, that label left alone for a while.
+- **duplicate** (condition 17): a Joined robot that hears a robot with a lower id Joined at its own label gives its
+  label up and goes Free (it finds a free label as any Free robot does). Two holders of a label arise when a
+  robot that was thought lost comes back (a pause, a partition, a burst of lost frames): the pattern has been
+  healed around it meanwhile.
+- **blocked**: a robot that has not got ``progress_cm`` closer to its target for ``blocked_wait`` ticks is
+  blocked (a dead robot's body may stand on the target). A Joining or GoUp robot blocked within
+  ``blocked_arrive_cm`` of its target has arrived (conditions 5 and 11): it is as close as it will get, and as a
+  Joined robot it closes in again only when pushed farther than where it came to rest (driving costs energy).
+  Not at label 1, which must be on the charger.
+
+Lost predecessors while moving are handled by the recovery rows already (Joining/GoUp + (4) -> Asking -> Free, a
+Free robot then finds the lowest free label), and a restarted robot boots Free and does the same. None of these
+rules fires in the paper's runs without faults (their trajectories are unchanged).
+
+What it cannot do: knowledge is one hop. A hole at a leaf whose label is out of earshot of every higher leaf stays
+where it is (pattern c: label 8 empty while label 9 is held, 400 cm away); the survivors still reach the station,
+but the swarm does not hold the tree's prefix. And a dead robot's body on the charger ends all charging.
+
+Pure functions; imports the state value, the FSM's names, the parameters and the tree; never sense, decide, entry,
+act nor the firmware shell. Standard library only.
+"""
+
+from __future__ import annotations
+
+import math
+
+from agent.fsm import NO_LABEL, Condition, State
+from agent.params import FirmwareParams
+from agent.state import FirmwareState, Setup
+from agent.tree import Tree
+
+JOINED = int(State.JOINED)
+
+
+def in_earshot(tree: Tree, params: FirmwareParams, own_label: int, label: int) -> bool:
+    """A robot holding ``label`` would be heard by one standing at ``own_label``'s position."""
+    ox, oy = tree.position_cm(own_label)
+    x, y = tree.position_cm(label)
+    return math.hypot(x - ox, y - oy) <= params.vacancy_earshot_cm
+
+
+def unheld(params: FirmwareParams, s: FirmwareState, label: int, t: int) -> bool:
+    """No neighbour heard holding ``label`` for more than ``vacancy_timeout`` ticks, or ever."""
+    heard = s.neighbours.held_tick.get(label)
+    return heard is None or t - heard > params.vacancy_timeout
+
+
+def vacant(setup: Setup, s: FirmwareState, label: int, t: int) -> bool:
+    """``label`` was heard held, has not been for more than ``vacancy_timeout`` ticks, and a holder would be heard."""
+    p = setup.params
+    heard = s.neighbours.held_tick.get(label)
+    return heard is not None and t - heard > p.vacancy_timeout and in_earshot(setup.tree, p, s.label, label)
+
+
+def heard_joined(s: FirmwareState, label: int) -> bool:
+    """Some neighbour announces ``label`` in state Joined (the station announces label 0)."""
+    return any(n.label == label and n.state == JOINED for n in s.neighbours.by_id.values())
+
+
+def move(setup: Setup, s: FirmwareState, t: int) -> tuple[Condition, int] | None:
+    """A Joined robot's healing move, if one is due: (condition 17, NO_LABEL) when it gives its label up to a
+    duplicate, (condition 14 or 15, the label to apply for) when it fills a vacant one; else None."""
+    if duplicated(setup, s):
+        return Condition.DUPLICATE_LABEL, NO_LABEL
+    if s.label < 2 or t < s.retry_after_tick:  # label 1 has nowhere to go up to
+        return None
+    up = label_to_move_up_to(setup, s, t)
+    if up != NO_LABEL:
+        return Condition.PREDECESSOR_VACANT, up
+    lower = lower_label_to_fill(setup, s, t)
+    if lower != NO_LABEL:
+        return Condition.LOWER_LABEL_VACANT, lower
+    return None
+
+
+def label_to_move_up_to(setup: Setup, s: FirmwareState, t: int) -> int:
+    """Move up: the nearest vacant label above ours, on a path of vacant labels from our predecessor's, whose own
+    predecessor is heard Joined and which was not refused to us; NO_LABEL if our predecessor's label is held."""
+    tree = setup.tree
+    label = tree.pred(s.label)
+    while label >= 1 and vacant(setup, s, label, t):
+        above = tree.pred(label)
+        if heard_joined(s, above) and s.refused_until.get(label, -1) <= t:
+            return label
+        label = above
+    return NO_LABEL
+
+
+def lower_label_to_fill(setup: Setup, s: FirmwareState, t: int) -> int:
+    """Leaf fill: for a robot none of whose successor labels is held, the lowest vacant label below its own whose
+    predecessor is heard Joined and which was not refused to it; else NO_LABEL."""
+    tree, p = setup.tree, setup.params
+    if not all(unheld(p, s, child, t) for child in tree.children(s.label)):
+        return NO_LABEL
+    for label in range(1, s.label):
+        if vacant(setup, s, label, t) and heard_joined(s, tree.pred(label)) and s.refused_until.get(label, -1) <= t:
+            return label
+    return NO_LABEL
+
+
+def duplicated(setup: Setup, s: FirmwareState) -> bool:
+    """A robot with a lower id than ours is heard Joined at our label: one of us must go, and it is us."""
+    me, label = setup.robot_id, s.label
+    return any(n.label == label and n.state == JOINED and n.robot_id < me for n in s.neighbours.by_id.values())
+
+
+# ---------------------------------------------------------------------------------------- blocked short of the target
+def progress(params: FirmwareParams, s: FirmwareState, target: tuple[float, float], t: int) -> tuple[float, int]:
+    """The new (``progress_cm``, ``progress_tick``) once the target is ``target`` away: reset when we got
+    ``progress_cm`` closer, or were pushed ``progress_cm`` farther away and out of the settle tolerance (a new
+    attempt); else unchanged."""
+    dist_cm = math.hypot(target[0], target[1])
+    step_cm = params.progress_cm
+    if dist_cm < s.progress_cm - step_cm or (
+        dist_cm > s.progress_cm + step_cm and dist_cm > params.settle_tolerance_cm
+    ):
+        return dist_cm, t
+    return s.progress_cm, s.progress_tick
+
+
+def blocked(params: FirmwareParams, s: FirmwareState, t: int) -> bool:
+    """No closer to the target for more than ``blocked_wait`` ticks."""
+    return t - s.progress_tick > params.blocked_wait
+
+
+def arrived_blocked(params: FirmwareParams, s: FirmwareState, target: tuple[float, float] | None, t: int) -> bool:
+    """Joining / GoUp: blocked within ``blocked_arrive_cm`` of the target: as close as we will get. Never at
+    label 1: a robot there must stand on the charger (it pushes a robot in its way aside; nobody can push a dead
+    one)."""
+    return (
+        target is not None
+        and s.label != 1
+        and blocked(params, s, t)
+        and math.hypot(target[0], target[1]) <= params.blocked_arrive_cm
+    )

@@ -1,0 +1,259 @@
+"""Healing on hand-built states: when a label is vacant, who moves into it, who confirms, blocked arrival, duplicates.
+
+Pattern c (see :mod:`tests.agent.builders`): 3 hangs on 1, 5 on 3, 7 on 5, 9 on 7; 2 on 1, 4 on 2, 6 on 4, 8 on 6.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from agent import healing
+from agent.act import wheels
+from agent.decide import answer_applications, condition, decide
+from agent.entry import enter
+from agent.firmware import Firmware
+from agent.fsm import NO_LABEL, Condition, Conditions, State
+from agent.neighbours import Neighbour
+from agent.params import FirmwareParams
+from agent.sense import Heard
+from agent.state import FirmwareState, GuidanceFix
+from protocol import radio
+from tests.agent.builders import (
+    ME,
+    PARAMS,
+    beacon,
+    firmware,
+    heard,
+    joined,
+    neighbour,
+    sent,
+    setup,
+    state_of,
+    table,
+    tick,
+)
+
+T = 1000
+TIMEOUT = PARAMS.vacancy_timeout
+LONG_AGO = T - TIMEOUT - 1  # a label last heard held then is vacant at T
+JUST_NOW = T - TIMEOUT  # ... and one last heard held then is not, yet
+
+
+def joined_neighbour(robot_id: int, label: int) -> Neighbour:
+    return neighbour(robot_id, State.JOINED, label, heard_tick=T)
+
+
+# ---------------------------------------------------------------------------------------- vacant
+def test_a_label_is_vacant_only_after_the_vacancy_timeout() -> None:
+    s = joined(5, held={3: JUST_NOW})
+    assert not healing.vacant(setup(), s, 3, T)
+    assert healing.vacant(setup(), s, 3, T + 1)
+
+
+def test_a_label_never_heard_held_is_not_vacant() -> None:
+    assert not healing.vacant(setup(), joined(5), 3, T)  # deployment is not healing
+
+
+def test_a_label_out_of_earshot_is_not_judged_vacant() -> None:
+    # label 8 is at (200, 0), 316 cm from label 5 at (-100, -100): a holder there would not be heard
+    far = joined(5, held={8: LONG_AGO})
+    assert not healing.vacant(setup(), far, 8, T)
+    # label 3 is 100 cm from label 5: heard if it were held
+    assert healing.vacant(setup(), joined(5, held={3: LONG_AGO}), 3, T)
+    deaf = FirmwareParams(vacancy_earshot_cm=90.0)
+    assert not healing.vacant(setup(params=deaf), joined(5, held={3: LONG_AGO}), 3, T)
+
+
+def test_sensing_records_when_a_label_was_last_heard_held() -> None:
+    fw = firmware(joined(5))
+    tick(fw, 100, beacon(7, State.JOINED, 3), beacon(8, State.ASKING, 4), beacon(9, State.FREE, NO_LABEL))
+    held = fw.state_value.neighbours.held_tick
+    assert held == {3: 100}  # an Asking robot only applies for label 4; a Free one holds nothing
+    tick(fw, 104, heard(7, radio.Guidance(5, 0.0, 100.0, 0.0)))  # any frame from the holder: it is still there
+    tick(fw, 150)
+    assert held == {3: 104}  # long forgotten as a neighbour, remembered as the label's last sign of life
+
+
+# ---------------------------------------------------------------------------------------- move up (14)
+def test_a_joined_robot_whose_predecessor_is_vacant_moves_up_once_its_grandparent_is_joined() -> None:
+    s = joined(5, joined_neighbour(6, 1), held={3: LONG_AGO})
+    d = decide(setup(), s, Heard(), T, 1.0)
+    assert d.conditions == Conditions.of(Condition.PREDECESSOR_VACANT) and d.candidate_label == 3
+    assert decide(setup(), joined(5, joined_neighbour(6, 1), held={3: JUST_NOW}), Heard(), T, 1.0).conditions == (
+        Conditions.of()
+    )
+    busy_grandparent = joined(5, neighbour(6, State.UP_ASKING, 1, heard_tick=T), held={3: LONG_AGO})
+    assert decide(setup(), busy_grandparent, Heard(), T, 1.0).conditions == Conditions.of()
+    assert decide(setup(), joined(5, held={3: LONG_AGO}), Heard(), T, 1.0).conditions == Conditions.of()
+
+
+def test_moving_up_walks_past_vacant_labels_to_the_first_whose_predecessor_is_joined() -> None:
+    s = joined(7, joined_neighbour(6, 1), held={5: LONG_AGO, 3: LONG_AGO})
+    assert healing.move(setup(), s, T) == (Condition.PREDECESSOR_VACANT, 3)
+    s = joined(7, joined_neighbour(6, 3), held={5: LONG_AGO, 3: T})
+    assert healing.move(setup(), s, T) == (Condition.PREDECESSOR_VACANT, 5)
+
+
+def test_no_move_during_the_back_off_or_for_a_label_refused_to_us() -> None:
+    s = joined(5, joined_neighbour(6, 1), held={3: LONG_AGO})
+    assert healing.move(setup(), replace(s, retry_after_tick=T + 1), T) is None
+    assert healing.move(setup(), replace(s, refused_until={3: T + 1}), T) is None
+    assert healing.move(setup(), replace(s, refused_until={3: T}), T) == (Condition.PREDECESSOR_VACANT, 3)
+
+
+# ---------------------------------------------------------------------------------------- leaf fill (15)
+def test_a_leaf_fills_the_lowest_vacant_label_below_its_own_whose_predecessor_is_joined() -> None:
+    # robot at 8 (a leaf), predecessor 6 held; 2 and 4 vacant, 1 Joined: 2 can be filled, 4 (on 2) not yet
+    s = joined(8, joined_neighbour(6, 1), joined_neighbour(7, 6), held={2: LONG_AGO, 4: LONG_AGO})
+    d = decide(setup(), s, Heard(), T, 1.0)
+    assert d.conditions == Conditions.of(Condition.LOWER_LABEL_VACANT) and d.candidate_label == 2
+    no_joined_pred = joined(8, joined_neighbour(7, 6), held={2: LONG_AGO, 4: LONG_AGO})
+    assert healing.move(setup(), no_joined_pred, T) is None
+
+
+def test_a_robot_with_a_successor_held_is_no_leaf_and_stays() -> None:
+    # robot at 6: successor label 8 held just now; 2 vacant and 1 Joined
+    s = joined(6, joined_neighbour(6, 1), joined_neighbour(7, 4), held={2: LONG_AGO, 8: T - 1})
+    assert healing.move(setup(), s, T) is None
+    left_alone = joined(6, joined_neighbour(6, 1), joined_neighbour(7, 4), held={2: LONG_AGO, 8: LONG_AGO})
+    assert healing.move(setup(), left_alone, T) == (Condition.LOWER_LABEL_VACANT, 2)
+
+
+def test_a_leaf_never_moves_to_a_higher_label() -> None:
+    # robot at 3, a leaf (its successor label 5 is unheld); label 4 is vacant and its predecessor 2 Joined
+    s = joined(3, joined_neighbour(6, 1), joined_neighbour(7, 2), held={4: LONG_AGO, 5: LONG_AGO})
+    assert healing.move(setup(), s, T) is None
+
+
+# ---------------------------------------------------------------------------------------- applying, confirming
+def test_the_predecessor_confirms_a_vacant_label_only_when_it_hears_no_holder_of_it() -> None:
+    for holding in (State.JOINED, State.GO_UP, State.JOINING):
+        s = joined(1, neighbour(8, holding, 3, heard_tick=T))
+        assert answer_applications(setup(), s, [(9, 3, False)], T, True) == ((radio.LabelReject(3, 9),), None)
+    another_applicant = joined(1, neighbour(8, State.ASKING, 3, heard_tick=T))  # applying holds nothing
+    replies, granted = answer_applications(setup(), another_applicant, [(9, 3, False)], T, True)
+    assert replies == (radio.LabelConfirm(3, 9),) and granted == {3: (9, T)}
+
+
+def moving_robot() -> tuple[Firmware, int]:
+    """A robot Joined at 5 hears its predecessor (robot 7 at 3) and grandparent (robot 6 at 1), then loses the
+    predecessor; returns the firmware once it applies for label 3, and the tick."""
+    fw = firmware(joined(5))
+    grandparent = beacon(6, State.JOINED, 1, range_cm=141.0, bearing_rad=1.0)
+    orbit_around = beacon(4, State.JOINING, 2, range_cm=220.0, bearing_rad=0.5)  # a Free robot would orbit it
+    tick(fw, 100, beacon(7, State.JOINED, 3), grandparent)
+    t = 101
+    while state_of(fw) is State.JOINED:
+        out = tick(fw, t, grandparent, orbit_around)
+        t += 1
+        assert t < 100 + TIMEOUT + 10
+    assert t - 1 == 100 + TIMEOUT + 1  # not one tick before the vacancy timeout
+    assert (fw.state, fw.announced_label, fw.label) == (State.ASKING, 3, NO_LABEL)
+    assert radio.LabelApply(3) in sent(out)
+    assert (out.wheel_left_cm_s, out.wheel_right_cm_s) == (0.0, 0.0)  # it holds still while it applies
+    return fw, t
+
+
+def test_a_robot_moving_up_applies_holding_still_and_once_confirmed_goes_to_its_new_label() -> None:
+    fw, t = moving_robot()
+    tick(fw, t, beacon(6, State.JOINED, 1), heard(6, radio.LabelConfirm(3, ME)))
+    assert (fw.state, fw.label) == (State.JOINING, 3)
+
+
+def test_a_refused_move_keeps_the_label_and_leaves_the_refused_one_alone_for_a_while() -> None:
+    fw, t = moving_robot()
+    tick(fw, t, beacon(6, State.JOINED, 1), heard(6, radio.LabelReject(3, ME)))
+    assert (fw.state, fw.label, fw.announced_label) == (State.JOINED, 5, 5)
+    assert fw.state_value.refused_until == {3: t + PARAMS.refused_label_wait}
+    for k in range(1, PARAMS.refused_label_wait):
+        tick(fw, t + k, beacon(6, State.JOINED, 1))
+        assert state_of(fw) is State.JOINED
+    tick(fw, t + PARAMS.refused_label_wait, beacon(6, State.JOINED, 1))
+    assert state_of(fw) is State.ASKING  # and then it tries again
+
+
+def test_an_unanswered_move_times_out_back_to_joined() -> None:
+    fw, t = moving_robot()
+    for k in range(PARAMS.reply_timeout + 1):
+        tick(fw, t + k, beacon(6, State.JOINED, 1))
+    assert (fw.state, fw.label) == (State.JOINED, 5)
+
+
+def test_a_refused_applicant_from_free_still_becomes_free() -> None:
+    s = FirmwareState(neighbours=table(), state=State.ASKING, target_label=3, entered_tick=T)
+    assert condition(setup(), s, Heard(label_reply=False), T + 1, 1.0) is Condition.LABEL_REJECTED
+    mover = replace(s, old_label=5)
+    assert condition(setup(), mover, Heard(label_reply=False), T + 1, 1.0) is Condition.MOVE_REFUSED
+
+
+# ---------------------------------------------------------------------------------------- duplicates (17)
+def test_a_joined_robot_gives_its_label_up_to_a_lower_id_joined_at_it_too() -> None:
+    s = joined(3, neighbour(ME - 1, State.JOINED, 3, heard_tick=T))
+    d = decide(setup(), s, Heard(), T, 1.0)
+    assert d.conditions == Conditions.of(Condition.DUPLICATE_LABEL)
+    assert enter(setup(), s, State.FREE, d, T).label == NO_LABEL
+    for other in (neighbour(ME + 1, State.JOINED, 3), neighbour(ME - 1, State.GO_DOWN, 3)):
+        assert healing.move(setup(), joined(3, other), T) is None
+
+
+# ---------------------------------------------------------------------------------------- blocked short of the target
+def joining(label: int, target_x_cm: float, progress_tick: int) -> FirmwareState:
+    """Joining ``label`` (its predecessor straight behind, error angle 0), ``target_x_cm`` short of its target."""
+    range_cm = 100.0 - target_x_cm  # label 2 is 100 cm along +x from its predecessor
+    fix = GuidanceFix(T, 3, range_cm, math.pi, 0.0, 0.0)
+    return FirmwareState(
+        neighbours=table(),
+        state=State.JOINING,
+        label=label,
+        error_angle_rad=0.0,
+        fix=fix,
+        last_guidance_tick=T,
+        progress_cm=target_x_cm,
+        progress_tick=progress_tick,
+    )
+
+
+def test_a_robot_blocked_near_its_target_has_arrived() -> None:
+    blocked_since = T - PARAMS.blocked_wait - 1
+    assert condition(setup(), joining(2, 20.0, blocked_since), Heard(), T, 1.0) is Condition.ARRIVED
+    assert condition(setup(), joining(2, 20.0, blocked_since + 1), Heard(), T, 1.0) is None  # not blocked yet
+    assert condition(setup(), joining(2, 30.0, blocked_since), Heard(), T, 1.0) is None  # too far
+    going_up = replace(joining(2, 20.0, blocked_since), state=State.GO_UP)
+    assert condition(setup(), going_up, Heard(), T, 1.0) is Condition.ARRIVED_UP
+
+
+def test_label_1_is_never_reached_blocked() -> None:
+    s = replace(joining(2, 20.0, T - PARAMS.blocked_wait - 1), label=1)
+    assert not healing.arrived_blocked(PARAMS, s, (20.0, 0.0), T)
+
+
+def test_progress_is_getting_closer_or_being_pushed_away() -> None:
+    s = FirmwareState(neighbours=table(), progress_cm=20.0, progress_tick=T - 50)
+    assert healing.progress(PARAMS, s, (18.9, 0.0), T) == (18.9, T)  # closer by more than progress_cm
+    assert healing.progress(PARAMS, s, (19.5, 0.0), T) == (20.0, T - 50)  # not enough
+    assert healing.progress(PARAMS, s, (20.5, 0.0), T) == (20.0, T - 50)  # pressed against what blocks it
+    assert healing.progress(PARAMS, s, (21.5, 0.0), T) == (21.5, T)  # pushed away: a new attempt
+    settled = replace(s, progress_cm=1.0)
+    assert healing.progress(PARAMS, settled, (2.5, 0.0), T) == (1.0, T - 50)  # within the settle tolerance
+
+
+def test_a_robot_that_arrived_blocked_rests_there_and_does_not_push_on() -> None:
+    blocked = joining(2, 20.0, T - PARAMS.blocked_wait - 1)
+    rested = enter(setup(), blocked, State.JOINED, decide(setup(), blocked, Heard(), T, 1.0), T)
+    assert (rested.state, rested.rest_cm) == (State.JOINED, 20.0)
+    assert wheels(setup(), rested, T) == (0.0, 0.0)
+    assert blocked.fix is not None
+    pushed = replace(rested, fix=replace(blocked.fix, range_to_pred_cm=100.0 - 24.0))  # 24 cm short now
+    assert wheels(setup(), pushed, T) != (0.0, 0.0)
+    arrived = enter(setup(), joining(2, 20.0, T), State.JOINED, decide(setup(), blocked, Heard(), T, 1.0), T)
+    assert arrived.rest_cm == 0.0 and wheels(setup(), arrived, T) != (0.0, 0.0)  # not blocked: closes in
+
+
+@pytest.mark.parametrize("new_state", [State.JOINING, State.ASKING])
+def test_a_new_label_starts_the_progress_record_afresh(new_state: State) -> None:
+    s = replace(joined(5), progress_cm=3.0, progress_tick=7, rest_cm=12.0, target_label=3)
+    after = enter(setup(), s, new_state, decide(setup(), s, Heard(), T, 1.0), T)
+    assert after.label != 5 and (after.progress_cm, after.progress_tick, after.rest_cm) == (math.inf, T, 0.0)

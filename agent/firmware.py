@@ -30,7 +30,7 @@ Imports every phase of the tick; nothing in ``agent`` imports it. Standard libra
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from agent.act import broadcasts, wheels
 from agent.decide import answer_applications, decide, deny_exchange_requests
@@ -49,6 +49,7 @@ from base.hal import Telemetry, TickInputs, TickOutputs
 class FirmwareStats:
     bad_frames: int = 0  # frames that did not decode, dropped
     transitions: int = 0  # FSM transitions taken
+    rejected: dict[str, int] = field(default_factory=dict)  # the bad frames by reason (RemoteProtocolError.reason)
 
 
 class Firmware:
@@ -137,7 +138,7 @@ class Firmware:
 
     @property
     def stats(self) -> FirmwareStats:
-        return FirmwareStats(self._decoder.bad_frames, self._transitions)
+        return FirmwareStats(self._decoder.bad_frames, self._transitions, dict(self._decoder.rejected))
 
     def target_shared(self, t: int) -> tuple[float, float] | None:
         """The vector to this robot's target in the shared frame, when fresh guidance allows it."""

@@ -7,7 +7,8 @@ record: applications and exchange requests for our successor labels, replies to 
 and the latest guidance for our label from our predecessor. It updates the neighbour table the state holds and
 nothing else; what the guidance means for the estimate is :mod:`agent.estimate`'s business.
 
-:class:`FrameDecoder` is the shell's memo of recent payloads and its count of bad frames; it is not robot state.
+:class:`FrameDecoder` is the shell's memo of recent payloads and its count of bad frames (in all and by reason); it
+is not robot state.
 
 Imports the state value, the FSM's names and ``protocol.radio``; never the later phases (estimate, decide, entry,
 act) nor the firmware shell. Standard library only.
@@ -40,14 +41,16 @@ Decode = Callable[[bytes], radio.Message | None]
 
 class FrameDecoder:
     """Decode frames, remembering recent payloads: beacons and guidance repeat byte for byte while robots hold
-    still, so most frames are decoded once. A bad frame is counted and dropped."""
+    still, so most frames are decoded once. A bad frame is counted, in all and by the codec's reason
+    (``RemoteProtocolError.reason``: empty, unknown_type, bad_length, bad_crc, out_of_range), and dropped."""
 
-    __slots__ = ("_cache", "_cache_size", "bad_frames")
+    __slots__ = ("_cache", "_cache_size", "bad_frames", "rejected")
 
     def __init__(self, cache_size: int) -> None:
         self._cache: dict[bytes, radio.Message] = {}
         self._cache_size = cache_size
         self.bad_frames = 0
+        self.rejected: dict[str, int] = {}  # reason -> frames
 
     def decode(self, payload: bytes) -> radio.Message | None:
         cache = self._cache
@@ -55,8 +58,9 @@ class FrameDecoder:
         if msg is None:
             try:
                 msg = radio.decode(payload)
-            except radio.RemoteProtocolError:
+            except radio.RemoteProtocolError as err:
                 self.bad_frames += 1
+                self.rejected[err.reason] = self.rejected.get(err.reason, 0) + 1
                 return None
             if len(cache) >= self._cache_size:
                 cache.clear()

@@ -22,7 +22,7 @@ The process ends on the world's stop announcement, when the world's liveliness t
 ``WORLD_GONE_GRACE_S`` (a process frozen past the Zenoh lease sees the token go and come back when it resumes,
 and carries on), or on SIGTERM/SIGINT; it always closes its session (a Zenoh session left open hangs the
 interpreter at exit) and prints one report line, ``swarmfw-agent-report {json}``, on stdout (ticks, late ticks,
-CPU and firmware seconds) for the launcher.
+CPU and firmware seconds, envelopes and radio frames rejected by reason) for the launcher.
 
 Imports the firmware and the protocol; never worldsim (no physics in a robot).
 """
@@ -45,7 +45,7 @@ import zenoh
 from base.errors import SwarmfwError
 from base.hal import Controller, RadioFrame, TickInputs
 from deploy import bus_auth
-from deploy.contract import PERIOD_S, STOP_PAYLOAD, AgentReport
+from deploy.contract import PERIOD_S, STOP_PAYLOAD, AgentReport, radio_rejected
 from deploy.pacing import Pacer
 from deploy.scenario import CLOCKS, Scenario, firmware_for, load_scenario
 from deploy.zenoh_config import (
@@ -135,6 +135,7 @@ class AgentShell:
         if self._failure is not None:
             raise RuntimeError(f"robot {self._robot_id}: firmware failed:\n{self._failure}")
         self.report.stop_reason = self._stop.reason or ""
+        self.report.radio_rejected = radio_rejected(self._firmware)
         if self._powered.is_set():
             self.report.cpu_s = round(time.process_time() - self._cpu_start_s, 3)
         self.report.firmware_s = round(self.report.firmware_s, 3)

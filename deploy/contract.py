@@ -2,7 +2,9 @@
 
 Theory of operation: the processes of a Zenoh run share a few conventions besides the key expressions (those live
 in :mod:`protocol.keys`): the payload the world puts on ``keys.control`` when a run is over, the one-line report
-an agent prints on stdout when it stops (read by the launcher and merged into the summary), the default
+an agent prints on stdout when it stops (read by the launcher and merged into the summary; its ``radio_rejected``
+are the firmware's rejected radio frames by reason, :func:`radio_rejected`, which an in-process run adds up
+into the summary's ``codec_rejected``), the default
 wall-clock length of a real-time tick, the loopback endpoint a launched run listens on, and the request lines
 the world prints for the launcher to carry out a fault on an agent process (kill, restart, pause, resume). The
 launcher imports this module, never the process modules, so importing the launcher loads no Zenoh.
@@ -42,12 +44,20 @@ class AgentReport:
     late_ticks: int = 0
     decode_errors: int = 0
     rejected: dict[str, int] = dataclasses.field(default_factory=dict)  # envelopes dropped, by reason
+    radio_rejected: dict[str, int] = dataclasses.field(default_factory=dict)  # radio frames the firmware dropped
     cpu_s: float = 0.0  # process CPU time from the first sensor envelope to the stop
     firmware_s: float = 0.0  # wall time inside Firmware.tick
     stop_reason: str = ""
 
     def line(self) -> str:
         return REPORT_PREFIX + json.dumps(dataclasses.asdict(self), sort_keys=True)
+
+
+def radio_rejected(controller: object) -> dict[str, int]:
+    """The radio frames a controller's codec rejected, by reason (``RemoteProtocolError.reason``): the firmware's
+    ``stats.rejected``; empty for a controller that keeps no such stats (a test double)."""
+    rejected = getattr(getattr(controller, "stats", None), "rejected", None)
+    return dict(rejected) if isinstance(rejected, dict) else {}
 
 
 def fault_request_line(action: str, robot_id: int) -> str:

@@ -7,7 +7,8 @@ with :class:`deploy.stepper.InProcessAgents`; ``--clock realtime`` only paces th
 ``world.step_s`` of wall time).
 
 ``--transport zenoh`` hands the scenario to :func:`deploy.launcher.run_zenoh` (one process per agent). Either
-way the outputs land in ``--out`` (default ``out/<pattern>-<robots>-s<seed>``) and their paths are printed. A
+way the outputs land in ``--out`` (default ``out/<pattern>-<robots>-s<seed>``) and their paths are printed; an
+in-process summary adds up the radio frames the firmwares' codecs rejected, by reason (``codec_rejected``). A
 small progress bar on stderr (at most ~10 redraws a second) shows when stderr is a terminal, unless
 ``--no-progress``. ``--rerun SPEC`` also shows the run in Rerun through a :class:`deploy.viz.Viz`: ``save:PATH.rrd``,
 ``spawn`` or ``connect[:ADDR]``, drawn every ``--rerun-every`` steps (over Zenoh the world process draws it: the
@@ -21,12 +22,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import NoReturn
 
 from base.errors import SwarmfwError
 from deploy import outputs
+from deploy.contract import radio_rejected
 from deploy.experiment import Experiment
 from deploy.faults import FAULTS_HELP
 from deploy.injector import FaultInjector, InProcessControl
@@ -115,7 +118,15 @@ class InProcessRun:
         self.exp.close()
 
     def finish(self) -> dict[str, object]:
-        return self.exp.finish({"transport": "inproc", "faults": self.injector.summary()}, self.driver.stepping_s)
+        rejected: Counter[str] = Counter()
+        for controller in self.agents.controllers.values():  # the firmwares running now (a killed one is gone)
+            rejected.update(radio_rejected(controller))
+        extra = {
+            "transport": "inproc",
+            "faults": self.injector.summary(),
+            "codec_rejected": dict(sorted(rejected.items())),  # radio frames the firmwares dropped, by reason
+        }
+        return self.exp.finish(extra, self.driver.stepping_s)
 
 
 def run_inproc(

@@ -159,10 +159,14 @@ def test_predecessor_with_a_busy_successor_denies() -> None:
     assert radio.ExchangeDeny(2, 8) in sent(out) and fw.state is State.JOINED
 
 
-def test_garbage_frames_are_counted_and_dropped() -> None:
+def test_garbage_frames_are_counted_by_reason_and_dropped() -> None:
     fw = firmware()
     tick(fw, 0, RadioFrame(3, 50.0, 0.0, b"\xff\x00"), RadioFrame(3, 50.0, 0.0, b""))
-    assert fw.stats.bad_frames == 2 and fw.state is State.FREE
+    tick(fw, 1, RadioFrame(3, 50.0, 0.0, b"\xff\x01"), RadioFrame(3, 50.0, 0.0, radio.encode(radio.LabelApply(2))[:-1]))
+    assert fw.stats.bad_frames == 4 and fw.state is State.FREE
+    assert fw.stats.rejected == {"unknown_type": 2, "empty": 1, "bad_length": 1}
+    fw.stats.rejected.clear()  # a copy: the counts are the firmware's own
+    assert sum(fw.stats.rejected.values()) == fw.stats.bad_frames
 
 
 # ---------------------------------------------------------------------------------------- the station

@@ -10,11 +10,15 @@ from pathlib import Path
 
 import pytest
 
+from agent.firmware import Firmware
+from agent.params import FirmwareParams
 from base.errors import SwarmfwError
-from base.hal import Controller
+from base.hal import Controller, RadioFrame, TickInputs
 from deploy import run
+from deploy.contract import AgentReport, parse_report, radio_rejected
 from deploy.experiment import SUMMARY_KEYS, Experiment
 from deploy.outputs import TRACE_HEADER
+from deploy.patterns import resolve_pattern
 from deploy.progress import Progress
 from deploy.scenario import Scenario, default_scenario
 from tests.helpers.stand_ins import Circler
@@ -166,3 +170,24 @@ def test_the_paper_pattern_c_forms_with_the_real_firmware() -> None:
     assert summary["depleted"] == 0
     assert summary["radio_oversize"] == 0
     assert float(str(summary["min_soc"])) > 0.5
+
+
+def test_the_summary_adds_up_the_radio_frames_the_firmwares_rejected_by_reason() -> None:
+    scenario = dataclasses.replace(default_scenario("c"), steps=200, robots=4, faults=("corrupt=0.2",))
+    summary = run.run_inproc(scenario, None, progress=False)
+    rejected = summary["codec_rejected"]
+    assert isinstance(rejected, dict) and sum(rejected.values()) > 0
+    assert set(rejected) <= {"empty", "unknown_type", "bad_length", "bad_crc", "out_of_range"}
+    assert list(rejected) == sorted(rejected)
+    clean = run.run_inproc(dataclasses.replace(scenario, faults=()), None, progress=False)
+    assert clean["codec_rejected"] == {}
+    assert run.run_inproc(scenario, None, progress=False, controllers=circlers)["codec_rejected"] == {}  # no stats
+
+
+def test_an_agent_report_carries_the_firmwares_rejected_radio_frames() -> None:
+    firmware = Firmware(3, resolve_pattern("c"), FirmwareParams())
+    firmware.tick(TickInputs(0, (RadioFrame(4, 50.0, 0.0, b""), RadioFrame(4, 50.0, 0.0, b"\xff")), 1.0))
+    report = AgentReport(3, "lockstep", radio_rejected=radio_rejected(firmware))
+    assert report.radio_rejected == {"empty": 1, "unknown_type": 1}
+    assert parse_report(report.line()) == report
+    assert radio_rejected(Circler(1)) == {}

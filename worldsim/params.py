@@ -43,6 +43,9 @@ def _check_probability(owner: object, names: tuple[str, ...]) -> None:
             raise _fail(type(owner).__name__, name, value, "a probability in [0, 1]")
 
 
+DEAD_BODIES = ("pushable", "static")
+
+
 @dataclass(frozen=True, slots=True)
 class RadioParams:
     """The range-and-bearing radio medium: reach, frame size, measurement noise and injected faults.
@@ -125,6 +128,7 @@ class WorldParams:
     robot_radius_cm: float = 8.5
     wheel_base_cm: float = 14.0
     max_wheel_speed_cm_s: float = 25.0
+    dead_body: str = "pushable"  # a dead robot's body: "pushable" (a passive mass, wheels 0) or "static" (immovable)
     # --- initial cluster: robots start Free within this ring around the station, non-overlapping ---
     spawn_min_cm: float = 30.0
     spawn_max_cm: float = 120.0
@@ -147,6 +151,8 @@ class WorldParams:
     radio: RadioParams = field(default_factory=RadioParams)
 
     def __post_init__(self) -> None:
+        if self.dead_body not in DEAD_BODIES:
+            raise _fail("WorldParams", "dead_body", self.dead_body, f"one of {', '.join(DEAD_BODIES)}")
         _check_positive(
             self,
             (

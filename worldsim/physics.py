@@ -18,9 +18,11 @@ measured in crowds of nine driving into each other). A robot driving into anothe
 step) short of touching, as pymunk's penetration bias pushes the predicted overlap apart, and pushes it when it
 keeps driving; more ``physics_substeps`` shrink that gap. Contacts are frictionless, so they never spin a robot.
 
-A dead robot becomes a static body: an obstacle that never moves by itself or by a push; a robot brought back
-(a killed one restarted) becomes a moving body again. The charging station has no shape; it is
-a pad that robots drive onto.
+A dead robot's body (the world's ``dead_body``) is by default a passive mass: its wheels stop, so it never moves by
+itself, but a robot driving into it pushes it (a robot that dies on the charger's pad can be pushed off it); with
+``dead_body = "static"`` it becomes a static body (:meth:`Physics.stop`) that no push moves, and a robot brought
+back (a killed one restarted) becomes a moving body again (:meth:`Physics.start`). The charging station has no
+shape; it is a pad that robots drive onto.
 
 Starting cluster: robots are placed uniformly at random (seeded) in the ring spawn_min_cm..spawn_max_cm around
 the station, at least 2 radii + clearance apart, with uniformly random headings; the ring widens if the robots

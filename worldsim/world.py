@@ -130,7 +130,7 @@ class World:
         it reports the off state (no firmware runs on it) until :meth:`revive`."""
         index = self._index(robot_id)
         self._alive[index] = False
-        self._physics.stop(index)
+        self._stop_body(index)
         self._telemetry[robot_id] = OFF_TELEMETRY
         self._poses = self._live_poses()
         self._columns = self._make_columns()
@@ -153,10 +153,16 @@ class World:
         index = self._index(robot_id)
         self._batteries[index].empty_now()
         self._alive[index] = False
-        self._physics.stop(index)
+        self._stop_body(index)
         self._telemetry[robot_id] = OFF_TELEMETRY
         self._poses = self._live_poses()
         self._columns = self._make_columns()
+
+    def _stop_body(self, index: int) -> None:
+        """A dead robot's body: by default a passive mass that stays where it stopped unless pushed (wheels 0), so
+        a robot that dies on the charger's pad can be pushed off it; ``dead_body = "static"``: immovable."""
+        if self.params.dead_body == "static":
+            self._physics.stop(index)
 
     def reset_telemetry(self, robot_id: int) -> None:
         """Forget what the robot last reported (a restarted firmware has said nothing yet)."""
@@ -243,7 +249,7 @@ class World:
             battery.step(net_a, dt_s)
             if battery.empty:
                 self._alive[index] = False
-                self._physics.stop(index)
+                self._stop_body(index)
 
     def _route(self, outputs: Mapping[int, TickOutputs], poses: Poses) -> dict[int, list[RadioFrame]]:
         inbox: dict[int, list[RadioFrame]] = {agent_id: [] for agent_id in poses.ids}

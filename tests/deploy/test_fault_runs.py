@@ -34,7 +34,7 @@ def test_a_killed_robot_stops_falls_silent_and_is_not_depleted(swarm: SwarmMaker
     robot = rows_of(s.trace(), 3)
     assert robot[399].alive and robot[399].state >= 0
     assert all(not robot[k].alive and robot[k].state == -1 for k in range(400, 700))  # never shown as Joined
-    assert len({(robot[k].x_cm, robot[k].y_cm) for k in range(400, 700)}) == 1  # an obstacle where it stopped
+    assert len({(robot[k].x_cm, robot[k].y_cm) for k in range(400, 410)}) == 1  # it stopped where it was
     assert summary["depleted"] == 0
     assert summary["faults"]["robots"]["killed"] == {"3": [400]}
     assert any(e["kind"] == "fault" and e["robot"] == "3" and e["step"] == "400" for e in s.events())

@@ -7,9 +7,11 @@ Two must-holds cannot be met in this world, whatever the firmware does; they are
 report the day they pass:
 
 - ``dead=4@2500``: at step 2500 of seed 5 robot 4 has just reached label 1 and stands on the charging station at
-  (2.7, -0.3) cm. Its body becomes a static obstacle there, so no other robot's centre can come within 14 cm of
-  the station, beyond the 8 cm charger radius: nobody charges again and every robot runs empty. The same fault on
-  a robot in the middle of a branch heals (:func:`test_a_robot_emptied_in_the_pattern_is_healed_around`).
+  (2.7, -0.3) cm. With a static dead body there (``dead_body = "static"``) no other robot's centre can come within
+  14 cm of the station, beyond the 8 cm charger radius, and every robot runs empty; with the default pushable body
+  the robot taking label 1 pushes it off the pad and nobody runs empty, but the survivors are not seen holding
+  labels 1..8 all at once by step 3500. The same fault on a robot in the middle of a branch heals
+  (:func:`test_a_robot_emptied_in_the_pattern_is_healed_around`).
 - ``partition=2000-2600:1+2+3+4``, formed again within 1000 steps of the heal: "formed" needs all nine robots
   Joined in place at once, and position exchanges almost never leave such a moment: in the unfaulted seed-5 run
   only 0.3 % of the steps after 2600 are formed, the first at 4959. After the partition the pattern does form
@@ -83,10 +85,14 @@ def test_a_robot_emptied_in_the_pattern_is_healed_around(swarm: SwarmMaker) -> N
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="robot 4 dies on the charging station: nobody can charge again")
-def test_a_robot_emptied_on_the_station_is_healed_around(swarm: SwarmMaker) -> None:
+def test_a_robot_emptied_on_the_station_is_pushed_off_and_nobody_runs_empty(swarm: SwarmMaker) -> None:
     s = finished(swarm, "dead=4@2500")
-    assert s.summary["depleted"] == 0
+    assert s.summary["depleted"] == 0  # its body is pushed off the charger's pad by the robot taking label 1
+
+
+@pytest.mark.xfail(strict=True, reason="the survivors hold labels 1..8 only at moments between exchanges")
+def test_a_robot_emptied_on_the_station_is_healed_around_by_step_3500(swarm: SwarmMaker) -> None:
+    s = finished(swarm, "dead=4@2500")
     assert s.summary["healed_step"] is not None and s.summary["healed_step"] <= 3500
 
 

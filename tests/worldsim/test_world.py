@@ -146,3 +146,16 @@ def test_reset_telemetry_forgets_the_last_report() -> None:
     world.advance({1: TickOutputs(0.0, 0.0, (), True, Telemetry(JOINED, 1))})
     world.reset_telemetry(1)
     assert world.telemetry(1) == Telemetry(FREE, NO_LABEL)
+
+
+@pytest.mark.parametrize(("dead_body", "pushed"), [("pushable", True), ("static", False)])
+def test_a_dead_body_is_pushed_off_only_when_pushable(dead_body: str, pushed: bool) -> None:
+    world = World(WorldParams(dead_body=dead_body), robots=2, seed=1)
+    world.place(1, 0.0, 0.0, 0.0)  # dies on the charger's pad
+    world.place(2, -40.0, 0.0, 0.0)  # drives into it along +x
+    world.kill(1)
+    drive = {2: TickOutputs(20.0, 20.0, (), False, Telemetry(FREE, NO_LABEL))}
+    for _ in range(40):
+        world.advance(drive)
+    assert (world.pose(1)[0] > 5.0) is pushed
+    assert not world.alive(1)

@@ -455,6 +455,10 @@ def merge_reports(summary: dict[str, Any], reports: Sequence[AgentReport]) -> di
     for report in reports:
         rejected.update(report.rejected)
     summary["agent_rejected"] = dict(sorted(rejected.items()))
+    radio: Counter[str] = Counter()
+    for report in reports:
+        radio.update(report.radio_rejected)
+    summary["codec_rejected"] = dict(sorted(radio.items()))  # radio frames the firmwares dropped, by reason
     return summary
 
 

@@ -160,7 +160,8 @@ def main(argv: list[str]) -> int:
         fuzz_report = fuzz(seed=1, inputs=args.fuzz)
         print(f"fuzz: {fuzz_report.inputs:,} inputs, {fuzz_report.crashes} crashes ({fuzz_report.seconds:.0f} s)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(_report(rows, args) + _fuzz_section(fuzz_report) + ROGUE_SECTION, encoding="utf-8")
+    sections = [_report(rows, args), _fuzz_section(fuzz_report), ROGUE_SECTION]
+    args.out.write_text("\n".join(section for section in sections if section), encoding="utf-8")
     args.out.with_suffix(".json").write_text(
         json.dumps([{"faults": r["run"].faults, "summary": r["summary"]} for r in rows], indent=1, sort_keys=True)
         + "\n",

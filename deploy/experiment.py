@@ -18,7 +18,7 @@ Imports worldsim and deploy; never the firmware or zenoh.
 from __future__ import annotations
 
 import csv
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -111,19 +111,19 @@ class Experiment:
 
     def kill(self, robot_id: int, why: str) -> None:
         """Stop a robot for good (its process was killed): it stays as an obstacle and is not counted depleted."""
-        if self.world.alive(robot_id):
-            self.removed.add(robot_id)
-            self.world.kill(robot_id)
-            self.metrics.disrupted(self.world.step)
-            self.note(robot_id, "fault", f"R{robot_id} {why}", WARN)
+        self._remove(robot_id, self.world.kill, f"R{robot_id} {why}")
 
     def empty_battery(self, robot_id: int) -> None:
         """Empty a robot's battery (an injected fault): it dies at once and is not counted depleted."""
+        self._remove(robot_id, self.world.empty_battery, f"R{robot_id} dead: its battery was emptied")
+
+    def _remove(self, robot_id: int, action: Callable[[int], None], text: str) -> None:
+        """Take a live robot out on purpose: the world acts, the metrics know it was no depletion, the log says so."""
         if self.world.alive(robot_id):
             self.removed.add(robot_id)
-            self.world.empty_battery(robot_id)
+            action(robot_id)
             self.metrics.disrupted(self.world.step)
-            self.note(robot_id, "fault", f"R{robot_id} dead: its battery was emptied", WARN)
+            self.note(robot_id, "fault", text, WARN)
 
     def revive(self, robot_id: int) -> bool:
         """A killed robot comes back (a fresh firmware boots on it), if its battery allows; True if it did."""

@@ -58,6 +58,18 @@ def _agent_pid(launcher: subprocess.Popen[bytes], robot: int) -> int | None:
     return None
 
 
+def _stepping(
+    tmp_path: Path, pattern: Path, steps: int, clock: str, reaper: list[int], extra: tuple[str, ...] = ()
+) -> tuple[subprocess.Popen[bytes], Path]:
+    """A launched run that has stepped a little (its processes in ``reaper``), and its trace's path."""
+    launcher = _launch(tmp_path, pattern, steps, clock, extra)
+    reaper.append(launcher.pid)
+    trace = tmp_path / "out" / "trace.csv"
+    assert wait_until(lambda: _trace_steps(trace) > 20, 60.0), "the run never started stepping"
+    reaper.extend(children_of(launcher.pid))
+    return launcher, trace
+
+
 def _trace_steps(path: Path) -> int:
     if not path.exists():
         return 0
@@ -71,11 +83,7 @@ def test_an_agent_killed_by_hand_does_not_end_the_run(
     clock: str, tiny_pattern: Path, tmp_path: Path, reaper: list[int]
 ) -> None:
     steps = 150 if clock == "realtime" else 3000
-    launcher = _launch(tmp_path, tiny_pattern, steps, clock)
-    reaper.append(launcher.pid)
-    trace = tmp_path / "out" / "trace.csv"
-    assert wait_until(lambda: _trace_steps(trace) > 20, 60.0), "the run never started stepping"
-    reaper.extend(children_of(launcher.pid))
+    launcher, trace = _stepping(tmp_path, tiny_pattern, steps, clock, reaper)
     victim = _agent_pid(launcher, 2)
     assert victim is not None
     os.kill(victim, signal.SIGKILL)
@@ -94,11 +102,7 @@ def test_an_agent_killed_by_hand_does_not_end_the_run(
 
 @pytest.mark.slow
 def test_restart_lost_brings_a_dead_agent_back(tiny_pattern: Path, tmp_path: Path, reaper: list[int]) -> None:
-    launcher = _launch(tmp_path, tiny_pattern, 200, "realtime", ("--restart-lost",))
-    reaper.append(launcher.pid)
-    trace = tmp_path / "out" / "trace.csv"
-    assert wait_until(lambda: _trace_steps(trace) > 20, 60.0)
-    reaper.extend(children_of(launcher.pid))
+    launcher, _ = _stepping(tmp_path, tiny_pattern, 200, "realtime", reaper, ("--restart-lost",))
     victim = _agent_pid(launcher, 3)
     assert victim is not None
     os.kill(victim, signal.SIGKILL)
@@ -113,11 +117,7 @@ def test_restart_lost_brings_a_dead_agent_back(tiny_pattern: Path, tmp_path: Pat
 
 @pytest.mark.slow
 def test_an_agent_frozen_past_the_lease_rejoins(tiny_pattern: Path, tmp_path: Path, reaper: list[int]) -> None:
-    launcher = _launch(tmp_path, tiny_pattern, 400, "realtime")
-    reaper.append(launcher.pid)
-    trace = tmp_path / "out" / "trace.csv"
-    assert wait_until(lambda: _trace_steps(trace) > 20, 60.0)
-    reaper.extend(children_of(launcher.pid))
+    launcher, _ = _stepping(tmp_path, tiny_pattern, 400, "realtime", reaper)
     frozen = _agent_pid(launcher, 1)
     assert frozen is not None
     os.kill(frozen, signal.SIGSTOP)

@@ -68,7 +68,7 @@ class Experiment:
         self.metrics = Metrics(self.tree, scenario.world, scenario.robots)
         columns = self.world.columns()
         self.events = EventLog(self.world.robot_ids, columns.state, columns.alive)
-        self.removed: set[int] = set()  # robots killed or emptied by an injected fault
+        self.removed: frozenset[int] = frozenset()  # robots killed or emptied by a fault (replaced, never mutated)
         self._viz: Viz | None = None
         if viz is not None:  # first: a viewer that is not there leaves no outputs behind
             viz.start(self, f"pattern {scenario.pattern}, {scenario.robots} robots, seed {scenario.seed}")
@@ -95,10 +95,9 @@ class Experiment:
         world.advance(outputs)
         columns = world.columns()
         metrics = self.metrics
-        metrics.record(step, columns, frozenset(self.removed))
-        self.events.observe(
-            step, columns.state, columns.label, columns.alive, metrics.formed_step, frozenset(self.removed)
-        )
+        removed = self.removed
+        metrics.record(step, columns, removed)
+        self.events.observe(step, columns.state, columns.label, columns.alive, metrics.formed_step, removed)
         if self._trace is not None:
             self._trace.write_step(step, *columns)
         if self._viz is not None:
@@ -120,7 +119,7 @@ class Experiment:
     def _remove(self, robot_id: int, action: Callable[[int], None], text: str) -> None:
         """Take a live robot out on purpose: the world acts, the metrics know it was no depletion, the log says so."""
         if self.world.alive(robot_id):
-            self.removed.add(robot_id)
+            self.removed = self.removed | {robot_id}
             action(robot_id)
             self.metrics.disrupted(self.world.step)
             self.note(robot_id, "fault", text, WARN)
@@ -128,7 +127,7 @@ class Experiment:
     def revive(self, robot_id: int) -> bool:
         """A killed robot comes back (a fresh firmware boots on it), if its battery allows; True if it did."""
         if self.world.revive(robot_id):
-            self.removed.discard(robot_id)
+            self.removed = self.removed - {robot_id}
             return True
         return False
 

@@ -2,26 +2,40 @@
 
 Theory of operation: part of the experiment layer (ARGoS's loop functions). After every world step the
 :class:`deploy.experiment.Experiment` hands :meth:`Metrics.record` every robot's pose, liveness, reported
-telemetry and gauge SoC, and it keeps:
+telemetry and gauge SoC. Per step it keeps three pattern measures, one for each way the paper counts, named so
+that they cannot be mixed up:
 
-- the SoC of every robot over time (the paper's Fig. 5), its minimum, and how many robots ran empty (``depleted``;
-  a robot killed or emptied by an injected fault is not counted);
-- which pattern labels are *in place*: held by a live robot whose telemetry says Joined with that label, within
-  ``in_place_tolerance_cm`` of the label's true position (station position + ``tree.position_cm(label)``, in the
-  world frame, whose x axis is the tree's shared reference direction);
-- which pattern labels are *covered*: some live robot, in any state, is within ``network_tolerance_cm`` of the
-  label's position; the *network is available* when every pattern label is covered (the paper's Fig. 7);
-- completed *exchanges*: a robot's telemetry going from GoUp to Joined;
-- ``formed_step``: the first step with every pattern label in place, and from it on the means of the share of
-  robots in Joined, the share of labels in place, the share of labels covered, and the share of steps with the
-  network available; when the pattern never forms, the same means are taken over the whole run
-  (``metrics_from_step`` in the summary says which window was used: the formed step, or 0);
-- after a robot is removed (:meth:`Metrics.disrupted`), ``healed_step``: the first step at which labels
-  1..(live robots) are each held by a Joined robot within ``network_tolerance_cm`` (the swarm holds the tree's
-  prefix again), and per step the share of live robots in Joined;
-- ``trajectory_sha256``: SHA-256 over every robot's pose at every step, quantised to mm and mrad
-  (``round(x_cm * 10)``, ``round(y_cm * 10)``, ``round(heading_rad * 1000)``), packed little-endian int32 in id
-  order. Same seed, same firmware -> same digest.
+- ``robots_at_position`` (the paper's Fig. 6, "robots at their exact position"): the share of the robots that
+  hold a pattern label, report Joined with it, and stand within ``in_place_tolerance_cm`` (10 cm) of that label's
+  true position (station position + ``tree.position_cm(label)``, in the world frame, whose x axis is the tree's
+  shared reference direction). Each label counts once; the share is of all robots, so with more robots than
+  labels it is at most labels / robots.
+- ``labels_covered`` (the paper's Fig. 7 text, "robots keeping the network alive ... not in the pattern or at a
+  nearby position"): the share of pattern labels with some live robot, in any state, within
+  ``network_tolerance_cm`` (30 cm) of the position. A GoDown robot that has stepped aside for its successor still
+  covers its spot: it still acts as a base station.
+- ``all_labels_occupied`` (the paper's Fig. 7 caption, "unavailable if any of the positions ... are not
+  occupied"): 1 when every pattern label has a live robot within ``in_place_tolerance_cm`` of its position, else
+  0. A GoDown robot beside its spot does not occupy it.
+
+and the share of robots in Joined (``joined``), the completed *exchanges* (a robot's telemetry going from GoUp to
+Joined), the SoC of every robot (the paper's Fig. 5), its minimum, and how many robots ran empty (``depleted``; a
+robot killed or emptied by an injected fault is not counted). ``formed_step`` is the first step with every
+pattern label held in place (Joined, within ``in_place_tolerance_cm``).
+
+The summary gives each measure over two windows of steps, ``after_formation`` (from ``formed_step`` on) and
+``after_step_2000`` (steps 2000 on: the first 2000 steps, formation and the first recharges, left out): the mean
+and the spread over the window's steps (``p10``, ``median``, ``p90``, linear interpolation between order
+statistics) of ``robots_at_position``, ``labels_covered`` and ``joined``; the share of the window's steps with
+``all_labels_occupied``; ``exchanges_per_1000_steps``. A window that would be empty (the pattern never formed, or
+the run ended by step 2000) is the whole run instead, and its ``from_step`` says 0: every figure is a number
+whenever the run has a step.
+
+After a robot is removed (:meth:`Metrics.disrupted`), ``healed_step`` is the first step at which labels
+1..(live robots) are each held by a Joined robot within ``network_tolerance_cm`` (the swarm holds the tree's
+prefix again), and per step the share of live robots in Joined is kept. ``trajectory_sha256`` is SHA-256 over
+every robot's pose at every step, quantised to mm and mrad (``round(x_cm * 10)``, ``round(y_cm * 10)``,
+``round(heading_rad * 1000)``), packed little-endian int32 in id order. Same seed, same firmware -> same digest.
 
 The pattern labels are 1..K with K = min(robots, N): with fewer robots than labels the pattern to form is the
 subtree of the first K labels (Algorithm 1 numbers labels so that every prefix is a subtree, cf. Corollary 1.1).
@@ -36,6 +50,7 @@ import hashlib
 import math
 import struct
 from array import array
+from bisect import bisect_left
 from collections.abc import Sequence
 from typing import Protocol
 
@@ -45,6 +60,10 @@ from worldsim.world import RobotColumns
 
 JOINED = int(State.JOINED)
 GO_UP = int(State.GO_UP)
+SETTLED_FROM_STEP = 2000
+"""The late window leaves out the steps before this one (formation and the first recharges)."""
+DIGITS = 6
+"""Summary figures are rounded to this many decimals."""
 
 
 class PatternTree(Protocol):
@@ -61,10 +80,33 @@ def pattern_labels(tree: PatternTree, robots: int) -> range:
     return range(1, min(robots, tree.n_labels) + 1)
 
 
+def percentile(ordered: Sequence[float], q: float) -> float:
+    """The ``q`` quantile (0..1) of sorted values, interpolating linearly between order statistics."""
+    if not ordered:
+        raise ValueError("percentile of no values")
+    position = q * (len(ordered) - 1)
+    low = math.floor(position)
+    high = min(low + 1, len(ordered) - 1)
+    return ordered[low] + (ordered[high] - ordered[low]) * (position - low)
+
+
+def spread(values: Sequence[float]) -> dict[str, float]:
+    """Mean, p10, median and p90 of per-step values (at least one)."""
+    ordered = sorted(values)
+    return {
+        "mean": round(math.fsum(ordered) / len(ordered), DIGITS),
+        "p10": round(percentile(ordered, 0.1), DIGITS),
+        "median": round(percentile(ordered, 0.5), DIGITS),
+        "p90": round(percentile(ordered, 0.9), DIGITS),
+    }
+
+
 class Metrics:
     """Per-step measurements of one run and their summary."""
 
-    def __init__(self, tree: PatternTree, params: WorldParams, robots: int) -> None:
+    def __init__(
+        self, tree: PatternTree, params: WorldParams, robots: int, settled_from_step: int = SETTLED_FROM_STEP
+    ) -> None:
         labels = pattern_labels(tree, robots)
         self.labels = labels
         self.label_positions = {label: tree.position_cm(label) for label in labels}
@@ -74,21 +116,25 @@ class Metrics:
         self._network2 = params.network_tolerance_cm**2
         self._pack = struct.Struct(f"<{3 * robots}i").pack
         self._digest = hashlib.sha256()
+        self.settled_from_step = settled_from_step
         self.steps = 0
         self.soc: list[array[float]] = [array("d") for _ in range(robots)]  # per robot, per step
-        self.in_place_fraction: array[float] = array("d")  # per step
-        self.covered_fraction: array[float] = array("d")  # per step
-        self.network_available: array[int] = array("b")  # per step, 0 or 1
+        self.robots_at_position: array[float] = array("d")  # per step, Fig. 6: share of robots at their position
+        self.labels_covered: array[float] = array("d")  # per step, Fig. 7 text: share of labels with a robot near
+        self.all_labels_occupied: array[int] = array("b")  # per step, Fig. 7 caption: 1 if every label occupied
+        self.joined: array[float] = array("d")  # per step: share of robots in Joined
         self.joined_live_fraction: array[float] = array("d")  # per step: share of live robots in Joined
         self.prefix_held: array[int] = array("b")  # per step: labels 1..live robots each held by a Joined robot
+        self.exchange_steps: list[int] = []  # the step of every completed exchange, in order
         self.disrupted_step: int | None = None  # the last step a robot was removed (killed, emptied, lost)
         self.min_soc = math.inf
-        self.exchanges = 0
         self.formed_step: int | None = None
         self._previous_state = [-1] * robots
-        self._formed_sums = _Sums()  # from the formed step on
-        self._run_sums = _Sums()  # over every step (used when the pattern never forms)
         self.depleted = 0
+
+    @property
+    def exchanges(self) -> int:
+        return len(self.exchange_steps)
 
     def record(self, step: int, robots: RobotColumns, removed: frozenset[int] = frozenset()) -> None:
         """Measure the world after ``step``; ``removed`` robots were taken out by a fault (not depleted)."""
@@ -117,7 +163,7 @@ class Metrics:
                 self.min_soc = level
             state = states[i]
             if state == JOINED and self._previous_state[i] == GO_UP:
-                self.exchanges += 1
+                self.exchange_steps.append(step)
             self._previous_state[i] = state
             if not alive[i] or state != JOINED:
                 continue
@@ -135,32 +181,32 @@ class Metrics:
         self.joined_live_fraction.append(joined / live if live else 0.0)
         prefix = min(live, len(positions))
         self.prefix_held.append(all(label in held for label in range(1, prefix + 1)))
-        in_place_fraction = len(in_place) / len(positions) if positions else 1.0
-        covered = self._covered(x_cm, y_cm, alive)
-        covered_fraction = covered / len(positions) if positions else 1.0
-        network = int(covered == len(positions))
-        self.in_place_fraction.append(in_place_fraction)
-        self.covered_fraction.append(covered_fraction)
-        self.network_available.append(network)
+        covered, occupied = self._near(x_cm, y_cm, alive)
+        self.robots_at_position.append(len(in_place) / self._robots)
+        self.labels_covered.append(covered / len(positions))
+        self.all_labels_occupied.append(occupied == len(positions))
+        self.joined.append(joined / self._robots)
         if self.formed_step is None and len(in_place) == len(positions):
             self.formed_step = step
-        joined_fraction = joined / self._robots
-        self._run_sums.add(joined_fraction, in_place_fraction, network, covered_fraction)
-        if self.formed_step is not None:
-            self._formed_sums.add(joined_fraction, in_place_fraction, network, covered_fraction)
 
-    def _covered(self, x_cm: Sequence[float], y_cm: Sequence[float], alive: Sequence[bool]) -> int:
-        """How many pattern labels have some live robot within the network tolerance."""
-        tolerance2 = self._network2
+    def _near(self, x_cm: Sequence[float], y_cm: Sequence[float], alive: Sequence[bool]) -> tuple[int, int]:
+        """How many pattern labels have some live robot within the network tolerance (covered) and within the
+        in-place tolerance (occupied)."""
+        network2, occupied2 = self._network2, self._in_place2
         live = [(x_cm[i], y_cm[i]) for i in range(self._robots) if alive[i]]
-        covered = 0
+        covered = occupied = 0
         for tx, ty in self._positions:
+            nearest2 = math.inf
             for x, y in live:
                 dx, dy = x - tx, y - ty
-                if dx * dx + dy * dy <= tolerance2:
-                    covered += 1
-                    break
-        return covered
+                dist2 = dx * dx + dy * dy
+                if dist2 < nearest2:
+                    nearest2 = dist2
+                    if dist2 <= occupied2:
+                        break
+            covered += nearest2 <= network2
+            occupied += nearest2 <= occupied2
+        return covered, occupied
 
     @property
     def trajectory_sha256(self) -> str:
@@ -185,41 +231,37 @@ class Metrics:
         shares = self.joined_live_fraction[from_step:]
         return sum(shares) / len(shares) if shares else None
 
+    def window(self, from_step: int | None) -> dict[str, object] | None:
+        """The pattern measures over the steps from ``from_step`` on; the whole run if that leaves no step (or
+        ``from_step`` is None); None for a run without steps."""
+        if from_step is None or from_step >= self.steps:
+            from_step = 0
+        steps = self.steps - from_step
+        if steps <= 0:
+            return None
+        occupied = self.all_labels_occupied[from_step:]
+        exchanges = len(self.exchange_steps) - bisect_left(self.exchange_steps, from_step)
+        return {
+            "from_step": from_step,
+            "steps": steps,
+            "robots_at_position": spread(self.robots_at_position[from_step:]),
+            "labels_covered": spread(self.labels_covered[from_step:]),
+            "all_labels_occupied": round(sum(occupied) / steps, DIGITS),
+            "joined": spread(self.joined[from_step:]),
+            "exchanges_per_1000_steps": round(1000.0 * exchanges / steps, 3),
+        }
+
     def summary(self) -> dict[str, object]:
-        """The run's figures; the means run from the formed step, or over the whole run if it never formed."""
-        sums = self._formed_sums if self.formed_step is not None else self._run_sums
+        """The run's figures (see the module's docstring for each one's meaning)."""
         return {
             "disrupted_step": self.disrupted_step,
             "healed_step": self.healed_step,
-            "min_soc": None if math.isinf(self.min_soc) else round(self.min_soc, 6),
+            "min_soc": None if math.isinf(self.min_soc) else round(self.min_soc, DIGITS),
             "depleted": self.depleted,
             "formed_step": self.formed_step,
-            "metrics_from_step": self.formed_step if self.formed_step is not None else 0,
-            "joined_fraction_mean": sums.mean(sums.joined),
-            "in_place_fraction_mean": sums.mean(sums.in_place),
-            "network_available_fraction": sums.mean(sums.network),
-            "covered_fraction_mean": sums.mean(sums.covered),
             "exchanges": self.exchanges,
+            "exchanges_per_1000_steps": round(1000.0 * self.exchanges / self.steps, 3) if self.steps else 0.0,
+            "after_formation": self.window(self.formed_step),
+            f"after_step_{self.settled_from_step}": self.window(self.settled_from_step),
             "trajectory_sha256": self.trajectory_sha256,
         }
-
-
-class _Sums:
-    """Running sums of the per-step shares over a window of steps."""
-
-    __slots__ = ("covered", "in_place", "joined", "network", "steps")
-
-    def __init__(self) -> None:
-        self.steps = 0
-        self.joined = self.in_place = self.covered = 0.0
-        self.network = 0
-
-    def add(self, joined: float, in_place: float, network: int, covered: float) -> None:
-        self.steps += 1
-        self.joined += joined
-        self.in_place += in_place
-        self.network += network
-        self.covered += covered
-
-    def mean(self, total: float) -> float | None:
-        return total / self.steps if self.steps else None

@@ -7,8 +7,8 @@ charging station is not in the trace (it never moves, is always Joined with labe
 R robots and S steps has R * S rows. A row is the state after the step: pose, the telemetry the robot last
 reported, and its battery gauge. :func:`write_summary` writes the summary as sorted, indented JSON; events.csv
 lists the experiment's events (step, kind, robot, level, text). The two plots mirror the paper's figures: every
-robot's SoC over time (Fig. 5), and the share of pattern labels in place with network availability over time
-(Fig. 6/7). matplotlib is imported only when plotting, with the Agg backend.
+robot's SoC over time (Fig. 5), and the pattern measures of :mod:`deploy.metrics` over time (Fig. 6/7).
+matplotlib is imported only when plotting, with the Agg backend.
 
 Imports the standard library (and matplotlib, lazily); never the firmware, pymunk or zenoh.
 """
@@ -112,30 +112,31 @@ def plot_soc(path: Path, step_s: float, soc: Mapping[int, Sequence[float]], titl
 def plot_availability(
     path: Path,
     step_s: float,
-    in_place_fraction: Sequence[float],
-    covered_fraction: Sequence[float],
-    network_available: Sequence[int],
+    robots_at_position: Sequence[float],
+    labels_covered: Sequence[float],
+    all_labels_occupied: Sequence[int],
     title: str,
 ) -> None:
-    """Share of labels in place, share of labels covered, and network availability over time (Fig. 6/7)."""
+    """The pattern measures over time (deploy.metrics): robots at their exact position (Fig. 6), labels covered
+    (Fig. 7's text) and, below, whether every label is occupied (Fig. 7's caption)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
-    times = [k * step_s for k in range(1, len(in_place_fraction) + 1)]
-    top.plot(times, in_place_fraction, linewidth=0.9, label="labels in place (Joined, within tolerance)")
-    top.plot(times, covered_fraction, linewidth=0.9, alpha=0.8, label="labels covered (some robot near)")
-    top.set_ylabel("share of labels")
+    times = [k * step_s for k in range(1, len(robots_at_position) + 1)]
+    top.plot(times, robots_at_position, linewidth=0.9, label="robots at their exact position (Joined, within 10 cm)")
+    top.plot(times, labels_covered, linewidth=0.9, alpha=0.8, label="labels covered (some robot within 30 cm)")
+    top.set_ylabel("share")
     top.set_ylim(0.0, 1.05)
     top.set_title(title)
     top.grid(True, alpha=0.3)
     top.legend(fontsize="small", loc="lower right")
-    bottom.fill_between(times, list(network_available), step="post", linewidth=0.0, alpha=0.6)
+    bottom.fill_between(times, list(all_labels_occupied), step="post", linewidth=0.0, alpha=0.6)
     bottom.set_ylim(0.0, 1.05)
-    bottom.set_yticks([0, 1], ["down", "up"])
-    bottom.set_ylabel("network")
+    bottom.set_yticks([0, 1], ["no", "yes"])
+    bottom.set_ylabel("all occupied")
     bottom.set_xlabel("time (s)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)

@@ -13,8 +13,8 @@ scene), :meth:`Viz.log_step` after every world step, and :meth:`Viz.close` at th
     swarm/robots                one point per robot (instance k-1 is robot k), class = FSM state, "R3 Joined L5 72%"
     swarm/headings              one short line per robot, from its centre along its heading
     soc/R<k>                    robot k's battery gauge (Scalars, 0..1)
-    metrics/in_place_fraction   share of pattern labels in place (Scalars)
-    metrics/network_available   1 when every pattern label is covered, else 0 (Scalars)
+    metrics/robots_at_position  share of robots at their exact position (Fig. 6; Scalars)
+    metrics/all_labels_occupied 1 when every pattern label is occupied, else 0 (Fig. 7's caption; Scalars)
     events                      TextLog: the experiment's events (FSM transitions, robots running empty, the
                                 pattern forming, injected faults), each at the step it happened
 
@@ -80,8 +80,8 @@ SPARE_TARGET_COLOR = (150, 150, 150, 40)  # a label beyond the robots there are:
 TREE_COLOR = (120, 120, 120)
 HEADING_LENGTH = 1.6  # heading line length, in robot radii: it pokes out of the robot's disc
 LINE_UI_POINTS = 1.0
-IN_PLACE_PATH = "metrics/in_place_fraction"
-NETWORK_PATH = "metrics/network_available"
+AT_POSITION_PATH = "metrics/robots_at_position"
+OCCUPIED_PATH = "metrics/all_labels_occupied"
 ROBOTS_PATH = "swarm/robots"
 HEADINGS_PATH = "swarm/headings"
 EVENTS_PATH = "events"
@@ -302,7 +302,7 @@ class _Frames:
         self.heading_rad: list[float] = []
         self.classes: list[int] = []
         self.texts: list[str] = []
-        self.series: dict[str, list[float]] = {path: [] for path in (*self.soc_paths, IN_PLACE_PATH, NETWORK_PATH)}
+        self.series: dict[str, list[float]] = {path: [] for path in (*self.soc_paths, AT_POSITION_PATH, OCCUPIED_PATH)}
         self.due_s = 0.0
 
     def append(self, step: int, exp: Experiment) -> None:
@@ -322,8 +322,8 @@ class _Frames:
         for path, soc in zip(self.soc_paths, columns.soc, strict=True):
             series[path].append(soc)
         metrics = exp.metrics
-        series[IN_PLACE_PATH].append(metrics.in_place_fraction[-1])
-        series[NETWORK_PATH].append(float(metrics.network_available[-1]))
+        series[AT_POSITION_PATH].append(metrics.robots_at_position[-1])
+        series[OCCUPIED_PATH].append(float(metrics.all_labels_occupied[-1]))
 
     def send(self, rec: rerun.RecordingStream) -> None:
         """Send what is buffered (one row per step and entity) and start over."""

@@ -187,8 +187,8 @@ def test_a_saved_run_holds_the_scene_every_step_and_every_transition(tmp_path: P
         assert all(0.0 <= value <= 1.0 for value in values)
         assert values == pytest.approx([row[6] for row in trace[robot_id]], abs=1e-5)
         assert static[f"/soc/R{robot_id}"]["SeriesLines:names"] == [[f"R{robot_id}"]]
-    in_place = mono(temporal["/metrics/in_place_fraction"]["Scalars:scalars"])
-    network = mono(temporal["/metrics/network_available"]["Scalars:scalars"])
+    in_place = mono(temporal["/metrics/robots_at_position"]["Scalars:scalars"])
+    network = mono(temporal["/metrics/all_labels_occupied"]["Scalars:scalars"])
     assert len(in_place) == len(network) == steps
     assert all(0.0 <= value <= 1.0 for value in in_place) and set(network) <= {0.0, 1.0}
 
@@ -269,7 +269,7 @@ def test_the_pattern_forming_is_an_event(tmp_path: Path) -> None:
         (0, "R1 Free -> Joined, L1"),
         (0, "pattern formed: every pattern label is in place"),
     ]
-    assert mono(read_rrd(rrd)[1]["/metrics/in_place_fraction"]["Scalars:scalars"]) == [1.0, 1.0, 1.0]
+    assert mono(read_rrd(rrd)[1]["/metrics/robots_at_position"]["Scalars:scalars"]) == [1.0, 1.0, 1.0]
 
 
 # --- a run streamed to a viewer -------------------------------------------------------------------------------

@@ -17,6 +17,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "world": ("deploy.world_proc", "the world process: physics, battery, charger, radio proxy, metrics"),
     "agent": ("deploy.agent_proc", "one robot (or the charging station) as a firmware process over Zenoh"),
     "router": ("deploy.router_proc", "a Zenoh router that carries a run's traffic to agents on another machine"),
+    "sweep": ("deploy.sweep", "scenarios x seeds x a parameter grid on every core: CSV, table, box plots"),
     "bench": ("deploy.bench", "benchmarks: in-process and Zenoh steps/s, real-time capacity, memory"),
     "reliability": ("deploy.reliability", "the fault runs of docs/RELIABILITY.md: run them, check them, write it"),
     "fuzz": ("deploy.fuzz", "feed every bus decoder random and mutated inputs; count crashes (must be 0)"),

@@ -16,6 +16,7 @@ Imports the standard library (and matplotlib, lazily); never the firmware, pymun
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -85,7 +86,10 @@ class TraceWriter:
 
 
 def write_summary(path: Path, summary: Mapping[str, object]) -> None:
-    path.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    """Sorted, indented JSON, written whole or not at all (a sweep takes an existing summary for a finished run)."""
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    os.replace(partial, path)
 
 
 def plot_soc(path: Path, step_s: float, soc: Mapping[int, Sequence[float]], title: str) -> None:

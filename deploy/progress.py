@@ -27,10 +27,8 @@ class Progress:
         enabled: bool = True,
         style: Literal["bar", "lines"] = "bar",
         prefix: str = "",
-        unit: str = "steps",  # what is counted, in the bar
     ) -> None:
         self.total = total
-        self._unit = unit
         self._stream = stream
         self._enabled = enabled
         self._style = style
@@ -51,7 +49,7 @@ class Progress:
             share = done / self.total if self.total else 1.0
             filled = int(share * BAR_WIDTH)
             bar = "#" * filled + "." * (BAR_WIDTH - filled)
-            self._stream.write(f"\r[{bar}] {share:6.1%} {done}/{self.total} {self._unit} {rate:7.0f} {self._unit}/s")
+            self._stream.write(f"\r[{bar}] {share:6.1%} {done}/{self.total} steps {rate:7.0f} steps/s")
         else:
             self._stream.write(f"{self._prefix}step {done}/{self.total} ({rate:,.0f} steps/s)\n")
         self._stream.flush()

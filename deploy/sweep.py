@@ -257,11 +257,12 @@ def report(sweep: Sweep, runs: Sequence[Run], args: argparse.Namespace) -> None:
             summaries[run.run_dir] = json.loads((run.run_dir / outputs.SUMMARY_FILE).read_text(encoding="utf-8"))
     out = sweep.out
     out.mkdir(parents=True, exist_ok=True)
-    rows = sweep_report.write_csv(out / sweep_report.RUNS_CSV, runs, summaries)
+    csv_path = out / sweep_report.RUNS_CSV
+    rows = sweep_report.write_csv(csv_path, runs, summaries)
     found = sweep_report.groups(runs, summaries)
     plots = sweep_report.write_plots(out, found)
     command = command_line(args)
-    section = sweep_report.results_section(command, runs, found, [plot.name for plot in plots])
+    section = sweep_report.results_section(command, runs, found, [plot.name for plot in plots], csv_path)
     (out / sweep_report.RESULTS_MD).write_text(section, encoding="utf-8")
     if args.readme is not None:
         figures: list[str] = []
@@ -269,9 +270,10 @@ def report(sweep: Sweep, runs: Sequence[Run], args: argparse.Namespace) -> None:
             args.figures.mkdir(parents=True, exist_ok=True)
             for plot in sweep_report.write_plots(args.figures, found):
                 figures.append(os.path.relpath(plot, args.readme.parent))
-        sweep_report.rewrite_between_markers(args.readme, sweep_report.results_section(command, runs, found, figures))
+        section = sweep_report.results_section(command, runs, found, figures, csv_path)
+        sweep_report.rewrite_between_markers(args.readme, section)
     print(sweep_report.markdown_table(found), end="")
-    print(f"swarmfw sweep: {rows} runs in {out / sweep_report.RUNS_CSV}, table in {out / sweep_report.RESULTS_MD}")
+    print(f"swarmfw sweep: {rows} runs in {csv_path}, table in {out / sweep_report.RESULTS_MD}")
     for run in runs:
         if run.run_dir not in summaries:
             print(f"  not finished: {run.entry} {point_label(run.point)} seed {run.seed}")

@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import json
 import statistics
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +34,8 @@ RESULTS_MD = "results.md"
 BEGIN_MARKER = "<!-- begin: written by swarmfw sweep (edits between these markers are overwritten) -->"
 END_MARKER = "<!-- end: written by swarmfw sweep -->"
 SETTLED = f"after_step_{SETTLED_FROM_STEP}"
+PROSE_WIDTH = 116
+"""The results section's text is wrapped to this width (its table and figure line are not)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -198,7 +201,9 @@ def _is_number(value: Any) -> bool:
 # --- the results section ----------------------------------------------------------------------------------------
 
 
-def results_section(command: str, runs: Sequence[Run], found: Sequence[Group], figures: Sequence[str]) -> str:
+def results_section(
+    command: str, runs: Sequence[Run], found: Sequence[Group], figures: Sequence[str], csv_path: Path
+) -> str:
     """The results as markdown: how they were made, the table, the box plots (``figures``: their paths)."""
     seeds = sorted({run.seed for run in runs})
     steps = sorted({run.scenario.steps for run in runs})
@@ -207,12 +212,21 @@ def results_section(command: str, runs: Sequence[Run], found: Sequence[Group], f
     late = f"means over the steps from {SETTLED_FROM_STEP} on"
     if steps[0] <= SETTLED_FROM_STEP:
         late += f" (over the whole run for a run that ends by step {SETTLED_FROM_STEP})"
-    lines = [
-        f"Written by `{command}`: {done} runs in process, seeds {_ranges(seeds)}, {steps_text}, each scenario's "
+    prose = (
+        f"{done} runs in process, seeds {_ranges(seeds)}, {steps_text}, each scenario's "
         "parameters as in its file with the sweep's overrides. Each cell is the median over the seeds and, in "
         f"brackets, the worst seed. Joined, robots at position and labels covered are {late}; all labels "
         "occupied is the share of the steps after formation with every position occupied (see *What the pattern "
-        "measures mean*); every run's figures are in the sweep's runs.csv.",
+        f"measures mean*); every run's figures are in `{csv_path}`."
+    )
+    lines = [
+        "Written by",
+        "",
+        "```sh",
+        command,
+        "```",
+        "",
+        textwrap.fill(prose, width=PROSE_WIDTH, break_on_hyphens=False, break_long_words=False),
         "",
         markdown_table(found).rstrip("\n"),
     ]

@@ -109,7 +109,7 @@ def test_a_tiny_sweep_writes_every_run_resumes_and_rewrites_the_readme(
         ["| b-2", "0.08", "2"],
     ]
     assert lines[2].count("|") == 3 + len(COLUMNS) + 1
-    assert "`swarmfw sweep " in table and "seeds 1-2, 150 steps" in table
+    assert "\nswarmfw sweep " in table and "seeds 1-2, 150 steps" in table
 
     # the box plots: well-formed SVG, one box per scenario and grid point
     for stem in ("min_soc", "joined", "labels_covered", "all_labels_occupied"):
@@ -125,7 +125,7 @@ def test_a_tiny_sweep_writes_every_run_resumes_and_rewrites_the_readme(
     section, tail = rest.split(END_MARKER)
     assert head == README.split(BEGIN_MARKER)[0] and tail == README.split(END_MARKER)[1]
     assert lines[2] in section and "![min_soc](fig/min_soc.svg)" in section
-    assert f"--readme {readme}" in section
+    assert f"\nswarmfw sweep {file} --readme {readme} --figures {tmp_path / 'fig'}\n" in section  # no --out, --jobs
 
 
 def test_a_run_is_finished_only_with_its_summary_for_the_same_scenario(tmp_path: Path) -> None:
@@ -210,7 +210,7 @@ def test_the_readme_results_are_the_results_sweep() -> None:
     readme = (REPO / "README.md").read_text(encoding="utf-8")
     assert readme.count(BEGIN_MARKER) == readme.count(END_MARKER) == 1
     section = readme.split(BEGIN_MARKER)[1].split(END_MARKER)[0]
-    assert "`swarmfw sweep deploy/sweeps/results.toml --readme README.md --figures docs/results`" in section
+    assert "\nswarmfw sweep deploy/sweeps/results.toml --readme README.md --figures docs/results\n" in section
     names = [entry.name for entry in load_sweep(REPO / "deploy" / "sweeps" / "results.toml").entries]
     rows = [line for line in section.splitlines() if line.startswith("| ")][1:]  # the header first
     assert list(dict.fromkeys(row.split(" | ")[0].removeprefix("| ") for row in rows)) == names

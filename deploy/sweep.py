@@ -168,7 +168,7 @@ def execute(todo: Sequence[Run], jobs: int, progress: bool, full_outputs: bool) 
     """Run ``todo`` on ``jobs`` worker processes; the runs that failed, with a one-line reason."""
     if not todo:
         return []
-    context = multiprocessing.get_context()
+    context = multiprocessing.get_context("fork")  # a worker starts at once, with everything already imported
     counter = context.Value("q", 0)
     bar = Progress(sum(run.scenario.steps for run in todo), sys.stderr, enabled=progress)
     failed: list[tuple[Run, str]] = []

@@ -141,6 +141,28 @@ def test_a_run_is_finished_only_with_its_summary_for_the_same_scenario(tmp_path:
     assert not finished(run)
 
 
+def test_a_run_that_crashes_is_reported_and_the_others_finish(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from deploy import run as run_module
+
+    class CrashOnSeed2(run_module.InProcessRun):
+        def run_to(self, step: int) -> None:
+            if self.scenario.seed == 2:
+                raise RuntimeError("a bug")
+            super().run_to(step)
+
+    monkeypatch.setattr(run_module, "InProcessRun", CrashOnSeed2)  # the workers are forked: they see it too
+    file = tmp_path / "two.toml"
+    file.write_text('seeds = [1, 2]\nsteps = 20\n[[scenario]]\nname = "c-2"\nrobots = 2\n', encoding="utf-8")
+    code, stdout, err = sweep([str(file), "--out", str(tmp_path / "out"), "--jobs", "2"], capsys)
+    assert code == 1
+    assert err.count("\n") == 1 and "s2 failed: RuntimeError: a bug" in err
+    assert "Traceback" in (tmp_path / "out" / "c-2" / "default" / "s2" / "error.txt").read_text(encoding="utf-8")
+    assert len(read_csv(tmp_path / "out" / "runs.csv")) == 1
+    assert "not finished: c-2 default seed 2" in stdout
+
+
 @pytest.mark.parametrize(
     ("sweep_text", "message"),
     [

@@ -17,6 +17,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "world": ("deploy.world_proc", "the world process: physics, battery, charger, radio proxy, metrics"),
     "agent": ("deploy.agent_proc", "one robot (or the charging station) as a firmware process over Zenoh"),
     "router": ("deploy.router_proc", "a Zenoh router that carries a run's traffic to agents on another machine"),
+    "monitor": ("deploy.monitor", "watch a running swarm in Rerun: its telemetry over Zenoh, from outside the run"),
+    "replay": ("deploy.replay", "draw a finished run in Rerun from its trace, events and scene"),
     "bench": ("deploy.bench", "benchmarks: in-process and Zenoh steps/s, real-time capacity, memory"),
     "reliability": ("deploy.reliability", "the fault runs of docs/RELIABILITY.md: run them, check them, write it"),
     "fuzz": ("deploy.fuzz", "feed every bus decoder random and mutated inputs; count crashes (must be 0)"),

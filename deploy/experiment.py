@@ -3,10 +3,12 @@
 Theory of operation: the experiment layer (ARGoS's loop functions). :class:`Experiment` builds the
 :class:`worldsim.world.World` of a scenario, its :class:`deploy.metrics.Metrics` and :class:`deploy.events.EventLog`,
 and wraps the world's step: :meth:`Experiment.sense` is the world's; :meth:`Experiment.advance` advances the world,
-then records the step's metrics and events, appends its rows to trace.csv and hands it to the Rerun view. Whoever
+then records the step's metrics and events, appends its rows to trace.csv and hands the step's telemetry record
+(:mod:`deploy.records`) to its views: the Rerun view, the world's telemetry publisher. Whoever
 owns the agents drives it through the one step driver (:mod:`deploy.stepper`), in process or over Zenoh alike;
 :meth:`Experiment.deliver` routes one broadcast for a real-time radio proxy. :meth:`Experiment.finish` closes the
-trace, writes summary.json, events.csv and the two plots, and returns the summary.
+trace, writes summary.json, events.csv and the two plots, and returns the summary; scene.json (the run's scene
+record, for ``swarmfw replay``) is written at the start.
 
 Faults that hit a robot's body (:meth:`kill`, :meth:`empty_battery`) go through here, so that the metrics know a
 robot removed on purpose from one that ran empty (``depleted`` counts only the latter). With ``out_dir=None``
@@ -27,6 +29,7 @@ from base.hal import RadioFrame, TickInputs, TickOutputs
 from deploy import outputs
 from deploy.events import WARN, Event, EventLog
 from deploy.metrics import Metrics
+from deploy.records import SCENE_FILE, View, scene_of, step_of, write_scene
 from deploy.scenario import Scenario, scenario_tree
 from worldsim.world import World
 
@@ -69,16 +72,17 @@ class Experiment:
         columns = self.world.columns()
         self.events = EventLog(self.world.robot_ids, columns.state, columns.alive)
         self.removed: frozenset[int] = frozenset()  # robots killed or emptied by a fault (replaced, never mutated)
-        self._viz: Viz | None = None
+        self.paused: frozenset[int] = frozenset()  # robots whose firmware a fault froze (likewise replaced)
+        self._views: list[View] = []
         if viz is not None:  # first: a viewer that is not there leaves no outputs behind
-            viz.start(self, f"pattern {scenario.pattern}, {scenario.robots} robots, seed {scenario.seed}")
-            self._viz = viz
+            self.add_view(viz)
         self.out_dir = None if out_dir is None else Path(out_dir)
         self._trace: outputs.TraceWriter | None = None
         if self.out_dir is not None:
             try:
                 self.out_dir.mkdir(parents=True, exist_ok=True)
                 self._trace = outputs.TraceWriter(self.out_dir / outputs.TRACE_FILE)
+                write_scene(self.out_dir / SCENE_FILE, scene_of(self))
             except OSError as err:
                 self.close()
                 raise SwarmfwError(f"cannot write outputs to {self.out_dir}: {err.strerror or err}") from None
@@ -100,8 +104,16 @@ class Experiment:
         self.events.observe(step, columns.state, columns.label, columns.alive, metrics.formed_step, removed)
         if self._trace is not None:
             self._trace.write_step(step, *columns)
-        if self._viz is not None:
-            self._viz.log_step(step, self)
+        views = self._views
+        if views and any(view.wants() for view in views):
+            record = step_of(self, step)
+            for view in views:
+                view.log(record)
+
+    def add_view(self, view: View) -> None:
+        """Feed ``view`` this run's records from the next step on (it starts with the scene now)."""
+        view.start(scene_of(self))
+        self._views.append(view)
 
     def deliver(self, sender: int, payload: bytes) -> list[tuple[int, RadioFrame]]:
         return self.world.deliver(sender, payload)
@@ -138,13 +150,13 @@ class Experiment:
     # --- the end ------------------------------------------------------------------------------------------------
 
     def close(self) -> None:
-        """Close the trace and the viz (finish does it; call it when a run is abandoned)."""
+        """Close the trace and the views (finish does it; call it when a run is abandoned)."""
         if self._trace is not None:
             self._trace.close()
             self._trace = None
-        if self._viz is not None:
-            self._viz.close()
-            self._viz = None
+        views, self._views = self._views, []
+        for view in views:
+            view.close()
 
     def finish(self, extra: Mapping[str, object], stepping_s: float) -> dict[str, object]:
         """Write summary.json, events.csv, trace.csv and the plots (with an output directory); return the summary.

@@ -98,6 +98,7 @@ class FaultInjector:
 
     def _robot_event(self, name: str, robot_id: int, step: int) -> None:
         exp = self._exp
+        exp.paused = exp.paused - {robot_id}  # a kill, a restart or an emptied battery ends a pause
         if name == "kill":
             exp.kill(robot_id, "killed: its firmware process is gone")
             self._control.kill(robot_id)
@@ -122,10 +123,12 @@ class FaultInjector:
             return
         if starting:
             self._control.pause(robot_id)
+            exp.paused = exp.paused | {robot_id}
             exp.note(robot_id, "fault", f"R{robot_id} paused: its firmware is frozen, its motors stop", "WARN")
             self._record("paused", robot_id, step)
         else:
             self._control.resume(robot_id)
+            exp.paused = exp.paused - {robot_id}
             exp.note(robot_id, "fault", f"R{robot_id} resumed")
             self._record("resumed", robot_id, step)
             self._watching[robot_id] = step

@@ -31,6 +31,7 @@ import json
 import os
 import resource
 import secrets
+import shlex
 import shutil
 import signal
 import socket
@@ -142,6 +143,12 @@ class RunLayout:
         if self.auth is not None:
             argv += ["--credentials", str(self.auth.world)]
         return [*argv, *extra]
+
+    def monitor_command(self) -> str:
+        """The ``swarmfw monitor`` command line that watches this run in a Rerun viewer."""
+        login = [] if self.auth is None else ["--credentials", str(self.auth.monitor)]
+        argv = ["swarmfw", "monitor", "--run", self.run, "--connect", self.endpoint, *login, "--rerun", "spawn"]
+        return shlex.join(argv)
 
     def agent_argv(self, robot_id: int, extra: Sequence[str] = ()) -> list[str]:
         argv = [*swarmfw_command(), "agent", "--id", str(robot_id)]
@@ -516,6 +523,7 @@ def run_zenoh(
             agent_extra=agent_extra,
             restart_lost=scenario.restart_lost,
         )
+        print(f"swarmfw run: watch it live with: {layout.monitor_command()}", file=sys.stderr, flush=True)
         if on_start is not None:
             on_start(group.pids)
         supervise(world, supervisor)

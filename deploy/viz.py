@@ -1,22 +1,31 @@
-"""A run, live in Rerun: the tree's targets, the station, every robot by FSM state, SoC, metrics and events.
+"""A run in Rerun: the tree's targets, the station, every robot by FSM state, faults, SoC, metrics and events.
 
 Theory of operation: a :class:`Viz` is made from a sink spec (:func:`parse_spec`) -- ``save:PATH.rrd`` writes a
 recording, ``spawn`` starts the native viewer and streams to it, ``connect[:ADDR]`` streams to a viewer that is
-already running (``ADDR`` is ``PORT``, ``HOST:PORT`` or a ``rerun+http://HOST:PORT/proxy`` URL). The
-:class:`deploy.experiment.Experiment` that owns it calls :meth:`Viz.start` once (open the sink, log the static
-scene), :meth:`Viz.log_step` after every world step, and :meth:`Viz.close` at the end. Entity paths::
+already running (``ADDR`` is ``PORT``, ``HOST:PORT`` or a ``rerun+http://HOST:PORT/proxy`` URL). It is the one
+drawing code of every run, fed telemetry records (protocol/telemetry.py) wherever they come from: the experiment
+in this process (``swarmfw run --rerun``, and the world process), the bus (``swarmfw monitor``) or a finished
+run's files (``swarmfw replay``). :meth:`Viz.start` opens the sink and logs the static scene from a
+:class:`~protocol.telemetry.SceneRecord`, :meth:`Viz.log` takes a :class:`~protocol.telemetry.StepRecord` after
+each step, :meth:`Viz.close` ends it. Entity paths::
 
-    swarm                       static: one annotation class per FSM state (+ Depleted), a y-flip for the 2D view
+    swarm                       static: one annotation class per FSM state, Depleted, Off and Paused; a y-flip
     swarm/station               static: the charging station (label 0), drawn as the charger's spot
-    swarm/targets               static: label 1..N at its position, drawn as its in-place tolerance disc
+    swarm/station_label         static: its name, just below the pad (never on a robot's label)
+    swarm/targets               static: label 1..N at its position, a disc the size of its in-place tolerance
+    swarm/target_labels         static: each label's name, just above its disc (robot labels hang below robots)
+    swarm/target_rings          static: the rim of each disc, so an empty position stands out
     swarm/tree                  static: a line from every label to its predecessor
-    swarm/robots                one point per robot (instance k-1 is robot k), class = FSM state, "R3 Joined L5 72%"
-    swarm/headings              one short line per robot, from its centre along its heading
-    soc/R<k>                    robot k's battery gauge (Scalars, 0..1)
+    swarm/robots                one point per robot (instance k-1 is robot k), class = state, "R3 Joined L5 72%"
+    swarm/headings              one short line per robot, from its centre along its heading (no label)
+    swarm/dead                  a cross over every robot whose body is dead (ran empty, killed, emptied)
+    swarm/partitions            a ring around every robot of a radio partition, one colour per group
+    swarm/exchanges             a line between the two robots of each exchange in flight (GoDown and GoUp)
+    soc/R<k>                    robot k's battery gauge (Scalars; a fixed, distinct colour per robot)
     metrics/in_place_fraction   share of pattern labels in place (Scalars)
     metrics/network_available   1 when every pattern label is covered, else 0 (Scalars)
-    events                      TextLog: the experiment's events (FSM transitions, robots running empty, the
-                                pattern forming, injected faults), each at the step it happened
+    events                      TextLog: the run's events (FSM transitions, robots running empty, the pattern
+                                forming, faults, agents lost and back), each at the step it happened
 
 Positions are the world's, in cm, station at the origin; the Transform3D on ``swarm`` flips y so that the 2D view
 (whose y axis points down) shows them with y up. Every row is stamped on two timelines: ``step`` (a sequence)
@@ -24,34 +33,34 @@ and ``sim_time`` (a duration, step * step_s). What never changes (radii, draw or
 logged once, as static data. The drawn steps are gathered in :class:`_Frames` and go out as columns, one
 ``send_columns`` per entity for all the steps of the last SEND_PERIOD_S of wall time: a viewer still sees the run
 move ten times a second, at a small fraction of the cost of a dozen ``log`` calls a step. With ``every`` > 1 only
-every ``every``-th step is drawn, but the events of every step are logged at once, so no event is
-lost. rerun (and numpy) are imported only when a sink opens: building a spec or importing this module costs
-nothing, and a run without ``--rerun`` never loads them.
+every ``every``-th step is drawn, but the events of every record are logged at once, so no event is lost.
+:func:`_blueprint` sets the layout: the swarm left, SoC, pattern metrics and events right, side panels collapsed.
+rerun (and numpy) are imported only when a sink opens: building a spec or importing this module costs nothing,
+and a run without ``--rerun`` never loads them.
 
-Imports the standard library, ``base.errors``/``agent.fsm`` and (lazily) rerun and numpy; never the firmware,
-pymunk or zenoh.
+Imports the standard library, ``base.errors``, ``agent.fsm`` (state names), ``protocol.telemetry`` and (lazily)
+rerun and numpy; never the firmware, pymunk or zenoh.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import math
 import shutil
 import sys
 import time
 import uuid
-from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from agent.fsm import NO_LABEL, STATE_NAMES, State
 from base.errors import SwarmfwError
+from protocol.telemetry import SceneRecord, StepRecord
 
 if TYPE_CHECKING:
     import rerun
     import rerun.blueprint
-
-    from deploy.experiment import Experiment
 
 APPLICATION_ID = "swarmfw"
 SPEC_HELP = "save:PATH.rrd, spawn, or connect[:ADDR] (ADDR: PORT, HOST:PORT or rerun+http://HOST:PORT/proxy)"
@@ -61,33 +70,70 @@ URL_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
 VIEWER_TIMEOUT_S = 10.0  # how long start() and close() wait for a viewer to take the data
 
 DEPLETED_CLASS = len(State)  # a robot whose battery ran empty (it stays where it stopped)
+OFF_CLASS = len(State) + 1  # no firmware runs on the robot: killed, lost, or its battery emptied by a fault
+PAUSED_CLASS = len(State) + 2  # its firmware is frozen (a pause fault): it stands still, silent
 STATE_COLORS: dict[int, tuple[int, int, int]] = {
-    State.FREE: (150, 150, 150),
+    State.FREE: (170, 170, 170),
     State.ASKING: (255, 150, 0),
-    State.JOINING: (230, 210, 0),
-    State.JOINED: (40, 180, 70),
-    State.UP_ASKING: (0, 180, 210),
-    State.GO_UP: (60, 100, 240),
-    State.GO_DOWN: (180, 70, 210),
-    DEPLETED_CLASS: (110, 30, 30),
+    State.JOINING: (235, 215, 0),
+    State.JOINED: (40, 190, 70),
+    State.UP_ASKING: (0, 190, 220),
+    State.GO_UP: (70, 110, 255),
+    State.GO_DOWN: (200, 80, 230),
+    DEPLETED_CLASS: (190, 70, 70),
+    OFF_CLASS: (125, 125, 125),
+    PAUSED_CLASS: (240, 240, 255),
 }
-"""The colour of every annotation class: the FSM states, then Depleted."""
-CLASS_NAMES: dict[int, str] = {**{int(state): name for state, name in STATE_NAMES.items()}, DEPLETED_CLASS: "Depleted"}
+"""The colour of every annotation class: the FSM states, then Depleted, Off and Paused."""
+CLASS_NAMES: dict[int, str] = {
+    **{int(state): name for state, name in STATE_NAMES.items()},
+    DEPLETED_CLASS: "Depleted",
+    OFF_CLASS: "Off",
+    PAUSED_CLASS: "Paused",
+}
+ROBOT_COLORS: tuple[tuple[int, int, int], ...] = (
+    (70, 140, 255),
+    (255, 140, 0),
+    (60, 200, 80),
+    (240, 60, 60),
+    (175, 115, 255),
+    (255, 225, 50),
+    (0, 215, 215),
+    (255, 110, 185),
+    (190, 190, 190),
+    (165, 100, 45),
+    (170, 255, 110),
+    (255, 185, 150),
+)
+"""Each robot's SoC line: neighbouring ids get colours far apart (cycled past twelve robots)."""
 
 STATION_COLOR = (250, 200, 60)
-TARGET_COLOR = (60, 160, 90, 70)
-SPARE_TARGET_COLOR = (150, 150, 150, 40)  # a label beyond the robots there are: not part of the pattern to form
-TREE_COLOR = (120, 120, 120)
+TARGET_COLOR = (90, 210, 130, 90)
+TARGET_RING_COLOR = (120, 235, 160)
+SPARE_TARGET_COLOR = (150, 150, 150, 50)  # a label beyond the robots there are: not part of the pattern to form
+TREE_COLOR = (130, 130, 130)
+DEAD_MARK_COLOR = (255, 70, 70)
+PARTITION_COLORS = ((255, 90, 200), (90, 220, 255), (255, 230, 90), (160, 255, 120))
+EXCHANGE_COLOR = (230, 120, 255)
 HEADING_LENGTH = 1.6  # heading line length, in robot radii: it pokes out of the robot's disc
+PARTITION_RING_CM = 6.0  # a partition ring's gap outside the robot's disc
+RING_POINTS = 33
+SWARM_MARGIN_CM = 60.0  # the swarm view shows the pattern's extent and this much around it
 LINE_UI_POINTS = 1.0
 IN_PLACE_PATH = "metrics/in_place_fraction"
 NETWORK_PATH = "metrics/network_available"
 ROBOTS_PATH = "swarm/robots"
 HEADINGS_PATH = "swarm/headings"
+DEAD_PATH = "swarm/dead"
+PARTITIONS_PATH = "swarm/partitions"
+EXCHANGES_PATH = "swarm/exchanges"
 EVENTS_PATH = "events"
 SEND_PERIOD_S = 0.1
 SEND_MAX_STEPS = 1000
 """Drawn steps go out in batches: whatever gathered in SEND_PERIOD_S of wall time (at most SEND_MAX_STEPS)."""
+
+Point = tuple[float, float]
+Strip = list[Point]
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,7 +175,7 @@ def _grpc_url(spec: str, addr: str) -> str:
 
 
 class Viz:
-    """One run's Rerun recording: opened by :meth:`start`, fed by :meth:`log_step`, ended by :meth:`close`."""
+    """One run's Rerun recording: opened by :meth:`start`, fed by :meth:`log`, ended by :meth:`close`."""
 
     def __init__(self, spec: VizSpec | str, every: int = 1) -> None:
         self.spec = parse_spec(spec) if isinstance(spec, str) else spec
@@ -138,43 +184,42 @@ class Viz:
         self.every = every
         self.steps_logged = 0
         self._rec: rerun.RecordingStream | None = None
-        self._frames = _Frames((), 0.1, 1.0)
+        self._frames: _Frames | None = None
 
     # --- the run ----------------------------------------------------------------------------------------------
 
-    def start(self, exp: Experiment, title: str) -> None:
-        """Open the sink and log the static scene: colours, y-flip, station, targets, tree, SoC series names."""
+    def start(self, scene: SceneRecord) -> None:
+        """Open the sink and log the static scene: colours, y-flip, station, targets, tree, SoC series."""
         import numpy  # noqa: F401  (imported with rerun, so that the first step does not pay for it)
         import rerun as rr
 
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
         rec.set_log_time_enabled(False)  # the run's own timelines only: step and sim_time
-        self._open(rec)
-        rec.send_recording_name(title)
-        world = exp.world
-        params = world.params
-        self._frames = _Frames(world.robot_ids, params.step_s, HEADING_LENGTH * params.robot_radius_cm)
-        self._log_scene(rec, exp)
+        self._open(rec, scene)
+        rec.send_recording_name(scene.title)
+        self._frames = _Frames(scene)
+        _log_scene(rec, scene, self._frames.soc_paths)
         if self.spec.sink != "save":
             self._flush(rec, fatal=True)  # a viewer that is not there fails the run now, not at its end
         self._rec = rec
 
-    def log_step(self, step: int, exp: Experiment) -> None:
-        """Take the experiment after ``step``: its events now, its robots and scalars every ``every`` steps."""
-        rec = self._rec
-        if rec is None:
+    def wants(self) -> bool:
+        return self._rec is not None
+
+    def log(self, record: StepRecord) -> None:
+        """Take one step's record: its events now, its robots and scalars every ``every`` steps."""
+        rec, frames = self._rec, self._frames
+        if rec is None or frames is None:
             return
-        events = exp.events.since()
-        if events:
+        if record.events:
             import rerun as rr
 
-            rec.set_time("step", sequence=step)
-            rec.set_time("sim_time", duration=step * self._frames.step_s)
-            for event in events:
-                rec.log(EVENTS_PATH, rr.TextLog(event.text, level=event.level))
-        if step % self.every == 0:
-            frames = self._frames
-            frames.append(step, exp)
+            for event in record.events:
+                rec.set_time("step", sequence=event.step)
+                rec.set_time("sim_time", duration=event.step * frames.step_s)
+                rec.log(EVENTS_PATH, rr.TextLog(event_line(event.step, event.text), level=event.level))
+        if record.step % self.every == 0:
+            frames.append(record)
             self.steps_logged += 1
             if len(frames.steps) >= SEND_MAX_STEPS or time.monotonic() >= frames.due_s:
                 frames.send(rec)
@@ -183,16 +228,17 @@ class Viz:
         """Hand the last data to the sink and close it (a viewer that went away is a warning, not an error)."""
         rec, self._rec = self._rec, None
         if rec is not None:
-            self._frames.send(rec)
+            if self._frames is not None:
+                self._frames.send(rec)
             self._flush(rec, fatal=False)
             rec.disconnect()
 
     # --- internals ----------------------------------------------------------------------------------------------
 
-    def _open(self, rec: rerun.RecordingStream) -> None:
+    def _open(self, rec: rerun.RecordingStream, scene: SceneRecord) -> None:
         import rerun as rr
 
-        spec, blueprint = self.spec, _blueprint()
+        spec, blueprint = self.spec, _blueprint(scene)
         try:
             if spec.sink == "save":
                 Path(spec.target).parent.mkdir(parents=True, exist_ok=True)
@@ -222,108 +268,211 @@ class Viz:
                 raise SwarmfwError(message + hint) from None
             print(f"swarmfw: warning: {message}", file=sys.stderr)
 
-    def _log_scene(self, rec: rerun.RecordingStream, exp: Experiment) -> None:
-        import rerun as rr
 
-        tree, params = exp.tree, exp.world.params
-        rec.log(
-            "swarm",
-            rr.AnnotationContext(
-                [rr.AnnotationInfo(id=cls, label=CLASS_NAMES[cls], color=color) for cls, color in STATE_COLORS.items()]
-            ),
-            rr.Transform3D(scale=[1.0, -1.0, 1.0]),
-            static=True,
-        )
-        rec.log(
-            "swarm/station",
-            rr.Points2D(
-                [(0.0, 0.0)],
-                radii=params.charger_radius_cm,
-                colors=[STATION_COLOR],
-                labels=["Station L0"],
-                draw_order=2,
-            ),
-            static=True,
-        )
-        labels = range(1, tree.n_labels + 1)
-        pattern = set(exp.metrics.labels)
-        positions = [tree.position_cm(label) for label in labels]
-        rec.log(
-            "swarm/targets",
-            rr.Points2D(
-                positions,
-                radii=params.in_place_tolerance_cm,
-                colors=[TARGET_COLOR if label in pattern else SPARE_TARGET_COLOR for label in labels],
-                labels=[f"L{label}" for label in labels],
-                show_labels=True,
-                draw_order=1,
-            ),
-            static=True,
-        )
-        rec.log(
-            "swarm/tree",
-            rr.LineStrips2D(
-                [[tree.position_cm(tree.pred(label)), tree.position_cm(label)] for label in labels],
-                radii=rr.Radius.ui_points(LINE_UI_POINTS),
-                colors=[TREE_COLOR],
-                draw_order=0,
-            ),
-            static=True,
-        )
-        for path in self._frames.soc_paths:
-            rec.log(path, rr.SeriesLines(names=path.rpartition("/")[2]), static=True)
-        # what never changes is logged once: the per-step rows carry positions, classes and texts only
-        rec.log(
-            ROBOTS_PATH,
-            rr.Points2D.from_fields(radii=params.robot_radius_cm, show_labels=True, draw_order=3),
-            static=True,
-        )
-        rec.log(
-            HEADINGS_PATH,
-            rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(LINE_UI_POINTS + 0.5), draw_order=4),
-            static=True,
-        )
+def _log_scene(rec: rerun.RecordingStream, scene: SceneRecord, soc_paths: tuple[str, ...]) -> None:
+    import rerun as rr
+
+    rec.log(
+        "swarm",
+        rr.AnnotationContext(
+            [rr.AnnotationInfo(id=cls, label=CLASS_NAMES[cls], color=color) for cls, color in STATE_COLORS.items()]
+        ),
+        rr.Transform3D(scale=[1.0, -1.0, 1.0]),
+        static=True,
+    )
+    rec.log(
+        "swarm/station",
+        rr.Points2D([(0.0, 0.0)], radii=scene.charger_radius_cm, colors=[STATION_COLOR], draw_order=2),
+        static=True,
+    )
+    below_cm = scene.charger_radius_cm + 2.5 * scene.robot_radius_cm
+    rec.log(
+        "swarm/station_label",
+        rr.Points2D([(0.0, -below_cm)], radii=0.0, labels=["station"], colors=[STATION_COLOR], show_labels=True),
+        static=True,
+    )
+    targets = scene.targets
+    positions = [(t.x_cm, t.y_cm) for t in targets]
+    pattern = [t.label <= scene.pattern_labels for t in targets]
+    tolerance = scene.in_place_tolerance_cm
+    rec.log(
+        "swarm/targets",
+        rr.Points2D(
+            positions,
+            radii=tolerance,
+            colors=[TARGET_COLOR if inside else SPARE_TARGET_COLOR for inside in pattern],
+            draw_order=1,
+        ),
+        static=True,
+    )
+    above_cm = tolerance + 0.9 * scene.robot_radius_cm  # a robot's label hangs below it: the label's name goes above
+    rec.log(
+        "swarm/target_labels",
+        rr.Points2D(
+            [(x, y + above_cm) for x, y in positions],
+            radii=0.0,
+            colors=[TARGET_RING_COLOR if inside else SPARE_TARGET_COLOR[:3] for inside in pattern],
+            labels=[f"L{t.label}" for t in targets],
+            show_labels=True,
+        ),
+        static=True,
+    )
+    rec.log(
+        "swarm/target_rings",
+        rr.LineStrips2D(
+            [_ring(x, y, tolerance) for (x, y), inside in zip(positions, pattern, strict=True) if inside],
+            radii=rr.Radius.ui_points(LINE_UI_POINTS + 0.5),
+            colors=[TARGET_RING_COLOR],
+            draw_order=1.5,
+        ),
+        static=True,
+    )
+    where = {0: (0.0, 0.0), **{t.label: (t.x_cm, t.y_cm) for t in targets}}
+    rec.log(
+        "swarm/tree",
+        rr.LineStrips2D(
+            [[where[t.pred], where[t.label]] for t in targets if t.pred in where],
+            radii=rr.Radius.ui_points(LINE_UI_POINTS),
+            colors=[TREE_COLOR],
+            draw_order=0,
+        ),
+        static=True,
+    )
+    for index, path in enumerate(soc_paths):
+        color = ROBOT_COLORS[index % len(ROBOT_COLORS)]
+        rec.log(path, rr.SeriesLines(names=path.rpartition("/")[2], colors=[color], widths=1.5), static=True)
+    rec.log(IN_PLACE_PATH, rr.SeriesLines(names="labels in place", colors=[(60, 200, 80)]), static=True)
+    rec.log(NETWORK_PATH, rr.SeriesLines(names="network up", colors=[(70, 140, 255)]), static=True)
+    # what never changes is logged once: the per-step rows carry positions, classes and texts only
+    rec.log(
+        ROBOTS_PATH, rr.Points2D.from_fields(radii=scene.robot_radius_cm, show_labels=True, draw_order=3), static=True
+    )
+    rec.log(
+        HEADINGS_PATH,
+        rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(LINE_UI_POINTS + 0.5), show_labels=False, draw_order=4),
+        static=True,
+    )
+    rec.log(
+        DEAD_PATH,
+        rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(2.0), colors=[DEAD_MARK_COLOR], draw_order=5),
+        static=True,
+    )
+    rec.log(
+        PARTITIONS_PATH,
+        rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(2.0), draw_order=2.5),
+        static=True,
+    )
+    rec.log(
+        EXCHANGES_PATH,
+        rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(2.5), colors=[EXCHANGE_COLOR], draw_order=2.8),
+        static=True,
+    )
+
+
+@dataclass
+class _Marks:
+    """One entity's per-step strips (a variable number a step), sent as one partitioned column."""
+
+    strips: list[Strip] = field(default_factory=list)
+    colors: list[tuple[int, int, int]] = field(default_factory=list)
+    per_step: list[int] = field(default_factory=list)
+
+    def clear(self) -> None:
+        for column in (self.strips, self.colors, self.per_step):
+            column.clear()
 
 
 class _Frames:
-    """The drawn steps not sent yet: every robot's columns and every scalar, appended per step, sent as columns.
+    """The drawn steps not sent yet: every robot's columns, the fault marks and every scalar, sent as columns.
 
     One ``send_columns`` per entity carries many steps: a few calls every SEND_PERIOD_S instead of a dozen per step.
     """
 
-    def __init__(self, robot_ids: Sequence[int], step_s: float, heading_cm: float) -> None:
-        self.robot_ids = robot_ids
-        self.step_s = step_s
-        self.heading_cm = heading_cm
-        self.soc_paths = tuple(f"soc/R{robot_id}" for robot_id in robot_ids)
+    def __init__(self, scene: SceneRecord) -> None:
+        self.step_s = scene.step_s
+        self.robot_radius_cm = scene.robot_radius_cm
+        self.heading_cm = HEADING_LENGTH * scene.robot_radius_cm
+        self.pred = {target.label: target.pred for target in scene.targets}
+        self.soc_paths = tuple(f"soc/R{robot_id}" for robot_id in scene.robot_ids)
+        self._soc_path = dict(zip(scene.robot_ids, self.soc_paths, strict=True))
         self.steps: list[int] = []
         self.x_cm: list[float] = []
         self.y_cm: list[float] = []
         self.heading_rad: list[float] = []
         self.classes: list[int] = []
         self.texts: list[str] = []
+        self.robots_per_step: list[int] = []
+        self.dead = _Marks()
+        self.partitions = _Marks()
+        self.exchanges = _Marks()
         self.series: dict[str, list[float]] = {path: [] for path in (*self.soc_paths, IN_PLACE_PATH, NETWORK_PATH)}
         self.due_s = 0.0
 
-    def append(self, step: int, exp: Experiment) -> None:
-        columns = exp.world.columns()
-        alive = columns.alive
-        classes = [state if alive[i] else DEPLETED_CLASS for i, state in enumerate(columns.state)]
-        self.steps.append(step)
-        self.x_cm.extend(columns.x_cm)
-        self.y_cm.extend(columns.y_cm)
-        self.heading_rad.extend(columns.heading_rad)
+    def append(self, record: StepRecord) -> None:
+        paused = set(record.paused)
+        classes = [
+            robot_class(state, alive, robot_id in paused)
+            for robot_id, state, alive in zip(record.robot_id, record.state, record.alive, strict=True)
+        ]
+        self.steps.append(record.step)
+        self.robots_per_step.append(len(record.robot_id))
+        self.x_cm.extend(record.x_cm)
+        self.y_cm.extend(record.y_cm)
+        self.heading_rad.extend(record.heading_rad)
         self.classes.extend(classes)
         self.texts.extend(
-            _robot_text(robot_id, cls, label, soc)
-            for robot_id, cls, label, soc in zip(columns.robot_id, classes, columns.label, columns.soc, strict=True)
+            robot_text(robot_id, cls, label, soc)
+            for robot_id, cls, label, soc in zip(record.robot_id, classes, record.label, record.soc, strict=True)
         )
         series = self.series
-        for path, soc in zip(self.soc_paths, columns.soc, strict=True):
-            series[path].append(soc)
-        metrics = exp.metrics
-        series[IN_PLACE_PATH].append(metrics.in_place_fraction[-1])
-        series[NETWORK_PATH].append(float(metrics.network_available[-1]))
+        for robot_id, soc in zip(record.robot_id, record.soc, strict=True):
+            path = self._soc_path.get(robot_id)
+            if path is not None:
+                series[path].append(soc)
+        series[IN_PLACE_PATH].append(record.in_place_fraction)
+        series[NETWORK_PATH].append(float(record.network_available))
+        self._mark_dead(record, classes)
+        self._mark_partitions(record)
+        self._mark_exchanges(record)
+
+    def _mark_dead(self, record: StepRecord, classes: list[int]) -> None:
+        marks, r = self.dead, self.robot_radius_cm * 0.6  # the cross stays inside the disc, clear of the label
+        count = 0
+        for x, y, cls in zip(record.x_cm, record.y_cm, classes, strict=True):
+            if cls in (DEPLETED_CLASS, OFF_CLASS):
+                marks.strips += [[(x - r, y - r), (x + r, y + r)], [(x - r, y + r), (x + r, y - r)]]
+                marks.colors += [DEAD_MARK_COLOR] * 2
+                count += 2
+        marks.per_step.append(count)
+
+    def _mark_partitions(self, record: StepRecord) -> None:
+        marks, radius = self.partitions, self.robot_radius_cm + PARTITION_RING_CM
+        where = {0: (0.0, 0.0), **dict(zip(record.robot_id, zip(record.x_cm, record.y_cm, strict=True), strict=True))}
+        count = 0
+        for index, group in enumerate(record.partitions):
+            color = PARTITION_COLORS[index % len(PARTITION_COLORS)]
+            members = [robot_id for robot_id in group if robot_id in where]
+            for robot_id in members:
+                marks.strips.append(_ring(*where[robot_id], radius))
+                marks.colors.append(color)
+                count += 1
+        marks.per_step.append(count)
+
+    def _mark_exchanges(self, record: StepRecord) -> None:
+        """A GoDown robot announces the label it gave up; its partner, in GoUp, holds that label's predecessor."""
+        marks, count = self.exchanges, 0
+        going_up = {
+            label: (x, y)
+            for state, label, x, y in zip(record.state, record.label, record.x_cm, record.y_cm, strict=True)
+            if state == State.GO_UP and label != NO_LABEL
+        }
+        for state, label, x, y in zip(record.state, record.label, record.x_cm, record.y_cm, strict=True):
+            partner = going_up.get(self.pred.get(label, NO_LABEL)) if state == State.GO_DOWN else None
+            if partner is not None:
+                marks.strips.append([(x, y), partner])
+                marks.colors.append(EXCHANGE_COLOR)
+                count += 1
+        marks.per_step.append(count)
 
     def send(self, rec: rerun.RecordingStream) -> None:
         """Send what is buffered (one row per step and entity) and start over."""
@@ -338,11 +487,11 @@ class _Frames:
             rr.TimeColumn("step", sequence=steps),
             rr.TimeColumn("sim_time", duration=np.asarray(steps, dtype=np.float64) * self.step_s),
         ]
-        per_step = [len(self.robot_ids)] * len(steps)
         positions = np.column_stack((self.x_cm, self.y_cm))
         heading = np.asarray(self.heading_rad)
         tips = positions + self.heading_cm * np.column_stack((np.cos(heading), np.sin(heading)))
         classes = np.asarray(self.classes, dtype=np.uint16)
+        per_step = self.robots_per_step
         rec.send_columns(
             ROBOTS_PATH,
             indexes=indexes,
@@ -355,22 +504,49 @@ class _Frames:
                 per_step
             ),
         )
+        for path, marks in (
+            (DEAD_PATH, self.dead),
+            (PARTITIONS_PATH, self.partitions),
+            (EXCHANGES_PATH, self.exchanges),
+        ):
+            columns = rr.LineStrips2D.columns(strips=marks.strips, colors=marks.colors)
+            rec.send_columns(path, indexes=indexes, columns=columns.partition(marks.per_step))
+            marks.clear()
         for path, values in self.series.items():
             rec.send_columns(path, indexes=indexes, columns=rr.Scalars.columns(scalars=values))
             values.clear()
         self.steps = []
-        for column in (self.x_cm, self.y_cm, self.heading_rad, self.classes, self.texts):
+        for column in (self.x_cm, self.y_cm, self.heading_rad, self.classes, self.texts, self.robots_per_step):
             column.clear()
 
 
-def _name(state: int) -> str:
-    return CLASS_NAMES.get(state, f"state {state}")
+def robot_class(state: int, alive: bool, paused: bool) -> int:
+    """The annotation class a robot is drawn in: Depleted or Off when its body is dead, Paused, else its state."""
+    if not alive:
+        return OFF_CLASS if state < 0 else DEPLETED_CLASS
+    if state < 0:
+        return OFF_CLASS
+    return PAUSED_CLASS if paused else state
 
 
-def _robot_text(robot_id: int, cls: int, label: int, soc: float) -> str:
-    """'R3 Joined L5 72%' (no label part when the robot holds none)."""
+def robot_text(robot_id: int, cls: int, label: int, soc: float) -> str:
+    """'R3 Joined L5 72%' (no label part when the robot holds none; 'R3 Off' when no firmware runs on it)."""
+    if cls == OFF_CLASS:
+        return f"R{robot_id} Off"
     held = "" if label == NO_LABEL else f" L{label}"
-    return f"R{robot_id} {_name(cls)}{held} {soc:.0%}"
+    return f"R{robot_id} {CLASS_NAMES.get(cls, f'state {cls}')}{held} {soc:.0%}"
+
+
+def event_line(step: int, text: str) -> str:
+    """An event as the log shows it: its step first, so that its time can always be read (``#1499  R3 ...``)."""
+    return f"#{step:<6d}{text}"
+
+
+def _ring(x_cm: float, y_cm: float, radius_cm: float) -> Strip:
+    return [
+        (x_cm + radius_cm * math.cos(a), y_cm + radius_cm * math.sin(a))
+        for a in (math.tau * k / (RING_POINTS - 1) for k in range(RING_POINTS))
+    ]
 
 
 def _first_line(err: BaseException) -> str:
@@ -389,20 +565,49 @@ def _viewer_executable() -> str | None:
     return str(bundled) if bundled.exists() else None
 
 
-def _blueprint() -> rerun.blueprint.Blueprint:
-    """The default layout: the swarm on the left; SoC, pattern metrics and events on the right."""
+def _blueprint(scene: SceneRecord) -> rerun.blueprint.Blueprint:
+    """The default layout: the swarm on the left; SoC, pattern metrics and events on the right; panels collapsed.
+
+    The SoC axis fits the data (robots spend most of a run between 50 % and 100 %), with its legend in the lower
+    left, where the lines rarely go; the event log shows the level and the text, which starts with the step (the
+    log's own time column is too narrow to read), and no entity column (every event is on ``events``). The time
+    panel follows the latest step.
+    """
     import rerun.blueprint as rrb
 
+    xs = [0.0, *(t.x_cm for t in scene.targets)]
+    ys = [0.0, *(t.y_cm for t in scene.targets)]
+    pad = SWARM_MARGIN_CM
+    bounds = rrb.VisualBounds2D(  # the pattern and a margin; y flipped as the swarm is
+        x_range=(min(xs) - pad, max(xs) + pad), y_range=(-max(ys) - pad, -min(ys) + pad)
+    )
+    hidden = [rrb.encodings.TimelineColumn(name, visible=False) for name in ("step", "sim_time")]
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(name="Swarm", origin="/", contents="/swarm/**"),
+            rrb.Spatial2DView(name="Swarm", origin="/", contents="/swarm/**", visual_bounds=bounds),
             rrb.Vertical(
-                rrb.TimeSeriesView(name="State of charge", origin="/soc", axis_y=rrb.ScalarAxis(range=(0.0, 1.0))),
-                rrb.TimeSeriesView(name="Pattern", origin="/metrics", axis_y=rrb.ScalarAxis(range=(0.0, 1.0))),
-                rrb.TextLogView(name="Events", origin="/events"),
+                rrb.TimeSeriesView(
+                    name="State of charge",
+                    origin="/soc",
+                    plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftBottom, visible=True),
+                ),
+                rrb.TimeSeriesView(
+                    name="Pattern",
+                    origin="/metrics",
+                    axis_y=rrb.ScalarAxis(range=(-0.02, 1.05), zoom_lock=True),
+                    plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop, visible=True),
+                ),
+                rrb.TextLogView(
+                    name="Events",
+                    origin="/events",
+                    columns=rrb.TextLogColumns(timeline_columns=hidden, text_log_columns=["loglevel", "body"]),
+                    format_options=rrb.TextLogFormat(monospace_body=True),
+                ),
+                row_shares=[5, 3, 4],
             ),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline="step"),
-        collapse_panels=False,
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed", timeline="step", play_state="following"),
     )

@@ -12,10 +12,11 @@ launcher as request lines on stdout (:class:`deploy.world_shell.ZenohControl`). 
 launcher passes it) the world also stops if its parent disappears, so that no run outlives the command that
 started it.
 
-With ``--telemetry`` the world also publishes, after every step, one telemetry envelope per agent on
-``keys.telemetry`` (true pose, reported state and label, SoC) for loggers and viewers; off by default, since it
-costs one more message per agent and step. With ``--rerun SPEC`` (``--rerun-every N``) the experiment draws the
-run in Rerun (:class:`deploy.viz.Viz`), exactly as an in-process run does.
+While a telemetry reader (``swarmfw monitor``) is subscribed, the world publishes every step's telemetry record
+on ``keys.telemetry`` (:class:`deploy.telemetry_pub.TelemetryPublisher`, one of the experiment's views: off the
+step's path, dropping rather than waiting; ``telemetry`` in the summary counts what it published and dropped).
+With ``--rerun SPEC`` (``--rerun-every N``) the experiment draws the run in Rerun (:class:`deploy.viz.Viz`),
+exactly as an in-process run does.
 """
 
 from __future__ import annotations
@@ -28,7 +29,6 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 from base.errors import SwarmfwError
@@ -36,12 +36,11 @@ from deploy import bus_auth
 from deploy.experiment import Experiment
 from deploy.injector import FaultInjector
 from deploy.scenario import CLOCKS, fault_plan, load_scenario
+from deploy.telemetry_pub import TelemetryPublisher
 from deploy.viz import SPEC_HELP, Viz, parse_spec
 from deploy.world_shell import DEFAULT_DEADLINE_S, DEFAULT_RADIO_FLUSH_S, WorldShell, ZenohControl, log
 from deploy.zenoh_config import StopFlag, close_session, open_session, session_config
 from protocol import keys
-from protocol.envelope import encode_telemetry
-from worldsim.world import World
 
 DEFAULT_START_TIMEOUT_S = 60.0
 
@@ -81,31 +80,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--progress", action="store_true", help="print a progress line about every second")
     parser.add_argument("--profile", type=Path, help="write a cProfile of the step loop (main thread) here")
-    parser.add_argument(
-        "--telemetry", action="store_true", help="publish every agent's telemetry envelope after each step"
-    )
     parser.add_argument("--rerun", metavar="SPEC", help=f"show the run in Rerun: {SPEC_HELP}")
     parser.add_argument("--rerun-every", metavar="N", type=int, default=1, help="draw every N-th step (default 1)")
     parser.add_argument(
         "--exit-with-parent", action="store_true", help="stop when the process that started this one goes away"
     )
     return parser
-
-
-def telemetry_of(world: World) -> Callable[[int], list[bytes]]:
-    """The telemetry envelopes of every agent after a step: true pose, reported state and label, SoC."""
-
-    def envelopes(step: int) -> list[bytes]:
-        out = []
-        for rid in world.ids:
-            x_cm, y_cm, heading_rad = world.pose(rid)
-            reported = world.telemetry(rid)
-            out.append(
-                encode_telemetry(step, rid, x_cm, y_cm, heading_rad, reported.state, reported.label, world.soc(rid))
-            )
-        return out
-
-    return envelopes
 
 
 def _watch_parent(stop: StopFlag) -> None:
@@ -156,10 +136,11 @@ def main(argv: list[str]) -> int:
             period_s=scenario.world.step_s,
             radio_flush_s=args.radio_flush_ms / 1000.0,
             progress=args.progress,
-            telemetry=telemetry_of(exp.world) if args.telemetry else None,
             max_speed_cm_s=scenario.world.max_wheel_speed_cm_s,
         )
         injector = FaultInjector(fault_plan(scenario), exp, ZenohControl(shell))
+        telemetry = TelemetryPublisher(session, run)
+        exp.add_view(telemetry)
         shell.declare()
         shell.wait_for_agents(args.start_timeout_s)
         gc.freeze()  # the start-up heap (modules, physics, scenario) is never walked by a collection again
@@ -171,8 +152,9 @@ def main(argv: list[str]) -> int:
             driver = profiler.runcall(shell.run, scenario.steps, [injector])
             profiler.dump_stats(args.profile)
         shell.stats.loop_cpu_s = round(time.process_time() - cpu_start_s, 3)
+        telemetry.close()  # the last records reach the monitors before the world says stop
         shell.announce_stop()
-        extra = {**dataclasses.asdict(shell.stats), "faults": injector.summary()}
+        extra = {**dataclasses.asdict(shell.stats), "faults": injector.summary(), "telemetry": telemetry.stats()}
         if stop.is_set():  # cut short: what was recorded is kept, and the summary says it is incomplete
             extra |= {"complete": False, "stop_reason": stop.reason}
             exp.finish(extra, driver.stepping_s)

@@ -24,8 +24,9 @@ The world trusts nothing it decodes: every actuator and radio tx envelope is che
 values, wheel speeds within the robot's limit, the sender known by its key) and a bad one is dropped and counted
 by kind and reason (``rejected`` in the summary), never acted on: in lockstep the step goes on waiting for the
 robot's good answer (or its deadline), so a bad envelope can neither move a robot nor end its step early.
-With telemetry on, a boundary hook publishes every agent's telemetry envelope after each step on
-``keys.telemetry``. Lost agents are logged on stderr as ``agent K lost at T=<time.monotonic()>``.
+(The step's telemetry for monitors goes out through one of the experiment's views,
+:class:`deploy.telemetry_pub.TelemetryPublisher`, off the step's path.) Lost agents are logged on stderr as
+``agent K lost at T=<time.monotonic()>``.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ import math
 import sys
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any, Protocol
 
 import zenoh
@@ -121,7 +122,6 @@ class WorldShell:
         period_s: float = PERIOD_S,
         radio_flush_s: float = DEFAULT_RADIO_FLUSH_S,
         progress: bool = False,
-        telemetry: Callable[[int], list[bytes]] | None = None,
         max_speed_cm_s: float = math.inf,
     ) -> None:
         self._session = session
@@ -135,7 +135,6 @@ class WorldShell:
         self._deadline_s = deadline_s
         self._period_s = period_s
         self._progress = progress
-        self._telemetry = telemetry
         self.stats = WorldStats(clock=clock)
         self.lock = threading.RLock()  # guards the liveness sets, the barrier and, in real time, the experiment
         self.live: set[int] = set()
@@ -160,9 +159,6 @@ class WorldShell:
         if clock == "realtime":
             radio_pubs = {rid: session.declare_publisher(keys.radio_rx(run, rid)) for rid in robot_ids}
             self.radio = RadioBatcher(radio_pubs, radio_flush_s)
-        self._telemetry_pub = None
-        if telemetry is not None:
-            self._telemetry_pub = session.declare_publisher(keys.telemetry(run), congestion_control=congestion)
         self._declared: list[Any] = []
 
     def declare(self) -> None:
@@ -337,8 +333,6 @@ class WorldShell:
         hooks = [self._liveness_hook, *(hooks or [])]
         if self._clock == "realtime":
             hooks = [self._locked(hook) for hook in hooks]
-        if self._telemetry is not None:
-            hooks.append(self._telemetry_hook)
         bar = Progress(steps, sys.stderr, enabled=self._progress, style="lines", prefix="swarmfw world: ")
         if self._clock == "lockstep":
             driver = StepDriver(
@@ -378,12 +372,6 @@ class WorldShell:
                 hook(step)
 
         return locked
-
-    def _telemetry_hook(self, step: int) -> None:
-        """At the boundary before ``step``: the telemetry of the step just done."""
-        if step > 0 and self._telemetry is not None and self._telemetry_pub is not None:
-            for envelope in self._telemetry(step - 1):
-                self._telemetry_pub.put(envelope)
 
     # --- end -----------------------------------------------------------------------------------------------------
 

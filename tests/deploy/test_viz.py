@@ -19,7 +19,7 @@ from base.hal import Controller, Telemetry, TickInputs, TickOutputs
 from deploy import cli, run
 from deploy.experiment import Experiment
 from deploy.scenario import Scenario, default_scenario, scenario_tree
-from deploy.viz import DEPLETED_CLASS, HEADING_LENGTH, Viz, VizSpec, parse_spec
+from deploy.viz import DEPLETED_CLASS, HEADING_LENGTH, OFF_CLASS, PAUSED_CLASS, Viz, VizSpec, event_line, parse_spec
 from tests.helpers.recordings import read_rrd, read_trace
 from tests.helpers.stand_ins import Circler
 
@@ -146,12 +146,12 @@ def test_a_saved_run_holds_the_scene_every_step_and_every_transition(tmp_path: P
 
     # the static scene: colours per state, the y-flip, the station, every target and every tree edge
     context = static["/swarm"]["AnnotationContext:context"][0][0]
-    assert [entry["class_id"] for entry in context] == [*range(len(State)), DEPLETED_CLASS]
+    assert [entry["class_id"] for entry in context] == [*range(len(State)), DEPLETED_CLASS, OFF_CLASS, PAUSED_CLASS]
     assert [entry["class_description"]["info"]["label"] for entry in context][:7] == list(STATE_NAMES.values())
     assert static["/swarm"]["Transform3D:scale"] == [[[1.0, -1.0, 1.0]]]
     assert static["/swarm/station"]["Points2D:positions"] == [[[0.0, 0.0]]]
     labels = range(1, tree.n_labels + 1)
-    assert static["/swarm/targets"]["Points2D:labels"] == [[f"L{label}" for label in labels]]
+    assert static["/swarm/target_labels"]["Points2D:labels"] == [[f"L{label}" for label in labels]]
     for got, label in zip(static["/swarm/targets"]["Points2D:positions"][0], labels, strict=True):
         assert got == pytest.approx(tree.position_cm(label), abs=1e-3)
     for strip, label in zip(static["/swarm/tree"]["LineStrips2D:strips"][0], labels, strict=True):
@@ -199,9 +199,8 @@ def test_a_saved_run_holds_the_scene_every_step_and_every_transition(tmp_path: P
         for step, _, _, _, state, label, _ in rows:
             if state != previous:
                 where = "no label" if label == NO_LABEL else f"L{label}"
-                expected.append(
-                    (step, f"R{robot_id} {STATE_NAMES[State(previous)]} -> {STATE_NAMES[State(state)]}, {where}")
-                )
+                text = f"R{robot_id} {STATE_NAMES[State(previous)]} -> {STATE_NAMES[State(state)]}, {where}"
+                expected.append((step, event_line(step, text)))
                 previous = state
     events = temporal["/events"]
     got = sorted(zip(events["step"], mono(events["TextLog:text"]), strict=True))
@@ -225,9 +224,9 @@ def test_every_nth_step_is_drawn_but_no_event_is_lost(tmp_path: Path) -> None:
     assert temporal["/swarm/robots"]["Points2D:class_ids"][1:3] == [[int(State.JOINING), 0], [int(State.JOINING), 1]]
     assert temporal["/swarm/robots"]["Points2D:labels"][2][1].startswith("R2 Asking L2 ")
     assert list(zip(temporal["/events"]["step"], mono(temporal["/events"]["TextLog:text"]), strict=True)) == [
-        (3, "R1 Free -> Asking, L4"),
-        (5, "R1 Asking -> Joining, L4"),
-        (11, "R2 Free -> Asking, L2"),
+        (3, event_line(3, "R1 Free -> Asking, L4")),
+        (5, event_line(5, "R1 Asking -> Joining, L4")),
+        (11, event_line(11, "R2 Free -> Asking, L2")),
     ]
 
 
@@ -247,7 +246,7 @@ def test_a_robot_that_runs_empty_is_drawn_depleted_and_logged(tmp_path: Path) ->
     assert classes[0] == [int(State.FREE)] * 2 and classes[-1] == [DEPLETED_CLASS] * 2
     assert temporal["/swarm/robots"]["Points2D:labels"][-1] == ["R1 Depleted 0%", "R2 Depleted 0%"]
     events = temporal["/events"]
-    assert sorted(mono(events["TextLog:text"])) == [
+    assert sorted(text.split(maxsplit=1)[1] for text in mono(events["TextLog:text"])) == [
         "R1 depleted: its battery ran empty",
         "R2 depleted: its battery ran empty",
     ]
@@ -266,8 +265,8 @@ def test_the_pattern_forming_is_an_event(tmp_path: Path) -> None:
     exp.finish({}, 1.0)
     events = read_rrd(rrd)[1]["/events"]
     assert list(zip(events["step"], mono(events["TextLog:text"]), strict=True)) == [
-        (0, "R1 Free -> Joined, L1"),
-        (0, "pattern formed: every pattern label is in place"),
+        (0, event_line(0, "R1 Free -> Joined, L1")),
+        (0, event_line(0, "pattern formed: every pattern label is in place")),
     ]
     assert mono(read_rrd(rrd)[1]["/metrics/in_place_fraction"]["Scalars:scalars"]) == [1.0, 1.0, 1.0]
 

@@ -26,7 +26,7 @@ from deploy.launcher import (
 from deploy.scenario import apply_overrides, default_scenario
 from deploy.zenoh_config import close_session, open_session, session_config
 from protocol import keys
-from protocol.envelope import TelemetryRecord, decode_telemetry
+from protocol.telemetry import SceneRecord, StepRecord, decode
 from tests.helpers.processes import children_of, wait_gone, wait_until
 
 pytestmark = pytest.mark.system
@@ -128,29 +128,34 @@ def test_a_killed_agent_is_noticed_through_liveliness(tmp_path: Path, reaper: li
     assert wait_gone(group.pids, 10.0) == []
 
 
-def test_the_world_publishes_telemetry_of_every_agent_and_step(tmp_path: Path, reaper: list[int]) -> None:
+def test_the_world_publishes_a_record_of_every_step_to_a_reader(tmp_path: Path, reaper: list[int]) -> None:
     scenario = apply_overrides(default_scenario("c"), robots=3, steps=60, transport="zenoh")
     scenario_path = tmp_path / "scenario.toml"
     write_scenario(scenario, scenario_path)
     layout = RunLayout(new_run_id(), free_port(), scenario_path, tmp_path / "out", "lockstep")
-    records: list[TelemetryRecord] = []
+    records: list[SceneRecord | StepRecord] = []
     with ProcessGroup() as group:
-        world = group.spawn("world", layout.world_argv(extra=["--telemetry"]))
+        world = group.spawn("world", layout.world_argv())
         reaper.append(world.pid)
         wait_listening(world, layout.port)
         session = open_session(session_config("client", connect=[layout.endpoint]), "test")
         try:
             subscriber = session.declare_subscriber(
-                keys.telemetry(layout.run), lambda sample: records.append(decode_telemetry(sample.payload.to_bytes()))
+                keys.telemetry(layout.run), lambda sample: records.append(decode(sample.payload.to_bytes()))
             )
             for rid in range(scenario.robots + 1):
                 reaper.append(group.spawn(f"agent {rid}", layout.agent_argv(rid)).pid)
             assert world.popen.wait(timeout=60.0) == 0
-            # the last step's envelopes may still be on their way: wait for them, not for a fixed time
-            assert wait_until(lambda: len(records) >= 60 * (scenario.robots + 1), 30.0), len(records)
+            # the world sends its last records before it stops: wait for them, not for a fixed time
+            assert wait_until(lambda: sum(isinstance(r, StepRecord) for r in records) >= 60, 30.0), len(records)
             subscriber.undeclare()  # type: ignore[no-untyped-call]
         finally:
             close_session(session)
-    assert {(record.step, record.robot_id) for record in records} == {(s, r) for s in range(60) for r in range(4)}
-    station = [record for record in records if record.robot_id == 0]
-    assert all((record.x_cm, record.y_cm, record.soc) == (0.0, 0.0, 1.0) for record in station)
+    scene = records[0]
+    assert isinstance(scene, SceneRecord)  # a reader gets the scene before the first step
+    assert scene.robot_ids == (1, 2, 3) and scene.steps == 60
+    steps = [record for record in records if isinstance(record, StepRecord)]
+    assert [record.step for record in steps] == list(range(60))
+    trace = (tmp_path / "out" / "trace.csv").read_text().splitlines()[1:]
+    last = [row.split(",") for row in trace if row.startswith("59,")]
+    assert [round(x, 1) for x in steps[-1].x_cm] == [float(row[2]) for row in last]  # the trace's positions

@@ -1,0 +1,321 @@
+"""Telemetry records: what a run looks like, step by step, for whoever draws it (world -> monitors, sans-IO).
+
+Theory of operation: one drawing code (deploy/viz.py) is fed *records*, whether they come from the experiment in
+the same process, from the world over Zenoh (``keys.telemetry``), or from a finished run's files. Two kinds:
+
+- a :class:`SceneRecord`: what never changes during a run: its title and length, the step period, the sizes to
+  draw (robot, charger, in-place tolerance) and the coverage tolerance, the robot ids, every label's position and predecessor, and how many
+  labels the pattern to form has. The world sends it again every second or so, so a monitor can attach at any
+  step;
+- a :class:`StepRecord`: the swarm after one step: every robot's true pose, reported state and label, SoC and
+  liveness (columns, robot ids in order), the robots whose firmware is frozen (a pause fault), the radio
+  partitions in force, the pattern metrics of the step, the events logged since the last record (each with its
+  own step) and how many records the sender dropped since the last one it sent.
+
+On the wire each record is one msgpack array whose first element names its kind (``"scene"`` or ``"step"``),
+the same conventions as :mod:`protocol.envelope` (floats as float64, positions not names). Decoders trust nothing
+and raise only :class:`protocol.envelope.EnvelopeError`, its ``reason`` one of :data:`protocol.checks.REASONS`.
+protocol/SPEC.md lists both arrays.
+
+Standard library, msgpack, :mod:`protocol.checks`, :mod:`protocol.radio` (limits) and
+:class:`protocol.envelope.EnvelopeError`; never zenoh, rerun or deploy.
+"""
+
+from __future__ import annotations
+
+from math import isfinite
+from typing import Any, NamedTuple
+
+import msgpack
+
+from protocol.checks import (
+    BAD_LENGTH,
+    BAD_TYPE,
+    LABEL_FIELD_MAX,
+    LABEL_MIN,
+    MAX_ENVELOPE_BYTES,
+    NOT_FINITE,
+    NOT_MSGPACK,
+    OUT_OF_RANGE,
+    STEP_MAX,
+    TELEMETRY_STATE_MIN,
+    TOO_LARGE,
+    UNENCODABLE,
+)
+from protocol.envelope import EnvelopeError
+from protocol.radio import ROBOT_ID_MAX, STATE_MAX
+
+SCENE = "scene"
+STEP = "step"
+TEXT_MAX = 400
+"""Characters in a title, an event's kind, level or text."""
+
+
+class Target(NamedTuple):
+    """One label of the tree: where it is (world frame, cm) and its predecessor (-1 for the station's)."""
+
+    label: int
+    pred: int
+    x_cm: float
+    y_cm: float
+
+
+class SceneRecord(NamedTuple):
+    """What never changes during a run (module docstring)."""
+
+    title: str
+    steps: int  # the run's planned length
+    step_s: float
+    robot_radius_cm: float
+    charger_radius_cm: float
+    in_place_tolerance_cm: float
+    network_tolerance_cm: float  # a label counts as covered with a robot this close (the network metric)
+    pattern_labels: int  # labels 1..pattern_labels are the pattern to form; the others are spare
+    robot_ids: tuple[int, ...]
+    targets: tuple[Target, ...]  # labels 1..N
+
+
+class LoggedEvent(NamedTuple):
+    """One event of the run's event log (deploy/events.py), at the step it happened."""
+
+    step: int
+    kind: str
+    robot: int  # -1: no single robot
+    level: str
+    text: str
+
+
+class StepRecord(NamedTuple):
+    """The swarm after one step (module docstring); robot columns indexed like ``robot_id``."""
+
+    step: int
+    robot_id: tuple[int, ...]
+    x_cm: tuple[float, ...]
+    y_cm: tuple[float, ...]
+    heading_rad: tuple[float, ...]
+    state: tuple[int, ...]  # -1: no firmware runs on the robot
+    label: tuple[int, ...]  # -1: none
+    soc: tuple[float, ...]
+    alive: tuple[bool, ...]  # False: the body is dead (ran empty, killed, emptied)
+    paused: tuple[int, ...]  # robots whose firmware is frozen
+    partitions: tuple[tuple[int, ...], ...]  # each a group that hears nobody outside it (0 is the station)
+    in_place_fraction: float
+    network_available: bool
+    events: tuple[LoggedEvent, ...]
+    dropped: int = 0  # records the sender dropped just before this one
+
+
+# --- encoding ---------------------------------------------------------------------------------------------------
+
+
+def _pack(obj: list[Any], kind: str) -> bytes:
+    try:
+        data: bytes = msgpack.packb(obj, use_bin_type=True)
+    except (OverflowError, TypeError, ValueError) as err:
+        raise EnvelopeError(f"cannot encode {kind} record: {err}", UNENCODABLE) from None
+    return data
+
+
+def encode_scene(scene: SceneRecord) -> bytes:
+    targets = [[t.label, t.pred, float(t.x_cm), float(t.y_cm)] for t in scene.targets]
+    obj = [
+        SCENE,
+        scene.title,
+        scene.steps,
+        float(scene.step_s),
+        float(scene.robot_radius_cm),
+        float(scene.charger_radius_cm),
+        float(scene.in_place_tolerance_cm),
+        float(scene.network_tolerance_cm),
+        scene.pattern_labels,
+        list(scene.robot_ids),
+        targets,
+    ]
+    return _pack(obj, SCENE)
+
+
+def encode_step(record: StepRecord) -> bytes:
+    obj = [
+        STEP,
+        record.step,
+        list(record.robot_id),
+        [float(v) for v in record.x_cm],
+        [float(v) for v in record.y_cm],
+        [float(v) for v in record.heading_rad],
+        list(record.state),
+        list(record.label),
+        [float(v) for v in record.soc],
+        [bool(v) for v in record.alive],
+        list(record.paused),
+        [list(group) for group in record.partitions],
+        float(record.in_place_fraction),
+        bool(record.network_available),
+        [[e.step, e.kind, e.robot, e.level, e.text] for e in record.events],
+        record.dropped,
+    ]
+    return _pack(obj, STEP)
+
+
+# --- decoding ---------------------------------------------------------------------------------------------------
+
+
+def decode(data: bytes) -> SceneRecord | StepRecord:
+    """The record in ``data``, of either kind; :class:`EnvelopeError` for anything else."""
+    obj = _unpack(data)
+    if not obj:
+        raise EnvelopeError("telemetry record is an empty array", BAD_LENGTH)
+    if obj[0] == SCENE:
+        return _scene(obj)
+    if obj[0] == STEP:
+        return _step(obj)
+    raise EnvelopeError(f"telemetry record of unknown kind {obj[0]!r}", BAD_TYPE)
+
+
+def _unpack(data: bytes) -> tuple[Any, ...]:
+    if not isinstance(data, bytes | bytearray | memoryview):
+        raise EnvelopeError(f"telemetry record is {type(data).__name__}, not bytes", BAD_TYPE)
+    if len(data) > MAX_ENVELOPE_BYTES:
+        raise EnvelopeError(f"telemetry record of {len(data)} bytes is over {MAX_ENVELOPE_BYTES}", TOO_LARGE)
+    try:
+        obj = msgpack.unpackb(data, raw=False, use_list=False)
+    except Exception as err:  # msgpack raises several types for malformed input
+        raise EnvelopeError(f"telemetry record is not msgpack: {err}", NOT_MSGPACK) from None
+    if type(obj) is not tuple:
+        raise EnvelopeError("telemetry record is not an array", BAD_TYPE)
+    return obj
+
+
+def _fail(reason: str, what: str) -> EnvelopeError:
+    return EnvelopeError(f"telemetry record: {what}", reason)
+
+
+def _length(obj: tuple[Any, ...], length: int, kind: str) -> None:
+    if len(obj) != length:
+        raise _fail(BAD_LENGTH, f"a {kind} array of {len(obj)} elements, not {length}")
+
+
+def _int(value: Any, low: int, high: int, name: str) -> int:
+    if type(value) is not int:
+        raise _fail(BAD_TYPE, f"{name} is not an int")
+    if not low <= value <= high:
+        raise _fail(OUT_OF_RANGE, f"{name} {value} is outside {low}..{high}")
+    return value
+
+
+def _float(value: Any, name: str, positive: bool = False) -> float:
+    if type(value) is not float:
+        raise _fail(BAD_TYPE, f"{name} is not a float")
+    if not isfinite(value):
+        raise _fail(NOT_FINITE, f"{name} {value!r}")
+    if positive and not value > 0.0:
+        raise _fail(OUT_OF_RANGE, f"{name} {value!r} is not positive")
+    return value
+
+
+def _text(value: Any, name: str) -> str:
+    if type(value) is not str:
+        raise _fail(BAD_TYPE, f"{name} is not a string")
+    if len(value) > TEXT_MAX:
+        raise _fail(BAD_LENGTH, f"{name} of {len(value)} characters, over {TEXT_MAX}")
+    return value
+
+
+def _array(value: Any, name: str, length: int | None = None) -> tuple[Any, ...]:
+    if type(value) is not tuple:
+        raise _fail(BAD_TYPE, f"{name} is not an array")
+    if length is not None and len(value) != length:
+        raise _fail(BAD_LENGTH, f"{name} has {len(value)} elements, not {length}")
+    return value
+
+
+def _ids(value: Any, name: str, length: int | None = None) -> tuple[int, ...]:
+    return tuple(_int(v, 0, ROBOT_ID_MAX, name) for v in _array(value, name, length))
+
+
+def _scene(obj: tuple[Any, ...]) -> SceneRecord:
+    _length(obj, 11, SCENE)
+    _, title, steps, step_s, robot_radius, charger_radius, tolerance, network, pattern_labels, robot_ids, rows = obj
+    targets = []
+    for row in _array(rows, "targets"):
+        label, pred, x_cm, y_cm = _array(row, "a target", 4)
+        targets.append(
+            Target(
+                _int(label, 1, LABEL_FIELD_MAX, "target label"),
+                _int(pred, LABEL_MIN, LABEL_FIELD_MAX, "target predecessor"),
+                _float(x_cm, "target x_cm"),
+                _float(y_cm, "target y_cm"),
+            )
+        )
+    return SceneRecord(
+        _text(title, "title"),
+        _int(steps, 0, STEP_MAX, "steps"),
+        _float(step_s, "step_s", positive=True),
+        _float(robot_radius, "robot_radius_cm", positive=True),
+        _float(charger_radius, "charger_radius_cm", positive=True),
+        _float(tolerance, "in_place_tolerance_cm", positive=True),
+        _float(network, "network_tolerance_cm", positive=True),
+        _int(pattern_labels, 0, LABEL_FIELD_MAX, "pattern_labels"),
+        _ids(robot_ids, "robot id"),
+        tuple(targets),
+    )
+
+
+def _step(obj: tuple[Any, ...]) -> StepRecord:
+    _length(obj, 16, STEP)
+    (
+        _,
+        step,
+        ids,
+        xs,
+        ys,
+        headings,
+        states,
+        labels,
+        socs,
+        alive,
+        paused,
+        partitions,
+        in_place,
+        network,
+        events,
+        dropped,
+    ) = obj
+    robot_id = _ids(ids, "robot id")
+    n = len(robot_id)
+    flags = _array(alive, "alive", n)
+    if any(type(flag) is not bool for flag in flags):
+        raise _fail(BAD_TYPE, "an alive flag is not a bool")
+    if type(network) is not bool:
+        raise _fail(BAD_TYPE, "network_available is not a bool")
+    in_place_fraction = _float(in_place, "in_place_fraction")
+    if not 0.0 <= in_place_fraction <= 1.0:
+        raise _fail(OUT_OF_RANGE, f"in_place_fraction {in_place_fraction!r} is outside 0..1")
+    logged = []
+    for row in _array(events, "events"):
+        at, kind, robot, level, text = _array(row, "an event", 5)
+        logged.append(
+            LoggedEvent(
+                _int(at, 0, STEP_MAX, "event step"),
+                _text(kind, "event kind"),
+                _int(robot, -1, ROBOT_ID_MAX, "event robot"),
+                _text(level, "event level"),
+                _text(text, "event text"),
+            )
+        )
+    return StepRecord(
+        _int(step, 0, STEP_MAX, "step"),
+        robot_id,
+        tuple(_float(v, "x_cm") for v in _array(xs, "x_cm", n)),
+        tuple(_float(v, "y_cm") for v in _array(ys, "y_cm", n)),
+        tuple(_float(v, "heading_rad") for v in _array(headings, "heading_rad", n)),
+        tuple(_int(v, TELEMETRY_STATE_MIN, STATE_MAX, "state") for v in _array(states, "state", n)),
+        tuple(_int(v, LABEL_MIN, LABEL_FIELD_MAX, "label") for v in _array(labels, "label", n)),
+        tuple(_float(v, "soc") for v in _array(socs, "soc", n)),
+        flags,
+        _ids(paused, "paused robot"),
+        tuple(_ids(group, "partitioned robot") for group in _array(partitions, "partitions")),
+        in_place_fraction,
+        network,
+        tuple(logged),
+        _int(dropped, 0, STEP_MAX, "dropped"),
+    )

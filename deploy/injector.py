@@ -5,7 +5,7 @@ step's sense, so a faulted lockstep run is reproducible: the same scenario, seed
 trajectory in process and over Zenoh. At boundary k it
 
 - switches the radio medium to the faults in force during step k (:meth:`FaultPlan.radio_at` over the scenario's
-  own ``[world.radio]``) whenever one starts or ends there;
+  own ``[world.radio]``) whenever one starts or ends there, and logs it (``radio partition=... starts``);
 - applies the robot events of boundary k: ``kill`` (the body stops for good, falls silent, stays as an obstacle,
   and the robot's firmware is stopped), ``restart`` (the body comes back if its battery allows, and a fresh
   firmware boots Free), ``pause``/its end (the firmware is frozen and the motors stop; then it resumes where it
@@ -94,6 +94,11 @@ class FaultInjector:
                 self._robot_event(fault.name, fault.robot, step)
             elif isinstance(fault, Pause):
                 self._pause(fault.robot, step, starting=fault.start == step)
+            else:  # a radio fault: the medium changed above; the log says so
+                what = "ends" if fault.end == step else "starts"
+                self._exp.note(
+                    -1, "fault", f"radio {fault_spec(fault)} {what}", "INFO" if fault.end == step else "WARN"
+                )
             self.applied.append({"step": step, "fault": fault_spec(fault), "ends": fault.end == step})
 
     def _robot_event(self, name: str, robot_id: int, step: int) -> None:

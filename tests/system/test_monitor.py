@@ -1,0 +1,115 @@
+"""``swarmfw monitor`` attached to a running lockstep swarm over Zenoh: it draws every step from its attach step on,
+every robot's SoC and the faults of the schedule, two can watch at once, one can leave, and the run is unchanged.
+
+Every process is started by the test and stopped by its pid.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import signal
+import subprocess
+import threading
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from deploy.launcher import swarmfw_command
+from deploy.testing import Swarm
+from tests.helpers.processes import children_of, wait_until
+from tests.helpers.recordings import read_rrd, read_trace
+
+pytestmark = pytest.mark.system
+
+STEPS = 6000
+FAULTS = ["kill=2@4000", "restart=2@4300", "pause=3@4100-4400", "partition=4500-4800:1+3"]
+FAULT_EVENTS = {
+    "R2 killed: its firmware process is gone",
+    "R2 restarted: a fresh firmware boots Free",
+    "R3 paused: its firmware is frozen, its motors stop",
+    "R3 resumed",
+    "radio partition=4500-4800:1+3 starts",
+    "radio partition=4500-4800:1+3 ends",
+}
+WATCH = "swarmfw run: watch it live with: "
+
+
+class _Lines:
+    """A child's stderr, read line by line on a thread (so that it never fills its pipe)."""
+
+    def __init__(self, popen: subprocess.Popen[bytes]) -> None:
+        self.lines: list[str] = []
+        assert popen.stderr is not None
+        stream = popen.stderr
+        threading.Thread(target=lambda: self.lines.extend(line.decode() for line in stream), daemon=True).start()
+
+    def text(self) -> str:
+        return "".join(self.lines)
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "RERUN_ANALYTICS": "0"}
+
+
+def _monitor(watch: list[str], rrd: Path) -> subprocess.Popen[bytes]:
+    argv = [*swarmfw_command(), *watch[1:-2], "--rerun", f"save:{rrd}"]  # the printed command, saving instead
+    return subprocess.Popen(argv, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+
+
+def _fault_texts(events: dict[str, list[Any]]) -> set[str]:
+    return {cell[0].split(maxsplit=1)[1] for cell in events["TextLog:text"]}
+
+
+def test_monitors_attached_to_a_running_swarm_draw_it_and_leave_it_unchanged(
+    tiny_pattern: Path, tmp_path: Path, reaper: list[int]
+) -> None:
+    out, first_rrd, second_rrd = tmp_path / "out", tmp_path / "first.rrd", tmp_path / "second.rrd"
+    argv = [*swarmfw_command(), "run", "--transport", "zenoh", "--pattern", str(tiny_pattern), "--robots", "3"]
+    argv += ["--steps", str(STEPS), "--seed", "4", "--out", str(out), "--no-progress"]
+    argv += [arg for fault in FAULTS for arg in ("--faults", fault)]
+    launcher = subprocess.Popen(
+        argv, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+    )
+    reaper.append(launcher.pid)
+    run_err = _Lines(launcher)
+    assert wait_until(lambda: any(WATCH in line for line in run_err.lines), 60.0), run_err.text()
+    reaper.extend(children_of(launcher.pid))
+    watch = shlex.split(next(line for line in run_err.lines if WATCH in line).split(WATCH, 1)[1])
+    assert watch[-2:] == ["--rerun", "spawn"] and "--credentials" in watch  # the run is authenticated
+
+    first, second = _monitor(watch, first_rrd), _monitor(watch, second_rrd)
+    reaper += [first.pid, second.pid]
+    first_err, second_err = _Lines(first), _Lines(second)
+    assert wait_until(lambda: second_rrd.exists() and second_rrd.stat().st_size > 10_000, 60.0), second_err.text()
+    second.send_signal(signal.SIGTERM)  # one monitor leaves while the run goes on
+    assert second.wait(timeout=30.0) == 0, second_err.text()
+    assert launcher.wait(timeout=180.0) == 0, run_err.text()
+    assert first.wait(timeout=60.0) == 0, first_err.text()
+
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is True and summary["telemetry"]["dropped"] == 0
+    static, temporal = read_rrd(first_rrd)
+    robots = temporal["/swarm/robots"]
+    attached = robots["step"][0]
+    assert 0 < attached < 4000, f"the monitor attached at step {attached}: too late to see the faults"
+    assert robots["step"] == list(range(attached, STEPS))  # one row per step from the attach step on
+    trace = read_trace(out / "trace.csv")
+    for row, step in enumerate(robots["step"]):
+        for index, robot_id in enumerate((1, 2, 3)):
+            _, x_cm, y_cm, *_ = trace[robot_id][step]
+            assert robots["Points2D:positions"][row][index] == pytest.approx([x_cm, y_cm], abs=0.06)
+    for robot_id in (1, 2, 3):
+        assert temporal[f"/soc/R{robot_id}"]["step"] == list(range(attached, STEPS))
+        assert static[f"/soc/R{robot_id}"]["SeriesLines:names"] == [[f"R{robot_id}"]]
+    assert _fault_texts(temporal["/events"]) >= FAULT_EVENTS
+    assert "steps" in first_err.text() and "0 missing" in first_err.text()
+
+    left = read_rrd(second_rrd)[1]["/swarm/robots"]["step"]  # the one that left: a valid recording, no gaps
+    assert left and left == list(range(left[0], left[-1] + 1)) and left[-1] < STEPS - 1
+
+    with Swarm(tiny_pattern, out_dir=tmp_path / "alone", robots=3, steps=STEPS, seed=4, faults=FAULTS) as alone:
+        alone.finish()  # the same run with no monitor (in process: it equals the lockstep run over Zenoh)
+    assert summary["trajectory_sha256"] == alone.summary["trajectory_sha256"]

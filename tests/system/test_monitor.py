@@ -59,6 +59,14 @@ def _monitor(watch: list[str], rrd: Path) -> subprocess.Popen[bytes]:
     return subprocess.Popen(argv, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
 
 
+def _steps_done(trace: Path) -> int:
+    """The steps in the trace so far (it is flushed at least twice a second)."""
+    if not trace.exists():
+        return 0
+    lines = trace.read_text(encoding="ascii").splitlines()
+    return int(lines[-1].split(",")[0]) + 1 if len(lines) > 1 and lines[-1][:1].isdigit() else 0
+
+
 def _fault_texts(events: dict[str, list[Any]]) -> set[str]:
     return {cell[0].split(maxsplit=1)[1] for cell in events["TextLog:text"]}
 
@@ -79,6 +87,7 @@ def test_monitors_attached_to_a_running_swarm_draw_it_and_leave_it_unchanged(
     reaper.extend(children_of(launcher.pid))
     watch = shlex.split(next(line for line in run_err.lines if WATCH in line).split(WATCH, 1)[1])
     assert watch[-2:] == ["--rerun", "spawn"] and "--credentials" in watch  # the run is authenticated
+    assert wait_until(lambda: _steps_done(out / "trace.csv") > 300, 60.0), run_err.text()  # it is well under way
 
     first, second = _monitor(watch, first_rrd), _monitor(watch, second_rrd)
     reaper += [first.pid, second.pid]

@@ -20,6 +20,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "monitor": ("deploy.monitor", "watch a running swarm in Rerun: its telemetry over Zenoh, from outside the run"),
     "replay": ("deploy.replay", "draw a finished run in Rerun from its trace, events and scene"),
     "bench": ("deploy.bench", "benchmarks: in-process and Zenoh steps/s, real-time capacity, memory"),
+    "bench-monitor": ("deploy.monitor_bench", "lockstep steps/s over Zenoh with one monitor attached vs none"),
     "reliability": ("deploy.reliability", "the fault runs of docs/RELIABILITY.md: run them, check them, write it"),
     "fuzz": ("deploy.fuzz", "feed every bus decoder random and mutated inputs; count crashes (must be 0)"),
 }

@@ -50,9 +50,9 @@ import shutil
 import sys
 import time
 import uuid
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from agent.fsm import NO_LABEL, STATE_NAMES, State
 from base.errors import SwarmfwError
@@ -72,6 +72,7 @@ VIEWER_TIMEOUT_S = 10.0  # how long start() and close() wait for a viewer to tak
 DEPLETED_CLASS = len(State)  # a robot whose battery ran empty (it stays where it stopped)
 OFF_CLASS = len(State) + 1  # no firmware runs on the robot: killed, lost, or its battery emptied by a fault
 PAUSED_CLASS = len(State) + 2  # its firmware is frozen (a pause fault): it stands still, silent
+DEAD_CLASSES = frozenset({DEPLETED_CLASS, OFF_CLASS})  # drawn with a cross
 STATE_COLORS: dict[int, tuple[int, int, int]] = {
     State.FREE: (170, 170, 170),
     State.ASKING: (255, 150, 0),
@@ -369,17 +370,37 @@ def _log_scene(rec: rerun.RecordingStream, scene: SceneRecord, soc_paths: tuple[
     )
 
 
-@dataclass
 class _Marks:
-    """One entity's per-step strips (a variable number a step), sent as one partitioned column."""
+    """One entity's marks, a variable number a step, sent as one partitioned column.
 
-    strips: list[Strip] = field(default_factory=list)
-    colors: list[tuple[int, int, int]] = field(default_factory=list)
-    per_step: list[int] = field(default_factory=list)
+    With a ``shape`` (strips of offsets from a centre, cm) each mark is that shape placed at a centre; without one,
+    a mark is the segment between two points. Built with numpy when sent, so a step costs a few appends.
+    """
 
-    def clear(self) -> None:
-        for column in (self.strips, self.colors, self.per_step):
+    def __init__(self, shape: list[Strip] | None = None) -> None:
+        self.shape = shape
+        self.points: list[Point] = []  # a centre per mark (with a shape), else both ends of each segment
+        self.colors: list[tuple[int, int, int]] = []  # one per mark
+        self.per_step: list[int] = []  # marks per step
+
+    def columns(self) -> Any:
+        """The marks as LineStrips2D columns, partitioned by step (then cleared)."""
+        import numpy as np
+        import rerun as rr
+
+        points = np.asarray(self.points, dtype=np.float64).reshape(-1, 2)
+        colors = np.asarray(self.colors, dtype=np.uint8).reshape(-1, 3)
+        if self.shape is None:
+            strips, per_mark = points.reshape(-1, 2, 2), 1
+        else:
+            shape = np.asarray(self.shape, dtype=np.float64)  # (strips, points, 2)
+            per_mark = len(shape)
+            strips = (points[:, None, None, :] + shape[None]).reshape(-1, shape.shape[1], 2)
+        columns = rr.LineStrips2D.columns(strips=list(strips), colors=np.repeat(colors, per_mark, axis=0))
+        partitioned = columns.partition([count * per_mark for count in self.per_step])
+        for column in (self.points, self.colors, self.per_step):
             column.clear()
+        return partitioned
 
 
 class _Frames:
@@ -402,8 +423,9 @@ class _Frames:
         self.classes: list[int] = []
         self.texts: list[str] = []
         self.robots_per_step: list[int] = []
-        self.dead = _Marks()
-        self.partitions = _Marks()
+        cross = self.robot_radius_cm * 0.6  # the cross stays inside the disc, clear of the label
+        self.dead = _Marks([[(-cross, -cross), (cross, cross)], [(-cross, cross), (cross, -cross)]])
+        self.partitions = _Marks([_ring(0.0, 0.0, self.robot_radius_cm + PARTITION_RING_CM)])
         self.exchanges = _Marks()
         self.series: dict[str, list[float]] = {path: [] for path in (*self.soc_paths, IN_PLACE_PATH, NETWORK_PATH)}
         self.due_s = 0.0
@@ -436,26 +458,26 @@ class _Frames:
         self._mark_exchanges(record)
 
     def _mark_dead(self, record: StepRecord, classes: list[int]) -> None:
-        marks, r = self.dead, self.robot_radius_cm * 0.6  # the cross stays inside the disc, clear of the label
-        count = 0
+        marks, count = self.dead, 0
         for x, y, cls in zip(record.x_cm, record.y_cm, classes, strict=True):
-            if cls in (DEPLETED_CLASS, OFF_CLASS):
-                marks.strips += [[(x - r, y - r), (x + r, y + r)], [(x - r, y + r), (x + r, y - r)]]
-                marks.colors += [DEAD_MARK_COLOR] * 2
-                count += 2
+            if cls in DEAD_CLASSES:
+                marks.points.append((x, y))
+                marks.colors.append(DEAD_MARK_COLOR)
+                count += 1
         marks.per_step.append(count)
 
     def _mark_partitions(self, record: StepRecord) -> None:
-        marks, radius = self.partitions, self.robot_radius_cm + PARTITION_RING_CM
-        where = {0: (0.0, 0.0), **dict(zip(record.robot_id, zip(record.x_cm, record.y_cm, strict=True), strict=True))}
-        count = 0
-        for index, group in enumerate(record.partitions):
-            color = PARTITION_COLORS[index % len(PARTITION_COLORS)]
-            members = [robot_id for robot_id in group if robot_id in where]
-            for robot_id in members:
-                marks.strips.append(_ring(*where[robot_id], radius))
-                marks.colors.append(color)
-                count += 1
+        marks, count = self.partitions, 0
+        if record.partitions:
+            poses = zip(record.robot_id, zip(record.x_cm, record.y_cm, strict=True), strict=True)
+            where = {0: (0.0, 0.0), **dict(poses)}
+            for index, group in enumerate(record.partitions):
+                color = PARTITION_COLORS[index % len(PARTITION_COLORS)]
+                for robot_id in group:
+                    if robot_id in where:
+                        marks.points.append(where[robot_id])
+                        marks.colors.append(color)
+                        count += 1
         marks.per_step.append(count)
 
     def _mark_exchanges(self, record: StepRecord) -> None:
@@ -469,7 +491,7 @@ class _Frames:
         for state, label, x, y in zip(record.state, record.label, record.x_cm, record.y_cm, strict=True):
             partner = going_up.get(self.pred.get(label, NO_LABEL)) if state == State.GO_DOWN else None
             if partner is not None:
-                marks.strips.append([(x, y), partner])
+                marks.points += [(x, y), partner]
                 marks.colors.append(EXCHANGE_COLOR)
                 count += 1
         marks.per_step.append(count)
@@ -509,9 +531,7 @@ class _Frames:
             (PARTITIONS_PATH, self.partitions),
             (EXCHANGES_PATH, self.exchanges),
         ):
-            columns = rr.LineStrips2D.columns(strips=marks.strips, colors=marks.colors)
-            rec.send_columns(path, indexes=indexes, columns=columns.partition(marks.per_step))
-            marks.clear()
+            rec.send_columns(path, indexes=indexes, columns=marks.columns())
         for path, values in self.series.items():
             rec.send_columns(path, indexes=indexes, columns=rr.Scalars.columns(scalars=values))
             values.clear()

@@ -2,7 +2,8 @@
 
 Theory of operation: the targets are everything a process reads from the bus or applies from it: radio frames
 (:func:`protocol.radio.decode`, which may raise only ``RemoteProtocolError``), the envelopes (sensor, actuator,
-radio rx batch, telemetry, radio tx: ``protocol.envelope.decode_*``, only ``EnvelopeError``) and the world's
+radio rx batch, telemetry, radio tx: ``protocol.envelope.decode_*``, only ``EnvelopeError``), the telemetry
+records monitors read (``protocol.telemetry.decode``, likewise) and the world's
 acceptance check of a robot's outputs (:func:`protocol.checks.check_outputs`, which never raises). Each input is
 a mutation of a valid seed, drawn from one ``random.Random(seed)``:
 
@@ -38,10 +39,11 @@ import msgpack
 
 from base.errors import SwarmfwError
 from base.hal import RadioFrame, Telemetry, TickInputs, TickOutputs
-from protocol import envelope, radio
+from protocol import envelope, radio, telemetry
 from protocol.checks import LABEL_FIELD_MAX, MAX_BROADCASTS, MAX_FRAMES, STEP_MAX, check_outputs
 from protocol.envelope import EnvelopeError
 from protocol.radio import MTU_BYTES, ROBOT_ID_MAX, RemoteProtocolError
+from protocol.telemetry import LoggedEvent, SceneRecord, StepRecord, Target, encode_scene, encode_step
 
 DEFAULT_INPUTS = 1_000_000
 FUZZ_FILE = "fuzz.json"
@@ -149,6 +151,28 @@ def _envelope_seeds(frames: list[bytes]) -> dict[str, list[bytes]]:
             envelope.encode_telemetry(9000, ROBOT_ID_MAX, -150.25, 3e5, -math.pi, 6, LABEL_FIELD_MAX, 0.0),
         ],
         "radio_tx": list(frames),
+        "telemetry_record": [
+            encode_scene(SceneRecord("c", 8000, 0.1, 8.5, 8.0, 10.0, 30.0, 2, (1, 2), (Target(1, 0, 0.0, 0.0),))),
+            encode_step(
+                StepRecord(
+                    7,
+                    (1, 2),
+                    (1.5, -0.0),
+                    (2.0, 3e5),
+                    (0.0, -math.pi),
+                    (3, -1),
+                    (1, -1),
+                    (0.5, 0.0),
+                    (True, False),
+                    (1,),
+                    ((0, 1),),
+                    0.5,
+                    False,
+                    (LoggedEvent(7, "fault", 2, "WARN", "R2 killed"),),
+                    3,
+                )
+            ),
+        ],
     }
 
 
@@ -322,6 +346,7 @@ _ENVELOPES: dict[str, tuple[Callable[[bytes], Any], Callable[[Any], bytes]]] = {
     "radio_rx_batch": (envelope.decode_radio_rx_batch, envelope.encode_radio_rx_batch),
     "telemetry": (envelope.decode_telemetry, lambda d: envelope.encode_telemetry(*d)),
     "radio_tx": (envelope.decode_radio_tx, lambda d: bytes(d)),
+    "telemetry_record": (telemetry.decode, lambda d: encode_scene(d) if isinstance(d, SceneRecord) else encode_step(d)),
 }
 
 

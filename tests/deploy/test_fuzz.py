@@ -37,7 +37,9 @@ def test_an_undocumented_exception_is_a_crash(monkeypatch: Any) -> None:
         raise TypeError("not the documented error")
 
     monkeypatch.setitem(fuzz._ENVELOPES, "telemetry", (broken, lambda d: b""))
-    report = fuzz.fuzz(1, 700)
+    targets = 2 + len(fuzz._ENVELOPES)  # the radio, every envelope and record kind, the outputs check
+    report = fuzz.fuzz(1, 100 * targets)
+    assert len(report.targets) == targets
     assert report.crashes == report.targets["telemetry"].inputs == 100
     assert report.crash_examples[0]["error"] == "TypeError: not the documented error"
 

@@ -5,7 +5,8 @@ launcher's authenticated bus), run ``--repeat`` times without a monitor and as o
 --rerun save:DIR/monitor-K.rrd`` attached from the start (alternately, so that both see the same machine). The
 monitor is started once the run's processes are (the world's run id and endpoint are read from its command line,
 its login from the run's ``bus-auth/``) and leaves at the run's last step. Prints each run's steps/s (the step
-loop alone, from the summary), the means and their ratio, and whether every run has the same trajectory hash (it
+loop alone, from the summary) and the monitor's CPU time a step (all its threads, start-up included), the means
+and their ratio, and whether every run has the same trajectory hash (it
 must: a monitor changes nothing); writes ``DIR/monitor_bench.json``. A benchmark prints figures; nothing here
 asserts on time.
 
@@ -20,6 +21,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -42,6 +44,7 @@ def _run(out: Path, steps: int, rrd: Path | None) -> dict[str, Any]:
     """One c-9 lockstep run over Zenoh, with a monitor saving to ``rrd`` attached (or none); its summary."""
     scenario = dataclasses.replace(apply_overrides(default_scenario("c"), robots=9, steps=steps), transport="zenoh")
     monitors: list[subprocess.Popen[bytes]] = []
+    reapers: list[threading.Thread] = []
 
     def attach(pids: Sequence[int]) -> None:
         if rrd is None:
@@ -51,18 +54,29 @@ def _run(out: Path, steps: int, rrd: Path | None) -> dict[str, Any]:
         argv += ["--credentials", str(out / AUTH_DIR / f"{MONITOR_USER}{CREDENTIALS_SUFFIX}")]
         env = {**os.environ, "RERUN_ANALYTICS": "0"}
         monitors.append(subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, start_new_session=True))
+        reapers.append(threading.Thread(target=reap, args=(monitors[0],), daemon=True))
+        reapers[0].start()
+
+    cpu_s = [0.0]
+
+    def reap(monitor: subprocess.Popen[bytes]) -> None:
+        """Wait for the monitor with wait4 (not Popen.wait), for its CPU time: user + system, all its threads."""
+        _, status, usage = os.wait4(monitor.pid, 0)
+        cpu_s[0] = usage.ru_utime + usage.ru_stime
+        monitor.returncode = os.waitstatus_to_exitcode(status)
 
     try:
         summary = run_zenoh(scenario, out, on_start=attach)
     finally:
-        for monitor in monitors:
-            try:
-                monitor.wait(timeout=MONITOR_EXIT_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                monitor.kill()
-                monitor.wait()
-    if monitors and monitors[0].returncode != 0:
-        raise SwarmfwError(f"the monitor of {out} exited with status {monitors[0].returncode}")
+        for monitor, reaper in zip(monitors, reapers, strict=True):
+            reaper.join(MONITOR_EXIT_TIMEOUT_S)
+            if reaper.is_alive():
+                monitor.kill()  # by its pid; the reaper then collects it
+                reaper.join()
+    if monitors:
+        if monitors[0].returncode != 0:
+            raise SwarmfwError(f"the monitor of {out} exited with status {monitors[0].returncode}")
+        summary["monitor_cpu_s"] = round(cpu_s[0], 3)
     return summary
 
 
@@ -94,8 +108,12 @@ def main(argv: list[str]) -> int:
             (watched if monitored else bare).append(rate)
             hashes.add(str(summary["trajectory_sha256"]))
             telemetry = summary.get("telemetry", {})
-            runs.append({"run": name, "steps_per_s": rate, "telemetry": telemetry})
-            print(f"c-9 lockstep over Zenoh, {args.steps} steps, {name}: {rate} steps/s, telemetry {telemetry}")
+            cpu = summary.get("monitor_cpu_s")
+            runs.append({"run": name, "steps_per_s": rate, "telemetry": telemetry, "monitor_cpu_s": cpu})
+            per_step = "" if cpu is None else f", the monitor's CPU {cpu / args.steps * 1e6:.0f} us a step"
+            print(
+                f"c-9 lockstep over Zenoh, {args.steps} steps, {name}: {rate} steps/s, telemetry {telemetry}{per_step}"
+            )
     ratio = _mean(watched) / _mean(bare)
     result = {
         "scenario": "c-9",

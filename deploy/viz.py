@@ -17,13 +17,13 @@ each step, :meth:`Viz.close` ends it. Entity paths::
     swarm/target_rings          static: the rim of each disc, so an empty position stands out
     swarm/tree                  static: a line from every label to its predecessor
     swarm/robots                one point per robot (instance k-1 is robot k), class = state, "R3 Joined L5 72%"
-    swarm/headings              one short line per robot, from its centre along its heading (no label)
+    swarm/headings              one short arrow per robot, from its centre along its heading (no label)
     swarm/dead                  a cross over every robot whose body is dead (ran empty, killed, emptied)
     swarm/partitions            a ring around every robot of a radio partition, one colour per group
     swarm/exchanges             a line between the two robots of each exchange in flight (GoDown and GoUp)
-    soc/R<k>                    robot k's battery gauge (Scalars; a fixed, distinct colour per robot)
-    metrics/in_place_fraction   share of pattern labels in place (Scalars)
-    metrics/network_available   1 when every pattern label is covered, else 0 (Scalars)
+    soc                         every robot's battery gauge (Scalars, one series per robot: R<k>, a fixed colour
+                                each, neighbouring ids far apart)
+    metrics                     the share of pattern labels in place, and 1 while every label is covered (else 0)
     events                      TextLog: the run's events (FSM transitions, robots running empty, the pattern
                                 forming, faults, agents lost and back), each at the step it happened
 
@@ -32,8 +32,10 @@ Positions are the world's, in cm, station at the origin; the Transform3D on ``sw
 and ``sim_time`` (a duration, step * step_s). What never changes (radii, draw order, colours, series names) is
 logged once, as static data. The drawn steps are gathered in :class:`_Frames` and go out as columns, one
 ``send_columns`` per entity for all the steps of the last SEND_PERIOD_S of wall time: a viewer still sees the run
-move ten times a second, at a small fraction of the cost of a dozen ``log`` calls a step. With ``every`` > 1 only
-every ``every``-th step is drawn, but the events of every record are logged at once, so no event is lost.
+move ten times a second, at a small fraction of the cost of a dozen ``log`` calls a step; the fault marks are
+sent only while there are some (or to clear the last ones), and the SoC entity holds one series per robot. With
+``every`` > 1 only every ``every``-th step is drawn, but the events of every record are logged at once, so no
+event is lost.
 :func:`_blueprint` sets the layout: the swarm left, SoC, pattern metrics and events right, side panels collapsed.
 rerun (and numpy) are imported only when a sink opens: building a spec or importing this module costs nothing,
 and a run without ``--rerun`` never loads them.
@@ -121,8 +123,9 @@ PARTITION_RING_CM = 6.0  # a partition ring's gap outside the robot's disc
 RING_POINTS = 33
 SWARM_MARGIN_CM = 60.0  # the swarm view shows the pattern's extent and this much around it
 LINE_UI_POINTS = 1.0
-IN_PLACE_PATH = "metrics/in_place_fraction"
-NETWORK_PATH = "metrics/network_available"
+SOC_PATH = "soc"
+METRICS_PATH = "metrics"
+METRIC_NAMES = ("labels in place", "network up")
 ROBOTS_PATH = "swarm/robots"
 HEADINGS_PATH = "swarm/headings"
 DEAD_PATH = "swarm/dead"
@@ -199,7 +202,7 @@ class Viz:
         self._open(rec, scene)
         rec.send_recording_name(scene.title)
         self._frames = _Frames(scene)
-        _log_scene(rec, scene, self._frames.soc_paths)
+        _log_scene(rec, scene)
         if self.spec.sink != "save":
             self._flush(rec, fatal=True)  # a viewer that is not there fails the run now, not at its end
         self._rec = rec
@@ -270,7 +273,7 @@ class Viz:
             print(f"swarmfw: warning: {message}", file=sys.stderr)
 
 
-def _log_scene(rec: rerun.RecordingStream, scene: SceneRecord, soc_paths: tuple[str, ...]) -> None:
+def _log_scene(rec: rerun.RecordingStream, scene: SceneRecord) -> None:
     import rerun as rr
 
     rec.log(
@@ -339,18 +342,24 @@ def _log_scene(rec: rerun.RecordingStream, scene: SceneRecord, soc_paths: tuple[
         ),
         static=True,
     )
-    for index, path in enumerate(soc_paths):
-        color = ROBOT_COLORS[index % len(ROBOT_COLORS)]
-        rec.log(path, rr.SeriesLines(names=path.rpartition("/")[2], colors=[color], widths=1.5), static=True)
-    rec.log(IN_PLACE_PATH, rr.SeriesLines(names="labels in place", colors=[(60, 200, 80)]), static=True)
-    rec.log(NETWORK_PATH, rr.SeriesLines(names="network up", colors=[(70, 140, 255)]), static=True)
+    robots = len(scene.robot_ids)
+    rec.log(
+        SOC_PATH,
+        rr.SeriesLines(
+            names=[f"R{robot_id}" for robot_id in scene.robot_ids],
+            colors=[ROBOT_COLORS[index % len(ROBOT_COLORS)] for index in range(robots)],
+            widths=[1.5] * robots,
+        ),
+        static=True,
+    )
+    rec.log(METRICS_PATH, rr.SeriesLines(names=list(METRIC_NAMES), colors=[(60, 200, 80), (70, 140, 255)]), static=True)
     # what never changes is logged once: the per-step rows carry positions, classes and texts only
     rec.log(
         ROBOTS_PATH, rr.Points2D.from_fields(radii=scene.robot_radius_cm, show_labels=True, draw_order=3), static=True
     )
     rec.log(
         HEADINGS_PATH,
-        rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(LINE_UI_POINTS + 0.5), show_labels=False, draw_order=4),
+        rr.Arrows2D.from_fields(radii=rr.Radius.ui_points(LINE_UI_POINTS + 0.5), show_labels=False, draw_order=4),
         static=True,
     )
     rec.log(
@@ -382,11 +391,18 @@ class _Marks:
         self.points: list[Point] = []  # a centre per mark (with a shape), else both ends of each segment
         self.colors: list[tuple[int, int, int]] = []  # one per mark
         self.per_step: list[int] = []  # marks per step
+        self.showing = False  # the last row sent had marks (an empty batch after it must clear them)
 
-    def columns(self) -> Any:
-        """The marks as LineStrips2D columns, partitioned by step (then cleared)."""
+    def columns(self) -> Any | None:
+        """The marks as LineStrips2D columns, partitioned by step, then cleared; None when there is nothing to
+        send (no marks now, and none shown: most of a run has no fault to mark)."""
         import numpy as np
         import rerun as rr
+
+        if not self.showing and not any(self.per_step):
+            self.per_step.clear()
+            return None
+        self.showing = self.per_step[-1] > 0
 
         points = np.asarray(self.points, dtype=np.float64).reshape(-1, 2)
         colors = np.asarray(self.colors, dtype=np.uint8).reshape(-1, 3)
@@ -396,7 +412,7 @@ class _Marks:
             shape = np.asarray(self.shape, dtype=np.float64)  # (strips, points, 2)
             per_mark = len(shape)
             strips = (points[:, None, None, :] + shape[None]).reshape(-1, shape.shape[1], 2)
-        columns = rr.LineStrips2D.columns(strips=list(strips), colors=np.repeat(colors, per_mark, axis=0))
+        columns = rr.LineStrips2D.columns(strips=strips, colors=np.repeat(colors, per_mark, axis=0))
         partitioned = columns.partition([count * per_mark for count in self.per_step])
         for column in (self.points, self.colors, self.per_step):
             column.clear()
@@ -414,8 +430,6 @@ class _Frames:
         self.robot_radius_cm = scene.robot_radius_cm
         self.heading_cm = HEADING_LENGTH * scene.robot_radius_cm
         self.pred = {target.label: target.pred for target in scene.targets}
-        self.soc_paths = tuple(f"soc/R{robot_id}" for robot_id in scene.robot_ids)
-        self._soc_path = dict(zip(scene.robot_ids, self.soc_paths, strict=True))
         self.steps: list[int] = []
         self.x_cm: list[float] = []
         self.y_cm: list[float] = []
@@ -427,7 +441,8 @@ class _Frames:
         self.dead = _Marks([[(-cross, -cross), (cross, cross)], [(-cross, cross), (cross, -cross)]])
         self.partitions = _Marks([_ring(0.0, 0.0, self.robot_radius_cm + PARTITION_RING_CM)])
         self.exchanges = _Marks()
-        self.series: dict[str, list[float]] = {path: [] for path in (*self.soc_paths, IN_PLACE_PATH, NETWORK_PATH)}
+        self.soc: list[float] = []  # every robot's, step after step (one series per robot, one entity)
+        self.metrics: list[float] = []  # in place, network up; step after step
         self.due_s = 0.0
 
     def append(self, record: StepRecord) -> None:
@@ -446,13 +461,8 @@ class _Frames:
             robot_text(robot_id, cls, label, soc)
             for robot_id, cls, label, soc in zip(record.robot_id, classes, record.label, record.soc, strict=True)
         )
-        series = self.series
-        for robot_id, soc in zip(record.robot_id, record.soc, strict=True):
-            path = self._soc_path.get(robot_id)
-            if path is not None:
-                series[path].append(soc)
-        series[IN_PLACE_PATH].append(record.in_place_fraction)
-        series[NETWORK_PATH].append(float(record.network_available))
+        self.soc.extend(record.soc)
+        self.metrics += (record.in_place_fraction, float(record.network_available))
         self._mark_dead(record, classes)
         self._mark_partitions(record)
         self._mark_exchanges(record)
@@ -511,7 +521,7 @@ class _Frames:
         ]
         positions = np.column_stack((self.x_cm, self.y_cm))
         heading = np.asarray(self.heading_rad)
-        tips = positions + self.heading_cm * np.column_stack((np.cos(heading), np.sin(heading)))
+        vectors = self.heading_cm * np.column_stack((np.cos(heading), np.sin(heading)))
         classes = np.asarray(self.classes, dtype=np.uint16)
         per_step = self.robots_per_step
         rec.send_columns(
@@ -522,21 +532,25 @@ class _Frames:
         rec.send_columns(
             HEADINGS_PATH,
             indexes=indexes,
-            columns=rr.LineStrips2D.columns(strips=np.stack((positions, tips), axis=1), class_ids=classes).partition(
-                per_step
-            ),
+            columns=rr.Arrows2D.columns(origins=positions, vectors=vectors, class_ids=classes).partition(per_step),
         )
         for path, marks in (
             (DEAD_PATH, self.dead),
             (PARTITIONS_PATH, self.partitions),
             (EXCHANGES_PATH, self.exchanges),
         ):
-            rec.send_columns(path, indexes=indexes, columns=marks.columns())
-        for path, values in self.series.items():
-            rec.send_columns(path, indexes=indexes, columns=rr.Scalars.columns(scalars=values))
-            values.clear()
+            columns = marks.columns()
+            if columns is not None:
+                rec.send_columns(path, indexes=indexes, columns=columns)
+        rec.send_columns(SOC_PATH, indexes=indexes, columns=rr.Scalars.columns(scalars=self.soc).partition(per_step))
+        rec.send_columns(
+            METRICS_PATH,
+            indexes=indexes,
+            columns=rr.Scalars.columns(scalars=self.metrics).partition([len(METRIC_NAMES)] * len(steps)),
+        )
         self.steps = []
-        for column in (self.x_cm, self.y_cm, self.heading_rad, self.classes, self.texts, self.robots_per_step):
+        self.robots_per_step = []
+        for column in (self.x_cm, self.y_cm, self.heading_rad, self.classes, self.texts, self.soc, self.metrics):
             column.clear()
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from deploy import cli
 from deploy.viz import OFF_CLASS, PAUSED_CLASS
-from tests.helpers.recordings import read_rrd, read_trace
+from tests.helpers.recordings import latest_at, read_rrd, read_trace
 
 STEPS = 300
 FAULTS = ["pause=3@100-200", "kill=2@150", "partition=220-260:1+3"]
@@ -42,18 +42,24 @@ def test_a_replay_draws_what_the_live_view_drew(recordings: tuple[Path, Path, Pa
     _, live, replayed = recordings
     (live_static, live_rows), (static, rows) = read_rrd(live), read_rrd(replayed)
     assert static["/swarm/targets"] == live_static["/swarm/targets"]
-    for path in ("/swarm/robots", "/swarm/dead", "/swarm/partitions", "/swarm/exchanges", "/events"):
+    for path in ("/swarm/robots", "/events"):
         for column in ("step", "Points2D:class_ids", "Points2D:labels", "TextLog:text", "TextLog:level"):
             assert rows[path].get(column) == live_rows[path].get(column), (path, column)
-    for path in ("/metrics/in_place_fraction", "/metrics/network_available", "/soc/R1"):
-        values, live_values = ([cell[0] for cell in r[path]["Scalars:scalars"]] for r in (rows, live_rows))
+    for path in ("/swarm/dead", "/swarm/partitions", "/swarm/exchanges"):  # sent while there are some
+        counts = [len(s) for s in latest_at(rows[path], "LineStrips2D:strips", range(STEPS))]
+        assert counts == [len(s) for s in latest_at(live_rows[path], "LineStrips2D:strips", range(STEPS))], path
+    for path in ("/metrics", "/soc"):
+        assert rows[path]["step"] == list(range(STEPS))
+        values, live_values = ([v for cell in r[path]["Scalars:scalars"] for v in cell] for r in (rows, live_rows))
         assert values == pytest.approx(live_values, abs=1e-4)
+    assert static["/soc"]["SeriesLines:names"] == [["R1", "R2", "R3"]]
 
     classes = rows["/swarm/robots"]["Points2D:class_ids"]
     assert [cls[2] for cls in classes[100:150]] == [PAUSED_CLASS] * 50  # R3 paused, drawn so
     assert {cls[1] for cls in classes[150:]} == {OFF_CLASS}  # R2 killed: off for good, with a cross on it
-    assert [len(strips) for strips in rows["/swarm/dead"]["LineStrips2D:strips"]] == [0] * 150 + [2] * 150
-    rings = [len(strips) for strips in rows["/swarm/partitions"]["LineStrips2D:strips"]]
+    crosses = [len(strips) for strips in latest_at(rows["/swarm/dead"], "LineStrips2D:strips", range(STEPS))]
+    assert crosses == [0] * 150 + [2] * 150
+    rings = [len(strips) for strips in latest_at(rows["/swarm/partitions"], "LineStrips2D:strips", range(STEPS))]
     assert rings == [0] * 220 + [2] * 40 + [0] * 40  # robots 1 and 3 ringed while they are cut off
     texts = {cell[0].split(maxsplit=1)[1] for cell in rows["/events"]["TextLog:text"]}
     assert {"radio partition=220-260:1+3 starts", "R2 killed: its firmware process is gone", "R3 resumed"} <= texts

@@ -172,24 +172,25 @@ def test_a_saved_run_holds_the_scene_every_step_and_every_transition(tmp_path: P
             assert robots["Points2D:class_ids"][k][index] == state
             held = "" if label == NO_LABEL else f" L{label}"
             assert robots["Points2D:labels"][k][index] == f"R{robot_id} {STATE_NAMES[State(state)]}{held} {soc:.0%}"
-            start, tip = temporal["/swarm/headings"]["LineStrips2D:strips"][k][index]
+            start = temporal["/swarm/headings"]["Arrows2D:origins"][k][index]
+            vector = temporal["/swarm/headings"]["Arrows2D:vectors"][k][index]
             assert start == pytest.approx([x_cm, y_cm], abs=0.06)
-            assert math.dist(start, tip) == pytest.approx(HEADING_LENGTH * 8.5, abs=1e-3)
-            drawn_rad = math.atan2(tip[1] - start[1], tip[0] - start[0])
+            assert math.hypot(*vector) == pytest.approx(HEADING_LENGTH * 8.5, abs=1e-3)
+            drawn_rad = math.atan2(vector[1], vector[0])
             assert math.remainder(drawn_rad - heading_rad, math.tau) == pytest.approx(0.0, abs=2e-3)
     assert temporal["/swarm/headings"]["step"] == list(range(steps))
 
-    # the scalars: every robot's gauge and the two pattern metrics, every step
-    for robot_id in (1, 2, 3):
-        gauge = temporal[f"/soc/R{robot_id}"]
-        assert gauge["step"] == list(range(steps))
-        values = mono(gauge["Scalars:scalars"])
+    # the scalars: every robot's gauge (one series each) and the two pattern metrics, every step
+    gauges = temporal["/soc"]
+    assert gauges["step"] == list(range(steps))
+    assert static["/soc"]["SeriesLines:names"] == [["R1", "R2", "R3"]]
+    for index, robot_id in enumerate((1, 2, 3)):
+        values = [row[index] for row in gauges["Scalars:scalars"]]
         assert all(0.0 <= value <= 1.0 for value in values)
         assert values == pytest.approx([row[6] for row in trace[robot_id]], abs=1e-5)
-        assert static[f"/soc/R{robot_id}"]["SeriesLines:names"] == [[f"R{robot_id}"]]
-    in_place = mono(temporal["/metrics/in_place_fraction"]["Scalars:scalars"])
-    network = mono(temporal["/metrics/network_available"]["Scalars:scalars"])
-    assert len(in_place) == len(network) == steps
+    assert temporal["/metrics"]["step"] == list(range(steps))
+    in_place, network = zip(*temporal["/metrics"]["Scalars:scalars"], strict=True)
+    assert static["/metrics"]["SeriesLines:names"] == [["labels in place", "network up"]]
     assert all(0.0 <= value <= 1.0 for value in in_place) and set(network) <= {0.0, 1.0}
 
     # the events: exactly the transitions the trace shows, at their steps (every robot starts Free)
@@ -220,7 +221,7 @@ def test_every_nth_step_is_drawn_but_no_event_is_lost(tmp_path: Path) -> None:
     _, temporal = read_rrd(rrd)
     drawn = [0, 7, 14, 21, 28]
     assert temporal["/swarm/robots"]["step"] == drawn
-    assert temporal["/soc/R2"]["step"] == drawn
+    assert temporal["/soc"]["step"] == drawn
     assert temporal["/swarm/robots"]["Points2D:class_ids"][1:3] == [[int(State.JOINING), 0], [int(State.JOINING), 1]]
     assert temporal["/swarm/robots"]["Points2D:labels"][2][1].startswith("R2 Asking L2 ")
     assert list(zip(temporal["/events"]["step"], mono(temporal["/events"]["TextLog:text"]), strict=True)) == [
@@ -268,7 +269,7 @@ def test_the_pattern_forming_is_an_event(tmp_path: Path) -> None:
         (0, event_line(0, "R1 Free -> Joined, L1")),
         (0, event_line(0, "pattern formed: every pattern label is in place")),
     ]
-    assert mono(read_rrd(rrd)[1]["/metrics/in_place_fraction"]["Scalars:scalars"]) == [1.0, 1.0, 1.0]
+    assert [in_place for in_place, _ in read_rrd(rrd)[1]["/metrics"]["Scalars:scalars"]] == [1.0, 1.0, 1.0]
 
 
 # --- a run streamed to a viewer -------------------------------------------------------------------------------

@@ -2,8 +2,8 @@
 
 Theory of operation: :func:`read_rrd` reads every chunk of a recording (saved by ``--rerun save:`` or written by a
 receiver) into entity path -> column -> values, static and temporal apart; :func:`read_trace` reads the trace the
-runner writes. Shared by tests/deploy and tests/system; imports rerun only inside :func:`read_rrd`, and never a
-test module.
+runner writes; :func:`latest_at` resolves a column at given steps as the viewer does. Shared by tests/deploy
+and tests/system; imports rerun only inside :func:`read_rrd`, and never a test module.
 """
 
 from __future__ import annotations
@@ -32,6 +32,19 @@ def read_rrd(path: Path) -> tuple[dict[str, Columns], dict[str, Columns]]:
                 if not name.startswith("rerun.controls"):
                     into[chunk.entity_path][name].extend(batch.column(name).to_pylist())
     return static, temporal
+
+
+def latest_at(columns: Columns, component: str, steps: range) -> list[Any]:
+    """The value of ``component`` at each of ``steps`` as a viewer shows it: the last row at or before the step
+    (an empty batch before the first row; rows are sorted by step)."""
+    rows = sorted(zip(columns.get("step", []), columns.get(component, []), strict=True), key=lambda row: row[0])
+    out, value, index = [], [], 0
+    for step in steps:
+        while index < len(rows) and rows[index][0] <= step:
+            value = rows[index][1]
+            index += 1
+        out.append(value)
+    return out
 
 
 def read_trace(path: Path) -> dict[int, list[tuple[int, float, float, float, int, int, float]]]:

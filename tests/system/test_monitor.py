@@ -110,9 +110,12 @@ def test_monitors_attached_to_a_running_swarm_draw_it_and_leave_it_unchanged(
         for index, robot_id in enumerate((1, 2, 3)):
             _, x_cm, y_cm, *_ = trace[robot_id][step]
             assert robots["Points2D:positions"][row][index] == pytest.approx([x_cm, y_cm], abs=0.06)
-    for robot_id in (1, 2, 3):
-        assert temporal[f"/soc/R{robot_id}"]["step"] == list(range(attached, STEPS))
-        assert static[f"/soc/R{robot_id}"]["SeriesLines:names"] == [[f"R{robot_id}"]]
+    assert temporal["/soc"]["step"] == list(range(attached, STEPS))  # every robot's SoC, every step
+    assert static["/soc"]["SeriesLines:names"] == [["R1", "R2", "R3"]]
+    for row, step in enumerate(robots["step"]):
+        assert temporal["/soc"]["Scalars:scalars"][row] == pytest.approx(
+            [trace[r][step][6] for r in (1, 2, 3)], abs=1e-5
+        )
     assert _fault_texts(temporal["/events"]) >= FAULT_EVENTS
     assert "steps" in first_err.text() and "0 missing" in first_err.text()
 

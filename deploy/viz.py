@@ -412,7 +412,7 @@ class _Marks:
             shape = np.asarray(self.shape, dtype=np.float64)  # (strips, points, 2)
             per_mark = len(shape)
             strips = (points[:, None, None, :] + shape[None]).reshape(-1, shape.shape[1], 2)
-        columns = rr.LineStrips2D.columns(strips=strips, colors=np.repeat(colors, per_mark, axis=0))
+        columns = rr.LineStrips2D.columns(strips=strips.astype(np.float32), colors=np.repeat(colors, per_mark, axis=0))
         partitioned = columns.partition([count * per_mark for count in self.per_step])
         for column in (self.points, self.colors, self.per_step):
             column.clear()

@@ -4,9 +4,9 @@ Theory of operation: one drawing code (deploy/viz.py) is fed *records*, whether 
 the same process, from the world over Zenoh (``keys.telemetry``), or from a finished run's files. Two kinds:
 
 - a :class:`SceneRecord`: what never changes during a run: its title and length, the step period, the sizes to
-  draw (robot, charger, in-place tolerance) and the coverage tolerance, the robot ids, every label's position and predecessor, and how many
-  labels the pattern to form has. The world sends it again every second or so, so a monitor can attach at any
-  step;
+  draw (robot, charger, in-place tolerance) and the coverage tolerance, the robot ids, every label's position and
+  predecessor, and how many labels the pattern to form has. The world sends it again every second or so, so a
+  monitor can attach at any step;
 - a :class:`StepRecord`: the swarm after one step: every robot's true pose, reported state and label, SoC and
   liveness (columns, robot ids in order), the robots whose firmware is frozen (a pause fault), the radio
   partitions in force, the pattern metrics of the step, the events logged since the last record (each with its

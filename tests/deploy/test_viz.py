@@ -20,6 +20,7 @@ from deploy import cli, run
 from deploy.experiment import Experiment
 from deploy.scenario import Scenario, default_scenario, scenario_tree
 from deploy.viz import DEPLETED_CLASS, HEADING_LENGTH, OFF_CLASS, PAUSED_CLASS, Viz, VizSpec, event_line, parse_spec
+from protocol.telemetry import SceneRecord, StepRecord, Target
 from tests.helpers.recordings import read_rrd, read_trace
 from tests.helpers.stand_ins import Circler
 
@@ -316,3 +317,32 @@ def test_connect_streams_the_run_to_a_listening_viewer(tmp_path: Path) -> None:
             viewer.kill()
             viewer.wait()
     assert rows == list(range(steps))
+
+
+# --- faults and exchanges, drawn from records ------------------------------------------------------------------
+
+
+def test_an_exchange_in_flight_is_a_line_between_the_two_partners_and_ends_with_it(tmp_path: Path) -> None:
+    """Label 2 hangs on label 1: R1 (GoDown, announcing label 2, the one it gave up) and R2 (GoUp, holding label
+    1, its predecessor) are one exchange; R3 going up to label 3, which no GoDown robot gave up, gets no line."""
+    scene = SceneRecord(
+        "exchange", 3, 0.1, 8.5, 8.0, 10.0, 30.0, 3, (1, 2, 3),
+        (Target(1, 0, 0.0, 0.0), Target(2, 1, 50.0, 0.0), Target(3, 1, -50.0, 0.0)),
+    )  # fmt: skip
+
+    def record(step: int, states: tuple[int, int, int], labels: tuple[int, int, int]) -> StepRecord:
+        xs, ys = (10.0, 40.0, -60.0), (5.0, 0.0, 0.0)
+        return StepRecord(step, (1, 2, 3), xs, ys, (0.0,) * 3, states, labels, (0.9,) * 3, (True,) * 3, (), (), 0.0,
+                          False, ())  # fmt: skip
+
+    rrd = tmp_path / "exchange.rrd"
+    viz = Viz(f"save:{rrd}")
+    viz.start(scene)
+    going = (int(State.GO_DOWN), int(State.GO_UP), int(State.GO_UP))
+    viz.log(record(0, going, (2, 1, 3)))
+    viz.log(record(1, (int(State.JOINING), int(State.JOINED), int(State.GO_UP)), (2, 1, 3)))
+    viz.close()
+    exchanges = read_rrd(rrd)[1]["/swarm/exchanges"]
+    assert exchanges["step"] == [0, 1]
+    assert exchanges["LineStrips2D:strips"][0] == [[[10.0, 5.0], [40.0, 0.0]]]
+    assert exchanges["LineStrips2D:strips"][1] == []  # done: the line goes

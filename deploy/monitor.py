@@ -13,7 +13,7 @@ It leaves when the run's last step has been drawn, when the world's liveliness t
 records already on their way), or on SIGINT/SIGTERM; it always closes the viewer's recording and its session.
 Attaching and leaving change nothing in the run: the world never waits for a monitor, and several can watch one
 run at once. One line on stderr at the end says which steps were drawn, how many were missing (gaps in the
-steps received) and how many the world dropped.
+steps received) and how many the world dropped; one when it starts drawing says at which step it attached.
 
 Imports zenoh, deploy and protocol; rerun only through deploy.viz.
 """
@@ -158,6 +158,7 @@ class Monitor:
             self.missing += record.step - self.last_step - 1
         if self.first_step is None:
             self.first_step = record.step
+            print(f"swarmfw monitor: attached at step {record.step}", file=sys.stderr, flush=True)
         self.last_step = record.step
         self.dropped += record.dropped
         self._viz.log(record)

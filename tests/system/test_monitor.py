@@ -92,7 +92,9 @@ def test_monitors_attached_to_a_running_swarm_draw_it_and_leave_it_unchanged(
     first, second = _monitor(watch, first_rrd), _monitor(watch, second_rrd)
     reaper += [first.pid, second.pid]
     first_err, second_err = _Lines(first), _Lines(second)
-    assert wait_until(lambda: second_rrd.exists() and second_rrd.stat().st_size > 10_000, 60.0), second_err.text()
+    assert wait_until(lambda: "attached at step" in second_err.text(), 60.0), second_err.text()
+    drawing_from = _steps_done(out / "trace.csv")
+    assert wait_until(lambda: _steps_done(out / "trace.csv") > drawing_from + 200, 60.0)  # it draws a while
     second.send_signal(signal.SIGTERM)  # one monitor leaves while the run goes on
     assert second.wait(timeout=30.0) == 0, second_err.text()
     assert launcher.wait(timeout=180.0) == 0, run_err.text()

@@ -8,6 +8,8 @@ sends the scene record, then one record per step. The samples are only queued on
 never holds up delivery); the main thread decodes them and feeds the one drawing code, :class:`deploy.viz.Viz`,
 exactly as ``swarmfw run --rerun`` does. Step records that come before the first scene wait for it, so the
 recording has a row for every step from the one the monitor attached at. A bad record is dropped and counted.
+While the world's liveliness token is there the monitor waits for its first record as long as it takes (a world
+started by hand may wait for its agents); without it, ``--attach-timeout-s``.
 
 It leaves when the run's last step has been drawn, when the world's liveliness token goes away (after the
 records already on their way), or on SIGINT/SIGTERM; it always closes the viewer's recording and its session.
@@ -65,7 +67,7 @@ def _parser() -> argparse.ArgumentParser:
         "--attach-timeout-s",
         type=float,
         default=DEFAULT_ATTACH_TIMEOUT_S,
-        help=f"give up if no telemetry comes within this long (default {DEFAULT_ATTACH_TIMEOUT_S:g} s)",
+        help=f"give up if the run's world is not seen within this long (default {DEFAULT_ATTACH_TIMEOUT_S:g} s)",
     )
     return parser
 
@@ -92,7 +94,8 @@ class _Inbox:
 class Monitor:
     """Draws the records of one run as they come (module docstring); :meth:`run` returns when it is over."""
 
-    def __init__(self, inbox: _Inbox, viz: Viz, stop: StopFlag, attach_timeout_s: float) -> None:
+    def __init__(self, run: str, inbox: _Inbox, viz: Viz, stop: StopFlag, attach_timeout_s: float) -> None:
+        self._run = run
         self._inbox = inbox
         self._viz = viz
         self._stop = stop
@@ -115,10 +118,11 @@ class Monitor:
                 data = inbox.samples.get(timeout=0.05)
             except queue.Empty:
                 now = time.monotonic()
-                if self.scene is None and now - started > self._attach_timeout_s:
+                waited_s = now - started
+                if self.scene is None and not inbox.world_seen.is_set() and waited_s > self._attach_timeout_s:
                     raise SwarmfwError(
-                        f"no telemetry within {self._attach_timeout_s:g} s (is the run going, and are --run, "
-                        "--connect and --credentials right?)"
+                        f"no world of run {self._run!r} within {self._attach_timeout_s:g} s (is the run going, and "
+                        "are --run, --connect and --credentials right?)"
                     ) from None
                 if inbox.world_gone.is_set():
                     gone_since = now if gone_since is None else gone_since
@@ -189,7 +193,7 @@ def main(argv: list[str]) -> int:
     use_small_runtime()
     session = open_session(config, "monitor client")
     inbox = _Inbox()
-    monitor = Monitor(inbox, viz, stop, args.attach_timeout_s)
+    monitor = Monitor(run, inbox, viz, stop, args.attach_timeout_s)
     try:
         session.declare_subscriber(keys.telemetry(run), inbox.on_sample)
         session.liveliness().declare_subscriber(keys.world_alive(run), inbox.on_world, history=True)

@@ -1,5 +1,6 @@
 """``swarmfw monitor`` attached to a running lockstep swarm over Zenoh: it draws every step from its attach step on,
-every robot's SoC and the faults of the schedule, two can watch at once, one can leave, and the run is unchanged.
+every robot's SoC and the faults of the schedule, two can watch at once, one can leave, and the run is unchanged;
+a monitor of a world still waiting for its agents waits with it.
 
 Every process is started by the test and stopped by its pid.
 """
@@ -17,7 +18,16 @@ from typing import Any
 
 import pytest
 
-from deploy.launcher import swarmfw_command
+from deploy.launcher import (
+    ProcessGroup,
+    RunLayout,
+    free_port,
+    new_run_id,
+    swarmfw_command,
+    wait_listening,
+    write_scenario,
+)
+from deploy.scenario import apply_overrides, default_scenario
 from deploy.testing import Swarm
 from tests.helpers.processes import children_of, wait_until
 from tests.helpers.recordings import read_rrd, read_trace
@@ -127,3 +137,30 @@ def test_monitors_attached_to_a_running_swarm_draw_it_and_leave_it_unchanged(
     with Swarm(tiny_pattern, out_dir=tmp_path / "alone", robots=3, steps=STEPS, seed=4, faults=FAULTS) as alone:
         alone.finish()  # the same run with no monitor (in process: it equals the lockstep run over Zenoh)
     assert summary["trajectory_sha256"] == alone.summary["trajectory_sha256"]
+
+
+def test_a_monitor_waits_for_a_world_that_waits_for_its_agents_and_leaves_when_it_goes(
+    tmp_path: Path, reaper: list[int]
+) -> None:
+    scenario = apply_overrides(default_scenario("c"), robots=2, steps=50, transport="zenoh")
+    write_scenario(scenario, tmp_path / "scenario.toml")
+    layout = RunLayout(new_run_id(), free_port(), tmp_path / "scenario.toml", tmp_path / "out", "lockstep")
+    with ProcessGroup() as group:
+        world = group.spawn("world", layout.world_argv(extra=["--start-timeout-s", "600"]))
+        reaper.append(world.pid)
+        wait_listening(world, layout.port)
+        argv = [*swarmfw_command(), "monitor", "--run", layout.run, "--connect", layout.endpoint]
+        monitor = subprocess.Popen(
+            [*argv, "--rerun", f"save:{tmp_path / 'm.rrd'}", "--attach-timeout-s", "1"],
+            env=_env(),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            start_new_session=True,
+        )
+        reaper.append(monitor.pid)
+        err = _Lines(monitor)
+        with pytest.raises(subprocess.TimeoutExpired):
+            monitor.wait(timeout=4.0)  # well past its attach timeout: the world is there, no agent yet
+        world.popen.send_signal(signal.SIGTERM)
+        assert monitor.wait(timeout=30.0) == 0, err.text()
+    assert "drew no step" in err.text() and "the world went away" in err.text()

@@ -82,7 +82,7 @@ class Experiment:
             try:
                 self.out_dir.mkdir(parents=True, exist_ok=True)
                 self._trace = outputs.TraceWriter(self.out_dir / outputs.TRACE_FILE)
-                write_scene(self.out_dir / SCENE_FILE, scene_of(self))
+                write_scene(self.out_dir / SCENE_FILE, scene_of(scenario))
             except OSError as err:
                 self.close()
                 raise SwarmfwError(f"cannot write outputs to {self.out_dir}: {err.strerror or err}") from None
@@ -112,7 +112,7 @@ class Experiment:
 
     def add_view(self, view: View) -> None:
         """Feed ``view`` this run's records from the next step on (it starts with the scene now)."""
-        view.start(scene_of(self))
+        view.start(scene_of(self.scenario))
         self._views.append(view)
 
     def deliver(self, sender: int, payload: bytes) -> list[tuple[int, RadioFrame]]:

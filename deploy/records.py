@@ -1,8 +1,9 @@
 """The telemetry records of a run (protocol/telemetry.py), made from a live experiment or read from a run's files.
 
 Theory of operation: one drawing code (:class:`deploy.viz.Viz`) is fed records, wherever they come from.
-:func:`scene_of` and :func:`step_of` make them from a :class:`deploy.experiment.Experiment` after a step (the
-experiment calls them for its views: the Rerun view in this process, the world's telemetry publisher);
+:func:`scene_of` makes the scene of a scenario, :func:`step_of` a step's record from a
+:class:`deploy.experiment.Experiment` after the step (the experiment calls them for its views: the Rerun view in
+this process, the world's telemetry publisher);
 :func:`write_scene` keeps the scene next to the trace (``scene.json``) and :func:`read_scene` reads it back for
 ``swarmfw replay``. A :class:`View` is whatever takes the records: ``start`` once with the scene, ``log`` after
 every step it :meth:`View.wants`, ``close`` at the end.
@@ -17,6 +18,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
 from base.errors import SwarmfwError
+from deploy.metrics import pattern_labels
+from deploy.scenario import Scenario, scenario_tree
 from protocol.telemetry import LoggedEvent, SceneRecord, StepRecord, Target
 
 if TYPE_CHECKING:
@@ -39,9 +42,9 @@ class View(Protocol):
     def close(self) -> None: ...
 
 
-def scene_of(exp: Experiment) -> SceneRecord:
-    """The scene of an experiment's run: title, length, sizes, robots and the tree's labels."""
-    scenario, tree, params = exp.scenario, exp.tree, exp.world.params
+def scene_of(scenario: Scenario) -> SceneRecord:
+    """The scene of a scenario's run: title, length, sizes, robots and the tree's labels."""
+    tree, params = scenario_tree(scenario), scenario.world
     targets = tuple(Target(label, tree.pred(label), *tree.position_cm(label)) for label in range(1, tree.n_labels + 1))
     return SceneRecord(
         title=f"pattern {scenario.pattern}, {scenario.robots} robots, seed {scenario.seed}",
@@ -51,8 +54,8 @@ def scene_of(exp: Experiment) -> SceneRecord:
         charger_radius_cm=params.charger_radius_cm,
         in_place_tolerance_cm=params.in_place_tolerance_cm,
         network_tolerance_cm=params.network_tolerance_cm,
-        pattern_labels=len(exp.metrics.labels),
-        robot_ids=tuple(exp.world.robot_ids),
+        pattern_labels=len(pattern_labels(tree, scenario.robots)),
+        robot_ids=tuple(range(1, scenario.robots + 1)),
         targets=targets,
     )
 

@@ -1,7 +1,8 @@
 """``swarmfw replay RUN_DIR --rerun SPEC``: draw a finished run in Rerun from its files, without running it again.
 
 Theory of operation: a run's output directory holds what the view needs. ``scene.json`` is its scene record
-(written when the run starts, :func:`deploy.records.write_scene`); ``trace.csv`` has every robot's pose, state,
+(written when the run starts, :func:`deploy.records.write_scene`; a run from before it was written has its scene
+made again from its ``scenario.toml`` or its summary); ``trace.csv`` has every robot's pose, state,
 label, SoC and liveness after every step; ``events.csv`` every event with its step; ``summary.json`` the fault
 schedule, from which the partitions and pauses in force at each step follow (:class:`deploy.faults.FaultPlan`;
 a run cut short may have no summary, and is drawn without them). The pattern metrics of each step are measured
@@ -27,8 +28,10 @@ from typing import NoReturn
 from base.errors import SwarmfwError
 from deploy import outputs
 from deploy.faults import FaultPlan, Pause, in_force, parse_faults
+from deploy.launcher import SCENARIO_FILE
 from deploy.metrics import Metrics
-from deploy.records import SCENE_FILE, read_scene
+from deploy.records import SCENE_FILE, read_scene, scene_of
+from deploy.scenario import apply_overrides, default_scenario, load_scenario
 from deploy.viz import SPEC_HELP, Viz, parse_spec
 from protocol.telemetry import LoggedEvent, SceneRecord, StepRecord
 from worldsim.params import WorldParams
@@ -152,16 +155,30 @@ def _fault_plan(path: Path, robots: int, steps: int) -> FaultPlan | None:
     return parse_faults([spec] if spec else [], robots, steps)
 
 
+def _scene(run_dir: Path) -> SceneRecord:
+    """The run's scene: its scene.json; for a run from before there was one, made again from its scenario.toml
+    (a run over Zenoh) or from the pattern, robots, steps and seed in its summary (every other setting default)."""
+    if (run_dir / SCENE_FILE).exists():
+        return read_scene(run_dir / SCENE_FILE)
+    if (run_dir / SCENARIO_FILE).exists():
+        return scene_of(load_scenario(run_dir / SCENARIO_FILE))
+    if (run_dir / outputs.SUMMARY_FILE).exists():
+        summary = json.loads((run_dir / outputs.SUMMARY_FILE).read_text(encoding="utf-8"))
+        try:
+            fields = {name: summary[name] for name in ("pattern", "robots", "steps", "seed")}
+        except KeyError:
+            raise SwarmfwError(f"{run_dir / outputs.SUMMARY_FILE} is not a swarmfw summary") from None
+        return scene_of(apply_overrides(default_scenario(), **fields))
+    raise SwarmfwError(f"{run_dir} holds no {SCENE_FILE} nor summary: not the output directory of a swarmfw run")
+
+
 def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     spec = parse_spec(args.rerun)
     if args.rerun_every < 1:
         raise SwarmfwError(f"--rerun-every {args.rerun_every}: draw at least every step (N >= 1)")
     run_dir: Path = args.run_dir
-    scene_path = run_dir / SCENE_FILE
-    if not scene_path.exists():
-        raise SwarmfwError(f"{run_dir} holds no {SCENE_FILE}: not the output directory of a swarmfw run")
-    scene = read_scene(scene_path)
+    scene = _scene(run_dir)
     viz = Viz(spec, every=args.rerun_every)
     viz.start(scene)
     steps = 0

@@ -3,6 +3,7 @@ view drew (states, labels, fault marks, metrics, events)."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import pytest
@@ -70,3 +71,17 @@ def test_replaying_a_directory_that_is_no_run_is_one_line(tmp_path: Path, capsys
     err = capsys.readouterr().err
     assert err.startswith("swarmfw replay: error:") and err.count("\n") == 1
     assert not (tmp_path / "x.rrd").exists()
+
+
+def test_a_run_from_before_scene_json_is_drawn_from_its_summary(
+    recordings: tuple[Path, Path, Path], tmp_path: Path
+) -> None:
+    out, _, replayed = recordings
+    old = tmp_path / "old"
+    shutil.copytree(out, old)
+    (old / "scene.json").unlink()
+    again = tmp_path / "again.rrd"
+    assert cli.main(["replay", str(old), "--rerun", f"save:{again}"]) == 0
+    (static, rows), (first_static, first_rows) = read_rrd(again), read_rrd(replayed)
+    assert static["/swarm/targets"] == first_static["/swarm/targets"]
+    assert rows["/swarm/robots"] == first_rows["/swarm/robots"]

@@ -44,6 +44,8 @@ def _check_probability(owner: object, names: tuple[str, ...]) -> None:
 
 
 DEAD_BODIES = ("pushable", "static")
+STARTS = ("cluster", "spread")
+SPREAD_DENSITY_MAX_PER_M2 = 10.0  # about a third of the floor covered by bodies: random placement still fits
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,10 +131,12 @@ class WorldParams:
     wheel_base_cm: float = 14.0
     max_wheel_speed_cm_s: float = 25.0
     dead_body: str = "pushable"  # a dead robot's body: "pushable" (a passive mass, wheels 0) or "static" (immovable)
-    # --- initial cluster: robots start Free within this ring around the station, non-overlapping ---
-    spawn_min_cm: float = 30.0
+    # --- start: robots start Free, non-overlapping, in a seeded layout ---
+    start: str = "cluster"  # "cluster": in the ring below; "spread": spread_density_per_m2 over a square
+    spawn_min_cm: float = 30.0  # the cluster's ring; no robot starts closer than this to the station either way
     spawn_max_cm: float = 120.0
     spawn_clearance_cm: float = 2.0  # free space between two robots' bodies at the start
+    spread_density_per_m2: float = 0.25  # "spread": robots per square metre (0.25: about 7 within a 3 m range)
     # --- battery (Table III) ---
     capacity_mah: float = 200.0
     initial_soc: float = 1.0
@@ -153,6 +157,11 @@ class WorldParams:
     def __post_init__(self) -> None:
         if self.dead_body not in DEAD_BODIES:
             raise _fail("WorldParams", "dead_body", self.dead_body, f"one of {', '.join(DEAD_BODIES)}")
+        if self.start not in STARTS:
+            raise _fail("WorldParams", "start", self.start, f"one of {', '.join(STARTS)}")
+        density = self.spread_density_per_m2
+        if not (math.isfinite(density) and 0.0 < density <= SPREAD_DENSITY_MAX_PER_M2):
+            raise _fail("WorldParams", "spread_density_per_m2", density, f"in (0, {SPREAD_DENSITY_MAX_PER_M2:g}]")
         _check_positive(
             self,
             (

@@ -24,9 +24,16 @@ itself, but a robot driving into it pushes it (a robot that dies on the charger'
 back (a killed one restarted) becomes a moving body again (:meth:`Physics.start`). The charging station has no
 shape; it is a pad that robots drive onto.
 
-Starting cluster: robots are placed uniformly at random (seeded) in the ring spawn_min_cm..spawn_max_cm around
-the station, at least 2 radii + clearance apart, with uniformly random headings; the ring widens if the robots
-do not fit.
+Start layouts (the world's ``start``), seeded, with uniformly random headings, at least 2 radii + clearance apart:
+``"cluster"`` places robots uniformly at random in the ring spawn_min_cm..spawn_max_cm around the station (the
+ring widens if the robots do not fit); ``"spread"`` places them uniformly at random over a square centred on the
+station, sized so that there are ``spread_density_per_m2`` robots per square metre, none closer than
+spawn_min_cm to the station (a large swarm is then not all within one radio range).
+
+Both the spacing check of a start layout and the separation pass look only at robots in nearby cells of a
+uniform grid (:class:`_Cells`, cells a little wider than the distance that matters): a robot farther away can
+neither be too close nor overlap, so the grid changes no result, only the cost (the robots near one, not all).
+The separation pass visits the same overlapping pairs in the same order as a scan of all pairs would.
 
 Imports pymunk, the standard library and worldsim.params; never the firmware.
 """
@@ -44,7 +51,8 @@ from worldsim.params import WorldParams
 ROBOT_MASS = 1.0  # every robot weighs the same, so a push shares the motion equally
 SEPARATION_PASSES = 4  # sweeps over all pairs to push apart robots still overlapping after a contact
 SPAWN_TRIES_PER_RING = 2000
-SPAWN_RING_GROWTH_CM = 20.0
+SPAWN_RING_GROWTH_CM = 20.0  # the cluster's ring (or the spread's square) widens by this after as many tries
+CELL_SLACK = 1.001  # grid cells a little wider than the distance that matters: rounding never hides a neighbour
 
 
 def wrap_pi(angle_rad: float) -> float:
@@ -52,13 +60,45 @@ def wrap_pi(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
+class _Cells:
+    """A uniform grid of square cells a little wider than ``reach_cm``: every point within ``reach_cm`` of a
+    point lies in its cell or one of the eight around it."""
+
+    __slots__ = ("_cell_cm", "_members")
+
+    def __init__(self, reach_cm: float) -> None:
+        self._cell_cm = reach_cm * CELL_SLACK
+        self._members: dict[tuple[int, int], list[int]] = {}
+
+    def cell(self, x: float, y: float) -> tuple[int, int]:
+        return math.floor(x / self._cell_cm), math.floor(y / self._cell_cm)
+
+    def add(self, index: int, cell: tuple[int, int]) -> None:
+        self._members.setdefault(cell, []).append(index)
+
+    def remove(self, index: int, cell: tuple[int, int]) -> None:
+        self._members[cell].remove(index)
+
+    def near(self, cell: tuple[int, int]) -> list[int]:
+        """The members of the 3 x 3 cells around ``cell``, in no particular order."""
+        cx, cy = cell
+        members, empty = self._members, ()
+        return [
+            index for x in (cx - 1, cx, cx + 1) for y in (cy - 1, cy, cy + 1) for index in members.get((x, y), empty)
+        ]
+
+
+def spawn(params: WorldParams, count: int, rng: random.Random) -> list[tuple[float, float, float]]:
+    """The start poses of the world's ``start`` layout."""
+    return spawn_spread(params, count, rng) if params.start == "spread" else spawn_cluster(params, count, rng)
+
+
 def spawn_cluster(params: WorldParams, count: int, rng: random.Random) -> list[tuple[float, float, float]]:
     """``count`` non-overlapping poses (x_cm, y_cm, heading_rad) in the ring around the station."""
-    min_gap_cm = 2.0 * params.robot_radius_cm + params.spawn_clearance_cm
     inner_cm, outer_cm = params.spawn_min_cm, params.spawn_max_cm
-    poses: list[tuple[float, float, float]] = []
+    placed = _Placed(params)
     tries = 0
-    while len(poses) < count:
+    while len(placed.poses) < count:
         if tries == SPAWN_TRIES_PER_RING:
             outer_cm += SPAWN_RING_GROWTH_CM
             tries = 0
@@ -66,10 +106,43 @@ def spawn_cluster(params: WorldParams, count: int, rng: random.Random) -> list[t
         # uniform over the ring's area: r = sqrt(U(inner^2, outer^2))
         radius_cm = math.sqrt(rng.uniform(inner_cm * inner_cm, outer_cm * outer_cm))
         angle = rng.uniform(-math.pi, math.pi)
-        x, y = radius_cm * math.cos(angle), radius_cm * math.sin(angle)
-        if all(math.hypot(x - px, y - py) >= min_gap_cm for px, py, _ in poses):
+        placed.offer(radius_cm * math.cos(angle), radius_cm * math.sin(angle), rng)
+    return placed.poses
+
+
+def spawn_spread(params: WorldParams, count: int, rng: random.Random) -> list[tuple[float, float, float]]:
+    """``count`` non-overlapping poses uniformly at random over a square around the station holding
+    ``spread_density_per_m2`` robots a square metre (the square widens if they do not fit), none within
+    spawn_min_cm of the station."""
+    half_cm = 0.5 * math.sqrt(count / params.spread_density_per_m2) * 100.0
+    keep_out2 = params.spawn_min_cm**2
+    placed = _Placed(params)
+    tries = 0
+    while len(placed.poses) < count:
+        if tries == SPAWN_TRIES_PER_RING:
+            half_cm += SPAWN_RING_GROWTH_CM
+            tries = 0
+        tries += 1
+        x, y = rng.uniform(-half_cm, half_cm), rng.uniform(-half_cm, half_cm)
+        if x * x + y * y >= keep_out2:
+            placed.offer(x, y, rng)
+    return placed.poses
+
+
+class _Placed:
+    """The start poses placed so far, and the spacing check of the next one."""
+
+    def __init__(self, params: WorldParams) -> None:
+        self.min_gap_cm = 2.0 * params.robot_radius_cm + params.spawn_clearance_cm
+        self.poses: list[tuple[float, float, float]] = []
+        self._cells = _Cells(self.min_gap_cm)
+
+    def offer(self, x: float, y: float, rng: random.Random) -> None:
+        """Place a robot at (x, y) with a random heading if it keeps its distance from every one placed."""
+        cell, poses, gap = self._cells.cell(x, y), self.poses, self.min_gap_cm
+        if all(math.hypot(x - poses[i][0], y - poses[i][1]) >= gap for i in self._cells.near(cell)):
+            self._cells.add(len(poses), cell)
             poses.append((x, y, rng.uniform(-math.pi, math.pi)))
-    return poses
 
 
 class Physics:
@@ -160,31 +233,52 @@ class Physics:
                     angles[index] = body.angle
 
     def _separate(self) -> None:
-        """Push apart any two robots that still overlap after the corrector (a static one does not move)."""
+        """Push apart any two robots that still overlap after the corrector (a static one does not move).
+
+        Each pass visits the pairs (i, j), i < j, in order, as a scan of all pairs would, but only those in nearby
+        cells of the grid (the others cannot overlap); a push moves both robots, so robot i's candidates are looked
+        up again after one."""
         bodies, moving = self._bodies, self._moving
         positions: list[tuple[float, float]] = [(body.position.x, body.position.y) for body in bodies]
         moved = False
         min_cm = self._min_gap_cm
+        cells = _Cells(min_cm)
+        where = [cells.cell(x, y) for x, y in positions]
+        for index, cell in enumerate(where):
+            cells.add(index, cell)
         for _ in range(SEPARATION_PASSES):
             overlapping = False
             for i in range(len(bodies)):
                 xi, yi = positions[i]
-                for j in range(i + 1, len(bodies)):
-                    xj, yj = positions[j]
-                    dx, dy = xj - xi, yj - yi
-                    dist2 = dx * dx + dy * dy
-                    if dist2 >= min_cm * min_cm or not (moving[i] or moving[j]):
-                        continue
-                    dist = math.sqrt(dist2)
-                    if dist == 0.0:
-                        dx, dy, dist = 1.0, 0.0, 1.0
-                    push = (min_cm - dist) / dist
-                    share_i = 0.0 if not moving[i] else (0.5 if moving[j] else 1.0)
-                    share_j = 0.0 if not moving[j] else 1.0 - share_i
-                    xi, yi = xi - dx * push * share_i, yi - dy * push * share_i
-                    positions[i] = (xi, yi)
-                    positions[j] = (xj + dx * push * share_j, yj + dy * push * share_j)
-                    overlapping = moved = True
+                done = i  # the pairs (i, j <= done) are visited
+                while True:
+                    pushed = False
+                    for j in sorted(j for j in cells.near(where[i]) if j > done):
+                        done = j
+                        xj, yj = positions[j]
+                        dx, dy = xj - xi, yj - yi
+                        dist2 = dx * dx + dy * dy
+                        if dist2 >= min_cm * min_cm or not (moving[i] or moving[j]):
+                            continue
+                        dist = math.sqrt(dist2)
+                        if dist == 0.0:
+                            dx, dy, dist = 1.0, 0.0, 1.0
+                        push = (min_cm - dist) / dist
+                        share_i = 0.0 if not moving[i] else (0.5 if moving[j] else 1.0)
+                        share_j = 0.0 if not moving[j] else 1.0 - share_i
+                        xi, yi = xi - dx * push * share_i, yi - dy * push * share_i
+                        positions[i] = (xi, yi)
+                        positions[j] = (xj + dx * push * share_j, yj + dy * push * share_j)
+                        for k in (i, j):
+                            cell = cells.cell(*positions[k])
+                            if cell != where[k]:
+                                cells.remove(k, where[k])
+                                cells.add(k, cell)
+                                where[k] = cell
+                        overlapping = moved = pushed = True
+                        break  # robot i moved: look up its candidates again
+                    if not pushed:
+                        break
             if not overlapping:
                 break
         if moved:

@@ -13,6 +13,13 @@ of a step costs only the frame objects. Plain ``math``, computed lazily per send
 for ten agents a numpy all-pairs matrix costs about the same (measured: 21 us against 26 us for all 90 ordered
 pairs, about 0.3 us a pair), and the per-sender lists would still have to be built in Python.
 
+Which agents a sender reaches is found by scanning every agent while there are few of them (under
+:data:`GRID_MIN_AGENTS`) and through a uniform grid of square cells ``range_cm`` wide (0.1 % more) otherwise: an
+agent within range lies in the sender's cell or one of its eight neighbours, so a sender costs the robots near
+it, not the whole swarm. Both scans compute range and bearing with the same operations and return the receivers
+in ascending id, so they give the same links, bit for bit (``tests/worldsim/test_radio_grid.py`` checks it on
+random layouts).
+
 Faults act per receiver, in this order, on each frame as it is sent; all are off by default, and all draw from
 the medium's one seeded ``random.Random`` only while switched on (so a run without them consumes the stream
 exactly as a medium that has never heard of them):
@@ -43,7 +50,7 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass
 
 from base.errors import SwarmfwError
@@ -80,16 +87,26 @@ def wrap_pi(angle_rad: float) -> float:
     return (angle_rad + math.pi) % TWO_PI - math.pi
 
 
+GRID_MIN_AGENTS = 40  # from this many live agents on, receivers are found through the grid (faster from ~30)
+GRID_CELL_SLACK = 1.001  # cells a little wider than the range: rounding at a cell's border never hides a receiver
+
+Geometry = tuple[float, float, float, float]  # x_cm, y_cm, cos(heading), sin(heading)
+
+
 class Poses:
     """Every live agent's pose at one step, with what the radio needs precomputed."""
 
-    __slots__ = ("_geometry", "_links")
+    __slots__ = ("_geometry", "_grids", "_links", "_use_grid")
 
-    def __init__(self, poses: Mapping[int, Pose]) -> None:
-        self._geometry: dict[int, tuple[float, float, float, float]] = {
+    def __init__(self, poses: Mapping[int, Pose], *, grid: bool | None = None) -> None:
+        """``grid``: find receivers through the grid (True), by scanning every agent (False), or by the number of
+        agents (None, the default); all three give the same links."""
+        self._geometry: dict[int, Geometry] = {
             agent_id: (x, y, math.cos(h), math.sin(h)) for agent_id, (x, y, h) in sorted(poses.items())
         }
         self._links: dict[tuple[int, float], list[Link]] = {}
+        self._use_grid = len(self._geometry) >= GRID_MIN_AGENTS if grid is None else grid
+        self._grids: dict[float, dict[tuple[int, int], list[tuple[int, Geometry]]]] = {}
 
     def __contains__(self, agent_id: object) -> bool:
         return agent_id in self._geometry
@@ -112,7 +129,7 @@ class Poses:
         range2 = range_cm * range_cm
         links: list[Link] = []
         atan2, sqrt, pi = math.atan2, math.sqrt, math.pi
-        for receiver, (x, y, c, s) in self._geometry.items():
+        for receiver, (x, y, c, s) in self._near(sender, sx, sy, range_cm):
             if receiver == sender:
                 continue
             dx, dy = sx - x, sy - y
@@ -123,8 +140,35 @@ class Poses:
             if bearing >= pi:  # atan2 returns +pi straight behind; the interval is [-pi, pi)
                 bearing -= TWO_PI
             links.append((receiver, sqrt(dist2), bearing))
+        if self._use_grid:
+            links.sort()  # ascending receiver id, as the full scan gives them (ids are unique: floats never compared)
         self._links[key] = links
         return links
+
+    def _near(self, sender: int, sx: float, sy: float, range_cm: float) -> Iterable[tuple[int, Geometry]]:
+        """Every agent that may be within ``range_cm`` of the sender at (sx, sy): all of them, or the 3 x 3 cells
+        of the grid around the sender's."""
+        if not self._use_grid:
+            return self._geometry.items()
+        cell_cm = range_cm * GRID_CELL_SLACK
+        grid = self._grids.get(range_cm)
+        if grid is None:
+            grid = self._grids[range_cm] = {}
+            for agent_id, geometry in self._geometry.items():
+                cell = (math.floor(geometry[0] / cell_cm), math.floor(geometry[1] / cell_cm))
+                members = grid.get(cell)
+                if members is None:
+                    grid[cell] = [(agent_id, geometry)]
+                else:
+                    members.append((agent_id, geometry))
+        cx, cy = math.floor(sx / cell_cm), math.floor(sy / cell_cm)
+        empty: list[tuple[int, Geometry]] = []
+        return [
+            member
+            for column in (cx - 1, cx, cx + 1)
+            for row in (cy - 1, cy, cy + 1)
+            for member in grid.get((column, row), empty)
+        ]
 
 
 @dataclass(slots=True)

@@ -1,7 +1,8 @@
 """One world: robots on a floor around a charging station, their batteries, the charger and the radio medium.
 
 Theory of operation: agent 0 is the charging station, fixed at the origin with heading 0 (its frame is the
-tree's shared reference frame); agents 1..N are robots, starting Free in a seeded cluster around it. The world
+tree's shared reference frame); agents 1..N are robots, starting Free in a seeded cluster around it (or spread
+over an area at a given density: ``start``). The world
 is driven in lock-step by whoever owns the agents (the in-process runner or the Zenoh world process):
 
 1. :meth:`World.sense` -> a :class:`base.hal.TickInputs` for every live agent: the step number, the radio
@@ -34,7 +35,7 @@ from base.errors import SwarmfwError
 from base.hal import IDLE_OUTPUTS, OFF_TELEMETRY, RadioFrame, Telemetry, TickInputs, TickOutputs
 from worldsim.battery import Battery
 from worldsim.params import WorldParams
-from worldsim.physics import Physics, spawn_cluster
+from worldsim.physics import Physics, spawn
 from worldsim.radio import Delivery, Pose, Poses, RadioMedium
 
 STATION_ID = 0
@@ -64,7 +65,7 @@ class World:
         self.ids: tuple[int, ...] = tuple(range(robots + 1))
         self.robot_ids: tuple[int, ...] = self.ids[1:]
         self.step = 0
-        self._physics = Physics(params, spawn_cluster(params, robots, random.Random(f"{seed}/spawn")))
+        self._physics = Physics(params, spawn(params, robots, random.Random(f"{seed}/spawn")))
         jitter_rng = random.Random(f"{seed}/battery")
         jitter = params.current_jitter
         scales = [jitter_rng.uniform(*jitter) if jitter else 1.0 for _ in self.robot_ids]

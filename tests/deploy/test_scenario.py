@@ -19,7 +19,7 @@ from deploy.scenario import (
     firmware_for,
     load_scenario,
 )
-from worldsim.params import DEAD_BODIES, RadioParams, WorldParams
+from worldsim.params import DEAD_BODIES, STARTS, RadioParams, WorldParams
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "deploy" / "scenarios"
 
@@ -56,9 +56,10 @@ def changed(value: Any, hint: Any) -> tuple[Any, str]:
         return ((0.9, 1.1), "[0.9, 1.1]")
     if hint == tuple[tuple[int, ...], ...]:
         return (((1, 2), (3,)), "[[1, 2], [3]]")
-    if hint is str and value in DEAD_BODIES:
-        other = next(choice for choice in DEAD_BODIES if choice != value)
-        return (other, f'"{other}"')
+    for choices in (DEAD_BODIES, STARTS):
+        if hint is str and value in choices:
+            other = next(choice for choice in choices if choice != value)
+            return (other, f'"{other}"')
     raise AssertionError(f"no test value for {hint!r}")
 
 

@@ -16,7 +16,12 @@ Theory of operation: four measurements, printed as they come and written togethe
    ticks (agents' and world's), unless ``--all-levels``. Each level reports the late shares (and the world's first
    late steps), the radio frames the proxy sent per second and the batches they went in, the CPU share of the
    world and of all agents together (2.0 = both cores busy), an agent's CPU per tick (firmware and the rest), and
-   the share of robot pairs within radio range at the start: what limits it.
+   the share of robot pairs within radio range at the start: what limits it. The ramp runs twice: from the start
+   cluster (every robot hears every other) and on the spread layout (``start = "spread"``, robots at 0.25 per
+   square metre, a handful within each one's range);
+5. **scale, in process**: the cost of one robot-step (one robot's firmware tick and its share of the world's step)
+   with 10, 100, 300 and 1,000 robots, from the cluster and on the spread layout, over a few steps each (fewer the
+   larger the swarm: the cluster's cost grows with the square of its size), without trace files.
 
 ``--profile`` adds a second Zenoh lockstep run with the world and agent 1 under cProfile and prints the top
 functions of each (the world's step loop: time spent waiting at the barrier shows as lock ``acquire``; the agent's
@@ -44,7 +49,10 @@ from deploy.scenario import Scenario, apply_overrides, default_scenario
 from worldsim.world import World
 
 REALTIME_LEVELS = (10, 25, 50, 75, 100, 150, 200)
+SPREAD_REALTIME_LEVELS = (50, 100, 150, 200, 250, 300)
 QUICK_LEVELS = (10, 25)
+SCALE_ROBOTS = (10, 100, 300, 1000)
+SCALE_ROBOT_STEPS = {"spread": 30_000, "cluster": 3_000_000}  # per level: robots x steps, or robots^2 x steps
 LATE_LIMIT = 0.01
 MIB = 1024 * 1024
 
@@ -227,15 +235,64 @@ def hearing_fraction(scenario: Scenario) -> float:
     return heard / pairs if pairs else 0.0
 
 
-def bench_realtime_level(out: Path, agents: int, steps: int, flush_ms: float | None = None) -> dict[str, Any]:
+def with_start(scenario: Scenario, start: str) -> Scenario:
+    """The scenario with the world's start layout ``start`` ("cluster" or "spread")."""
+    return dataclasses.replace(scenario, world=dataclasses.replace(scenario.world, start=start))
+
+
+def scale_steps(start: str, robots: int, quick: bool) -> int:
+    """Steps of one scale level: a fixed budget of robot-steps (spread) or robot-pair-steps (cluster)."""
+    work = robots if start == "spread" else robots * robots
+    return min(1000 if quick else 3000, max(3, SCALE_ROBOT_STEPS[start] // (work * (3 if quick else 1))))
+
+
+def bench_scale(quick: bool) -> dict[str, Any]:
+    """In process, pattern c: the wall time of one robot-step at every size, on both start layouts."""
+    levels = []
+    for start in ("spread", "cluster"):
+        for robots in SCALE_ROBOTS:
+            steps = scale_steps(start, robots, quick)
+            scenario = with_start(apply_overrides(default_scenario("c"), robots=robots, steps=steps, seed=1), start)
+            summary: dict[str, Any] = run_inproc(scenario, None, progress=False)
+            wall_s = float(summary["wall_s"])
+            frames = summary["radio"]["delivered"]
+            level: dict[str, Any] = {
+                "start": start,
+                "robots": robots,
+                "steps": steps,
+                "steps_per_s": summary["steps_per_s"],
+                "us_per_robot_step": round(wall_s / (steps * robots) * 1e6, 1),
+                "frames_heard_per_robot_step": round(int(frames) / (steps * robots), 1),
+            }
+            levels.append(level)
+            _say(
+                f"scale, in process, {start:>7}, {robots:>4} robots, {steps:>4} steps: {level['steps_per_s']} steps/s, "
+                f"{level['us_per_robot_step']} us a robot-step ({level['frames_heard_per_robot_step']} frames heard)"
+            )
+    per = {(level["start"], level["robots"]): level["us_per_robot_step"] for level in levels}
+    growth = {
+        start: round(per[(start, SCALE_ROBOTS[-1])] / per[(start, SCALE_ROBOTS[0])], 2)
+        for start in ("spread", "cluster")
+    }
+    _say(
+        f"scale: a robot-step at {SCALE_ROBOTS[-1]} robots costs {growth['spread']} x that at {SCALE_ROBOTS[0]} "
+        f"(spread), {growth['cluster']} x (cluster)"
+    )
+    return {"levels": levels, "cost_growth_largest_over_smallest": growth}
+
+
+def bench_realtime_level(
+    out: Path, agents: int, steps: int, flush_ms: float | None = None, start: str = "cluster"
+) -> dict[str, Any]:
     robots = agents - 1
     scenario = apply_overrides(default_scenario("c"), robots=robots, steps=steps, seed=1, transport="zenoh")
+    scenario = with_start(scenario, start)
     monitor = ProcessMonitor()
     level: dict[str, Any] = {"agents": agents, "steps": steps, "hearing_fraction": round(hearing_fraction(scenario), 3)}
     try:
         summary = run_zenoh(
             scenario,
-            out / f"realtime-{agents}",
+            out / f"realtime-{start}-{agents}",
             progress=False,
             clock="realtime",
             on_start=monitor.watch,
@@ -281,15 +338,21 @@ def bench_realtime_level(out: Path, agents: int, steps: int, flush_ms: float | N
 
 
 def bench_realtime(
-    out: Path, levels: Sequence[int], steps: int, *, flush_ms: float | None = None, all_levels: bool = False
+    out: Path,
+    levels: Sequence[int],
+    steps: int,
+    *,
+    flush_ms: float | None = None,
+    all_levels: bool = False,
+    start: str = "cluster",
 ) -> dict[str, Any]:
     results = []
     limit = 0
     for agents in levels:
-        level = bench_realtime_level(out, agents, steps, flush_ms)
+        level = bench_realtime_level(out, agents, steps, flush_ms, start)
         results.append(level)
         _say(
-            f"real time, {agents:>3} agent processes: {'ok  ' if level['ok'] else 'FAIL'} {level['why']}"
+            f"real time, {start}, {agents:>3} agent processes: {'ok  ' if level['ok'] else 'FAIL'} {level['why']}"
             + (
                 f" (agents late {level['agent_late_fraction']:.2%}, world late {level['world_late_fraction']:.2%}, "
                 f"radio rx {level['radio_rx_per_s']}/s in {level['radio_rx_batches_per_s']} batches/s, "
@@ -308,6 +371,7 @@ def bench_realtime(
         limit = level["agents"]
     failing = next((level for level in results if not level["ok"]), None)
     return {
+        "start": start,
         "levels": results,
         "limit_agents": limit,
         "levels_holding": [level["agents"] for level in results if level["ok"]],
@@ -327,7 +391,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--profile", action="store_true", help="profile the Zenoh lockstep world and agent 1")
     parser.add_argument("--radio-flush-ms", type=float, help="real time: the world's --radio-flush-ms (default 5)")
     parser.add_argument("--all-levels", action="store_true", help="run every real-time level, even after one fails")
-    parser.add_argument("--skip-lockstep", action="store_true", help="only the real-time ramp")
+    parser.add_argument("--skip-lockstep", action="store_true", help="no lockstep runs (c-9 in process, over Zenoh)")
+    parser.add_argument("--skip-realtime", action="store_true", help="no real-time ramps")
+    parser.add_argument("--skip-scale", action="store_true", help="no scale section (in process, 10 to 1000 robots)")
     return parser
 
 
@@ -337,11 +403,12 @@ def main(argv: list[str]) -> int:
     rt_steps: int = args.realtime_steps or (50 if args.quick else 300)
     if args.levels:
         try:
-            levels = tuple(int(part) for part in args.levels.split(","))
+            levels = spread_levels = tuple(int(part) for part in args.levels.split(","))
         except ValueError:
             raise SwarmfwError(f"--levels {args.levels!r}: expected comma-separated integers") from None
     else:
         levels = QUICK_LEVELS if args.quick else REALTIME_LEVELS
+        spread_levels = QUICK_LEVELS if args.quick else SPREAD_REALTIME_LEVELS
     if steps < 1 or rt_steps < 1 or any(n < 2 for n in levels):
         raise SwarmfwError("--steps and --realtime-steps must be positive, --levels at least 2 agents each")
     if args.radio_flush_ms is not None and not 0.0 <= args.radio_flush_ms <= 1000.0:
@@ -350,6 +417,7 @@ def main(argv: list[str]) -> int:
     out.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("RERUN_ANALYTICS", "0")
     started = time.monotonic()
+    _say(f"machine: {os.cpu_count()} cores, Python {sys.version.split()[0]}, load average {os.getloadavg()[0]:.2f}")
     result: dict[str, Any] = {
         "machine": {
             "cpus": os.cpu_count(),
@@ -361,15 +429,28 @@ def main(argv: list[str]) -> int:
     if not args.skip_lockstep:
         result["lockstep"] = bench_lockstep(out, steps, args.profile)
         result["memory"] = result["lockstep"].pop("memory")
-    result["realtime"] = bench_realtime(out, levels, rt_steps, flush_ms=args.radio_flush_ms, all_levels=args.all_levels)
+    if not args.skip_realtime:
+        for key, start, ramp in (("realtime", "cluster", levels), ("realtime_spread", "spread", spread_levels)):
+            result[key] = bench_realtime(
+                out, ramp, rt_steps, flush_ms=args.radio_flush_ms, all_levels=args.all_levels, start=start
+            )
+    if not args.skip_scale:
+        result["scale"] = bench_scale(args.quick)
     result["bench_wall_s"] = round(time.monotonic() - started, 1)
     result["machine"]["load_average_at_end"] = list(os.getloadavg())
     path = out / "bench.json"
     path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    realtime = result["realtime"]
-    _say(
-        f"real-time capacity: {realtime['limit_agents']} agent processes at 10 Hz with < 1 % late ticks"
-        + (f" (at {realtime['first_failing_level']}: {realtime['limited_by']})" if realtime["limited_by"] else "")
-    )
+    for key in ("realtime", "realtime_spread"):
+        if key in result:
+            realtime = result[key]
+            _say(
+                f"real-time capacity ({realtime['start']} start): {realtime['limit_agents']} agent processes at 10 Hz "
+                "with < 1 % late ticks"
+                + (
+                    f" (at {realtime['first_failing_level']}: {realtime['limited_by']})"
+                    if realtime["limited_by"]
+                    else ""
+                )
+            )
     _say(f"written {path}")
     return 0

@@ -8,17 +8,18 @@ are refused and counted. Dead robots are simply absent from the :class:`Poses` o
 nor receive.
 
 :class:`Poses` is built once per step from every live agent's pose; it computes the cos/sin of each heading once
-and caches, per sender, the list of receivers in range with their range and bearing, so a sender's second frame
-of a step costs only the frame objects. Plain ``math``, computed lazily per sender, is used rather than numpy:
-for ten agents a numpy all-pairs matrix costs about the same (measured: 21 us against 26 us for all 90 ordered
-pairs, about 0.3 us a pair), and the per-sender lists would still have to be built in Python.
+and, at the first broadcast of the step, the list of receivers in range of every sender with their range and
+bearing, each pair of agents once for both directions (the distance is the same both ways); later frames of the
+step cost only the frame objects. Plain ``math`` is used rather than numpy: for ten agents a numpy all-pairs
+matrix costs about the same (measured: 21 us against 26 us for all 90 ordered pairs, about 0.3 us a pair), and
+the per-sender lists would still have to be built in Python.
 
-Which agents a sender reaches is found by scanning every agent while there are few of them (under
-:data:`GRID_MIN_AGENTS`) and through a uniform grid of square cells ``range_cm`` wide (0.1 % more) otherwise: an
-agent within range lies in the sender's cell or one of its eight neighbours, so a sender costs the robots near
-it, not the whole swarm. Both scans compute range and bearing with the same operations and return the receivers
-in ascending id, so they give the same links, bit for bit (``tests/worldsim/test_radio_grid.py`` checks it on
-random layouts).
+The pairs in range are found by scanning every pair while there are few agents (under :data:`GRID_MIN_AGENTS`)
+and through a uniform grid of square cells ``range_cm`` wide (0.1 % more) otherwise: an agent within range of
+another lies in the same cell or one of the eight around it, so a swarm costs the pairs of nearby robots, not all
+pairs. Both compute range and bearing with the same operations as a sender-by-sender scan and list the receivers
+in ascending id, so they give the same links, bit for bit (``tests/worldsim/test_radio_grid.py`` checks both
+against that scan on random layouts).
 
 Faults act per receiver, in this order, on each frame as it is sent; all are off by default, and all draw from
 the medium's one seeded ``random.Random`` only while switched on (so a run without them consumes the stream
@@ -50,7 +51,7 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 
 from base.errors import SwarmfwError
@@ -96,17 +97,16 @@ Geometry = tuple[float, float, float, float]  # x_cm, y_cm, cos(heading), sin(he
 class Poses:
     """Every live agent's pose at one step, with what the radio needs precomputed."""
 
-    __slots__ = ("_geometry", "_grids", "_links", "_use_grid")
+    __slots__ = ("_geometry", "_links", "_use_grid")
 
     def __init__(self, poses: Mapping[int, Pose], *, grid: bool | None = None) -> None:
-        """``grid``: find receivers through the grid (True), by scanning every agent (False), or by the number of
+        """``grid``: find receivers through the grid (True), by scanning every pair (False), or by the number of
         agents (None, the default); all three give the same links."""
         self._geometry: dict[int, Geometry] = {
             agent_id: (x, y, math.cos(h), math.sin(h)) for agent_id, (x, y, h) in sorted(poses.items())
         }
-        self._links: dict[tuple[int, float], list[Link]] = {}
+        self._links: dict[float, dict[int, list[Link]]] = {}  # range_cm -> sender -> its links
         self._use_grid = len(self._geometry) >= GRID_MIN_AGENTS if grid is None else grid
-        self._grids: dict[float, dict[tuple[int, int], list[tuple[int, Geometry]]]] = {}
 
     def __contains__(self, agent_id: object) -> bool:
         return agent_id in self._geometry
@@ -120,55 +120,66 @@ class Poses:
         return tuple(self._geometry)
 
     def links(self, sender: int, range_cm: float) -> list[Link]:
-        """The receivers within ``range_cm`` of ``sender`` (ascending id) with range and bearing. Cached."""
-        key = (sender, range_cm)
-        cached = self._links.get(key)
-        if cached is not None:
-            return cached
-        sx, sy, _, _ = self._geometry[sender]
+        """The receivers within ``range_cm`` of ``sender`` (ascending id) with range and bearing. The first call
+        for a range finds the links of every sender at once (each pair of agents once), later ones look them up."""
+        every = self._links.get(range_cm)
+        if every is None:
+            every = self._links[range_cm] = self._link_all(range_cm)
+        return every[sender]
+
+    def _link_all(self, range_cm: float) -> dict[int, list[Link]]:
+        links: dict[int, list[Link]] = {agent_id: [] for agent_id in self._geometry}
         range2 = range_cm * range_cm
-        links: list[Link] = []
-        atan2, sqrt, pi = math.atan2, math.sqrt, math.pi
-        for receiver, (x, y, c, s) in self._near(sender, sx, sy, range_cm):
-            if receiver == sender:
-                continue
-            dx, dy = sx - x, sy - y
+        members = list(self._geometry.items())
+        if not self._use_grid:  # pairs (i, j > i) in id order: every sender's receivers come out ascending
+            for index, agent in enumerate(members):
+                _link_pairs((agent,), members[index + 1 :], range2, links)
+            return links
+        cell_cm = range_cm * GRID_CELL_SLACK
+        grid: dict[tuple[int, int], list[tuple[int, Geometry]]] = {}
+        for member in members:
+            grid.setdefault((math.floor(member[1][0] / cell_cm), math.floor(member[1][1] / cell_cm)), []).append(member)
+        for (cx, cy), cell in grid.items():  # each pair of agents in one cell, or in two neighbouring cells, once
+            for index, agent in enumerate(cell):
+                _link_pairs((agent,), cell[index + 1 :], range2, links)
+            for neighbour in ((cx + 1, cy - 1), (cx + 1, cy), (cx + 1, cy + 1), (cx, cy + 1)):
+                other = grid.get(neighbour)
+                if other is not None:
+                    _link_pairs(cell, other, range2, links)
+        for sender_links in links.values():
+            sender_links.sort()  # ascending receiver id (ids are unique: the floats are never compared)
+        return links
+
+
+def _link_pairs(
+    first: Sequence[tuple[int, Geometry]],
+    second: Sequence[tuple[int, Geometry]],
+    range2: float,
+    links: dict[int, list[Link]],
+) -> None:
+    """Append to ``links`` both directions of every pair (one agent of ``first``, one of ``second``) in range.
+
+    Range and bearing are those a sender-by-sender scan computes: the sender's position minus the receiver's,
+    turned into the receiver's frame; the distance is computed once, as the square of a difference does not
+    depend on its sign (IEEE subtraction is antisymmetric, but for the sign of a zero)."""
+    atan2, sqrt, pi = math.atan2, math.sqrt, math.pi
+    for i, (xi, yi, ci, si) in first:
+        links_i = links[i]
+        for j, (xj, yj, cj, sj) in second:
+            dx, dy = xi - xj, yi - yj  # i sends, j receives
             dist2 = dx * dx + dy * dy
             if dist2 > range2:
                 continue
-            bearing = atan2(c * dy - s * dx, c * dx + s * dy)
+            dist = sqrt(dist2)
+            bearing = atan2(cj * dy - sj * dx, cj * dx + sj * dy)
             if bearing >= pi:  # atan2 returns +pi straight behind; the interval is [-pi, pi)
                 bearing -= TWO_PI
-            links.append((receiver, sqrt(dist2), bearing))
-        if self._use_grid:
-            links.sort()  # ascending receiver id, as the full scan gives them (ids are unique: floats never compared)
-        self._links[key] = links
-        return links
-
-    def _near(self, sender: int, sx: float, sy: float, range_cm: float) -> Iterable[tuple[int, Geometry]]:
-        """Every agent that may be within ``range_cm`` of the sender at (sx, sy): all of them, or the 3 x 3 cells
-        of the grid around the sender's."""
-        if not self._use_grid:
-            return self._geometry.items()
-        cell_cm = range_cm * GRID_CELL_SLACK
-        grid = self._grids.get(range_cm)
-        if grid is None:
-            grid = self._grids[range_cm] = {}
-            for agent_id, geometry in self._geometry.items():
-                cell = (math.floor(geometry[0] / cell_cm), math.floor(geometry[1] / cell_cm))
-                members = grid.get(cell)
-                if members is None:
-                    grid[cell] = [(agent_id, geometry)]
-                else:
-                    members.append((agent_id, geometry))
-        cx, cy = math.floor(sx / cell_cm), math.floor(sy / cell_cm)
-        empty: list[tuple[int, Geometry]] = []
-        return [
-            member
-            for column in (cx - 1, cx, cx + 1)
-            for row in (cy - 1, cy, cy + 1)
-            for member in grid.get((column, row), empty)
-        ]
+            links_i.append((j, dist, bearing))
+            dx, dy = xj - xi, yj - yi  # j sends, i receives (not -dx: a zero difference must stay +0.0)
+            bearing = atan2(ci * dy - si * dx, ci * dx + si * dy)
+            if bearing >= pi:
+                bearing -= TWO_PI
+            links[j].append((i, dist, bearing))
 
 
 @dataclass(slots=True)

@@ -1,5 +1,6 @@
-"""The radio's grid index against the full scan: on random layouts both give the same deliveries, in the same order,
-bit for bit (range and bearing compared as floats, not approximately)."""
+"""The radio's links, through the grid and over all pairs, against a plain sender-by-sender scan: on random layouts
+all three give the same deliveries in the same order, bit for bit (range and bearing compared as floats, not
+approximately)."""
 
 from __future__ import annotations
 
@@ -19,8 +20,11 @@ layouts = st.dictionaries(
 )
 
 
-def deliveries(poses: dict[int, Pose], grid: bool, range_cm: float) -> list[tuple[int, int, float, float, bytes]]:
-    """Every agent broadcasts once, in id order: (sender, receiver, range, bearing, payload) of every frame."""
+Frame = tuple[int, int, float, float, bytes]  # sender, receiver, range, bearing, payload
+
+
+def deliveries(poses: dict[int, Pose], grid: bool, range_cm: float) -> list[Frame]:
+    """Every agent broadcasts once, in id order: every frame delivered."""
     medium = RadioMedium(RadioParams(range_cm=range_cm), random.Random(1))
     indexed = Poses(poses, grid=grid)
     return [
@@ -30,10 +34,31 @@ def deliveries(poses: dict[int, Pose], grid: bool, range_cm: float) -> list[tupl
     ]
 
 
+def scanned(poses: dict[int, Pose], range_cm: float) -> list[Frame]:
+    """The reference: for each sender, every other agent in id order, range and bearing computed from scratch."""
+    frames = []
+    for sender in sorted(poses):
+        sx, sy, _ = poses[sender]
+        for receiver in sorted(poses):
+            x, y, heading = poses[receiver]
+            dx, dy = sx - x, sy - y
+            dist2 = dx * dx + dy * dy
+            if receiver == sender or dist2 > range_cm * range_cm:
+                continue
+            c, s = math.cos(heading), math.sin(heading)
+            bearing = math.atan2(c * dy - s * dx, c * dx + s * dy)
+            if bearing >= math.pi:
+                bearing -= 2.0 * math.pi
+            frames.append((sender, receiver, math.sqrt(dist2), bearing, bytes([sender % 256])))
+    return frames
+
+
 @settings(max_examples=150, deadline=None)
 @given(layouts, st.sampled_from([300.0, 120.0, 37.5, 1.0]))
-def test_the_grid_delivers_what_the_full_scan_delivers(poses: dict[int, Pose], range_cm: float) -> None:
-    assert deliveries(poses, True, range_cm) == deliveries(poses, False, range_cm)
+def test_grid_and_all_pairs_deliver_what_a_plain_scan_delivers(poses: dict[int, Pose], range_cm: float) -> None:
+    expected = scanned(poses, range_cm)
+    assert deliveries(poses, True, range_cm) == expected
+    assert deliveries(poses, False, range_cm) == expected
 
 
 @settings(max_examples=60, deadline=None)
@@ -46,7 +71,7 @@ def test_neighbours_on_cell_borders_are_found(seed: int, cells: int) -> None:
     for agent_id in range(12):
         x, y = rng.randint(-cells, cells) * range_cm, rng.randint(-cells, cells) * range_cm
         poses[agent_id] = (x + rng.choice((0.0, 1e-9, -1e-9)), y, rng.uniform(-math.pi, math.pi))
-    assert deliveries(poses, True, range_cm) == deliveries(poses, False, range_cm)
+    assert deliveries(poses, True, range_cm) == deliveries(poses, False, range_cm) == scanned(poses, range_cm)
 
 
 def test_large_swarms_use_the_grid_and_small_ones_the_scan() -> None:

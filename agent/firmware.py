@@ -39,7 +39,7 @@ from agent.estimate import target_shared, updated_error_angle
 from agent.fsm import State, step
 from agent.healing import progress
 from agent.params import FirmwareParams
-from agent.sense import FrameDecoder, quantised_soc, sense
+from agent.sense import DecodeMemo, FrameDecoder, quantised_soc, sense
 from agent.state import FirmwareState, Setup, free_robot_state, station_state
 from agent.tree import Tree
 from base.hal import Telemetry, TickInputs, TickOutputs
@@ -61,11 +61,13 @@ class Firmware:
         station: bool = False,
         *,
         start: FirmwareState | None = None,
+        decode_memo: DecodeMemo | None = None,
     ) -> None:
-        """``start``: the state value to start from (default: a Free robot, or the station)."""
+        """``start``: the state value to start from (default: a Free robot, or the station). ``decode_memo``: the
+        memo of decoded payloads, when firmwares of one process share one (default: a memo of its own)."""
         self.setup = Setup(robot_id, tree, params)
         self.station = station
-        self._decoder = FrameDecoder(params.decode_cache_size)
+        self._decoder = FrameDecoder(decode_memo or DecodeMemo(params.decode_cache_size))
         self._transitions = 0
         self._tick: Callable[[TickInputs], TickOutputs]
         if station:  # the one place the station differs from a robot
@@ -145,5 +147,7 @@ class Firmware:
         return target_shared(self.setup.tree, self.setup.params, self._state, t)
 
 
-def make_firmware(robot_id: int, tree: Tree, params: FirmwareParams, station: bool = False) -> Firmware:
-    return Firmware(robot_id, tree, params, station)
+def make_firmware(
+    robot_id: int, tree: Tree, params: FirmwareParams, station: bool = False, decode_memo: DecodeMemo | None = None
+) -> Firmware:
+    return Firmware(robot_id, tree, params, station, decode_memo=decode_memo)

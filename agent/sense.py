@@ -7,8 +7,10 @@ record: applications and exchange requests for our successor labels, replies to 
 and the latest guidance for our label from our predecessor. It updates the neighbour table the state holds and
 nothing else; what the guidance means for the estimate is :mod:`agent.estimate`'s business.
 
-:class:`FrameDecoder` is the shell's memo of recent payloads and its count of bad frames (in all and by reason); it
-is not robot state.
+:class:`FrameDecoder` is the shell's decoder: a :class:`DecodeMemo` of recent payloads and its count of bad frames (in
+all and by reason); it is not robot state. Decoding is a pure function of the bytes, so the firmwares of one
+process may share one memo (in process every robot in earshot hears the same beacon, and one of them decodes it);
+each firmware counts its own bad frames.
 
 Imports the state value, the FSM's names and ``protocol.radio``; never the later phases (estimate, decide, entry,
 act) nor the firmware shell. Standard library only.
@@ -39,21 +41,30 @@ class Heard:
 Decode = Callable[[bytes], radio.Message | None]
 
 
+class DecodeMemo:
+    """Payloads decoded lately and their messages (good frames only); forgets them all once ``size`` are held."""
+
+    __slots__ = ("messages", "size")
+
+    def __init__(self, size: int) -> None:
+        self.messages: dict[bytes, radio.Message] = {}
+        self.size = size
+
+
 class FrameDecoder:
     """Decode frames, remembering recent payloads: beacons and guidance repeat byte for byte while robots hold
     still, so most frames are decoded once. A bad frame is counted, in all and by the codec's reason
     (``RemoteProtocolError.reason``: empty, unknown_type, bad_length, bad_crc, out_of_range), and dropped."""
 
-    __slots__ = ("_cache", "_cache_size", "bad_frames", "rejected")
+    __slots__ = ("_memo", "bad_frames", "rejected")
 
-    def __init__(self, cache_size: int) -> None:
-        self._cache: dict[bytes, radio.Message] = {}
-        self._cache_size = cache_size
+    def __init__(self, memo: DecodeMemo) -> None:
+        self._memo = memo
         self.bad_frames = 0
         self.rejected: dict[str, int] = {}  # reason -> frames
 
     def decode(self, payload: bytes) -> radio.Message | None:
-        cache = self._cache
+        cache = self._memo.messages
         msg = cache.get(payload)
         if msg is None:
             try:
@@ -62,7 +73,7 @@ class FrameDecoder:
                 self.bad_frames += 1
                 self.rejected[err.reason] = self.rejected.get(err.reason, 0) + 1
                 return None
-            if len(cache) >= self._cache_size:
+            if len(cache) >= self._memo.size:
                 cache.clear()
             cache[payload] = msg
         return msg

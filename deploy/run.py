@@ -42,8 +42,8 @@ from deploy.scenario import (
     apply_overrides,
     default_scenario,
     fault_plan,
-    firmware_for,
     load_scenario,
+    swarm_firmware,
 )
 from deploy.stepper import ControllerFactory, InProcessAgents, StepDriver
 from deploy.viz import SPEC_HELP, Viz, VizSpec, parse_spec
@@ -99,7 +99,7 @@ class InProcessRun:
     ) -> None:
         self.scenario = scenario
         self.exp = Experiment(scenario, out_dir, viz)
-        build = controllers or (lambda robot_id, station: firmware_for(scenario, robot_id, station=station))
+        build = controllers or swarm_firmware(scenario)
         self.agents = InProcessAgents({agent_id: build(agent_id, agent_id == 0) for agent_id in self.exp.world.ids})
         self.injector = FaultInjector(fault_plan(scenario), self.exp, InProcessControl(self.agents, build))
         pacer = Pacer(scenario.world.step_s) if scenario.clock == "realtime" else None

@@ -27,7 +27,7 @@ import math
 import os
 import tomllib
 import types
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Union, get_args, get_origin, get_type_hints
@@ -125,6 +125,21 @@ def firmware_for(scenario: Scenario, robot_id: int, station: bool = False) -> Co
     from agent.firmware import make_firmware
 
     return make_firmware(robot_id, scenario_tree(scenario), scenario.firmware, station=station)
+
+
+def swarm_firmware(scenario: Scenario) -> Callable[[int, bool], Controller]:
+    """``build(robot_id, station)``: the firmware of any agent of one process (in process: every agent, restarted
+    ones too), built as :func:`firmware_for` builds it, but sharing the tree and one memo of decoded payloads."""
+    from agent.firmware import make_firmware
+    from agent.sense import DecodeMemo
+
+    tree, params = scenario_tree(scenario), scenario.firmware
+    memo = DecodeMemo(params.decode_cache_size * (scenario.robots + 1))
+
+    def build(robot_id: int, station: bool) -> Controller:
+        return make_firmware(robot_id, tree, params, station=station, decode_memo=memo)
+
+    return build
 
 
 def default_scenario(pattern: str = DEFAULT_PATTERN) -> Scenario:

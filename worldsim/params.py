@@ -59,6 +59,9 @@ class RadioParams:
     robots 1-3 off from the station and the other robots). Burst loss is a Gilbert-Elliott chain per directed
     link: ``burst_probability`` is the long-run share of the link's frames lost in bursts, ``burst_length`` the
     mean number of frames a burst lasts (so the share can be at most L / (L + 1)).
+
+    ``channel_capacity`` (off by default) models a shared channel: a receiver hears at most that many frames in
+    one step, and the rest collide (see :meth:`worldsim.radio.RadioMedium.limit`).
     """
 
     range_cm: float = 300.0  # foot-bot range-and-bearing default
@@ -74,9 +77,12 @@ class RadioParams:
     burst_probability: float = 0.0  # per link: the stationary share of frames lost in bursts
     burst_length: float = 10.0  # per link: the mean burst, in frames (>= 1)
     partitions: tuple[tuple[int, ...], ...] = ()
+    channel_capacity: int = 0  # frames one receiver hears in one step at most, the rest collide (0: no limit)
 
     def __post_init__(self) -> None:
         _check_positive(self, ("range_cm",))
+        if not (isinstance(self.channel_capacity, int) and self.channel_capacity >= 0):
+            raise _fail("RadioParams", "channel_capacity", self.channel_capacity, "an integer >= 0 (0: no limit)")
         _check_non_negative(self, ("range_noise_cm", "bearing_noise_rad"))
         RadioParams.check_faults(self)
         if self.mtu_bytes < 1:

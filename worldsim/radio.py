@@ -37,6 +37,12 @@ exactly as a medium that has never heard of them):
    :meth:`RadioMedium.release` (jitter can reorder frames; 0 steps late is on time). The deterministic form
    "every frame T..T+J steps late" is ``delay_probability = 1``.
 
+Channel capacity (``channel_capacity``, off by default): a receiver hears at most that many frames in one step,
+the rest collide and are counted (``collided``). In a world step (:meth:`RadioMedium.limit`, once every broadcast
+of the step is in) the frames it hears are drawn at random from all it was offered, with the medium's seeded rng
+and in the order they came; through :meth:`RadioMedium.deliver` (a real-time proxy, frame by frame) the first
+ones of the step are heard. Without it the medium draws nothing for it.
+
 The noise and the whole-run faults come from :class:`worldsim.params.RadioParams`; the faults (all but the
 noise) can be switched between steps with :meth:`RadioMedium.set_faults` and a :class:`RadioFaults`, which draws
 nothing: frames already delayed stay due, and switching burst loss off heals every faded link.
@@ -196,6 +202,7 @@ class RadioStats:
     corrupted: int = 0  # per receiver: a byte flipped
     duplicated: int = 0  # per receiver: extra copies handed over
     delayed: int = 0  # per receiver: frames held back
+    collided: int = 0  # per receiver: frames not heard, more than channel_capacity were offered that step
     max_frame_bytes: int = 0  # the longest payload offered (oversize ones included)
 
     def as_dict(self) -> dict[str, int]:
@@ -276,6 +283,7 @@ class RadioMedium:
         self._pending: dict[int, list[Delivery]] = {}
         self._releases = 0
         self._faded: set[tuple[int, int]] = set()  # the directed links (sender, receiver) in a burst
+        self._heard: dict[int, int] = {}  # deliver(): frames each receiver heard this step (channel capacity)
         self.set_faults(RadioFaults.of(params))
 
     @property
@@ -303,9 +311,40 @@ class RadioMedium:
         if not links:
             return []
         if self._faulty:
-            return self._deliver_faulty(sender, payload, links)
-        self.stats.delivered += len(links)
-        return [(receiver, make_frame(sender, range_cm, bearing, payload)) for receiver, range_cm, bearing in links]
+            out = self._deliver_faulty(sender, payload, links)
+        else:
+            self.stats.delivered += len(links)
+            out = [(receiver, make_frame(sender, range_cm, bearing, payload)) for receiver, range_cm, bearing in links]
+        return self._first_heard(out) if self.params.channel_capacity else out
+
+    def _first_heard(self, deliveries: list[Delivery]) -> list[Delivery]:
+        """Channel capacity, frame by frame: a receiver whose channel is full this step does not hear the frame."""
+        capacity, heard, out = self.params.channel_capacity, self._heard, []
+        for delivery in deliveries:
+            count = heard.get(delivery[0], 0)
+            if count < capacity:
+                heard[delivery[0]] = count + 1
+                out.append(delivery)
+        collided = len(deliveries) - len(out)
+        self.stats.collided += collided
+        self.stats.delivered -= collided
+        return out
+
+    def limit(self, inboxes: Mapping[int, list[RadioFrame]]) -> None:
+        """Channel capacity, once a step's frames are all in: a receiver offered more than ``channel_capacity``
+        hears that many, drawn at random (receivers in ascending id; kept in the order they came); the rest collide.
+        """
+        capacity, stats, rng = self.params.channel_capacity, self.stats, self._rng
+        if not capacity:
+            return
+        for receiver in sorted(inboxes):
+            frames = inboxes[receiver]
+            extra = len(frames) - capacity
+            if extra > 0:
+                kept = sorted(rng.sample(range(len(frames)), capacity))
+                frames[:] = [frames[index] for index in kept]
+                stats.collided += extra
+                stats.delivered -= extra
 
     def deliver_into(self, sender: int, payload: bytes, poses: Poses, inboxes: Mapping[int, list[RadioFrame]]) -> None:
         """:meth:`deliver`, appending each frame to its receiver's list (every live agent needs one)."""
@@ -400,6 +439,7 @@ class RadioMedium:
     def release(self, poses: Poses) -> list[Delivery]:
         """Once per step, before the step's broadcasts: the delayed frames now due, to receivers still alive."""
         self._releases += 1
+        self._heard.clear()
         due = self._pending.pop(self._releases, None)
         if not due:
             return []

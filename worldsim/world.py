@@ -12,7 +12,8 @@ is driven in lock-step by whoever owns the agents (the in-process runner or the 
    and applied, physics steps, every robot's battery draws its Table III current and the charger pushes its
    current into the one robot nearest to the station within ``charger_radius_cm``; a robot whose battery is
    empty dies (it stops where it is, as an obstacle, and no longer senses, sends or receives); every broadcast
-   goes through the radio medium, at the poses after the step, into the receivers' inboxes; ``step`` advances.
+   goes through the radio medium, at the poses after the step, into the receivers' inboxes (at most
+   ``channel_capacity`` frames each, when that is set); ``step`` advances.
 
 What a run achieved (metrics, events, the summary) is measured outside, by the experiment layer in ``deploy``,
 from :meth:`World.columns`; the world knows bodies, batteries and frames, never the firmware's states or the
@@ -263,4 +264,5 @@ class World:
             if out is not None:
                 for payload in out.broadcasts:
                     deliver_into(sender, payload, poses, inbox)
+        medium.limit(inbox)
         return inbox

@@ -57,6 +57,7 @@ def stream_digest(radio: RadioMedium, each_step: Callable[[RadioMedium, int], No
                     digest.update(repr((step, receiver, frame)).encode())
     stats = radio.stats.as_dict()
     assert stats.pop("burst_lost") == 0
+    assert stats.pop("collided") == 0  # counters added after the golden digests, off in these runs
     digest.update(repr(sorted(stats.items())).encode())
     return digest.hexdigest()
 

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import json
 import os
-import secrets
 import stat
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -112,6 +111,8 @@ def create_credentials(run: str, robot_ids: Iterable[int], run_dir: Path) -> Run
     users = [WORLD_USER, MONITOR_USER, RELAY_USER, *(robot_user(rid) for rid in ids)]
     directory = Path(run_dir) / AUTH_DIR
     _fresh_directory(directory)
+    import secrets  # here, not at the top: it loads OpenSSL (about 4 MiB), which an agent reading its file never needs
+
     logins = [Credentials(run, user, secrets.token_urlsafe(PASSWORD_BYTES)) for user in users]
     dictionary = directory / DICTIONARY_FILE
     _write_secret(dictionary, "".join(f"{login.user}:{login.password}\n" for login in logins))

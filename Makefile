@@ -9,13 +9,21 @@ export RERUN_ANALYTICS := 0
 
 .PHONY: install run test test-fast lint typecheck pytest bench clean
 
-install: $(STAMP)
+NATIVE := build/native/manifest.json
+FIRMWARE_SOURCES := $(wildcard agent/*.py base/*.py protocol/*.py)
+
+install: $(STAMP) $(NATIVE)
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
+
+# the firmware compiled with mypyc (agent/native.py runs it only while it matches these sources); when the build
+# fails the firmware runs pure Python, so install goes on
+$(NATIVE): $(STAMP) $(FIRMWARE_SOURCES)
+	-$(BIN)/python -m deploy.build_native
 
 run: install
 	$(BIN)/swarmfw run --scenario deploy/scenarios/c9.toml --transport zenoh --out $(OUT)
@@ -40,4 +48,4 @@ bench: install
 	$(BIN)/swarmfw bench --out out/bench
 
 clean:
-	rm -rf out .mypy_cache .ruff_cache .pytest_cache .hypothesis
+	rm -rf out build .mypy_cache .ruff_cache .pytest_cache .hypothesis

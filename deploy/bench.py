@@ -42,6 +42,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from agent.native import running_compiled
 from base.errors import SwarmfwError
 from deploy.launcher import run_zenoh
 from deploy.run import run_inproc
@@ -417,8 +418,13 @@ def main(argv: list[str]) -> int:
     out.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("RERUN_ANALYTICS", "0")
     started = time.monotonic()
-    _say(f"machine: {os.cpu_count()} cores, Python {sys.version.split()[0]}, load average {os.getloadavg()[0]:.2f}")
+    firmware = "compiled (mypyc)" if running_compiled() else "pure Python"
+    _say(
+        f"machine: {os.cpu_count()} cores, Python {sys.version.split()[0]}, load average {os.getloadavg()[0]:.2f}; "
+        f"firmware {firmware}"
+    )
     result: dict[str, Any] = {
+        "firmware": firmware,
         "machine": {
             "cpus": os.cpu_count(),
             "python": sys.version.split()[0],

@@ -32,8 +32,9 @@ import signal
 import sys
 import traceback
 from collections.abc import Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, replace
-from multiprocessing.pool import AsyncResult
 from multiprocessing.sharedctypes import Synchronized
 from pathlib import Path
 from typing import Any, NoReturn
@@ -157,7 +158,7 @@ def finished(run: Run) -> bool:
 
 @dataclass(frozen=True, slots=True)
 class _Job:
-    """What a worker needs of one run (picklable)."""
+    """What a worker needs of one run."""
 
     scenario: Scenario
     run_dir: Path
@@ -165,31 +166,51 @@ class _Job:
 
 
 def execute(todo: Sequence[Run], jobs: int, progress: bool, full_outputs: bool) -> list[tuple[Run, str]]:
-    """Run ``todo`` on ``jobs`` worker processes; the runs that failed, with a one-line reason."""
+    """Run ``todo`` on ``jobs`` worker processes; the runs that failed, with a one-line reason.
+
+    The workers are forked after the jobs are set in :data:`_jobs`, so a worker finds its job by index and
+    nothing of a scenario is pickled (the compiled firmware's frozen parameter classes cannot be). A worker
+    that dies (a crash in native code, the OOM killer) breaks the pool: the runs it left undone are reported
+    as failed, never waited for.
+    """
+    global _jobs
     if not todo:
         return []
     context = multiprocessing.get_context("fork")  # a worker starts at once, with everything already imported
     counter = context.Value("q", 0)
     bar = Progress(sum(run.scenario.steps for run in todo), sys.stderr, enabled=progress)
     failed: list[tuple[Run, str]] = []
+    _jobs = tuple(_Job(run.scenario, run.run_dir, full_outputs) for run in todo)
     try:
-        with context.Pool(min(jobs, len(todo)), initializer=_start_worker, initargs=(counter,)) as pool:
-            pending: list[tuple[Run, AsyncResult[str | None]]] = [
-                (run, pool.apply_async(_run_one, (_Job(run.scenario, run.run_dir, full_outputs),))) for run in todo
-            ]
-            while pending:
-                pending[0][1].wait(0.1)
-                waiting = []
-                for run, result in pending:
-                    if not result.ready():
-                        waiting.append((run, result))
-                    elif (message := result.get()) is not None:
-                        failed.append((run, message))
-                pending = waiting
-                bar.update(int(counter.value))
+        with ProcessPoolExecutor(
+            min(jobs, len(todo)), mp_context=context, initializer=_start_worker, initargs=(counter,)
+        ) as pool:
+            pending = {pool.submit(_run_one, index): run for index, run in enumerate(todo)}
+            try:
+                while pending:
+                    done, _ = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        run = pending.pop(future)
+                        try:
+                            message = future.result()
+                        except BrokenProcessPool:
+                            message = "a worker process died (killed, or a crash in native code); it did not finish"
+                        if message is not None:
+                            failed.append((run, message))
+                    bar.update(int(counter.value))
+            except BaseException:  # Ctrl-C: the workers ignore it; stop them now, their unfinished runs lose nothing
+                for worker in multiprocessing.active_children():
+                    worker.terminate()
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
     finally:
+        _jobs = ()
         bar.close()
     return failed
+
+
+_jobs: tuple[_Job, ...] = ()
+"""The runs of the sweep under way, set before the workers are forked (they inherit it)."""
 
 
 _counter: Synchronized[int] | None = None
@@ -216,10 +237,11 @@ class _StepCounter:
             self._reported = done
 
 
-def _run_one(job: _Job) -> str | None:
-    """One run in this worker: its scenario.toml first, its summary.json last; None, or why it failed."""
+def _run_one(index: int) -> str | None:
+    """Run ``_jobs[index]`` in this worker: its scenario.toml first, its summary.json last; None, or why it failed."""
     from deploy.run import InProcessRun
 
+    job = _jobs[index]
     run_dir = job.run_dir
     try:
         run_dir.mkdir(parents=True, exist_ok=True)

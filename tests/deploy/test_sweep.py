@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -161,6 +162,27 @@ def test_a_run_that_crashes_is_reported_and_the_others_finish(
     assert "Traceback" in (tmp_path / "out" / "c-2" / "default" / "s2" / "error.txt").read_text(encoding="utf-8")
     assert len(read_csv(tmp_path / "out" / "runs.csv")) == 1
     assert "not finished: c-2 default seed 2" in stdout
+
+
+def test_a_worker_that_dies_is_reported_and_never_waited_for(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from deploy import run as run_module
+
+    class DieOnSeed2(run_module.InProcessRun):
+        def run_to(self, step: int) -> None:
+            if self.scenario.seed == 2:
+                os._exit(9)  # as if killed: no exception, no result, the worker is gone
+            super().run_to(step)
+
+    monkeypatch.setattr(run_module, "InProcessRun", DieOnSeed2)
+    file = tmp_path / "two.toml"
+    file.write_text('seeds = [1, 2]\nsteps = 20\n[[scenario]]\nname = "c-2"\nrobots = 2\n', encoding="utf-8")
+    code, stdout, err = sweep([str(file), "--out", str(tmp_path / "out"), "--jobs", "1"], capsys)
+    assert code == 1
+    assert "s2 failed: a worker process died" in err
+    assert "not finished: c-2 default seed 2" in stdout
+    assert (tmp_path / "out" / "c-2" / "default" / "s1" / "summary.json").is_file()  # ran before the worker died
 
 
 @pytest.mark.parametrize(

@@ -1,30 +1,55 @@
-"""The energy rule of the exchange operation (paper Section II-B, Theorem 1), as pure functions.
+"""The energy rule of the exchange operation (paper Section II-B, Theorem 1), as pure functions, one per policy.
 
-Theory of operation: a Joined robot charged to ``exchange_below_soc`` or more never asks to swap places. Below
-that it asks its predecessor when the predecessor has more energy by more than a margin, the full
-``exchange_margin_soc`` on a full battery and shrinking linearly to nothing at the lower threshold (at or below it,
-any lead will do), so that a well-charged swarm does not shuffle for nothing. The predecessor agrees when it really
-has more energy than the asker and, if it is the robot on the charging station (label 1), only once it has charged
-past the upper threshold. The firmware applies these rules one hop at a time;
-:mod:`tests.agent.test_exchange_theorem` applies them to whole trees to check Theorem 1. Standard library only.
+Theory of operation: ``FirmwareParams.exchange_policy`` names the rule a Joined robot uses to decide whether to ask
+its predecessor to swap places (condition (8), :func:`wants_exchange`) and the rule the predecessor uses to agree
+(:func:`grants_exchange`). The choreography around them (who may be asked, when a predecessor is free to agree) is
+the same for every policy (:mod:`agent.decide`). The policies:
+
+- ``"paper"``: the paper's rule (8) as written: a Joined robot asks when its predecessor has more energy, or when
+  its own energy is under the lower threshold, and it asks at once, however well charged it is. The predecessor
+  agrees when it has more energy than the asker (the exchange operation of Section II-B swaps only then), the robot
+  on the charging station (label 1) only once it has charged past the upper threshold. Below the lower threshold
+  the second clause adds nothing the first does not: a robot whose predecessor is weaker asks, and is denied (the
+  firmware, which checks the predecessor's rule before asking, does not even ask). Any energy difference starts a
+  swap, so two robots that drain side by side swap back and forth with every quantum of the radio's SoC.
+- ``"margin"``: a Joined robot charged to ``exchange_below_soc`` or more never asks. Below that it asks when the
+  predecessor has more energy by more than a margin, the full ``exchange_margin_soc`` on a full battery and
+  shrinking linearly to nothing at the lower threshold (at or below it, any lead will do), so that a well-charged
+  swarm does not shuffle for nothing. The predecessor agrees as in ``"paper"``.
+
+The firmware applies these rules one hop at a time; :mod:`tests.agent.test_exchange_theorem` applies them to whole
+trees to check Theorem 1 (the lowest-energy robot reaches label 1). :func:`policy_parameters` names the parameters
+a policy reads, for the run's summary. Standard library only.
 """
 
 from __future__ import annotations
 
 from agent.params import FirmwareParams
 
+POLICIES = ("margin", "paper")
+"""The exchange policies ``FirmwareParams.exchange_policy`` may name."""
+
+_THRESHOLDS = ("upper_threshold_soc", "lower_threshold_soc")
+_PARAMETERS: dict[str, tuple[str, ...]] = {
+    "paper": _THRESHOLDS,
+    "margin": (*_THRESHOLDS, "exchange_below_soc", "exchange_margin_soc"),
+}
+
 
 def wants_exchange(own_soc: float, pred_soc: float, params: FirmwareParams) -> bool:
-    """Condition (8): we are below ``exchange_below_soc`` and the predecessor leads us by more than the margin."""
+    """Condition (8) of the policy in force: should a Joined robot with ``own_soc`` ask its predecessor?"""
+    if params.exchange_policy == "paper":
+        return pred_soc > own_soc or own_soc < params.lower_threshold_soc
     if own_soc >= params.exchange_below_soc:
         return False
     return pred_soc > own_soc + exchange_margin(own_soc, params)
 
 
 def exchange_margin(own_soc: float, params: FirmwareParams) -> float:
-    """How much more energy the predecessor must have: the full margin on a full battery, shrinking linearly to
-    none at the lower threshold. Two robots that drain side by side keep their energy difference; a fixed margin
-    would let a slightly weaker robot wait below its predecessor for ever, a shrinking one lets it up in time."""
+    """``"margin"``: how much more energy the predecessor must have: the full margin on a full battery, shrinking
+    linearly to none at the lower threshold. Two robots that drain side by side keep their energy difference; a
+    fixed margin would let a slightly weaker robot wait below its predecessor for ever, a shrinking one lets it up
+    in time."""
     lower = params.lower_threshold_soc
     if own_soc <= lower:
         return 0.0
@@ -36,3 +61,8 @@ def grants_exchange(pred_label: int, pred_soc: float, requester_soc: float, para
     if pred_label == 1 and pred_soc <= params.upper_threshold_soc:
         return False
     return requester_soc < pred_soc
+
+
+def policy_parameters(params: FirmwareParams) -> dict[str, float]:
+    """The parameters the policy in force reads, by name (for the run's summary)."""
+    return {name: getattr(params, name) for name in _PARAMETERS[params.exchange_policy]}

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 @dataclass(frozen=True, slots=True)
 class FirmwareParams:
     # --- energy (Section II-B, IV-C) ---
+    exchange_policy: str = "margin"  # the energy rule of condition (8), one of agent.exchange.POLICIES
     upper_threshold_soc: float = 0.80  # the robot on the station refuses exchanges until its SoC exceeds this
     lower_threshold_soc: float = 0.50  # at or below this a Joined robot asks once its predecessor has more energy
     exchange_below_soc: float = 0.80  # a robot charged to this (the upper threshold) does not ask to exchange

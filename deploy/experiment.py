@@ -12,7 +12,8 @@ Faults that hit a robot's body (:meth:`kill`, :meth:`empty_battery`) go through 
 robot removed on purpose from one that ran empty (``depleted`` counts only the latter). With ``out_dir=None``
 nothing is written. Errors writing outputs are one-line :class:`base.errors.SwarmfwError`.
 
-Imports worldsim and deploy; never the firmware or zenoh.
+Imports worldsim, deploy and the firmware's exchange rule (to name its parameters in the summary); never the rest of
+the firmware or zenoh.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from agent.exchange import policy_parameters
 from base.errors import SwarmfwError
 from base.hal import RadioFrame, TickInputs, TickOutputs
 from deploy import outputs
@@ -40,6 +42,8 @@ SUMMARY_KEYS = (
     "seed",
     "transport",
     "clock",
+    "exchange_policy",
+    "exchange_policy_parameters",
     "min_soc",
     "depleted",
     "formed_step",
@@ -161,6 +165,8 @@ class Experiment:
             "seed": scenario.seed,
             "transport": scenario.transport,
             "clock": scenario.clock,
+            "exchange_policy": scenario.firmware.exchange_policy,
+            "exchange_policy_parameters": policy_parameters(scenario.firmware),
             **self.metrics.summary(),
             "radio_max_frame_bytes": stats.max_frame_bytes,
             "radio_frames": stats.sent,

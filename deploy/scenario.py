@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Union, get_args, get_origin, get_type_hints
 
+from agent.exchange import POLICIES
 from agent.params import FirmwareParams
 from base.errors import SwarmfwError
 from deploy.faults import FaultPlan, parse_faults
@@ -96,6 +97,10 @@ def check_firmware(params: FirmwareParams) -> None:
         raise SwarmfwError(
             f"[firmware] lower_threshold_soc = {lower!r}, upper_threshold_soc = {upper!r}: "
             "must be 0 <= lower < upper <= 1"
+        )
+    if params.exchange_policy not in POLICIES:
+        raise SwarmfwError(
+            f"[firmware] exchange_policy = {params.exchange_policy!r}: must be one of {', '.join(POLICIES)}"
         )
     if not 0.0 <= params.exchange_below_soc <= 1.0:
         raise SwarmfwError(f"[firmware] exchange_below_soc = {params.exchange_below_soc!r}: must be in [0, 1]")

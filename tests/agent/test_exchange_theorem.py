@@ -7,14 +7,14 @@ import random
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agent.exchange import exchange_margin, grants_exchange, wants_exchange
+from agent.exchange import POLICIES, exchange_margin, grants_exchange, policy_parameters, wants_exchange
 from agent.params import FirmwareParams
 from agent.tree import Tree
 from deploy.patterns import resolve_pattern
 
-PARAMS = FirmwareParams()
+PARAMS = FirmwareParams(exchange_policy="margin")
 # the paper's rule: any energy difference starts an exchange, whatever the asker's own energy
-EXACT = FirmwareParams(exchange_margin_soc=0.0, exchange_below_soc=1.01)
+EXACT = FirmwareParams(exchange_policy="paper")
 
 
 def exchange_rounds(tree: Tree, energy: dict[int, float], rounds: int, params: FirmwareParams) -> dict[int, float]:
@@ -88,3 +88,20 @@ def test_robots_draining_side_by_side_exchange_before_the_lower_threshold() -> N
     while not wants_exchange(own, pred, PARAMS):
         own, pred = own - 0.001, pred - 0.001
     assert own > PARAMS.lower_threshold_soc
+
+
+def test_paper_rule_asks_on_any_lead_or_under_the_lower_threshold() -> None:
+    lower = EXACT.lower_threshold_soc
+    assert wants_exchange(0.99, 0.995, EXACT)  # however well charged, any lead asks
+    assert not wants_exchange(0.7, 0.7, EXACT)
+    assert not wants_exchange(0.7, 0.6, EXACT)
+    assert wants_exchange(lower - 0.01, lower - 0.2, EXACT)  # under the lower threshold: asks even so ...
+    assert not grants_exchange(2, lower - 0.2, lower - 0.01, EXACT)  # ... and the weaker predecessor denies
+    assert grants_exchange(2, 0.9, 0.8, EXACT)
+    assert not grants_exchange(1, EXACT.upper_threshold_soc, 0.1, EXACT)  # the station robot charges first
+
+
+def test_policies_name_the_parameters_they_read() -> None:
+    assert set(policy_parameters(EXACT)) == {"upper_threshold_soc", "lower_threshold_soc"}
+    assert policy_parameters(PARAMS)["exchange_margin_soc"] == PARAMS.exchange_margin_soc
+    assert set(POLICIES) == {"paper", "margin"}

@@ -24,6 +24,8 @@ def run_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, s
         ("[firmware]\nlower_threshold_soc = -0.1\n", "must not be negative"),
         ("[firmware]\nupper_threshold_soc = nan\n", "finite"),
         ("[firmware]\nexchange_margin_soc = inf\n", "finite"),
+        ('[firmware]\nexchange_policy = "greedy"\n', "exchange_policy = 'greedy': must be one of"),
+        ("[firmware]\nexchange_policy = 1\n", "expected a string"),
         ('[faults]\nschedule = ["partition=10-20:1+42"]\n', "42"),
         ('[faults]\nschedule = "kill=1@2"\n', "expected an array"),
         ("[faults]\nwhen = 3\n", "unknown key 'when'"),

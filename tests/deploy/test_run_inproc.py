@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from agent.exchange import policy_parameters
 from agent.firmware import Firmware
 from agent.params import FirmwareParams
 from base.errors import SwarmfwError
@@ -42,6 +43,10 @@ def test_outputs_of_a_run(tmp_path: Path) -> None:
     assert on_disk == json.loads(json.dumps(summary))
     assert (summary["pattern"], summary["robots"], summary["steps"], summary["seed"]) == ("d", 4, 40, 1)
     assert (summary["transport"], summary["clock"]) == ("inproc", "lockstep")
+    params = scenario.firmware
+    assert summary["exchange_policy"] == params.exchange_policy
+    assert summary["exchange_policy_parameters"] == policy_parameters(params)
+    assert summary["exchange_policy_parameters"]["lower_threshold_soc"] == params.lower_threshold_soc
     assert summary["radio_frames"] == 5 * 40  # every agent broadcasts one frame a step
     assert summary["radio_max_frame_bytes"] == 5
     assert summary["radio_oversize"] == 0

@@ -4,10 +4,12 @@ Theory of operation. :func:`wheels` applies the navigation rule of the robot's s
 the pattern (a Joined robot applying to move, healing, holds still instead), Joining and GoUp robots drive to their
 target, Joined and UpAsking robots close in on it when they drifted (beyond where they came to rest, if they were
 blocked short of it: :mod:`agent.healing`), a GoDown robot steps aside at right angles to its partner for the first
-``sidestep_ticks``; every moving robot is pushed away from Joined robots nearer than the safety distance.
-:func:`broadcasts` sends this tick's replies, then the state beacon (at once on entering a state, else every
-beacon period, staggered by id), the repeated application or exchange request of Asking, GoDown and UpAsking, and
-a Joined robot's guidance.
+``sidestep_ticks`` once the partner is near (until then it holds its place); every moving robot is pushed away from
+Joined robots nearer than the safety distance. :func:`broadcasts` sends this tick's replies, then the state beacon
+(at once on entering a state, else every beacon period, staggered by id), the repeated application or exchange
+request of Asking, GoDown and UpAsking, and a Joined robot's guidance; a GoDown robot still on its place guides
+its other successors and the partner going up to it, as a Joined robot would. :func:`processing` says when the
+robot carries the processing load of a base station: Joined, and GoDown until the partner has taken its place.
 
 Pure functions of the state value (they read, never change it); imports the state, estimate, navigation and
 ``protocol.radio``; never sense, decide, entry nor the firmware shell. Standard library only.
@@ -48,7 +50,7 @@ def wheels(setup: Setup, s: FirmwareState, t: int) -> tuple[float, float]:
             u = nav.shared_to_local(v, s.error_angle_rad)
     elif state is State.GO_DOWN:
         partner = s.neighbours.get(s.partner_id)
-        if partner is not None and t - s.entered_tick < p.sidestep_ticks:
+        if partner is not None and s.room_tick >= 0 and t - s.room_tick < p.sidestep_ticks:
             u = nav.polar(p.godown_sidestep_cm, partner.bearing_rad + s.sidestep_sign * math.pi / 2)
     if u is None:
         return (0.0, 0.0)
@@ -81,22 +83,32 @@ def broadcasts(
     resend = (t - s.entered_tick) % p.request_period == 0
     if state is State.ASKING and resend:
         out.append(radio.encode(radio.LabelApply(s.target_label)))
-    elif state is State.GO_DOWN and resend:
-        out.append(radio.encode(radio.GoDownApply(s.target_label)))
+    elif state is State.GO_DOWN:
+        if resend:
+            out.append(radio.encode(radio.GoDownApply(s.target_label)))
+        if s.room_tick < 0 and s.error_angle_rad is not None:  # still on our place: a base station
+            out.extend(guidance(setup, s.old_label, s, t, s.error_angle_rad))
+            out.extend(guidance_going_up(s, s.old_label, s.error_angle_rad))
     elif state is State.UP_ASKING and resend:
         out.append(radio.encode(radio.ExchangeRequest(s.label, soc)))
     elif state is State.JOINED and s.error_angle_rad is not None:
-        out.extend(guidance(setup, s, t, s.error_angle_rad))
+        out.extend(guidance(setup, s.label, s, t, s.error_angle_rad))
     return tuple(out)
 
 
-def guidance(setup: Setup, s: FirmwareState, t: int, error_angle_rad: float) -> list[bytes]:
-    """A guidance frame for every successor label that some robot holds (Section IV-B, Joining): every
+def processing(s: FirmwareState) -> bool:
+    """Whether the robot acts as a base station (the processing load of Table III): Joined, and GoDown until the
+    successor has taken its place (it holds or stays beside it meanwhile, paper Section V)."""
+    return s.state is State.JOINED or s.state is State.GO_DOWN
+
+
+def guidance(setup: Setup, label: int, s: FirmwareState, t: int, error_angle_rad: float) -> list[bytes]:
+    """A guidance frame for every successor label of ``label`` that some robot holds (Section IV-B, Joining): every
     ``guidance_period`` ticks to a moving successor, every ``guidance_period_still`` to one holding its place
     (staggered by label). Of several robots announcing a label, the lowest-id one in a guided state is guided."""
     frames: list[bytes] = []
     p = setup.params
-    for child in setup.tree.children(s.label):
+    for child in setup.tree.children(label):
         for n in s.neighbours.holders(child):
             if n.state in GUIDED:
                 period = p.guidance_period_still if n.state in STILL else p.guidance_period
@@ -107,3 +119,12 @@ def guidance(setup: Setup, s: FirmwareState, t: int, error_angle_rad: float) -> 
                 )
                 break
     return frames
+
+
+def guidance_going_up(s: FirmwareState, label: int, error_angle_rad: float) -> list[bytes]:
+    """GoDown, still on our place: guidance to the partner going up to it, every tick, for the case it does not
+    hear its new predecessor (paper, GoUp: it is then guided by its original predecessor)."""
+    partner = s.neighbours.get(s.partner_id)
+    if partner is None or partner.state != State.GO_UP or partner.label != label:
+        return []
+    return [radio.encode(radio.Guidance(label, partner.bearing_rad % nav.TWO_PI, partner.range_cm, error_angle_rad))]

@@ -55,7 +55,7 @@ class Decision:
     # Free: the proper label to apply for. Joined: the label of the approved successor, or the vacant label to
     # apply for (healing)
     candidate_label: int = NO_LABEL
-    partner_id: int = -1  # Joined: the successor approved to take our place
+    partner_id: int = -1  # Joined: the successor approved to take our place. UpAsking: the predecessor that approved
 
 
 NOTHING = Decision(Conditions.of())
@@ -79,7 +79,8 @@ def decide(setup: Setup, s: FirmwareState, heard: Heard, t: int, soc: float) -> 
         candidate, holds = NO_LABEL, condition(setup, s, heard, t, soc)
     if holds is None:
         return NOTHING if not replies and granted is None else Decision(NOTHING.conditions, replies, granted)
-    return Decision(Conditions.of(holds), replies, granted, candidate)
+    partner = heard.exchange_replier if holds is Condition.EXCHANGE_APPROVED else -1  # GoUp: whose place we take
+    return Decision(Conditions.of(holds), replies, granted, candidate, partner)
 
 
 def candidate_label(setup: Setup, s: FirmwareState, t: int) -> int:
@@ -126,8 +127,13 @@ def condition(setup: Setup, s: FirmwareState, heard: Heard, t: int, soc: float) 
     return None
 
 
-def _holds(condition: Condition | None) -> Conditions:
-    return Conditions.of() if condition is None else Conditions.of(condition)
+def makes_room(setup: Setup, s: FirmwareState) -> bool:
+    """GoDown: the robot taking our place has come within ``godown_make_room_cm``; we stop holding our place (as a
+    base station, guiding our successors) and step aside for it (make before break)."""
+    if s.state is not State.GO_DOWN or s.room_tick >= 0:
+        return False
+    taker = s.neighbours.get(s.partner_id)
+    return taker is not None and taker.range_cm < setup.params.godown_make_room_cm
 
 
 # ---------------------------------------------------------------------------------------- conditions (1) and (8)

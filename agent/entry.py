@@ -11,8 +11,9 @@ this tick's :class:`agent.decide.Decision`. :data:`ENTRY_ACTIONS` is the table, 
 - Joined: after a denied exchange, back off; after an arrival blocked short of the target, rest there; after an
   aborted GoDown, take our old label back; after a refused healing move, take our label back, back off and leave
   the label refused alone for a while.
-- GoUp: take our predecessor's label.
-- GoDown: give our label up, apply for the approved successor's; step aside on the side with more room.
+- GoUp: take our predecessor's label; remember that predecessor (it guides us while the new one is not heard).
+- GoDown: give our label up, apply for the approved successor's; hold our place until the successor is near, then
+  step aside on the side with more room.
 
 Whenever the label changes, the record of how the robot gets on toward its target starts afresh.
 
@@ -95,7 +96,8 @@ def _enter_up_asking(setup: Setup, s: FirmwareState, old: State, decision: Decis
 
 
 def _enter_go_up(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
-    return replace(s, label=setup.tree.pred(s.label), fix=None, last_guidance_tick=t)
+    pred = setup.tree.pred(s.label)
+    return replace(s, label=pred, fix=None, last_guidance_tick=t, partner_id=decision.partner_id)
 
 
 def _enter_go_down(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
@@ -108,6 +110,7 @@ def _enter_go_down(setup: Setup, s: FirmwareState, old: State, decision: Decisio
         fix=None,
         partner_id=partner,
         sidestep_sign=sidestep_side(s.neighbours, partner, setup.params.godown_sidestep_cm),
+        room_tick=-1,
     )
 
 

@@ -3,18 +3,23 @@
 Theory of operation. A guidance frame heard this tick becomes the robot's fix (the shell stores it, with the tick,
 as the time the predecessor was last heard) and gives the error angle (:func:`updated_error_angle`). The vector to
 the target, in the shared frame, is only trusted on a fix no older than ``guidance_fresh_ticks``: after any turn of
-the robot, an older fix no longer matches its heading.
+the robot, an older fix no longer matches its heading. A GoUp robot that does not hear its new predecessor is
+guided by its original one, which holds the place it goes to until it is near (paper, GoUp): on such a fix the
+target is the original predecessor itself.
 
-Pure functions; imports the state value's records, the parameters, the tree and navigation; never sense, decide,
-entry, act nor the firmware shell. Standard library only.
+Pure functions; imports the state value's records, the FSM's names, the parameters, the tree and navigation; never
+sense, decide, entry, act nor the firmware shell. Standard library only.
 """
 
 from __future__ import annotations
 
 from agent import navigation as nav
+from agent.fsm import State
 from agent.params import FirmwareParams
 from agent.state import FirmwareState, GuidanceFix
 from agent.tree import Tree
+
+ORIGIN = (0.0, 0.0)
 
 
 def updated_error_angle(params: FirmwareParams, guidance: GuidanceFix, error_angle_rad: float | None) -> float:
@@ -32,7 +37,9 @@ def target_shared(tree: Tree, params: FirmwareParams, s: FirmwareState, t: int) 
     fix, e = s.fix, s.error_angle_rad
     if fix is None or e is None or s.label <= 0 or t - fix.tick > params.guidance_fresh_ticks:
         return None
-    return nav.target_vector_shared(fix.range_to_pred_cm, fix.bearing_to_pred_rad, e, tree.offset_cm(s.label))
+    # going up on our original predecessor's guidance: it still stands on the place we go to
+    offset = ORIGIN if s.state is State.GO_UP and fix.pred_id == s.partner_id else tree.offset_cm(s.label)
+    return nav.target_vector_shared(fix.range_to_pred_cm, fix.bearing_to_pred_rad, e, offset)
 
 
 def arrived(params: FirmwareParams, target: tuple[float, float] | None) -> bool:

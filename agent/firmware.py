@@ -9,7 +9,8 @@ runs the same fixed pipeline over it:
                 gets on toward its target (:func:`agent.healing.progress`: a robot that no longer gets closer is
                 blocked);
 3. **decide**   (:mod:`agent.decide`)   the conditions of Table II, our replies as a predecessor, the label and
-                partner an entry action needs: a :class:`agent.decide.Decision`;
+                partner an entry action needs: a :class:`agent.decide.Decision`; a GoDown robot whose partner
+                has come near stops holding its place (:func:`agent.decide.makes_room`);
 4. **step**     (:func:`agent.fsm.step`) one pure FSM transition, then the new state's entry action
                 (:mod:`agent.entry`);
 5. **act**      (:mod:`agent.act`)      wheel speeds from the state's navigation rule; the replies, the state
@@ -32,8 +33,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from agent.act import broadcasts, wheels
-from agent.decide import answer_applications, decide, deny_exchange_requests
+from agent.act import broadcasts, processing, wheels
+from agent.decide import answer_applications, decide, deny_exchange_requests, makes_room
 from agent.entry import enter
 from agent.estimate import target_shared, updated_error_angle
 from agent.fsm import State, step
@@ -91,13 +92,15 @@ class Firmware:
         decision = decide(setup, s, heard, t, soc)  # 3. decide
         if decision.granted is not None:
             s.granted = decision.granted
+        if makes_room(setup, s):
+            s.room_tick = t
         new = step(s.state, decision.conditions)  # 4. step, and the new state's entry action
         if new is not s.state:
             s = self._state = enter(setup, s, new, decision, t)
             self._transitions += 1
         left, right = wheels(setup, s, t)  # 5. act
         frames = broadcasts(setup, s, decision.replies, t, soc)
-        return TickOutputs(left, right, frames, s.state is State.JOINED, Telemetry(int(s.state), s.announced_label))
+        return TickOutputs(left, right, frames, processing(s), Telemetry(int(s.state), s.announced_label))
 
     def _station_tick(self, inputs: TickInputs) -> TickOutputs:
         setup, t, s = self.setup, inputs.tick, self._state

@@ -43,6 +43,7 @@ class FirmwareParams:
     safety_distance_cm: float = 40.0  # collision avoidance around Joined robots
     repulsion_gain: float = 1.5  # cm of push per cm a Joined robot is inside the safety distance
     godown_sidestep_cm: float = 25.0  # how far a GoDown robot steps aside for its successor
+    godown_make_room_cm: float = 60.0  # GoDown: holds its place until the robot going up is this close
     godown_sidestep_slack_ticks: int = 10  # ticks it keeps stepping aside beyond the time to cover that at full speed
     # --- Free / Asking orbit (Section IV-B force field) ---
     orbit_distance_cm: float = 200.0  # d_o: preferred distance to robots in the pattern

@@ -2,10 +2,12 @@
 
 Theory of operation. :func:`sense` decodes every frame heard since the last tick, stamps its sender into the
 neighbour table (range, bearing; state, label and energy from beacons; the tick, as the last time the label it
-announces was heard held, when that is a holding state) and sorts the rest into a :class:`Heard`
-record: applications and exchange requests for our successor labels, replies to our own application or request,
-and the latest guidance for our label from our predecessor. It updates the neighbour table the state holds and
-nothing else; what the guidance means for the estimate is :mod:`agent.estimate`'s business.
+announces was heard held, when that is a holding state) and sorts the rest into a :class:`Heard` record:
+applications and exchange requests for our successor labels, replies to our own application or request, and the
+latest guidance for our label from our predecessor (or from a GoDown robot applying for a sibling label: it still
+stands on our predecessor's place; going up, from our original predecessor when the new one is not heard). It
+updates the neighbour table the state holds and nothing else; what the guidance means for the estimate is
+:mod:`agent.estimate`'s business.
 
 :class:`FrameDecoder` is the shell's memo of recent payloads and its count of bad frames (in all and by reason); it
 is not robot state.
@@ -19,7 +21,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from agent.fsm import HOLDING
+from agent.fsm import HOLDING, State
 from agent.state import FirmwareState, GuidanceFix, Setup
 from base.hal import RadioFrame
 from protocol import radio
@@ -33,8 +35,11 @@ class Heard:
     exchange_requests: list[tuple[int, int, float]] = field(default_factory=list)  # (sender, label, soc)
     label_reply: bool | None = None  # True confirmed, False rejected, None no reply
     exchange_reply: bool | None = None  # True approved, False denied, None no reply
+    exchange_replier: int = -1  # the predecessor that replied to our exchange request
     guidance: GuidanceFix | None = None  # the last guidance this tick for our label from our predecessor
 
+
+GO_DOWN = int(State.GO_DOWN)
 
 Decode = Callable[[bytes], radio.Message | None]
 
@@ -75,6 +80,7 @@ def sense(setup: Setup, s: FirmwareState, frames: tuple[RadioFrame, ...], t: int
     held_tick = table.held_tick
     me, label, target_label = setup.robot_id, s.label, s.target_label
     tree = setup.tree
+    original_pred = s.partner_id if s.state is State.GO_UP else -1
     for frame in frames:
         nb = table.heard(frame.sender, frame.range_cm, frame.bearing_rad, t)
         msg = decode(frame.payload)
@@ -83,11 +89,20 @@ def sense(setup: Setup, s: FirmwareState, frames: tuple[RadioFrame, ...], t: int
         if isinstance(msg, radio.Beacon):
             nb.state, nb.label, nb.soc = msg.state, msg.label, msg.soc
         elif isinstance(msg, radio.Guidance):
-            # from our predecessor (or a sender whose beacon we have not heard yet: it gets the benefit)
-            if msg.label == label and label > 0 and (nb.state < 0 or nb.label == tree.pred(label)):
-                heard.guidance = GuidanceFix(
-                    t, frame.sender, frame.range_cm, frame.bearing_rad, msg.bearing_rad, msg.error_angle_rad
+            # from our predecessor (or a sender whose beacon we have not heard yet: it gets the benefit); going up,
+            # from our original predecessor while our new one is not heard (paper, GoUp)
+            if msg.label == label and label > 0:
+                pred = tree.pred(label)
+                # a GoDown robot applying for a sibling label of ours still stands on our predecessor's place
+                from_pred = (
+                    nb.state < 0
+                    or nb.label == pred
+                    or (nb.state == GO_DOWN and nb.label > 0 and tree.pred(nb.label) == pred)
                 )
+                if from_pred or (frame.sender == original_pred and heard.guidance is None):
+                    heard.guidance = GuidanceFix(
+                        t, frame.sender, frame.range_cm, frame.bearing_rad, msg.bearing_rad, msg.error_angle_rad
+                    )
         elif isinstance(msg, radio.LabelApply | radio.GoDownApply):
             heard.applications.append((frame.sender, msg.label, isinstance(msg, radio.GoDownApply)))
         elif isinstance(msg, radio.LabelConfirm | radio.LabelReject):
@@ -97,6 +112,7 @@ def sense(setup: Setup, s: FirmwareState, frames: tuple[RadioFrame, ...], t: int
             heard.exchange_requests.append((frame.sender, msg.label, msg.soc))
         elif isinstance(msg, radio.ExchangeApprove | radio.ExchangeDeny) and msg.requester == me and msg.label == label:
             heard.exchange_reply = isinstance(msg, radio.ExchangeApprove)  # a reply to our own request
+            heard.exchange_replier = frame.sender
         if nb.state in HOLDING:  # the label its beacon announces is held, as of now
             held_tick[nb.label] = t
     table.expire(t)

@@ -49,7 +49,7 @@ class TickOutputs:
     wheel_left_cm_s: float
     wheel_right_cm_s: float
     broadcasts: tuple[bytes, ...]
-    processing_load: bool  # on while Joined: the robot performs its coverage task
+    processing_load: bool  # on while the robot performs its coverage task (Joined; GoDown until replaced)
     telemetry: Telemetry
 
 

@@ -144,8 +144,11 @@ def test_robot_on_the_station_grants_only_once_charged_and_then_goes_down() -> N
     out = tick(fw, 101, asker, heard(8, radio.ExchangeRequest(2, 0.5)), soc=0.90)
     assert radio.ExchangeApprove(2, 8) in sent(out)
     assert state_of(fw) is State.GO_DOWN and fw.announced_label == 2
-    # it steps aside, then applies for the label it left free; once confirmed it joins there
-    moving = tick(fw, 102, beacon(8, State.GO_UP, 1, 0.5))
+    # it holds its place until the robot going up is near, steps aside, and applies for the label it left free;
+    # once confirmed it joins there
+    holding = tick(fw, 102, beacon(8, State.GO_UP, 1, 0.5))
+    assert (holding.wheel_left_cm_s, holding.wheel_right_cm_s) == (0.0, 0.0)
+    moving = tick(fw, 103, beacon(8, State.GO_UP, 1, 0.5, range_cm=50.0))
     assert (moving.wheel_left_cm_s, moving.wheel_right_cm_s) != (0.0, 0.0)
     assert radio.GoDownApply(2) in sent(tick(fw, 101 + PARAMS.request_period, beacon(8, State.GO_UP, 1, 0.5)))
     tick(fw, 110, beacon(8, State.JOINED, 1, 0.5), heard(8, radio.LabelConfirm(2, ME)))
@@ -295,7 +298,8 @@ def go_down_next_to(obstacle_bearing_rad: float) -> tuple[Firmware, list[TickOut
     other = beacon(9, State.JOINED, 3, range_cm=50.0, bearing_rad=obstacle_bearing_rad)
     tick(fw, 100, beacon(8, State.UP_ASKING, 2, 0.5), other, heard(8, radio.ExchangeRequest(2, 0.5)), soc=0.95)
     assert fw.state is State.GO_DOWN
-    outs = [tick(fw, t, beacon(8, State.GO_UP, 1, 0.5), other) for t in range(101, 101 + 2 * PARAMS.sidestep_ticks)]
+    near = beacon(8, State.GO_UP, 1, 0.5, range_cm=50.0)  # near enough: it makes room at once
+    outs = [tick(fw, t, near, other) for t in range(101, 101 + 2 * PARAMS.sidestep_ticks)]
     assert state_of(fw) is State.GO_DOWN
     return fw, outs
 
@@ -313,4 +317,4 @@ def test_go_down_steps_aside_at_right_angles_to_its_partner_toward_the_side_with
 def test_go_down_steps_aside_only_for_the_first_sidestep_ticks() -> None:
     _, outs = go_down_next_to(math.pi / 2)
     moving = [k for k, out in enumerate(outs, start=1) if (out.wheel_left_cm_s, out.wheel_right_cm_s) != (0.0, 0.0)]
-    assert moving == list(range(1, PARAMS.sidestep_ticks))  # ticks since entering GoDown
+    assert moving == list(range(1, PARAMS.sidestep_ticks + 1))  # from the tick the partner was near

@@ -9,6 +9,7 @@ from typing import Any
 
 import pytest
 
+from agent.exchange import POLICIES
 from agent.params import FirmwareParams
 from base.errors import SwarmfwError
 from deploy.scenario import (
@@ -56,9 +57,10 @@ def changed(value: Any, hint: Any) -> tuple[Any, str]:
         return ((0.9, 1.1), "[0.9, 1.1]")
     if hint == tuple[tuple[int, ...], ...]:
         return (((1, 2), (3,)), "[[1, 2], [3]]")
-    if hint is str and value in DEAD_BODIES:
-        other = next(choice for choice in DEAD_BODIES if choice != value)
-        return (other, f'"{other}"')
+    for choices in (DEAD_BODIES, POLICIES):
+        if hint is str and value in choices:
+            other = next(choice for choice in choices if choice != value)
+            return (other, f'"{other}"')
     raise AssertionError(f"no test value for {hint!r}")
 
 

@@ -8,7 +8,8 @@ blocked short of it: :mod:`agent.healing`), a GoDown robot steps aside at right 
 Joined robots nearer than the safety distance. :func:`broadcasts` sends this tick's replies, then the state beacon
 (at once on entering a state, else every beacon period, staggered by id), the repeated application or exchange
 request of Asking, GoDown and UpAsking, and a Joined robot's guidance; a GoDown robot still on its place guides
-its other successors and the partner going up to it, as a Joined robot would. :func:`processing` says when the
+its other successors and the partner going up to it, as a Joined robot would, and a GoUp robot near the place it
+takes guides its partner going down. :func:`processing` says when the
 robot carries the processing load of a base station: Joined, and GoDown until the partner has taken its place.
 
 Pure functions of the state value (they read, never change it); imports the state, estimate, navigation and
@@ -20,7 +21,7 @@ from __future__ import annotations
 import math
 
 from agent import navigation as nav
-from agent.estimate import arrived, target_shared
+from agent.estimate import arrived, taking_place, target_shared
 from agent.fsm import NO_LABEL, State
 from agent.state import FirmwareState, Setup
 from protocol import radio
@@ -84,13 +85,15 @@ def broadcasts(
     if state is State.ASKING and resend:
         out.append(radio.encode(radio.LabelApply(s.target_label)))
     elif state is State.GO_DOWN:
-        if resend:
+        if resend or s.room_tick >= 0:  # every tick once the partner is near: it may take our place any moment
             out.append(radio.encode(radio.GoDownApply(s.target_label)))
         if s.room_tick < 0 and s.error_angle_rad is not None:  # still on our place: a base station
             out.extend(guidance(setup, s.old_label, s, t, s.error_angle_rad))
             out.extend(guidance_going_up(s, s.old_label, s.error_angle_rad))
     elif state is State.UP_ASKING and resend:
         out.append(radio.encode(radio.ExchangeRequest(s.label, soc)))
+    elif state is State.GO_UP and s.error_angle_rad is not None and taking_place(setup.tree, p, s, t):
+        out.extend(guidance(setup, s.label, s, t, s.error_angle_rad, only=s.partner_id))
     elif state is State.JOINED and s.error_angle_rad is not None:
         out.extend(guidance(setup, s.label, s, t, s.error_angle_rad))
     return tuple(out)
@@ -102,15 +105,16 @@ def processing(s: FirmwareState) -> bool:
     return s.state is State.JOINED or s.state is State.GO_DOWN
 
 
-def guidance(setup: Setup, label: int, s: FirmwareState, t: int, error_angle_rad: float) -> list[bytes]:
+def guidance(setup: Setup, label: int, s: FirmwareState, t: int, error_angle_rad: float, only: int = -1) -> list[bytes]:
     """A guidance frame for every successor label of ``label`` that some robot holds (Section IV-B, Joining): every
     ``guidance_period`` ticks to a moving successor, every ``guidance_period_still`` to one holding its place
-    (staggered by label). Of several robots announcing a label, the lowest-id one in a guided state is guided."""
+    (staggered by label). Of several robots announcing a label, the lowest-id one in a guided state is guided;
+    ``only``: just the robot with that id."""
     frames: list[bytes] = []
     p = setup.params
     for child in setup.tree.children(label):
         for n in s.neighbours.holders(child):
-            if n.state in GUIDED:
+            if n.state in GUIDED and (only < 0 or n.robot_id == only):
                 period = p.guidance_period_still if n.state in STILL else p.guidance_period
                 if (t + child) % period:
                     break

@@ -9,9 +9,10 @@ or the vacant label a Joined robot applies for to heal the pattern (:mod:`agent.
 exchange wish of its own).
 
 As a predecessor, a robot confirms one applicant per successor label (GoDown applicants first, then by id) while it
-is Joined and not handing over its own place, and approves at most one exchange request per tick (the weakest
-requester) while it is Joined, its successors hold still, someone can guide the robot going up, and no Free or
-Asking robot is about to take a free successor label. The station gives the same answers, but denies every exchange.
+is Joined and not handing over its own place (a GoUp robot near the place it takes confirms its partner going down),
+and approves at most one exchange request per tick (the weakest requester) while it is Joined, its successors hold
+still, someone can guide the robot going up, and no Free or Asking robot is about to take a free successor label.
+The station gives the same answers, but denies every exchange.
 
 Pure functions; imports the state, sense's :class:`Heard`, estimate, the energy rule, healing, the FSM's names
 and ``protocol.radio``; never entry, act nor the firmware shell. Standard library only.
@@ -23,7 +24,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from agent import healing
-from agent.estimate import arrived, target_shared
+from agent.estimate import arrived, taking_place, target_shared
 from agent.exchange import grants_exchange, wants_exchange
 from agent.fsm import HOLDING, NO_LABEL, Condition, Conditions, State
 from agent.neighbours import Neighbour
@@ -65,8 +66,13 @@ NOTHING = Decision(Conditions.of())
 def decide(setup: Setup, s: FirmwareState, heard: Heard, t: int, soc: float) -> Decision:
     """The conditions, replies and choices of tick ``t`` for a robot (not the station) in state ``s``."""
     replies, grant = answer_exchange_requests(setup, s, heard.exchange_requests, soc)
-    accepting = s.state is State.JOINED and grant is None
-    confirmations, granted = answer_applications(setup, s, heard.applications, t, accepting)
+    applications = heard.applications
+    if s.state is State.GO_UP:  # near the place we take, we confirm our partner's application to go down
+        accepting = taking_place(setup.tree, setup.params, s, t)
+        applications = [a for a in applications if a[0] == s.partner_id] if accepting else []
+    else:
+        accepting = s.state is State.JOINED and grant is None
+    confirmations, granted = answer_applications(setup, s, applications, t, accepting)
     replies += confirmations
     if grant is not None:  # condition (10): the successor we approved takes our place, we go down to its label
         return Decision(Conditions.of(Condition.EXCHANGE_GRANTED), replies, granted, grant.label, grant.requester_id)
@@ -163,7 +169,8 @@ def asks_to_exchange(setup: Setup, s: FirmwareState, t: int, soc: float) -> bool
     pred = pred_neighbour(setup.tree, s)
     if pred is None:
         return False
-    return wants_exchange(soc, pred.soc, p) and grants_exchange(pred.label, pred.soc, soc, p)
+    hops = setup.tree.depth(s.label)
+    return wants_exchange(soc, pred.soc, hops, p) and grants_exchange(pred.label, pred.soc, soc, p)
 
 
 def successors_busy(tree: Tree, s: FirmwareState) -> bool:

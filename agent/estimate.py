@@ -5,13 +5,16 @@ as the time the predecessor was last heard) and gives the error angle (:func:`up
 the target, in the shared frame, is only trusted on a fix no older than ``guidance_fresh_ticks``: after any turn of
 the robot, an older fix no longer matches its heading. A GoUp robot that does not hear its new predecessor is
 guided by its original one, which holds the place it goes to until it is near (paper, GoUp): on such a fix the
-target is the original predecessor itself.
+target is the original predecessor itself. Once near its target (:func:`taking_place`) a GoUp robot has taken
+the place: its partner may go down to the label it left, guided by it.
 
 Pure functions; imports the state value's records, the FSM's names, the parameters, the tree and navigation; never
 sense, decide, entry, act nor the firmware shell. Standard library only.
 """
 
 from __future__ import annotations
+
+import math
 
 from agent import navigation as nav
 from agent.fsm import State
@@ -40,6 +43,15 @@ def target_shared(tree: Tree, params: FirmwareParams, s: FirmwareState, t: int) 
     # going up on our original predecessor's guidance: it still stands on the place we go to
     offset = ORIGIN if s.state is State.GO_UP and fix.pred_id == s.partner_id else tree.offset_cm(s.label)
     return nav.target_vector_shared(fix.range_to_pred_cm, fix.bearing_to_pred_rad, e, offset)
+
+
+def taking_place(tree: Tree, params: FirmwareParams, s: FirmwareState, t: int) -> bool:
+    """GoUp, within ``taking_place_cm`` of the target on fresh guidance from the new predecessor: the robot has
+    taken its original predecessor's place (condition (7) for the partner), which may now go down, guided by it."""
+    if s.state is not State.GO_UP:
+        return False
+    target = target_shared(tree, params, s, t)
+    return target is not None and math.hypot(*target) < params.taking_place_cm
 
 
 def arrived(params: FirmwareParams, target: tuple[float, float] | None) -> bool:

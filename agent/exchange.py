@@ -26,19 +26,38 @@ from __future__ import annotations
 
 from agent.params import FirmwareParams
 
-POLICIES = ("margin", "paper")
+POLICIES = ("need", "margin", "paper")
 """The exchange policies ``FirmwareParams.exchange_policy`` may name."""
 
 _THRESHOLDS = ("upper_threshold_soc", "lower_threshold_soc")
 _PARAMETERS: dict[str, tuple[str, ...]] = {
+    "need": (
+        *_THRESHOLDS,
+        "need_soc",
+        "need_per_hop_soc",
+        "need_margin_soc",
+        "charged_soc",
+        "refill_soc",
+        "urgent_soc",
+    ),
     "paper": _THRESHOLDS,
     "margin": (*_THRESHOLDS, "exchange_below_soc", "exchange_margin_soc"),
 }
 
 
-def wants_exchange(own_soc: float, pred_soc: float, params: FirmwareParams) -> bool:
-    """Condition (8) of the policy in force: should a Joined robot with ``own_soc`` ask its predecessor?"""
-    if params.exchange_policy == "paper":
+def wants_exchange(own_soc: float, pred_soc: float, hops: int, params: FirmwareParams) -> bool:
+    """Condition (8) of the policy in force: should a Joined robot with ``own_soc``, ``hops`` exchanges away from
+    the station (the depth of its label below label 1), ask its predecessor?"""
+    policy = params.exchange_policy
+    if policy == "need":
+        if own_soc <= params.lower_threshold_soc:
+            return pred_soc > own_soc
+        if pred_soc <= own_soc + params.need_margin_soc:
+            return False
+        # in need: too little energy left to wait; or next to the station robot, which has charged full
+        in_need = own_soc < params.need_soc + hops * params.need_per_hop_soc
+        return in_need or (hops == 1 and pred_soc >= params.charged_soc and own_soc < params.refill_soc)
+    if policy == "paper":
         return pred_soc > own_soc or own_soc < params.lower_threshold_soc
     if own_soc >= params.exchange_below_soc:
         return False
@@ -58,8 +77,15 @@ def exchange_margin(own_soc: float, params: FirmwareParams) -> float:
 
 def grants_exchange(pred_label: int, pred_soc: float, requester_soc: float, params: FirmwareParams) -> bool:
     """The predecessor's side: it has more energy, and the robot on the station has charged enough."""
-    if pred_label == 1 and pred_soc <= params.upper_threshold_soc:
-        return False
+    if pred_label == 1:
+        if params.exchange_policy == "need":
+            charged = pred_soc >= params.charged_soc or (
+                pred_soc > params.upper_threshold_soc and requester_soc < params.urgent_soc
+            )
+            if not charged:
+                return False
+        elif pred_soc <= params.upper_threshold_soc:
+            return False
     return requester_soc < pred_soc
 
 

@@ -18,6 +18,12 @@ class FirmwareParams:
     lower_threshold_soc: float = 0.50  # at or below this a Joined robot asks once its predecessor has more energy
     exchange_below_soc: float = 0.80  # a robot charged to this (the upper threshold) does not ask to exchange
     exchange_margin_soc: float = 0.08  # lead a full predecessor needs; shrinks to 0 at the lower threshold
+    need_soc: float = 0.55
+    need_per_hop_soc: float = 0.03
+    need_margin_soc: float = 0.02
+    charged_soc: float = 0.99
+    refill_soc: float = 0.75
+    urgent_soc: float = 0.53
     # --- timeouts in ticks (Table II conditions 2, 4, 9) ---
     reply_timeout: int = 15  # Asking / UpAsking: no reply for this long counts as rejected / denied
     label_search_wait: int = 15  # Free: ticks between two label applications
@@ -44,6 +50,7 @@ class FirmwareParams:
     repulsion_gain: float = 1.5  # cm of push per cm a Joined robot is inside the safety distance
     godown_sidestep_cm: float = 25.0  # how far a GoDown robot steps aside for its successor
     godown_make_room_cm: float = 60.0  # GoDown: holds its place until the robot going up is this close
+    taking_place_cm: float = 30.0  # GoUp: this near its target it has taken the place: it lets its partner go down
     godown_sidestep_slack_ticks: int = 10  # ticks it keeps stepping aside beyond the time to cover that at full speed
     # --- Free / Asking orbit (Section IV-B force field) ---
     orbit_distance_cm: float = 200.0  # d_o: preferred distance to robots in the pattern

@@ -125,3 +125,36 @@ def test_go_up_ignores_guidance_from_a_robot_that_is_neither_predecessor() -> No
     for t in range(101, 102 + PARAMS.predecessor_lost_timeout):
         tick(fw, t, *stranger, soc=0.5)
     assert fw.state is State.ASKING  # nobody guided it: it lost its predecessor and applies again
+
+
+def test_go_up_near_the_place_it_takes_lets_its_partner_go_down_and_guides_it() -> None:
+    fw = going_up_from_label_4()
+
+    def from_grandparent(range_cm: float) -> tuple[RadioFrame, RadioFrame]:
+        # the grandparent straight behind us, sending error angle 0 and bearing 0: our error angle is 0, and the
+        # target (label 2, 100 cm from label 1 along the shared x axis) is 100 - range_cm ahead of us
+        stamp = {"range_cm": range_cm, "bearing_rad": math.pi}
+        return (
+            beacon(GRANDPARENT, State.JOINED, 1, 0.9, **stamp),
+            heard(GRANDPARENT, radio.Guidance(2, 0.0, range_cm, 0.0), **stamp),
+        )
+
+    applications = (heard(PARTNER, radio.GoDownApply(4)), heard(7, radio.LabelApply(4)))
+    far = tick(fw, 101, *from_grandparent(100.0 + PARAMS.taking_place_cm + 5.0), *applications, soc=0.5)
+    assert not [m for m in sent(far) if isinstance(m, radio.LabelConfirm | radio.LabelReject)]
+    near = tick(fw, 102, *from_grandparent(100.0 + PARAMS.taking_place_cm - 5.0), *applications, soc=0.5)
+    assert fw.state is State.GO_UP
+    replies = [m for m in sent(near) if isinstance(m, radio.LabelConfirm | radio.LabelReject)]
+    assert replies == [radio.LabelConfirm(4, PARTNER)]  # only the partner going down, nobody else
+    joining = beacon(PARTNER, State.JOINING, 4, 0.9, range_cm=40.0, bearing_rad=1.0)
+    out = tick(fw, 103, *from_grandparent(100.0 + PARAMS.taking_place_cm - 10.0), joining, soc=0.5)
+    assert guided_labels(out) == [4]
+
+
+def test_go_down_applies_every_tick_once_it_makes_room() -> None:
+    fw = going_down_from_label_1()
+    far = beacon(PARTNER, State.GO_UP, 1, 0.5, range_cm=90.0)
+    applying = [t for t in range(101, 111) if radio.GoDownApply(2) in sent(tick(fw, t, far))]
+    assert applying == [t for t in range(101, 111) if (t - 100) % PARAMS.request_period == 0]
+    near = beacon(PARTNER, State.GO_UP, 1, 0.5, range_cm=PARAMS.godown_make_room_cm - 1.0)
+    assert all(radio.GoDownApply(2) in sent(tick(fw, t, near)) for t in range(111, 121))

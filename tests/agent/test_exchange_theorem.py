@@ -27,7 +27,7 @@ def exchange_rounds(tree: Tree, energy: dict[int, float], rounds: int, params: F
         changed = False
         for label in range(2, tree.n_labels + 1):
             pred = tree.pred(label)
-            asks = wants_exchange(energy[label], energy[pred], params)
+            asks = wants_exchange(energy[label], energy[pred], tree.depth(label), params)
             # no upper threshold in this model: it only delays the station robot, the order argument is the same
             if asks and grants_exchange(pred if pred != 1 else -1, energy[pred], energy[label], params):
                 energy[label], energy[pred] = energy[pred], energy[label]
@@ -68,10 +68,10 @@ def test_station_robot_keeps_charging_until_the_upper_threshold() -> None:
 
 def test_margin_applies_only_above_the_lower_threshold() -> None:
     m = PARAMS.exchange_margin_soc
-    assert not wants_exchange(PARAMS.exchange_below_soc, 1.0, PARAMS)  # a charged robot does not ask
-    assert not wants_exchange(0.78, 0.78 + exchange_margin(0.78, PARAMS) - 0.001, PARAMS)
-    assert wants_exchange(0.78, 0.78 + exchange_margin(0.78, PARAMS) + 0.001, PARAMS)
-    assert wants_exchange(0.40, 0.41, PARAMS)  # below the lower threshold any difference counts
+    assert not wants_exchange(PARAMS.exchange_below_soc, 1.0, 2, PARAMS)  # a charged robot does not ask
+    assert not wants_exchange(0.78, 0.78 + exchange_margin(0.78, PARAMS) - 0.001, 2, PARAMS)
+    assert wants_exchange(0.78, 0.78 + exchange_margin(0.78, PARAMS) + 0.001, 2, PARAMS)
+    assert wants_exchange(0.40, 0.41, 2, PARAMS)  # below the lower threshold any difference counts
     # the margin shrinks linearly with the asker's energy, to none at the lower threshold
     lower = PARAMS.lower_threshold_soc
     assert exchange_margin(1.0, PARAMS) == m
@@ -85,17 +85,17 @@ def test_margin_applies_only_above_the_lower_threshold() -> None:
 def test_robots_draining_side_by_side_exchange_before_the_lower_threshold() -> None:
     """A fixed margin would keep a weaker successor below its predecessor for ever; the shrinking one does not."""
     own, pred = 0.95, 0.95 + 0.7 * PARAMS.exchange_margin_soc
-    while not wants_exchange(own, pred, PARAMS):
+    while not wants_exchange(own, pred, 2, PARAMS):
         own, pred = own - 0.001, pred - 0.001
     assert own > PARAMS.lower_threshold_soc
 
 
 def test_paper_rule_asks_on_any_lead_or_under_the_lower_threshold() -> None:
     lower = EXACT.lower_threshold_soc
-    assert wants_exchange(0.99, 0.995, EXACT)  # however well charged, any lead asks
-    assert not wants_exchange(0.7, 0.7, EXACT)
-    assert not wants_exchange(0.7, 0.6, EXACT)
-    assert wants_exchange(lower - 0.01, lower - 0.2, EXACT)  # under the lower threshold: asks even so ...
+    assert wants_exchange(0.99, 0.995, 2, EXACT)  # however well charged, any lead asks
+    assert not wants_exchange(0.7, 0.7, 2, EXACT)
+    assert not wants_exchange(0.7, 0.6, 2, EXACT)
+    assert wants_exchange(lower - 0.01, lower - 0.2, 2, EXACT)  # under the lower threshold: asks even so ...
     assert not grants_exchange(2, lower - 0.2, lower - 0.01, EXACT)  # ... and the weaker predecessor denies
     assert grants_exchange(2, 0.9, 0.8, EXACT)
     assert not grants_exchange(1, EXACT.upper_threshold_soc, 0.1, EXACT)  # the station robot charges first
@@ -104,4 +104,4 @@ def test_paper_rule_asks_on_any_lead_or_under_the_lower_threshold() -> None:
 def test_policies_name_the_parameters_they_read() -> None:
     assert set(policy_parameters(EXACT)) == {"upper_threshold_soc", "lower_threshold_soc"}
     assert policy_parameters(PARAMS)["exchange_margin_soc"] == PARAMS.exchange_margin_soc
-    assert set(POLICIES) == {"paper", "margin"}
+    assert set(POLICIES) == {"need", "paper", "margin"}

@@ -39,7 +39,8 @@ def test_shipped_scenarios(name: str, pattern: str, robots: int) -> None:
     assert (scenario.pattern, scenario.robots, scenario.steps, scenario.seed) == (pattern, robots, 8000, 1)
     assert (scenario.transport, scenario.clock) == ("inproc", "lockstep")
     assert scenario.firmware == FirmwareParams()
-    assert scenario.world == WorldParams()
+    # the original simulation's battery: the voltage curve and currents jittered by 80-120 % per robot
+    assert scenario.world == dataclasses.replace(WorldParams(), battery_curve=True, current_jitter=(0.8, 1.2))
 
 
 def changed(value: Any, hint: Any) -> tuple[Any, str]:

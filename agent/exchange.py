@@ -5,13 +5,27 @@ its predecessor to swap places (condition (8), :func:`wants_exchange`) and the r
 (:func:`grants_exchange`). The choreography around them (who may be asked, when a predecessor is free to agree) is
 the same for every policy (:mod:`agent.decide`). The policies:
 
+- ``"need"`` (the default): swap only when it will matter. Every swap takes two robots out of the pattern for the
+  length of a trip, and a robot that can still reach the station later does not need to go now. The energy a swarm
+  needs is fixed (its robots' currents); what a policy decides is how many visits to the charger deliver it and
+  how far each visitor climbs (one exchange per level, and the charged robot sinks as far, one exchange per robot
+  that passes it). So: a robot asks only when it is *in need*, under ``need_soc`` plus ``need_per_hop_soc`` for
+  each exchange between its label and the station (``hops``, the depth of its label below label 1: a deeper robot
+  has farther to climb and starts earlier), and only when its predecessor leads it by ``need_margin_soc`` (at or
+  below the lower threshold, any lead). The robot on the station stays there until it is charged to
+  ``charged_soc`` (a full charge: fewer, longer visits), or, past the upper threshold, gives way early to a robot
+  under ``urgent_soc``. A charger that holds a full robot delivers nothing, so next to a station robot charged
+  to ``charged_soc`` a robot under ``refill_soc`` asks too, in need or not. Other predecessors agree when they
+  have more energy, as in the paper. Theorem 1 holds among robots in need: under the lower threshold exactly, above
+  it within ``need_margin_soc`` per level (:mod:`tests.agent.test_exchange_theorem`).
 - ``"paper"``: the paper's rule (8) as written: a Joined robot asks when its predecessor has more energy, or when
   its own energy is under the lower threshold, and it asks at once, however well charged it is. The predecessor
   agrees when it has more energy than the asker (the exchange operation of Section II-B swaps only then), the robot
   on the charging station (label 1) only once it has charged past the upper threshold. Below the lower threshold
   the second clause adds nothing the first does not: a robot whose predecessor is weaker asks, and is denied (the
   firmware, which checks the predecessor's rule before asking, does not even ask). Any energy difference starts a
-  swap, so two robots that drain side by side swap back and forth with every quantum of the radio's SoC.
+  swap, so two robots that drain side by side swap back and forth with every quantum of the radio's SoC, and
+  exchanges start while the pattern is still forming.
 - ``"margin"``: a Joined robot charged to ``exchange_below_soc`` or more never asks. Below that it asks when the
   predecessor has more energy by more than a margin, the full ``exchange_margin_soc`` on a full battery and
   shrinking linearly to nothing at the lower threshold (at or below it, any lead will do), so that a well-charged
@@ -54,9 +68,9 @@ def wants_exchange(own_soc: float, pred_soc: float, hops: int, params: FirmwareP
             return pred_soc > own_soc
         if pred_soc <= own_soc + params.need_margin_soc:
             return False
-        # in need: too little energy left to wait; or next to the station robot, which has charged full
-        in_need = own_soc < params.need_soc + hops * params.need_per_hop_soc
-        return in_need or (hops == 1 and pred_soc >= params.charged_soc and own_soc < params.refill_soc)
+        in_need = own_soc < params.need_soc + hops * params.need_per_hop_soc  # too little left to wait
+        refill = hops == 1 and pred_soc >= params.charged_soc and own_soc < params.refill_soc  # the charger idles
+        return in_need or refill
     if policy == "paper":
         return pred_soc > own_soc or own_soc < params.lower_threshold_soc
     if own_soc >= params.exchange_below_soc:
@@ -76,7 +90,9 @@ def exchange_margin(own_soc: float, params: FirmwareParams) -> float:
 
 
 def grants_exchange(pred_label: int, pred_soc: float, requester_soc: float, params: FirmwareParams) -> bool:
-    """The predecessor's side: it has more energy, and the robot on the station has charged enough."""
+    """The predecessor's side: it has more energy, and the robot on the station has charged enough (``"need"``: to
+    ``charged_soc``, or past the upper threshold for a requester under ``urgent_soc``; else past the upper
+    threshold)."""
     if pred_label == 1:
         if params.exchange_policy == "need":
             charged = pred_soc >= params.charged_soc or (

@@ -13,17 +13,19 @@ from dataclasses import dataclass
 @dataclass(frozen=True, slots=True)
 class FirmwareParams:
     # --- energy (Section II-B, IV-C) ---
-    exchange_policy: str = "margin"  # the energy rule of condition (8), one of agent.exchange.POLICIES
+    exchange_policy: str = "need"  # the energy rule of condition (8), one of agent.exchange.POLICIES
     upper_threshold_soc: float = 0.80  # the robot on the station refuses exchanges until its SoC exceeds this
     lower_threshold_soc: float = 0.50  # at or below this a Joined robot asks once its predecessor has more energy
+    # "margin" policy
     exchange_below_soc: float = 0.80  # a robot charged to this (the upper threshold) does not ask to exchange
     exchange_margin_soc: float = 0.08  # lead a full predecessor needs; shrinks to 0 at the lower threshold
-    need_soc: float = 0.55
-    need_per_hop_soc: float = 0.03
-    need_margin_soc: float = 0.02
-    charged_soc: float = 0.99
-    refill_soc: float = 0.75
-    urgent_soc: float = 0.53
+    # "need" policy (agent/exchange.py)
+    need_soc: float = 0.55  # a robot is in need below this plus need_per_hop_soc per exchange between it and the
+    need_per_hop_soc: float = 0.02  # station (the depth of its label below label 1)
+    need_margin_soc: float = 0.02  # lead the predecessor needs before a robot in need asks (none at the lower one)
+    charged_soc: float = 0.99  # the robot on the station gives way once charged to this ...
+    urgent_soc: float = 0.53  # ... or, past the upper threshold, to a robot below this
+    refill_soc: float = 0.65  # next to a station robot charged to charged_soc, a robot below this asks
     # --- timeouts in ticks (Table II conditions 2, 4, 9) ---
     reply_timeout: int = 15  # Asking / UpAsking: no reply for this long counts as rejected / denied
     label_search_wait: int = 15  # Free: ticks between two label applications
@@ -49,15 +51,15 @@ class FirmwareParams:
     safety_distance_cm: float = 40.0  # collision avoidance around Joined robots
     repulsion_gain: float = 1.5  # cm of push per cm a Joined robot is inside the safety distance
     godown_sidestep_cm: float = 25.0  # how far a GoDown robot steps aside for its successor
-    godown_make_room_cm: float = 60.0  # GoDown: holds its place until the robot going up is this close
-    taking_place_cm: float = 30.0  # GoUp: this near its target it has taken the place: it lets its partner go down
+    godown_make_room_cm: float = 120.0  # GoDown: holds its place until the robot going up is this close
+    taking_place_cm: float = 95.0  # GoUp: this near its target it is taking the place: its partner may go down
     godown_sidestep_slack_ticks: int = 10  # ticks it keeps stepping aside beyond the time to cover that at full speed
     # --- Free / Asking orbit (Section IV-B force field) ---
     orbit_distance_cm: float = 200.0  # d_o: preferred distance to robots in the pattern
     orbit_tangential: float = 0.6  # d_m relative to the radial term: strength of the orbiting term
     # --- control ---
     heading_gain: float = 2.0  # rad/s of turn per rad of heading error
-    distance_gain: float = 1.0  # cm/s of forward speed per cm of distance
+    distance_gain: float = 2.0  # cm/s of forward speed per cm of distance
     min_pred_range_cm: float = 0.5  # below this range a bearing is too ill-conditioned to update error angles
     guidance_fresh_ticks: int = 0  # the target is steered to only on guidance this old: after a turn it is stale
     # --- radio duty: a robot that holds still needs to say so less often ---

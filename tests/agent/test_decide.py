@@ -144,13 +144,16 @@ def test_a_predecessor_that_is_not_accepting_rejects_every_application() -> None
 
 
 # ---------------------------------------------------------------------------------------- condition (8) and the rest
+IN_NEED = 0.52  # in need and urgent: the station robot, past the upper threshold, gives way (agent.exchange)
+
+
 def test_a_joined_robot_asks_only_with_a_joined_predecessor_that_would_agree() -> None:
     pred = neighbour(3, State.JOINED, 1, 0.95)
-    assert asks_to_exchange(setup(), joined(2, pred), T, 0.6)
-    assert not asks_to_exchange(setup(), joined(2, replace(pred, state=int(State.UP_ASKING))), T, 0.6)
-    assert not asks_to_exchange(setup(), joined(2, replace(pred, soc=PARAMS.upper_threshold_soc)), T, 0.6)
-    assert not asks_to_exchange(setup(), replace(joined(2, pred), retry_after_tick=T + 1), T, 0.6)
-    assert not asks_to_exchange(setup(), joined(2, pred, neighbour(8, State.JOINING, 4)), T, 0.6)
+    assert asks_to_exchange(setup(), joined(2, pred), T, IN_NEED)
+    assert not asks_to_exchange(setup(), joined(2, replace(pred, state=int(State.UP_ASKING))), T, IN_NEED)
+    assert not asks_to_exchange(setup(), joined(2, replace(pred, soc=PARAMS.upper_threshold_soc)), T, IN_NEED)
+    assert not asks_to_exchange(setup(), replace(joined(2, pred), retry_after_tick=T + 1), T, IN_NEED)
+    assert not asks_to_exchange(setup(), joined(2, pred, neighbour(8, State.JOINING, 4)), T, IN_NEED)
     station_robot = joined(1, neighbour(0, State.JOINED, 0, 1.0))
     assert not asks_to_exchange(setup(), station_robot, T, 0.1)  # label 1 is where the charge is
 

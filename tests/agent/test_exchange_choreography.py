@@ -40,7 +40,8 @@ def guided_labels(out: TickOutputs) -> list[int]:
 
 def test_go_down_holds_its_place_and_guides_until_the_robot_going_up_is_near() -> None:
     fw = going_down_from_label_1()
-    far = beacon(PARTNER, State.GO_UP, 1, 0.5, range_cm=90.0, bearing_rad=0.3)
+    far_cm = PARAMS.godown_make_room_cm + 10.0
+    far = beacon(PARTNER, State.GO_UP, 1, 0.5, range_cm=far_cm, bearing_rad=0.3)
     for t in range(101, 111):
         out = tick(fw, t, far, sibling())
         assert state_of(fw) is State.GO_DOWN
@@ -50,12 +51,12 @@ def test_go_down_holds_its_place_and_guides_until_the_robot_going_up_is_near() -
         assert 1 in labels  # the partner going up to our place, every tick
         assert (3 in labels) == ((t + 3) % PARAMS.guidance_period_still == 0)  # the other successor, as Joined
         # in our frame, with our error angle (as the radio quantises it)
-        assert radio.decode(radio.encode(radio.Guidance(1, 0.3, 90.0, 0.0))) in sent(out)
+        assert radio.decode(radio.encode(radio.Guidance(1, 0.3, far_cm, 0.0))) in sent(out)
     near = beacon(PARTNER, State.GO_UP, 1, 0.5, range_cm=PARAMS.godown_make_room_cm - 1.0)
     out = tick(fw, 111, near, sibling())
     assert (out.wheel_left_cm_s, out.wheel_right_cm_s) != (0.0, 0.0)  # it makes room
     assert guided_labels(out) == [] and out.processing_load  # no longer on its place: no guidance, still a base station
-    out = tick(fw, 112, beacon(PARTNER, State.GO_UP, 1, 0.5, range_cm=80.0), sibling())
+    out = tick(fw, 112, far, sibling())
     assert guided_labels(out) == []  # it has left its place for good
     out = tick(fw, 113, beacon(PARTNER, State.JOINED, 1, 0.5), heard(PARTNER, radio.LabelConfirm(2, ME)))
     assert (fw.state, fw.label) == (State.JOINING, 2) and not out.processing_load  # the successor has taken its place
@@ -153,7 +154,7 @@ def test_go_up_near_the_place_it_takes_lets_its_partner_go_down_and_guides_it() 
 
 def test_go_down_applies_every_tick_once_it_makes_room() -> None:
     fw = going_down_from_label_1()
-    far = beacon(PARTNER, State.GO_UP, 1, 0.5, range_cm=90.0)
+    far = beacon(PARTNER, State.GO_UP, 1, 0.5, range_cm=PARAMS.godown_make_room_cm + 10.0)
     applying = [t for t in range(101, 111) if radio.GoDownApply(2) in sent(tick(fw, t, far))]
     assert applying == [t for t in range(101, 111) if (t - 100) % PARAMS.request_period == 0]
     near = beacon(PARTNER, State.GO_UP, 1, 0.5, range_cm=PARAMS.godown_make_room_cm - 1.0)

@@ -105,3 +105,49 @@ def test_policies_name_the_parameters_they_read() -> None:
     assert set(policy_parameters(EXACT)) == {"upper_threshold_soc", "lower_threshold_soc"}
     assert policy_parameters(PARAMS)["exchange_margin_soc"] == PARAMS.exchange_margin_soc
     assert set(POLICIES) == {"need", "paper", "margin"}
+
+
+NEED = FirmwareParams(exchange_policy="need")
+
+
+@given(seed=st.integers(0, 100_000), pattern=st.sampled_from(["a", "b", "c", "d", "fig2"]))
+def test_need_policy_brings_the_lowest_energy_robot_in_need_to_label_1(seed: int, pattern: str) -> None:
+    tree = resolve_pattern(pattern)
+    rng = random.Random(seed)
+    labels = range(1, tree.n_labels + 1)
+    # every robot under the lower threshold: any lead starts a swap, Theorem 1 and Corollary 1.2 hold exactly
+    energy = {label: rng.uniform(0.05, NEED.lower_threshold_soc) for label in labels}
+    final = exchange_rounds(tree, energy, rounds=4 * tree.n_labels, params=NEED)
+    assert final[1] == min(energy.values())
+    assert sorted(final.values()) == sorted(energy.values())
+    assert all(final[label] >= final[tree.pred(label)] for label in labels if label > 1)
+    # every robot in need (under the need of a robot next to the station): within the margin per level
+    energy = {label: rng.uniform(0.05, NEED.need_soc) for label in labels}
+    final = exchange_rounds(tree, energy, rounds=4 * tree.n_labels, params=NEED)
+    depth = max(tree.depth(label) for label in labels)
+    assert final[1] <= min(energy.values()) + NEED.need_margin_soc * depth
+    assert all(final[label] >= final[tree.pred(label)] - NEED.need_margin_soc for label in labels if label > 1)
+
+
+def test_need_policy_asks_only_in_need_and_sooner_the_farther_from_the_station() -> None:
+    need, per_hop = NEED.need_soc, NEED.need_per_hop_soc
+    for hops in (1, 2, 4):
+        below, above = need + hops * per_hop - 0.005, need + hops * per_hop + 0.005
+        assert wants_exchange(below, below + 0.1, hops, NEED)
+        assert not wants_exchange(above, 0.9, hops, NEED)  # it can still reach the station later
+    assert not wants_exchange(need - 0.01, need - 0.01 + NEED.need_margin_soc, 2, NEED)  # the lead is too small
+    lower = NEED.lower_threshold_soc
+    assert wants_exchange(lower - 0.01, lower - 0.005, 2, NEED)  # under the lower threshold any lead counts
+    # next to a station robot charged full, a robot under refill_soc asks (the charger would idle)
+    assert wants_exchange(NEED.refill_soc - 0.01, NEED.charged_soc, 1, NEED)
+    assert not wants_exchange(NEED.refill_soc + 0.01, NEED.charged_soc, 1, NEED)
+    assert not wants_exchange(NEED.refill_soc - 0.01, NEED.charged_soc, 2, NEED)  # not next to it
+
+
+def test_need_policy_station_robot_charges_full_unless_a_requester_is_urgent() -> None:
+    upper = NEED.upper_threshold_soc
+    assert not grants_exchange(1, NEED.charged_soc - 0.01, 0.55, NEED)  # past the upper threshold, not yet full
+    assert grants_exchange(1, NEED.charged_soc, 0.55, NEED)
+    assert grants_exchange(1, upper + 0.01, NEED.urgent_soc - 0.01, NEED)  # an urgent requester
+    assert not grants_exchange(1, upper, NEED.urgent_soc - 0.01, NEED)  # ... once past the upper threshold
+    assert grants_exchange(3, 0.7, 0.6, NEED) and not grants_exchange(3, 0.6, 0.7, NEED)

@@ -105,18 +105,18 @@ def test_joining_robot_drives_to_its_target_and_joins_there() -> None:
 
 def test_joined_robot_asks_to_exchange_when_its_predecessor_has_more_energy() -> None:
     fw = firmware(joined(2))
-    pred = beacon(3, State.JOINED, 1, 0.95)
-    out = tick(fw, 100, pred, soc=0.60)
+    pred = beacon(3, State.JOINED, 1, 1.0)  # charged
+    out = tick(fw, 100, pred, soc=0.55)
     assert fw.state is State.UP_ASKING
-    assert radio.ExchangeRequest(2, round(0.60 * 255) / 255) in sent(out)
+    assert radio.ExchangeRequest(2, round(0.55 * 255) / 255) in sent(out)
     # approved: it takes its predecessor's label and goes up
-    tick(fw, 101, pred, heard(3, radio.ExchangeApprove(2, ME)), soc=0.60)
+    tick(fw, 101, pred, heard(3, radio.ExchangeApprove(2, ME)), soc=0.55)
     assert (fw.state, fw.label) == (State.GO_UP, 1)
 
 
 def test_no_exchange_request_without_an_energy_lead_or_when_charged() -> None:
     fw = firmware(joined(2))
-    tick(fw, 100, beacon(3, State.JOINED, 1, 0.62), soc=0.60)
+    tick(fw, 100, beacon(3, State.JOINED, 1, 0.57), soc=0.55)
     assert fw.state is State.JOINED  # the lead is under the margin
     fw = firmware(joined(2))
     tick(fw, 100, beacon(3, State.JOINED, 1, 1.0), soc=0.85)
@@ -125,14 +125,14 @@ def test_no_exchange_request_without_an_energy_lead_or_when_charged() -> None:
 
 def test_denied_exchange_returns_to_joined_and_backs_off() -> None:
     fw = firmware(joined(2))
-    pred = beacon(3, State.JOINED, 1, 0.95)
-    tick(fw, 100, pred, soc=0.60)
-    tick(fw, 101, pred, heard(3, radio.ExchangeDeny(2, ME)), soc=0.60)
+    pred = beacon(3, State.JOINED, 1, 1.0)  # charged
+    tick(fw, 100, pred, soc=0.55)
+    tick(fw, 101, pred, heard(3, radio.ExchangeDeny(2, ME)), soc=0.55)
     assert fw.state is State.JOINED
     for t in range(102, 101 + PARAMS.reply_timeout):  # the back-off: it does not ask again at once
-        tick(fw, t, pred, soc=0.60)
+        tick(fw, t, pred, soc=0.55)
         assert state_of(fw) is State.JOINED
-    tick(fw, 101 + PARAMS.reply_timeout, pred, soc=0.60)
+    tick(fw, 101 + PARAMS.reply_timeout, pred, soc=0.55)
     assert state_of(fw) is State.UP_ASKING
 
 
@@ -146,7 +146,8 @@ def test_robot_on_the_station_grants_only_once_charged_and_then_goes_down() -> N
     assert state_of(fw) is State.GO_DOWN and fw.announced_label == 2
     # it holds its place until the robot going up is near, steps aside, and applies for the label it left free;
     # once confirmed it joins there
-    holding = tick(fw, 102, beacon(8, State.GO_UP, 1, 0.5))
+    far = PARAMS.godown_make_room_cm + 10.0
+    holding = tick(fw, 102, beacon(8, State.GO_UP, 1, 0.5, range_cm=far))
     assert (holding.wheel_left_cm_s, holding.wheel_right_cm_s) == (0.0, 0.0)
     moving = tick(fw, 103, beacon(8, State.GO_UP, 1, 0.5, range_cm=50.0))
     assert (moving.wheel_left_cm_s, moving.wheel_right_cm_s) != (0.0, 0.0)

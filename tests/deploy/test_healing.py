@@ -90,7 +90,6 @@ def test_a_robot_emptied_on_the_station_is_pushed_off_and_nobody_runs_empty(swar
     assert s.summary["depleted"] == 0  # its body is pushed off the charger's pad by the robot taking label 1
 
 
-@pytest.mark.xfail(strict=True, reason="the survivors hold labels 1..8 only at moments between exchanges")
 def test_a_robot_emptied_on_the_station_is_healed_around_by_step_3500(swarm: SwarmMaker) -> None:
     s = finished(swarm, "dead=4@2500")
     assert s.summary["healed_step"] is not None and s.summary["healed_step"] <= 3500

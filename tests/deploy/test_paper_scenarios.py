@@ -1,16 +1,22 @@
 """The paper's stability results, as full-length scenario runs with the real firmware (in-process).
 
 Pattern c holds 9 robots with SoC never under 50 %; a holds 6, b 7 and d 9 without a robot running empty
-(Section V-C). Each run is the scenario file `make run` and the README use, 8000 steps of 0.1 s.
+(Section V-C). Each run is the scenario file `make run` and the README use, 8000 steps of 0.1 s, with the reference
+battery (the voltage curve, currents jittered per robot) and the default exchange policy ("need"), which also keeps
+the pattern up: most labels covered, every label occupied at once for half the time after formation. The paper's
+rule (8) as written ("paper") is run too: at once on any lead, the two robots at the top swap back and forth, and
+robots run empty.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import pytest
 
+from agent.exchange import POLICIES
 from deploy.run import run_inproc
 from deploy.scenario import load_scenario
 
@@ -19,16 +25,38 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "deploy" / "scenarios"
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["c9", "a6", "b7", "d9"])
-def test_paper_pattern_is_stable_for_8000_steps(name: str) -> None:
+def test_paper_pattern_is_stable_and_kept_for_8000_steps(name: str) -> None:
     scenario = load_scenario(SCENARIOS / f"{name}.toml")
-    assert scenario.steps == 8000
-    summary = run_inproc(scenario, None, progress=False)
+    assert scenario.steps == 8000 and scenario.firmware.exchange_policy == "need"
+    summary: dict[str, Any] = run_inproc(scenario, None, progress=False)
     assert summary["depleted"] == 0
+    assert summary["min_soc"] >= 0.5
     assert summary["formed_step"] is not None
-    assert int(str(summary["exchanges"])) > 0  # robots really went to recharge
-    assert summary["radio_oversize"] == 0 and int(str(summary["radio_max_frame_bytes"])) <= 10
-    if name == "c9":
-        assert float(str(summary["min_soc"])) >= 0.5
+    assert summary["exchanges"] > 0  # robots really went to recharge
+    assert summary["radio_oversize"] == 0 and summary["radio_max_frame_bytes"] <= 10
+    late, formed = summary["after_step_2000"], summary["after_formation"]
+    assert late["labels_covered"]["mean"] >= 0.9
+    assert late["joined"]["mean"] >= 0.8
+    assert formed["all_labels_occupied"] >= 0.5
+
+
+@pytest.mark.slow
+def test_the_papers_rule_as_written_runs_robots_empty_on_pattern_a() -> None:
+    scenario = load_scenario(SCENARIOS / "a6.toml")
+    scenario = dataclasses.replace(scenario, firmware=dataclasses.replace(scenario.firmware, exchange_policy="paper"))
+    summary: dict[str, Any] = run_inproc(scenario, None, progress=False)
+    assert summary["exchange_policy"] == "paper"
+    assert summary["depleted"] > 0
+    assert summary["after_step_2000"]["joined"]["mean"] < 0.5
+
+
+@pytest.mark.parametrize("policy", POLICIES)
+def test_every_exchange_policy_runs_and_is_named_in_the_summary(policy: str) -> None:
+    base = load_scenario(SCENARIOS / "c9.toml")
+    firmware = dataclasses.replace(base.firmware, exchange_policy=policy)
+    summary = run_inproc(dataclasses.replace(base, steps=200, firmware=firmware), None, progress=False)
+    assert summary["exchange_policy"] == policy
+    assert summary["depleted"] == 0
 
 
 def test_same_seed_same_trajectory_other_seed_other_trajectory() -> None:

@@ -24,8 +24,9 @@ the same for every policy (:mod:`agent.decide`). The policies:
   on the charging station (label 1) only once it has charged past the upper threshold. Below the lower threshold
   the second clause adds nothing the first does not: a robot whose predecessor is weaker asks, and is denied (the
   firmware, which checks the predecessor's rule before asking, does not even ask). Any energy difference starts a
-  swap, so two robots that drain side by side swap back and forth with every quantum of the radio's SoC, and
-  exchanges start while the pattern is still forming.
+  swap, also while the pattern is still forming; the robot on the charger and the one next to it swap back and
+  forth (the one charging gains faster than the other loses, so it leads again as soon as it is past the upper
+  threshold), the labels below them wait, and robots run empty (README, Results).
 - ``"margin"``: a Joined robot charged to ``exchange_below_soc`` or more never asks. Below that it asks when the
   predecessor has more energy by more than a margin, the full ``exchange_margin_soc`` on a full battery and
   shrinking linearly to nothing at the lower threshold (at or below it, any lead will do), so that a well-charged

@@ -48,7 +48,7 @@ def target_shared(tree: Tree, params: FirmwareParams, s: FirmwareState, t: int) 
 def taking_place(tree: Tree, params: FirmwareParams, s: FirmwareState, t: int) -> bool:
     """GoUp, within ``taking_place_cm`` of the target on fresh guidance from the new predecessor: the robot has
     taken its original predecessor's place (condition (7) for the partner), which may now go down, guided by it."""
-    if s.state is not State.GO_UP:
+    if s.state is not State.GO_UP or s.fix is None or s.fix.pred_id == s.partner_id:
         return False
     target = target_shared(tree, params, s, t)
     return target is not None and math.hypot(*target) < params.taking_place_cm

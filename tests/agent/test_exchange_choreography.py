@@ -159,3 +159,15 @@ def test_go_down_applies_every_tick_once_it_makes_room() -> None:
     assert applying == [t for t in range(101, 111) if (t - 100) % PARAMS.request_period == 0]
     near = beacon(PARTNER, State.GO_UP, 1, 0.5, range_cm=PARAMS.godown_make_room_cm - 1.0)
     assert all(radio.GoDownApply(2) in sent(tick(fw, t, near)) for t in range(111, 121))
+
+
+def test_go_up_on_its_original_predecessors_guidance_is_not_yet_taking_the_place() -> None:
+    fw = going_up_from_label_4()
+    near = 20.0  # within taking_place_cm of the original predecessor, which it is guided by
+    original = (
+        beacon(PARTNER, State.GO_DOWN, 4, 0.9, range_cm=near),
+        heard(PARTNER, radio.Guidance(2, 2.0, near, 0.1), range_cm=near),
+    )
+    out = tick(fw, 101, *original, heard(PARTNER, radio.GoDownApply(4)), soc=0.5)
+    assert fw.state_value.fix is not None and fw.state_value.fix.pred_id == PARTNER
+    assert radio.LabelConfirm(4, PARTNER) not in sent(out)

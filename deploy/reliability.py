@@ -91,14 +91,14 @@ RUNS: tuple[Run, ...] = (
         (Check("0 depleted", _depleted_none),),
     ),
     Run(
-        "kill=3@2500",
-        "robot 3's process killed at step 2500 and never restarted: its body stays as an obstacle",
+        "kill=4@2500",
+        "robot 4's process killed at step 2500 and never restarted: its body stays as an obstacle",
         (Check("0 depleted", _depleted_none), _healed_by(3500), _joined_share(4000, 0.6)),
     ),
     Run(
-        "kill=3@2500,kill=6@2500,restart=3@3000,restart=6@3000",
+        "kill=4@2500,kill=6@2500,restart=4@3000,restart=6@3000",
         "two robots killed, restarted 500 steps later",
-        (Check("0 depleted", _depleted_none), _rejoined_within((3, 6), 3000, 500)),
+        (Check("0 depleted", _depleted_none), _rejoined_within((4, 6), 3000, 500)),
     ),
     Run(
         "pause=5@2000-2300",
@@ -106,7 +106,9 @@ RUNS: tuple[Run, ...] = (
         (Check("0 depleted", _depleted_none), _rejoined_within((5,), 2300, 500)),
     ),
     Run(
-        "dead=4@2500", "robot 4's battery emptied at step 2500", (Check("0 depleted", _depleted_none), _healed_by(3500))
+        "dead=7@2500",
+        "robot 7's battery emptied at step 2500, on the charging station",
+        (Check("0 depleted", _depleted_none), _healed_by(3500)),
     ),
     Run(
         "partition=2000-2600:1+2+3+4",
@@ -146,7 +148,7 @@ def main(argv: list[str]) -> int:
         )
         summary = swarm.finish()
         verdicts = [(check.name, check.holds(summary, swarm)) for check in run.checks]
-        if args.transport == "zenoh" and run.faults.startswith("kill=3@2500") and "," not in run.faults:
+        if args.transport == "zenoh" and run.faults.startswith("kill=4@2500") and "," not in run.faults:
             twin = Swarm(args.pattern, out_dir=work / "inproc", steps=args.steps, seed=args.seed, faults=faults)
             same = twin.finish()["trajectory_sha256"] == summary["trajectory_sha256"]
             verdicts.append(("same trajectory in process", same))

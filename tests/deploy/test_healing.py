@@ -3,19 +3,11 @@
 Pattern c, 9 robots, 8000 steps, seed 5, through the ``swarm`` fixture; each run takes about 10 s (``slow``). The
 firmware's healing rules are :mod:`agent.healing`; what each schedule does is :mod:`deploy.faults`.
 
-Two must-holds cannot be met in this world, whatever the firmware does; they are strict xfails, so that they
-report the day they pass:
-
-- ``dead=4@2500``: at step 2500 of seed 5 robot 4 has just reached label 1 and stands on the charging station at
-  (2.7, -0.3) cm. With a static dead body there (``dead_body = "static"``) no other robot's centre can come within
-  14 cm of the station, beyond the 8 cm charger radius, and every robot runs empty; with the default pushable body
-  the robot taking label 1 pushes it off the pad and nobody runs empty, but the survivors are not seen holding
-  labels 1..8 all at once by step 3500. The same fault on a robot in the middle of a branch heals
-  (:func:`test_a_robot_emptied_in_the_pattern_is_healed_around`).
-- ``partition=2000-2600:1+2+3+4``, formed again within 1000 steps of the heal: "formed" needs all nine robots
-  Joined in place at once, and position exchanges almost never leave such a moment: in the unfaulted seed-5 run
-  only 0.3 % of the steps after 2600 are formed, the first at 4959. After the partition the pattern does form
-  again (at 6580), and nobody runs empty.
+Which robot holds which label at step 2500 of seed 5 (the roles the schedules pick): robot 7 is on the charging
+station (label 1), robot 4 holds label 7 in the middle of the branch 1-3-5-7-9 with robot 9 behind it at label 9,
+robots 3 and 6 hold labels 4 and 8 of the other branch. A hole the healing rules cannot close (:mod:`agent.healing`,
+*What it cannot do*) is a leaf of one branch while the other branch's leaf is held: pattern c's labels 8 and 9 are
+400 cm apart.
 """
 
 from __future__ import annotations
@@ -57,7 +49,7 @@ def test_frames_lost_in_bursts_nobody_runs_empty(swarm: SwarmMaker) -> None:
 
 @pytest.mark.slow
 def test_a_killed_robot_is_healed_around(swarm: SwarmMaker) -> None:
-    s = finished(swarm, "kill=3@2500")  # robot 3 holds label 7; robot 2 behind it, at label 9, moves up
+    s = finished(swarm, "kill=4@2500")  # robot 4 holds label 7; robot 9 behind it, at label 9, moves up
     assert s.summary["depleted"] == 0
     assert s.summary["healed_step"] is not None and s.summary["healed_step"] <= 3500
     assert s.joined_share(4000) >= 0.6
@@ -65,9 +57,9 @@ def test_a_killed_robot_is_healed_around(swarm: SwarmMaker) -> None:
 
 @pytest.mark.slow
 def test_killed_robots_restarted_join_again(swarm: SwarmMaker) -> None:
-    s = finished(swarm, "kill=3@2500,kill=6@2500,restart=3@3000,restart=6@3000")
+    s = finished(swarm, "kill=4@2500,kill=6@2500,restart=4@3000,restart=6@3000")
     assert s.summary["depleted"] == 0
-    assert rejoined_within(s, 3, 3000, 500) and rejoined_within(s, 6, 3000, 500)
+    assert rejoined_within(s, 4, 3000, 500) and rejoined_within(s, 6, 3000, 500)
 
 
 @pytest.mark.slow
@@ -79,19 +71,15 @@ def test_a_paused_robot_joins_again_after_it_resumes(swarm: SwarmMaker) -> None:
 
 @pytest.mark.slow
 def test_a_robot_emptied_in_the_pattern_is_healed_around(swarm: SwarmMaker) -> None:
-    s = finished(swarm, "dead=9@2500")  # robot 9 holds label 3, in the middle of the branch 1-3-5-7-9
+    s = finished(swarm, "dead=4@2500")  # robot 4 holds label 7, in the middle of the branch 1-3-5-7-9
     assert s.summary["depleted"] == 0
     assert s.summary["healed_step"] is not None and s.summary["healed_step"] <= 3500
 
 
 @pytest.mark.slow
-def test_a_robot_emptied_on_the_station_is_pushed_off_and_nobody_runs_empty(swarm: SwarmMaker) -> None:
-    s = finished(swarm, "dead=4@2500")
+def test_a_robot_emptied_on_the_station_is_pushed_off_and_healed_around(swarm: SwarmMaker) -> None:
+    s = finished(swarm, "dead=7@2500")  # robot 7 stands on the charging station
     assert s.summary["depleted"] == 0  # its body is pushed off the charger's pad by the robot taking label 1
-
-
-def test_a_robot_emptied_on_the_station_is_healed_around_by_step_3500(swarm: SwarmMaker) -> None:
-    s = finished(swarm, "dead=4@2500")
     assert s.summary["healed_step"] is not None and s.summary["healed_step"] <= 3500
 
 
@@ -103,7 +91,6 @@ def test_after_a_partition_nobody_runs_empty_and_the_pattern_forms_again(swarm: 
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="exchanges almost never leave all nine robots Joined in place at once")
 def test_after_a_partition_the_pattern_forms_again_within_1000_steps(swarm: SwarmMaker) -> None:
     s = finished(swarm, "partition=2000-2600:1+2+3+4")
     formed = s.formed_again(2600)

@@ -44,6 +44,8 @@ def _check_probability(owner: object, names: tuple[str, ...]) -> None:
 
 
 DEAD_BODIES = ("pushable", "static")
+STARTS = ("cluster", "spread")
+SPREAD_DENSITY_MAX_PER_M2 = 10.0  # about a third of the floor covered by bodies: random placement still fits
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,6 +59,9 @@ class RadioParams:
     robots 1-3 off from the station and the other robots). Burst loss is a Gilbert-Elliott chain per directed
     link: ``burst_probability`` is the long-run share of the link's frames lost in bursts, ``burst_length`` the
     mean number of frames a burst lasts (so the share can be at most L / (L + 1)).
+
+    ``channel_capacity`` (off by default) models a shared channel: a receiver hears at most that many frames in
+    one step, and the rest collide (see :meth:`worldsim.radio.RadioMedium.limit`).
     """
 
     range_cm: float = 300.0  # foot-bot range-and-bearing default
@@ -72,9 +77,12 @@ class RadioParams:
     burst_probability: float = 0.0  # per link: the stationary share of frames lost in bursts
     burst_length: float = 10.0  # per link: the mean burst, in frames (>= 1)
     partitions: tuple[tuple[int, ...], ...] = ()
+    channel_capacity: int = 0  # frames one receiver hears in one step at most, the rest collide (0: no limit)
 
     def __post_init__(self) -> None:
         _check_positive(self, ("range_cm",))
+        if not (isinstance(self.channel_capacity, int) and self.channel_capacity >= 0):
+            raise _fail("RadioParams", "channel_capacity", self.channel_capacity, "an integer >= 0 (0: no limit)")
         _check_non_negative(self, ("range_noise_cm", "bearing_noise_rad"))
         RadioParams.check_faults(self)
         if self.mtu_bytes < 1:
@@ -129,10 +137,12 @@ class WorldParams:
     wheel_base_cm: float = 14.0
     max_wheel_speed_cm_s: float = 25.0
     dead_body: str = "pushable"  # a dead robot's body: "pushable" (a passive mass, wheels 0) or "static" (immovable)
-    # --- initial cluster: robots start Free within this ring around the station, non-overlapping ---
-    spawn_min_cm: float = 30.0
+    # --- start: robots start Free, non-overlapping, in a seeded layout ---
+    start: str = "cluster"  # "cluster": in the ring below; "spread": spread_density_per_m2 over a square
+    spawn_min_cm: float = 30.0  # the cluster's ring; no robot starts closer than this to the station either way
     spawn_max_cm: float = 120.0
     spawn_clearance_cm: float = 2.0  # free space between two robots' bodies at the start
+    spread_density_per_m2: float = 0.25  # "spread": robots per square metre (0.25: about 7 within a 3 m range)
     # --- battery (Table III) ---
     capacity_mah: float = 200.0
     initial_soc: float = 1.0
@@ -153,6 +163,11 @@ class WorldParams:
     def __post_init__(self) -> None:
         if self.dead_body not in DEAD_BODIES:
             raise _fail("WorldParams", "dead_body", self.dead_body, f"one of {', '.join(DEAD_BODIES)}")
+        if self.start not in STARTS:
+            raise _fail("WorldParams", "start", self.start, f"one of {', '.join(STARTS)}")
+        density = self.spread_density_per_m2
+        if not (math.isfinite(density) and 0.0 < density <= SPREAD_DENSITY_MAX_PER_M2):
+            raise _fail("WorldParams", "spread_density_per_m2", density, f"in (0, {SPREAD_DENSITY_MAX_PER_M2:g}]")
         _check_positive(
             self,
             (

@@ -8,10 +8,18 @@ are refused and counted. Dead robots are simply absent from the :class:`Poses` o
 nor receive.
 
 :class:`Poses` is built once per step from every live agent's pose; it computes the cos/sin of each heading once
-and caches, per sender, the list of receivers in range with their range and bearing, so a sender's second frame
-of a step costs only the frame objects. Plain ``math``, computed lazily per sender, is used rather than numpy:
-for ten agents a numpy all-pairs matrix costs about the same (measured: 21 us against 26 us for all 90 ordered
-pairs, about 0.3 us a pair), and the per-sender lists would still have to be built in Python.
+and, at the first broadcast of the step, the list of receivers in range of every sender with their range and
+bearing, each pair of agents once for both directions (the distance is the same both ways); later frames of the
+step cost only the frame objects. Plain ``math`` is used rather than numpy: for ten agents a numpy all-pairs
+matrix costs about the same (measured: 21 us against 26 us for all 90 ordered pairs, about 0.3 us a pair), and
+the per-sender lists would still have to be built in Python.
+
+The pairs in range are found by scanning every pair while there are few agents (under :data:`GRID_MIN_AGENTS`)
+and through a uniform grid of square cells ``range_cm`` wide (0.1 % more) otherwise: an agent within range of
+another lies in the same cell or one of the eight around it, so a swarm costs the pairs of nearby robots, not all
+pairs. Both compute range and bearing with the same operations as a sender-by-sender scan and list the receivers
+in ascending id, so they give the same links, bit for bit (``tests/worldsim/test_radio_grid.py`` checks both
+against that scan on random layouts).
 
 Faults act per receiver, in this order, on each frame as it is sent; all are off by default, and all draw from
 the medium's one seeded ``random.Random`` only while switched on (so a run without them consumes the stream
@@ -29,6 +37,12 @@ exactly as a medium that has never heard of them):
    :meth:`RadioMedium.release` (jitter can reorder frames; 0 steps late is on time). The deterministic form
    "every frame T..T+J steps late" is ``delay_probability = 1``.
 
+Channel capacity (``channel_capacity``, off by default): a receiver hears at most that many frames in one step,
+the rest collide and are counted (``collided``). In a world step (:meth:`RadioMedium.limit`, once every broadcast
+of the step is in) the frames it hears are drawn at random from all it was offered, with the medium's seeded rng
+and in the order they came; through :meth:`RadioMedium.deliver` (a real-time proxy, frame by frame) the first
+ones of the step are heard. Without it the medium draws nothing for it.
+
 The noise and the whole-run faults come from :class:`worldsim.params.RadioParams`; the faults (all but the
 noise) can be switched between steps with :meth:`RadioMedium.set_faults` and a :class:`RadioFaults`, which draws
 nothing: frames already delayed stay due, and switching burst loss off heals every faded link.
@@ -43,7 +57,7 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 
 from base.errors import SwarmfwError
@@ -80,16 +94,25 @@ def wrap_pi(angle_rad: float) -> float:
     return (angle_rad + math.pi) % TWO_PI - math.pi
 
 
+GRID_MIN_AGENTS = 40  # from this many live agents on, receivers are found through the grid (faster from ~30)
+GRID_CELL_SLACK = 1.001  # cells a little wider than the range: rounding at a cell's border never hides a receiver
+
+Geometry = tuple[float, float, float, float]  # x_cm, y_cm, cos(heading), sin(heading)
+
+
 class Poses:
     """Every live agent's pose at one step, with what the radio needs precomputed."""
 
-    __slots__ = ("_geometry", "_links")
+    __slots__ = ("_geometry", "_links", "_use_grid")
 
-    def __init__(self, poses: Mapping[int, Pose]) -> None:
-        self._geometry: dict[int, tuple[float, float, float, float]] = {
+    def __init__(self, poses: Mapping[int, Pose], *, grid: bool | None = None) -> None:
+        """``grid``: find receivers through the grid (True), by scanning every pair (False), or by the number of
+        agents (None, the default); all three give the same links."""
+        self._geometry: dict[int, Geometry] = {
             agent_id: (x, y, math.cos(h), math.sin(h)) for agent_id, (x, y, h) in sorted(poses.items())
         }
-        self._links: dict[tuple[int, float], list[Link]] = {}
+        self._links: dict[float, dict[int, list[Link]]] = {}  # range_cm -> sender -> its links
+        self._use_grid = len(self._geometry) >= GRID_MIN_AGENTS if grid is None else grid
 
     def __contains__(self, agent_id: object) -> bool:
         return agent_id in self._geometry
@@ -103,28 +126,66 @@ class Poses:
         return tuple(self._geometry)
 
     def links(self, sender: int, range_cm: float) -> list[Link]:
-        """The receivers within ``range_cm`` of ``sender`` (ascending id) with range and bearing. Cached."""
-        key = (sender, range_cm)
-        cached = self._links.get(key)
-        if cached is not None:
-            return cached
-        sx, sy, _, _ = self._geometry[sender]
+        """The receivers within ``range_cm`` of ``sender`` (ascending id) with range and bearing. The first call
+        for a range finds the links of every sender at once (each pair of agents once), later ones look them up."""
+        every = self._links.get(range_cm)
+        if every is None:
+            every = self._links[range_cm] = self._link_all(range_cm)
+        return every[sender]
+
+    def _link_all(self, range_cm: float) -> dict[int, list[Link]]:
+        links: dict[int, list[Link]] = {agent_id: [] for agent_id in self._geometry}
         range2 = range_cm * range_cm
-        links: list[Link] = []
-        atan2, sqrt, pi = math.atan2, math.sqrt, math.pi
-        for receiver, (x, y, c, s) in self._geometry.items():
-            if receiver == sender:
-                continue
-            dx, dy = sx - x, sy - y
+        members = list(self._geometry.items())
+        if not self._use_grid:  # pairs (i, j > i) in id order: every sender's receivers come out ascending
+            for index, agent in enumerate(members):
+                _link_pairs((agent,), members[index + 1 :], range2, links)
+            return links
+        cell_cm = range_cm * GRID_CELL_SLACK
+        grid: dict[tuple[int, int], list[tuple[int, Geometry]]] = {}
+        for member in members:
+            grid.setdefault((math.floor(member[1][0] / cell_cm), math.floor(member[1][1] / cell_cm)), []).append(member)
+        for (cx, cy), cell in grid.items():  # each pair of agents in one cell, or in two neighbouring cells, once
+            for index, agent in enumerate(cell):
+                _link_pairs((agent,), cell[index + 1 :], range2, links)
+            for neighbour in ((cx + 1, cy - 1), (cx + 1, cy), (cx + 1, cy + 1), (cx, cy + 1)):
+                other = grid.get(neighbour)
+                if other is not None:
+                    _link_pairs(cell, other, range2, links)
+        for sender_links in links.values():
+            sender_links.sort()  # ascending receiver id (ids are unique: the floats are never compared)
+        return links
+
+
+def _link_pairs(
+    first: Sequence[tuple[int, Geometry]],
+    second: Sequence[tuple[int, Geometry]],
+    range2: float,
+    links: dict[int, list[Link]],
+) -> None:
+    """Append to ``links`` both directions of every pair (one agent of ``first``, one of ``second``) in range.
+
+    Range and bearing are those a sender-by-sender scan computes: the sender's position minus the receiver's,
+    turned into the receiver's frame; the distance is computed once, as the square of a difference does not
+    depend on its sign (IEEE subtraction is antisymmetric, but for the sign of a zero)."""
+    atan2, sqrt, pi = math.atan2, math.sqrt, math.pi
+    for i, (xi, yi, ci, si) in first:
+        links_i = links[i]
+        for j, (xj, yj, cj, sj) in second:
+            dx, dy = xi - xj, yi - yj  # i sends, j receives
             dist2 = dx * dx + dy * dy
             if dist2 > range2:
                 continue
-            bearing = atan2(c * dy - s * dx, c * dx + s * dy)
+            dist = sqrt(dist2)
+            bearing = atan2(cj * dy - sj * dx, cj * dx + sj * dy)
             if bearing >= pi:  # atan2 returns +pi straight behind; the interval is [-pi, pi)
                 bearing -= TWO_PI
-            links.append((receiver, sqrt(dist2), bearing))
-        self._links[key] = links
-        return links
+            links_i.append((j, dist, bearing))
+            dx, dy = xj - xi, yj - yi  # j sends, i receives (not -dx: a zero difference must stay +0.0)
+            bearing = atan2(ci * dy - si * dx, ci * dx + si * dy)
+            if bearing >= pi:
+                bearing -= TWO_PI
+            links[j].append((i, dist, bearing))
 
 
 @dataclass(slots=True)
@@ -141,6 +202,7 @@ class RadioStats:
     corrupted: int = 0  # per receiver: a byte flipped
     duplicated: int = 0  # per receiver: extra copies handed over
     delayed: int = 0  # per receiver: frames held back
+    collided: int = 0  # per receiver: frames not heard, more than channel_capacity were offered that step
     max_frame_bytes: int = 0  # the longest payload offered (oversize ones included)
 
     def as_dict(self) -> dict[str, int]:
@@ -221,6 +283,7 @@ class RadioMedium:
         self._pending: dict[int, list[Delivery]] = {}
         self._releases = 0
         self._faded: set[tuple[int, int]] = set()  # the directed links (sender, receiver) in a burst
+        self._heard: dict[int, int] = {}  # deliver(): frames each receiver heard this step (channel capacity)
         self.set_faults(RadioFaults.of(params))
 
     @property
@@ -248,9 +311,40 @@ class RadioMedium:
         if not links:
             return []
         if self._faulty:
-            return self._deliver_faulty(sender, payload, links)
-        self.stats.delivered += len(links)
-        return [(receiver, make_frame(sender, range_cm, bearing, payload)) for receiver, range_cm, bearing in links]
+            out = self._deliver_faulty(sender, payload, links)
+        else:
+            self.stats.delivered += len(links)
+            out = [(receiver, make_frame(sender, range_cm, bearing, payload)) for receiver, range_cm, bearing in links]
+        return self._first_heard(out) if self.params.channel_capacity else out
+
+    def _first_heard(self, deliveries: list[Delivery]) -> list[Delivery]:
+        """Channel capacity, frame by frame: a receiver whose channel is full this step does not hear the frame."""
+        capacity, heard, out = self.params.channel_capacity, self._heard, []
+        for delivery in deliveries:
+            count = heard.get(delivery[0], 0)
+            if count < capacity:
+                heard[delivery[0]] = count + 1
+                out.append(delivery)
+        collided = len(deliveries) - len(out)
+        self.stats.collided += collided
+        self.stats.delivered -= collided
+        return out
+
+    def limit(self, inboxes: Mapping[int, list[RadioFrame]]) -> None:
+        """Channel capacity, once a step's frames are all in: a receiver offered more than ``channel_capacity``
+        hears that many, drawn at random (receivers in ascending id; kept in the order they came); the rest collide.
+        """
+        capacity, stats, rng = self.params.channel_capacity, self.stats, self._rng
+        if not capacity:
+            return
+        for receiver in sorted(inboxes):
+            frames = inboxes[receiver]
+            extra = len(frames) - capacity
+            if extra > 0:
+                kept = sorted(rng.sample(range(len(frames)), capacity))
+                frames[:] = [frames[index] for index in kept]
+                stats.collided += extra
+                stats.delivered -= extra
 
     def deliver_into(self, sender: int, payload: bytes, poses: Poses, inboxes: Mapping[int, list[RadioFrame]]) -> None:
         """:meth:`deliver`, appending each frame to its receiver's list (every live agent needs one)."""
@@ -345,6 +439,7 @@ class RadioMedium:
     def release(self, poses: Poses) -> list[Delivery]:
         """Once per step, before the step's broadcasts: the delayed frames now due, to receivers still alive."""
         self._releases += 1
+        self._heard.clear()
         due = self._pending.pop(self._releases, None)
         if not due:
             return []

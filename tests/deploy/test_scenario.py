@@ -20,7 +20,7 @@ from deploy.scenario import (
     firmware_for,
     load_scenario,
 )
-from worldsim.params import DEAD_BODIES, RadioParams, WorldParams
+from worldsim.params import DEAD_BODIES, STARTS, RadioParams, WorldParams
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "deploy" / "scenarios"
 
@@ -58,7 +58,7 @@ def changed(value: Any, hint: Any) -> tuple[Any, str]:
         return ((0.9, 1.1), "[0.9, 1.1]")
     if hint == tuple[tuple[int, ...], ...]:
         return (((1, 2), (3,)), "[[1, 2], [3]]")
-    for choices in (DEAD_BODIES, POLICIES):
+    for choices in (DEAD_BODIES, STARTS, POLICIES):
         if hint is str and value in choices:
             other = next(choice for choice in choices if choice != value)
             return (other, f'"{other}"')

@@ -19,7 +19,8 @@ from base.hal import Controller, Telemetry, TickInputs, TickOutputs
 from deploy import cli, run
 from deploy.experiment import Experiment
 from deploy.scenario import Scenario, default_scenario, scenario_tree
-from deploy.viz import DEPLETED_CLASS, HEADING_LENGTH, Viz, VizSpec, parse_spec
+from deploy.viz import DEPLETED_CLASS, HEADING_LENGTH, OFF_CLASS, PAUSED_CLASS, Viz, VizSpec, event_line, parse_spec
+from protocol.telemetry import SceneRecord, StepRecord, Target
 from tests.helpers.recordings import read_rrd, read_trace
 from tests.helpers.stand_ins import Circler
 
@@ -146,12 +147,12 @@ def test_a_saved_run_holds_the_scene_every_step_and_every_transition(tmp_path: P
 
     # the static scene: colours per state, the y-flip, the station, every target and every tree edge
     context = static["/swarm"]["AnnotationContext:context"][0][0]
-    assert [entry["class_id"] for entry in context] == [*range(len(State)), DEPLETED_CLASS]
+    assert [entry["class_id"] for entry in context] == [*range(len(State)), DEPLETED_CLASS, OFF_CLASS, PAUSED_CLASS]
     assert [entry["class_description"]["info"]["label"] for entry in context][:7] == list(STATE_NAMES.values())
     assert static["/swarm"]["Transform3D:scale"] == [[[1.0, -1.0, 1.0]]]
     assert static["/swarm/station"]["Points2D:positions"] == [[[0.0, 0.0]]]
     labels = range(1, tree.n_labels + 1)
-    assert static["/swarm/targets"]["Points2D:labels"] == [[f"L{label}" for label in labels]]
+    assert static["/swarm/target_labels"]["Points2D:labels"] == [[f"L{label}" for label in labels]]
     for got, label in zip(static["/swarm/targets"]["Points2D:positions"][0], labels, strict=True):
         assert got == pytest.approx(tree.position_cm(label), abs=1e-3)
     for strip, label in zip(static["/swarm/tree"]["LineStrips2D:strips"][0], labels, strict=True):
@@ -172,24 +173,25 @@ def test_a_saved_run_holds_the_scene_every_step_and_every_transition(tmp_path: P
             assert robots["Points2D:class_ids"][k][index] == state
             held = "" if label == NO_LABEL else f" L{label}"
             assert robots["Points2D:labels"][k][index] == f"R{robot_id} {STATE_NAMES[State(state)]}{held} {soc:.0%}"
-            start, tip = temporal["/swarm/headings"]["LineStrips2D:strips"][k][index]
+            start = temporal["/swarm/headings"]["Arrows2D:origins"][k][index]
+            vector = temporal["/swarm/headings"]["Arrows2D:vectors"][k][index]
             assert start == pytest.approx([x_cm, y_cm], abs=0.06)
-            assert math.dist(start, tip) == pytest.approx(HEADING_LENGTH * 8.5, abs=1e-3)
-            drawn_rad = math.atan2(tip[1] - start[1], tip[0] - start[0])
+            assert math.hypot(*vector) == pytest.approx(HEADING_LENGTH * 8.5, abs=1e-3)
+            drawn_rad = math.atan2(vector[1], vector[0])
             assert math.remainder(drawn_rad - heading_rad, math.tau) == pytest.approx(0.0, abs=2e-3)
     assert temporal["/swarm/headings"]["step"] == list(range(steps))
 
-    # the scalars: every robot's gauge and the two pattern metrics, every step
-    for robot_id in (1, 2, 3):
-        gauge = temporal[f"/soc/R{robot_id}"]
-        assert gauge["step"] == list(range(steps))
-        values = mono(gauge["Scalars:scalars"])
+    # the scalars: every robot's gauge (one series each) and the two pattern metrics, every step
+    gauges = temporal["/soc"]
+    assert gauges["step"] == list(range(steps))
+    assert static["/soc"]["SeriesLines:names"] == [["R1", "R2", "R3"]]
+    for index, robot_id in enumerate((1, 2, 3)):
+        values = [row[index] for row in gauges["Scalars:scalars"]]
         assert all(0.0 <= value <= 1.0 for value in values)
         assert values == pytest.approx([row[6] for row in trace[robot_id]], abs=1e-5)
-        assert static[f"/soc/R{robot_id}"]["SeriesLines:names"] == [[f"R{robot_id}"]]
-    in_place = mono(temporal["/metrics/robots_at_position"]["Scalars:scalars"])
-    network = mono(temporal["/metrics/all_labels_occupied"]["Scalars:scalars"])
-    assert len(in_place) == len(network) == steps
+    assert temporal["/metrics"]["step"] == list(range(steps))
+    in_place, network = zip(*temporal["/metrics"]["Scalars:scalars"], strict=True)
+    assert static["/metrics"]["SeriesLines:names"] == [["robots at their position", "all labels occupied"]]
     assert all(0.0 <= value <= 1.0 for value in in_place) and set(network) <= {0.0, 1.0}
 
     # the events: exactly the transitions the trace shows, at their steps (every robot starts Free)
@@ -199,9 +201,8 @@ def test_a_saved_run_holds_the_scene_every_step_and_every_transition(tmp_path: P
         for step, _, _, _, state, label, _ in rows:
             if state != previous:
                 where = "no label" if label == NO_LABEL else f"L{label}"
-                expected.append(
-                    (step, f"R{robot_id} {STATE_NAMES[State(previous)]} -> {STATE_NAMES[State(state)]}, {where}")
-                )
+                text = f"R{robot_id} {STATE_NAMES[State(previous)]} -> {STATE_NAMES[State(state)]}, {where}"
+                expected.append((step, event_line(step, text)))
                 previous = state
     events = temporal["/events"]
     got = sorted(zip(events["step"], mono(events["TextLog:text"]), strict=True))
@@ -221,13 +222,13 @@ def test_every_nth_step_is_drawn_but_no_event_is_lost(tmp_path: Path) -> None:
     _, temporal = read_rrd(rrd)
     drawn = [0, 7, 14, 21, 28]
     assert temporal["/swarm/robots"]["step"] == drawn
-    assert temporal["/soc/R2"]["step"] == drawn
+    assert temporal["/soc"]["step"] == drawn
     assert temporal["/swarm/robots"]["Points2D:class_ids"][1:3] == [[int(State.JOINING), 0], [int(State.JOINING), 1]]
     assert temporal["/swarm/robots"]["Points2D:labels"][2][1].startswith("R2 Asking L2 ")
     assert list(zip(temporal["/events"]["step"], mono(temporal["/events"]["TextLog:text"]), strict=True)) == [
-        (3, "R1 Free -> Asking, L4"),
-        (5, "R1 Asking -> Joining, L4"),
-        (11, "R2 Free -> Asking, L2"),
+        (3, event_line(3, "R1 Free -> Asking, L4")),
+        (5, event_line(5, "R1 Asking -> Joining, L4")),
+        (11, event_line(11, "R2 Free -> Asking, L2")),
     ]
 
 
@@ -247,7 +248,7 @@ def test_a_robot_that_runs_empty_is_drawn_depleted_and_logged(tmp_path: Path) ->
     assert classes[0] == [int(State.FREE)] * 2 and classes[-1] == [DEPLETED_CLASS] * 2
     assert temporal["/swarm/robots"]["Points2D:labels"][-1] == ["R1 Depleted 0%", "R2 Depleted 0%"]
     events = temporal["/events"]
-    assert sorted(mono(events["TextLog:text"])) == [
+    assert sorted(text.split(maxsplit=1)[1] for text in mono(events["TextLog:text"])) == [
         "R1 depleted: its battery ran empty",
         "R2 depleted: its battery ran empty",
     ]
@@ -266,10 +267,10 @@ def test_the_pattern_forming_is_an_event(tmp_path: Path) -> None:
     exp.finish({}, 1.0)
     events = read_rrd(rrd)[1]["/events"]
     assert list(zip(events["step"], mono(events["TextLog:text"]), strict=True)) == [
-        (0, "R1 Free -> Joined, L1"),
-        (0, "pattern formed: every pattern label is in place"),
+        (0, event_line(0, "R1 Free -> Joined, L1")),
+        (0, event_line(0, "pattern formed: every pattern label is in place")),
     ]
-    assert mono(read_rrd(rrd)[1]["/metrics/robots_at_position"]["Scalars:scalars"]) == [1.0, 1.0, 1.0]
+    assert [in_place for in_place, _ in read_rrd(rrd)[1]["/metrics"]["Scalars:scalars"]] == [1.0, 1.0, 1.0]
 
 
 # --- a run streamed to a viewer -------------------------------------------------------------------------------
@@ -316,3 +317,32 @@ def test_connect_streams_the_run_to_a_listening_viewer(tmp_path: Path) -> None:
             viewer.kill()
             viewer.wait()
     assert rows == list(range(steps))
+
+
+# --- faults and exchanges, drawn from records ------------------------------------------------------------------
+
+
+def test_an_exchange_in_flight_is_a_line_between_the_two_partners_and_ends_with_it(tmp_path: Path) -> None:
+    """Label 2 hangs on label 1: R1 (GoDown, announcing label 2, the one it gave up) and R2 (GoUp, holding label
+    1, its predecessor) are one exchange; R3 going up to label 3, which no GoDown robot gave up, gets no line."""
+    scene = SceneRecord(
+        "exchange", 3, 0.1, 8.5, 8.0, 10.0, 30.0, 3, (1, 2, 3),
+        (Target(1, 0, 0.0, 0.0), Target(2, 1, 50.0, 0.0), Target(3, 1, -50.0, 0.0)),
+    )  # fmt: skip
+
+    def record(step: int, states: tuple[int, int, int], labels: tuple[int, int, int]) -> StepRecord:
+        xs, ys = (10.0, 40.0, -60.0), (5.0, 0.0, 0.0)
+        return StepRecord(step, (1, 2, 3), xs, ys, (0.0,) * 3, states, labels, (0.9,) * 3, (True,) * 3, (), (), 0.0,
+                          False, ())  # fmt: skip
+
+    rrd = tmp_path / "exchange.rrd"
+    viz = Viz(f"save:{rrd}")
+    viz.start(scene)
+    going = (int(State.GO_DOWN), int(State.GO_UP), int(State.GO_UP))
+    viz.log(record(0, going, (2, 1, 3)))
+    viz.log(record(1, (int(State.JOINING), int(State.JOINED), int(State.GO_UP)), (2, 1, 3)))
+    viz.close()
+    exchanges = read_rrd(rrd)[1]["/swarm/exchanges"]
+    assert exchanges["step"] == [0, 1]
+    assert exchanges["LineStrips2D:strips"][0] == [[[10.0, 5.0], [40.0, 0.0]]]
+    assert exchanges["LineStrips2D:strips"][1] == []  # done: the line goes

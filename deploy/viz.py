@@ -565,11 +565,12 @@ def robot_class(state: int, alive: bool, paused: bool) -> int:
 
 
 def robot_text(robot_id: int, cls: int, label: int, soc: float) -> str:
-    """'R3 Joined L5 72%' (no label part when the robot holds none; 'R3 Off' when no firmware runs on it)."""
+    """'R3 Joined L5 72%' (no label part when the robot holds none; 'R3 Off' when no firmware runs on it). The SoC
+    is taken at the trace's 1e-5 resolution first, so that a replay of the trace writes the same text."""
     if cls == OFF_CLASS:
         return f"R{robot_id} Off"
     held = "" if label == NO_LABEL else f" L{label}"
-    return f"R{robot_id} {CLASS_NAMES.get(cls, f'state {cls}')}{held} {soc:.0%}"
+    return f"R{robot_id} {CLASS_NAMES.get(cls, f'state {cls}')}{held} {round(soc, 5):.0%}"
 
 
 def event_line(step: int, text: str) -> str:

@@ -9,9 +9,10 @@ or the vacant label a Joined robot applies for to heal the pattern (:mod:`agent.
 exchange wish of its own).
 
 As a predecessor, a robot confirms one applicant per successor label (GoDown applicants first, then by id) while it
-is Joined and not handing over its own place, and approves at most one exchange request per tick (the weakest
-requester) while it is Joined, its successors hold still, someone can guide the robot going up, and no Free or
-Asking robot is about to take a free successor label. The station gives the same answers, but denies every exchange.
+is Joined and not handing over its own place (a GoUp robot near the place it takes confirms its partner going down),
+and approves at most one exchange request per tick (the weakest requester) while it is Joined, its successors hold
+still, someone can guide the robot going up, and no Free or Asking robot is about to take a free successor label.
+The station gives the same answers, but denies every exchange.
 
 Pure functions; imports the state, sense's :class:`Heard`, estimate, the energy rule, healing, the FSM's names
 and ``protocol.radio``; never entry, act nor the firmware shell. Standard library only.
@@ -23,7 +24,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from agent import healing
-from agent.estimate import arrived, target_shared
+from agent.estimate import arrived, taking_place, target_shared
 from agent.exchange import grants_exchange, wants_exchange
 from agent.fsm import HOLDING, NO_LABEL, Condition, Conditions, State
 from agent.neighbours import Neighbour
@@ -55,7 +56,7 @@ class Decision:
     # Free: the proper label to apply for. Joined: the label of the approved successor, or the vacant label to
     # apply for (healing)
     candidate_label: int = NO_LABEL
-    partner_id: int = -1  # Joined: the successor approved to take our place
+    partner_id: int = -1  # Joined: the successor approved to take our place. UpAsking: the predecessor that approved
 
 
 NOTHING = Decision(Conditions.of())
@@ -65,8 +66,13 @@ NOTHING = Decision(Conditions.of())
 def decide(setup: Setup, s: FirmwareState, heard: Heard, t: int, soc: float) -> Decision:
     """The conditions, replies and choices of tick ``t`` for a robot (not the station) in state ``s``."""
     replies, grant = answer_exchange_requests(setup, s, heard.exchange_requests, soc)
-    accepting = s.state is State.JOINED and grant is None
-    confirmations, granted = answer_applications(setup, s, heard.applications, t, accepting)
+    applications = heard.applications
+    if s.state is State.GO_UP:  # near the place we take, we confirm our partner's application to go down
+        accepting = taking_place(setup.tree, setup.params, s, t)
+        applications = [a for a in applications if a[0] == s.partner_id] if accepting else []
+    else:
+        accepting = s.state is State.JOINED and grant is None
+    confirmations, granted = answer_applications(setup, s, applications, t, accepting)
     replies += confirmations
     if grant is not None:  # condition (10): the successor we approved takes our place, we go down to its label
         return Decision(Conditions.of(Condition.EXCHANGE_GRANTED), replies, granted, grant.label, grant.requester_id)
@@ -79,7 +85,8 @@ def decide(setup: Setup, s: FirmwareState, heard: Heard, t: int, soc: float) -> 
         candidate, holds = NO_LABEL, condition(setup, s, heard, t, soc)
     if holds is None:
         return NOTHING if not replies and granted is None else Decision(NOTHING.conditions, replies, granted)
-    return Decision(Conditions.of(holds), replies, granted, candidate)
+    partner = heard.exchange_replier if holds is Condition.EXCHANGE_APPROVED else -1  # GoUp: whose place we take
+    return Decision(Conditions.of(holds), replies, granted, candidate, partner)
 
 
 def candidate_label(setup: Setup, s: FirmwareState, t: int) -> int:
@@ -126,8 +133,13 @@ def condition(setup: Setup, s: FirmwareState, heard: Heard, t: int, soc: float) 
     return None
 
 
-def _holds(condition: Condition | None) -> Conditions:
-    return Conditions.of() if condition is None else Conditions.of(condition)
+def makes_room(setup: Setup, s: FirmwareState) -> bool:
+    """GoDown: the robot taking our place has come within ``godown_make_room_cm``; we stop holding our place (as a
+    base station, guiding our successors) and step aside for it (make before break)."""
+    if s.state is not State.GO_DOWN or s.room_tick >= 0:
+        return False
+    taker = s.neighbours.get(s.partner_id)
+    return taker is not None and taker.range_cm < setup.params.godown_make_room_cm
 
 
 # ---------------------------------------------------------------------------------------- conditions (1) and (8)
@@ -157,7 +169,8 @@ def asks_to_exchange(setup: Setup, s: FirmwareState, t: int, soc: float) -> bool
     pred = pred_neighbour(setup.tree, s)
     if pred is None:
         return False
-    return wants_exchange(soc, pred.soc, p) and grants_exchange(pred.label, pred.soc, soc, p)
+    hops = setup.tree.depth(s.label)
+    return wants_exchange(soc, pred.soc, hops, p) and grants_exchange(pred.label, pred.soc, soc, p)
 
 
 def successors_busy(tree: Tree, s: FirmwareState) -> bool:

@@ -105,18 +105,18 @@ def test_joining_robot_drives_to_its_target_and_joins_there() -> None:
 
 def test_joined_robot_asks_to_exchange_when_its_predecessor_has_more_energy() -> None:
     fw = firmware(joined(2))
-    pred = beacon(3, State.JOINED, 1, 0.95)
-    out = tick(fw, 100, pred, soc=0.60)
+    pred = beacon(3, State.JOINED, 1, 1.0)  # charged
+    out = tick(fw, 100, pred, soc=0.55)
     assert fw.state is State.UP_ASKING
-    assert radio.ExchangeRequest(2, round(0.60 * 255) / 255) in sent(out)
+    assert radio.ExchangeRequest(2, round(0.55 * 255) / 255) in sent(out)
     # approved: it takes its predecessor's label and goes up
-    tick(fw, 101, pred, heard(3, radio.ExchangeApprove(2, ME)), soc=0.60)
+    tick(fw, 101, pred, heard(3, radio.ExchangeApprove(2, ME)), soc=0.55)
     assert (fw.state, fw.label) == (State.GO_UP, 1)
 
 
 def test_no_exchange_request_without_an_energy_lead_or_when_charged() -> None:
     fw = firmware(joined(2))
-    tick(fw, 100, beacon(3, State.JOINED, 1, 0.62), soc=0.60)
+    tick(fw, 100, beacon(3, State.JOINED, 1, 0.57), soc=0.55)
     assert fw.state is State.JOINED  # the lead is under the margin
     fw = firmware(joined(2))
     tick(fw, 100, beacon(3, State.JOINED, 1, 1.0), soc=0.85)
@@ -125,14 +125,14 @@ def test_no_exchange_request_without_an_energy_lead_or_when_charged() -> None:
 
 def test_denied_exchange_returns_to_joined_and_backs_off() -> None:
     fw = firmware(joined(2))
-    pred = beacon(3, State.JOINED, 1, 0.95)
-    tick(fw, 100, pred, soc=0.60)
-    tick(fw, 101, pred, heard(3, radio.ExchangeDeny(2, ME)), soc=0.60)
+    pred = beacon(3, State.JOINED, 1, 1.0)  # charged
+    tick(fw, 100, pred, soc=0.55)
+    tick(fw, 101, pred, heard(3, radio.ExchangeDeny(2, ME)), soc=0.55)
     assert fw.state is State.JOINED
     for t in range(102, 101 + PARAMS.reply_timeout):  # the back-off: it does not ask again at once
-        tick(fw, t, pred, soc=0.60)
+        tick(fw, t, pred, soc=0.55)
         assert state_of(fw) is State.JOINED
-    tick(fw, 101 + PARAMS.reply_timeout, pred, soc=0.60)
+    tick(fw, 101 + PARAMS.reply_timeout, pred, soc=0.55)
     assert state_of(fw) is State.UP_ASKING
 
 
@@ -144,8 +144,12 @@ def test_robot_on_the_station_grants_only_once_charged_and_then_goes_down() -> N
     out = tick(fw, 101, asker, heard(8, radio.ExchangeRequest(2, 0.5)), soc=0.90)
     assert radio.ExchangeApprove(2, 8) in sent(out)
     assert state_of(fw) is State.GO_DOWN and fw.announced_label == 2
-    # it steps aside, then applies for the label it left free; once confirmed it joins there
-    moving = tick(fw, 102, beacon(8, State.GO_UP, 1, 0.5))
+    # it holds its place until the robot going up is near, steps aside, and applies for the label it left free;
+    # once confirmed it joins there
+    far = PARAMS.godown_make_room_cm + 10.0
+    holding = tick(fw, 102, beacon(8, State.GO_UP, 1, 0.5, range_cm=far))
+    assert (holding.wheel_left_cm_s, holding.wheel_right_cm_s) == (0.0, 0.0)
+    moving = tick(fw, 103, beacon(8, State.GO_UP, 1, 0.5, range_cm=50.0))
     assert (moving.wheel_left_cm_s, moving.wheel_right_cm_s) != (0.0, 0.0)
     assert radio.GoDownApply(2) in sent(tick(fw, 101 + PARAMS.request_period, beacon(8, State.GO_UP, 1, 0.5)))
     tick(fw, 110, beacon(8, State.JOINED, 1, 0.5), heard(8, radio.LabelConfirm(2, ME)))
@@ -295,7 +299,8 @@ def go_down_next_to(obstacle_bearing_rad: float) -> tuple[Firmware, list[TickOut
     other = beacon(9, State.JOINED, 3, range_cm=50.0, bearing_rad=obstacle_bearing_rad)
     tick(fw, 100, beacon(8, State.UP_ASKING, 2, 0.5), other, heard(8, radio.ExchangeRequest(2, 0.5)), soc=0.95)
     assert fw.state is State.GO_DOWN
-    outs = [tick(fw, t, beacon(8, State.GO_UP, 1, 0.5), other) for t in range(101, 101 + 2 * PARAMS.sidestep_ticks)]
+    near = beacon(8, State.GO_UP, 1, 0.5, range_cm=50.0)  # near enough: it makes room at once
+    outs = [tick(fw, t, near, other) for t in range(101, 101 + 2 * PARAMS.sidestep_ticks)]
     assert state_of(fw) is State.GO_DOWN
     return fw, outs
 
@@ -313,4 +318,4 @@ def test_go_down_steps_aside_at_right_angles_to_its_partner_toward_the_side_with
 def test_go_down_steps_aside_only_for_the_first_sidestep_ticks() -> None:
     _, outs = go_down_next_to(math.pi / 2)
     moving = [k for k, out in enumerate(outs, start=1) if (out.wheel_left_cm_s, out.wheel_right_cm_s) != (0.0, 0.0)]
-    assert moving == list(range(1, PARAMS.sidestep_ticks))  # ticks since entering GoDown
+    assert moving == list(range(1, PARAMS.sidestep_ticks + 1))  # from the tick the partner was near

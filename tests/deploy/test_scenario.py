@@ -9,6 +9,7 @@ from typing import Any
 
 import pytest
 
+from agent.exchange import POLICIES
 from agent.params import FirmwareParams
 from base.errors import SwarmfwError
 from deploy.scenario import (
@@ -38,7 +39,8 @@ def test_shipped_scenarios(name: str, pattern: str, robots: int) -> None:
     assert (scenario.pattern, scenario.robots, scenario.steps, scenario.seed) == (pattern, robots, 8000, 1)
     assert (scenario.transport, scenario.clock) == ("inproc", "lockstep")
     assert scenario.firmware == FirmwareParams()
-    assert scenario.world == WorldParams()
+    # the original simulation's battery: the voltage curve and currents jittered by 80-120 % per robot
+    assert scenario.world == dataclasses.replace(WorldParams(), battery_curve=True, current_jitter=(0.8, 1.2))
 
 
 def changed(value: Any, hint: Any) -> tuple[Any, str]:
@@ -56,7 +58,7 @@ def changed(value: Any, hint: Any) -> tuple[Any, str]:
         return ((0.9, 1.1), "[0.9, 1.1]")
     if hint == tuple[tuple[int, ...], ...]:
         return (((1, 2), (3,)), "[[1, 2], [3]]")
-    for choices in (DEAD_BODIES, STARTS):
+    for choices in (DEAD_BODIES, STARTS, POLICIES):
         if hint is str and value in choices:
             other = next(choice for choice in choices if choice != value)
             return (other, f'"{other}"')

@@ -91,6 +91,11 @@ RUNS: tuple[Run, ...] = (
         (Check("0 depleted", _depleted_none),),
     ),
     Run(
+        "kill=3@2500",
+        "robot 3's process killed at step 2500 (it holds label 4 then) and never restarted",
+        (Check("0 depleted", _depleted_none), _healed_by(3500), _joined_share(4000, 0.6)),
+    ),
+    Run(
         "kill=4@2500",
         "robot 4's process killed at step 2500 and never restarted: its body stays as an obstacle",
         (Check("0 depleted", _depleted_none), _healed_by(3500), _joined_share(4000, 0.6)),
@@ -104,6 +109,11 @@ RUNS: tuple[Run, ...] = (
         "pause=5@2000-2300",
         "robot 5's firmware frozen (SIGSTOP) for 300 steps, its motors stopped",
         (Check("0 depleted", _depleted_none), _rejoined_within((5,), 2300, 500)),
+    ),
+    Run(
+        "dead=4@2500",
+        "robot 4's battery emptied at step 2500 (it holds label 7 then)",
+        (Check("0 depleted", _depleted_none), _healed_by(3500)),
     ),
     Run(
         "dead=7@2500",

@@ -106,17 +106,22 @@ def test_rogue_clients_change_nothing_in_a_secured_lockstep_run(
         attacker = threading.Thread(target=_attack, args=(layout, auth, stop, tried), daemon=True)
         attacker.start()
         try:
-            assert world.popen.wait(timeout=300) == 0
+            world_code = world.popen.wait(timeout=300)
             world_done_at = int(time.monotonic() * 1000)
         finally:
             stop.set()
             attacker.join(timeout=30)
-    summary = json.loads((out / "summary.json").read_text())
-    inproc = run_inproc(apply_overrides(scenario, transport="inproc"), None, progress=False)
     if not secured:
         assert "open_without_credentials" in tried  # anyone may join an open bus ...
-        assert summary["trajectory_sha256"] != inproc["trajectory_sha256"] or summary["agents_lost"] > 0  # ... and hurt
+        if world_code != 0:  # ... and hurt: a forged stop before the agents came alive ends the run at its start
+            return
+        summary = json.loads((out / "summary.json").read_text())
+        inproc = run_inproc(apply_overrides(scenario, transport="inproc"), None, progress=False)
+        assert summary["trajectory_sha256"] != inproc["trajectory_sha256"] or summary["agents_lost"] > 0  # ... or here
         return
+    assert world_code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    inproc = run_inproc(apply_overrides(scenario, transport="inproc"), None, progress=False)
     assert tried.get("refused_without_credentials") == 1 and "open_without_credentials" not in tried
     assert tried["puts"] > 0 and tried["attack_started_at"] < world_done_at  # the attack ran during the run
     assert summary["steps"] == STEPS and summary["complete"] is True

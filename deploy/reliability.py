@@ -92,7 +92,8 @@ RUNS: tuple[Run, ...] = (
     ),
     Run(
         "kill=3@2500",
-        "robot 3's process killed at step 2500 (it holds label 4 then) and never restarted",
+        "robot 3's process killed at step 2500 (it holds label 4 then), never restarted; the hole ends at label 8, "
+        "out of earshot of label 9's holder (one-hop knowledge, agent/healing.py)",
         (Check("0 depleted", _depleted_none), _healed_by(3500), _joined_share(4000, 0.6)),
     ),
     Run(

@@ -18,12 +18,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
 from base.errors import SwarmfwError
-from deploy.metrics import pattern_labels
+from deploy.metrics import Metrics, pattern_labels
 from deploy.scenario import Scenario, scenario_tree
 from protocol.telemetry import LoggedEvent, SceneRecord, StepRecord, Target
 
 if TYPE_CHECKING:
     from deploy.experiment import Experiment
+    from worldsim.world import RobotColumns
 
 SCENE_FILE = "scene.json"
 
@@ -62,11 +63,23 @@ def scene_of(scenario: Scenario) -> SceneRecord:
 
 def step_of(exp: Experiment, step: int, dropped: int = 0) -> StepRecord:
     """The record of ``step``, just done; it takes the events logged since the last record."""
-    columns = exp.world.columns()
-    metrics = exp.metrics
     events = tuple(
         LoggedEvent(event.step, event.kind, event.robot, event.level, event.text) for event in exp.events.since()
     )
+    partitions = tuple(tuple(sorted(group)) for group in exp.world.medium.faults.partitions)
+    return step_record(step, exp.world.columns(), exp.metrics, tuple(sorted(exp.paused)), partitions, events, dropped)
+
+
+def step_record(
+    step: int,
+    columns: RobotColumns,
+    metrics: Metrics,
+    paused: tuple[int, ...],
+    partitions: tuple[tuple[int, ...], ...],
+    events: tuple[LoggedEvent, ...],
+    dropped: int = 0,
+) -> StepRecord:
+    """A step's record from the world's columns and the metrics just recorded for it (live, or from a trace)."""
     return StepRecord(
         step=step,
         robot_id=tuple(columns.robot_id),
@@ -77,8 +90,8 @@ def step_of(exp: Experiment, step: int, dropped: int = 0) -> StepRecord:
         label=tuple(columns.label),
         soc=tuple(columns.soc),
         alive=tuple(columns.alive),
-        paused=tuple(sorted(exp.paused)),
-        partitions=tuple(tuple(sorted(group)) for group in exp.world.medium.faults.partitions),
+        paused=paused,
+        partitions=partitions,
         robots_at_position=metrics.robots_at_position[-1],
         all_labels_occupied=bool(metrics.all_labels_occupied[-1]),
         events=events,

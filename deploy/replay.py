@@ -30,7 +30,7 @@ from deploy import outputs
 from deploy.faults import FaultPlan, Pause, in_force, parse_faults
 from deploy.launcher import SCENARIO_FILE
 from deploy.metrics import Metrics
-from deploy.records import SCENE_FILE, read_scene, scene_of
+from deploy.records import SCENE_FILE, read_scene, scene_of, step_record
 from deploy.scenario import apply_overrides, default_scenario, load_scenario
 from deploy.viz import SPEC_HELP, Viz, parse_spec
 from protocol.telemetry import LoggedEvent, SceneRecord, StepRecord
@@ -78,22 +78,9 @@ def records(run_dir: Path, scene: SceneRecord) -> Iterator[StepRecord]:
         removed = frozenset(rid for rid, state, alive in robots if state < 0 and not alive)  # by a fault, or lost
         live = {rid for rid, state, alive in robots if alive and state >= 0}
         metrics.record(step, columns, removed)
-        yield StepRecord(
-            step=step,
-            robot_id=tuple(columns.robot_id),
-            x_cm=tuple(columns.x_cm),
-            y_cm=tuple(columns.y_cm),
-            heading_rad=tuple(columns.heading_rad),
-            state=tuple(columns.state),
-            label=tuple(columns.label),
-            soc=tuple(columns.soc),
-            alive=tuple(columns.alive),
-            paused=tuple(sorted(p.robot for p in pauses if in_force(p, step) and p.robot in live)),
-            partitions=tuple(tuple(sorted(group)) for group in plan.radio_at(step).partitions) if plan else (),
-            robots_at_position=metrics.robots_at_position[-1],
-            all_labels_occupied=bool(metrics.all_labels_occupied[-1]),
-            events=tuple(events.pop(step, ())),
-        )
+        paused = tuple(sorted(p.robot for p in pauses if in_force(p, step) and p.robot in live))
+        partitions = tuple(tuple(sorted(group)) for group in plan.radio_at(step).partitions) if plan else ()
+        yield step_record(step, columns, metrics, paused, partitions, tuple(events.pop(step, ())))
 
 
 def _trace_steps(path: Path) -> Iterator[tuple[int, RobotColumns]]:

@@ -6,7 +6,7 @@ predecessor (a confirmation or rejection for each application, an approval or de
 its successors), the successor labels it has confirmed, and the label and partner an entry action will need: the
 proper label a Free robot applies for, the label and id of the successor whose exchange a Joined robot approved,
 or the vacant label a Joined robot applies for to heal the pattern (:mod:`agent.healing`, which goes before any
-exchange wish of its own).
+exchange wish of its own), and the vacancy notices a Joined robot sends or relays.
 
 As a predecessor, a robot confirms one applicant per successor label (GoDown applicants first, then by id) while it
 is Joined and not handing over its own place (a GoUp robot near the place it takes confirms its partner going down),
@@ -57,6 +57,8 @@ class Decision:
     # apply for (healing)
     candidate_label: int = NO_LABEL
     partner_id: int = -1  # Joined: the successor approved to take our place. UpAsking: the predecessor that approved
+    notices: tuple[radio.Message, ...] = ()  # Joined: the vacancy notices we send or relay (agent.healing)
+    noticed: Mapping[int, int] | None = None  # when notices go out: the new record of when each label's went out
 
 
 NOTHING = Decision(Conditions.of())
@@ -79,14 +81,21 @@ def decide(setup: Setup, s: FirmwareState, heard: Heard, t: int, soc: float) -> 
     if s.state is State.FREE:
         candidate = candidate_label(setup, s, t)
         holds = Condition.GOT_PROPER_LABEL if candidate != NO_LABEL else None
-    elif s.state is State.JOINED and (move := healing.move(setup, s, t)) is not None:
-        holds, candidate = move  # conditions (14), (15), (17): healing goes before any exchange
+    elif s.state is State.JOINED and (move := healing.move(setup, s, t, heard.vacancy_notices)) is not None:
+        holds, candidate = move  # conditions (14), (15), (17), (18): healing goes before any exchange
     else:
         candidate, holds = NO_LABEL, condition(setup, s, heard, t, soc)
+    notices: tuple[radio.Message, ...] = ()
+    noticed: Mapping[int, int] | None = None
+    if s.state is State.JOINED and (due := healing.notices_due(setup, s, heard.vacancy_notices, t)):
+        notices = tuple(radio.VacancyNotice(label, hops) for label, hops in due.items())
+        noticed = {**s.noticed, **dict.fromkeys(due, t)}
     if holds is None:
-        return NOTHING if not replies and granted is None else Decision(NOTHING.conditions, replies, granted)
+        if not replies and granted is None and not notices:
+            return NOTHING
+        return Decision(NOTHING.conditions, replies, granted, notices=notices, noticed=noticed)
     partner = heard.exchange_replier if holds is Condition.EXCHANGE_APPROVED else -1  # GoUp: whose place we take
-    return Decision(Conditions.of(holds), replies, granted, candidate, partner)
+    return Decision(Conditions.of(holds), replies, granted, candidate, partner, notices, noticed)
 
 
 def candidate_label(setup: Setup, s: FirmwareState, t: int) -> int:

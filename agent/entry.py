@@ -7,7 +7,8 @@ this tick's :class:`agent.decide.Decision`. :data:`ENTRY_ACTIONS` is the table, 
 - Asking: from Free, apply for the proper label found; after losing the predecessor (Joining, GoUp), apply again
   for the label we were heading to; from Joined (healing), apply for the vacant label found, our own kept aside.
 - Joining: take the confirmed label; the old fix is for another target.
-- Free: drop the label; back off (staggered by id); a label refused to us is left alone for a while.
+- Free: drop the label; back off (staggered by id); a label refused to us, or one given up for a vacancy noticed
+  farther off (healing), is left alone for a while.
 - Joined: after a denied exchange, back off; after an arrival blocked short of the target, rest there; after an
   aborted GoDown, take our old label back; after a refused healing move, take our label back, back off and leave
   the label refused alone for a while.
@@ -15,7 +16,8 @@ this tick's :class:`agent.decide.Decision`. :data:`ENTRY_ACTIONS` is the table, 
 - GoDown: give our label up, apply for the approved successor's; hold our place until the successor is near, then
   step aside on the side with more room.
 
-Whenever the label changes, the record of how the robot gets on toward its target starts afresh.
+Whenever the label changes, the record of how the robot gets on toward its target starts afresh, and so does the
+time it has listened from its place (healing's vacancy notices).
 
 Pure functions; imports the state, the decision, healing and navigation; never sense, act nor the firmware shell.
 Standard library only.
@@ -29,7 +31,7 @@ from dataclasses import replace
 
 from agent import navigation as nav
 from agent.decide import Decision
-from agent.fsm import NO_LABEL, State
+from agent.fsm import NO_LABEL, Condition, State
 from agent.healing import blocked
 from agent.neighbours import NeighbourTable
 from agent.state import FirmwareState, Setup
@@ -42,7 +44,7 @@ def enter(setup: Setup, s: FirmwareState, new: State, decision: Decision, t: int
     """The state value after the transition from ``s.state`` to ``new`` at tick ``t``."""
     after = ENTRY_ACTIONS[new](setup, replace(s, state=new, entered_tick=t), s.state, decision, t)
     if after.label != s.label:  # a new target: how we got on toward the old one does not count
-        return replace(after, progress_cm=math.inf, progress_tick=t, rest_cm=0.0)
+        return replace(after, progress_cm=math.inf, progress_tick=t, rest_cm=0.0, label_tick=t)
     return after
 
 
@@ -64,6 +66,8 @@ def _enter_free(setup: Setup, s: FirmwareState, old: State, decision: Decision, 
     refused_until = s.refused_until
     if old is State.ASKING:  # refused: a robot we cannot hear may hold it; try other labels first
         refused_until = {**refused_until, s.target_label: t + p.refused_label_wait}
+    elif Condition.VACANCY_NOTICED in decision.conditions.holding:  # a lower label needs us: leave ours alone a while
+        refused_until = {**refused_until, s.label: t + p.refused_label_wait}
     retry = t + p.label_search_wait + setup.robot_id % p.retry_jitter_modulus
     return replace(
         s, label=NO_LABEL, target_label=NO_LABEL, fix=None, retry_after_tick=retry, refused_until=refused_until

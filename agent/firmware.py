@@ -94,6 +94,8 @@ class Firmware:
         decision = decide(setup, s, heard, t, soc)  # 3. decide
         if decision.granted is not None:
             s.granted = decision.granted
+        if decision.noticed is not None:
+            s.noticed = decision.noticed
         if makes_room(setup, s):
             s.room_tick = t
         new = step(s.state, decision.conditions)  # 4. step, and the new state's entry action
@@ -101,7 +103,8 @@ class Firmware:
             s = self._state = enter(setup, s, new, decision, t)
             self._transitions += 1
         left, right = wheels(setup, s, t)  # 5. act
-        frames = broadcasts(setup, s, decision.replies, t, soc)
+        replies = decision.replies + decision.notices if decision.notices else decision.replies
+        frames = broadcasts(setup, s, replies, t, soc)
         return TickOutputs(left, right, frames, processing(s), Telemetry(int(s.state), s.announced_label))
 
     def _station_tick(self, inputs: TickInputs) -> TickOutputs:

@@ -1,7 +1,7 @@
 """The behaviour FSM of the paper's Section IV, as data plus one pure step function.
 
 Theory of operation (after crazyflie-firmware's supervisor): the firmware (:mod:`agent.decide`) gathers the
-conditions that hold (the eleven of Table II, two recovery and four healing conditions) into a :class:`Conditions`;
+conditions that hold (the eleven of Table II, two recovery and five healing conditions) into a :class:`Conditions`;
 :func:`step` then looks the current state up in :data:`TRANSITIONS` and takes the first row whose condition holds.
 Nothing here reads inputs or keeps state.
 
@@ -30,13 +30,15 @@ is gone); GoDown + ``EXCHANGE_ABORTED`` -> Joined (the successor we approved nev
 crossed its time-out: we keep our place). The station never leaves Joined (it takes no FSM step at all, see
 :mod:`agent.firmware`).
 
-Four healing rows (the paper leaves a lost robot to future work; :mod:`agent.healing` says when a label is
+Five healing rows (the paper leaves a lost robot to future work; :mod:`agent.healing` says when a label is
 *vacant*): Joined + ``PREDECESSOR_VACANT`` (14) -> Asking (move up: apply for the nearest vacant label above us
 whose own predecessor is Joined); Joined + ``LOWER_LABEL_VACANT`` (15) -> Asking (a leaf fills a lower vacant label,
 so the hole drifts to the highest label and the swarm holds the tree's prefix); Asking + ``MOVE_REFUSED`` (16) ->
 Joined (that application was rejected or unanswered: keep the label we hold); Joined + ``DUPLICATE_LABEL`` (17) ->
 Free (a robot with a lower id is Joined at our label too, e.g. after a partition or a pause: we give it up and look
-for a free label). Condition (5)/(11), "arrived", also holds for a robot blocked short of its target (a dead
+for a free label); Joined + ``VACANCY_NOTICED`` (18) -> Free (a leaf hears a vacancy notice for a lower label
+than its own, out of its earshot: it gives its label up, and as a Free robot finds the lowest free label). Condition
+(5)/(11), "arrived", also holds for a robot blocked short of its target (a dead
 robot's body stands on it, see :mod:`agent.healing`).
 
 Standard library only.
@@ -95,6 +97,7 @@ class Condition(IntEnum):
     LOWER_LABEL_VACANT = 15  # healing: a leaf fills a lower vacant label
     MOVE_REFUSED = 16  # healing: our application to move was rejected or unanswered; we keep our label
     DUPLICATE_LABEL = 17  # healing: a robot with a lower id is Joined at our label too; we give it up
+    VACANCY_NOTICED = 18  # healing: a leaf hears of a lower label vacant beyond its earshot; it gives its own up
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,6 +134,7 @@ TRANSITIONS: tuple[tuple[State, Condition, State], ...] = (
     (State.JOINED, Condition.LOWER_LABEL_VACANT, State.ASKING),
     (State.ASKING, Condition.MOVE_REFUSED, State.JOINED),
     (State.JOINED, Condition.DUPLICATE_LABEL, State.FREE),
+    (State.JOINED, Condition.VACANCY_NOTICED, State.FREE),
 )
 """Rows in priority order: for a state, the first row whose condition holds is taken."""
 

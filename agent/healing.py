@@ -80,9 +80,10 @@ def heard_joined(s: FirmwareState, label: int) -> bool:
     return any(n.label == label and n.state == JOINED for n in s.neighbours.by_id.values())
 
 
-def move(setup: Setup, s: FirmwareState, t: int) -> tuple[Condition, int] | None:
+def move(setup: Setup, s: FirmwareState, t: int, notices: list[tuple[int, int]]) -> tuple[Condition, int] | None:
     """A Joined robot's healing move, if one is due: (condition 17, NO_LABEL) when it gives its label up to a
-    duplicate, (condition 14 or 15, the label to apply for) when it fills a vacant one; else None."""
+    duplicate, (condition 14 or 15, the label to apply for) when it fills a vacant one, (condition 18, NO_LABEL)
+    when ``notices`` (heard this tick: (label, hops left)) tell it, a leaf, of a lower label vacant; else None."""
     if duplicated(setup, s):
         return Condition.DUPLICATE_LABEL, NO_LABEL
     if s.label < 2 or t < s.retry_after_tick:  # label 1 has nowhere to go up to
@@ -93,6 +94,8 @@ def move(setup: Setup, s: FirmwareState, t: int) -> tuple[Condition, int] | None
     lower = lower_label_to_fill(setup, s, t)
     if lower != NO_LABEL:
         return Condition.LOWER_LABEL_VACANT, lower
+    if notices and vacancy_noticed(setup, s, notices, t):
+        return Condition.VACANCY_NOTICED, NO_LABEL
     return None
 
 
@@ -113,12 +116,47 @@ def lower_label_to_fill(setup: Setup, s: FirmwareState, t: int) -> int:
     """Leaf fill: for a robot none of whose successor labels is held, the lowest vacant label below its own whose
     predecessor is heard Joined and which was not refused to it; else NO_LABEL."""
     tree, p = setup.tree, setup.params
-    if not all(unheld(p, s, child, t) for child in tree.children(s.label)):
+    if not leaf(p, tree, s, t):
         return NO_LABEL
     for label in range(1, s.label):
         if vacant(setup, s, label, t) and heard_joined(s, tree.pred(label)) and s.refused_until.get(label, -1) <= t:
             return label
     return NO_LABEL
+
+
+def leaf(params: FirmwareParams, tree: Tree, s: FirmwareState, t: int) -> bool:
+    """None of our successor labels is held (as far as we hear)."""
+    return all(unheld(params, s, child, t) for child in tree.children(s.label))
+
+
+def vacancy_noticed(setup: Setup, s: FirmwareState, notices: list[tuple[int, int]], t: int) -> bool:
+    """Noticed vacancy: we are a leaf, and a notice names a label lower than ours that we do not hear held."""
+    p, label = setup.params, s.label
+    return any(v < label and unheld(p, s, v, t) for v, _ in notices) and leaf(p, setup.tree, s, t)
+
+
+def notices_due(setup: Setup, s: FirmwareState, notices: list[tuple[int, int]], t: int) -> dict[int, int]:
+    """The vacancy notices a Joined robot sends at tick ``t``, label -> hops left: its own, for every label
+    other than its own that it judges vacant for more than ``vacancy_notice_after`` ticks, having held its own
+    label that long (with ``vacancy_notice_hops``), and a relay, with one hop less, of every notice heard with hops left for a label it
+    does not hear held; a label at most once every ``vacancy_notice_period`` ticks (``s.noticed``)."""
+    p, tree, own = setup.params, setup.tree, s.label
+    due: dict[int, int] = {}
+    listened = t - s.label_tick > p.vacancy_notice_after  # what we heard before was heard from elsewhere
+    for label, tick in s.neighbours.held_tick.items() if listened else ():
+        if label >= 1 and label != own and t - tick > p.vacancy_notice_after and in_earshot(tree, p, own, label):
+            due[label] = p.vacancy_notice_hops
+    for label, hops in notices:
+        if hops > 0 and label >= 1 and label != own and due.get(label, -1) < hops - 1 and unheld(p, s, label, t):
+            due[label] = hops - 1
+    if not due:
+        return due
+    noticed = s.noticed
+    return {
+        label: hops
+        for label, hops in sorted(due.items())
+        if label not in noticed or t - noticed[label] >= p.vacancy_notice_period
+    }
 
 
 def duplicated(setup: Setup, s: FirmwareState) -> bool:

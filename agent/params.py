@@ -39,6 +39,12 @@ class FirmwareParams:
     # --- healing (agent/healing.py): a label whose holder is gone ---
     vacancy_timeout: int = 100  # a label once heard held and unheard for longer than this is vacant
     vacancy_earshot_cm: float = 230.0  # ... judged only this near: the radio's 300 cm range less a margin
+    # a label vacant for longer than this (vacancy_timeout plus the time a move from next to it takes) is noticed
+    # beyond earshot: a Joined robot that judges it so sends a vacancy notice every vacancy_notice_period ticks,
+    # relayed at most vacancy_notice_hops times; a Joined leaf with a higher label that hears it goes Free
+    vacancy_notice_after: int = 200
+    vacancy_notice_period: int = 20
+    vacancy_notice_hops: int = 3
     blocked_wait: int = 100  # ticks without getting closer to the target that count as blocked
     blocked_arrive_cm: float = 25.0  # Joining / GoUp: blocked this near the target counts as arrived
     progress_cm: float = 1.0  # getting this much closer to the target counts as progress

@@ -3,7 +3,7 @@
 Theory of operation. :func:`sense` decodes every frame heard since the last tick, stamps its sender into the
 neighbour table (range, bearing; state, label and energy from beacons; the tick, as the last time the label it
 announces was heard held, when that is a holding state) and sorts the rest into a :class:`Heard` record:
-applications and exchange requests for our successor labels, replies to our own application or request, and the
+applications and exchange requests for our successor labels, vacancy notices, replies to our own application or request, and the
 latest guidance for our label from our predecessor (or from a GoDown robot applying for a sibling label: it still
 stands on our predecessor's place; going up, from our original predecessor when the new one is not heard). It
 updates the neighbour table the state holds and nothing else; what the guidance means for the estimate is
@@ -39,6 +39,7 @@ class Heard:
     exchange_reply: bool | None = None  # True approved, False denied, None no reply
     exchange_replier: int = -1  # the predecessor that replied to our exchange request
     guidance: GuidanceFix | None = None  # the last guidance this tick for our label from our predecessor
+    vacancy_notices: list[tuple[int, int]] = field(default_factory=list)  # (label, hops left) (agent.healing)
 
 
 GO_DOWN = int(State.GO_DOWN)
@@ -124,6 +125,8 @@ def sense(setup: Setup, s: FirmwareState, frames: tuple[RadioFrame, ...], t: int
         elif isinstance(msg, radio.ExchangeApprove | radio.ExchangeDeny) and msg.requester == me and msg.label == label:
             heard.exchange_reply = isinstance(msg, radio.ExchangeApprove)  # a reply to our own request
             heard.exchange_replier = frame.sender
+        elif isinstance(msg, radio.VacancyNotice):
+            heard.vacancy_notices.append((msg.label, msg.hops))
         if nb.state in HOLDING:  # the label its beacon announces is held, as of now
             held_tick[nb.label] = t
     table.expire(t)

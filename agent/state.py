@@ -71,6 +71,8 @@ class FirmwareState:
     # successor label -> (applicant id, tick confirmed); never changed in place, replaced by a new mapping
     granted: Mapping[int, tuple[int, int]] = field(default_factory=dict)
     refused_until: Mapping[int, int] = field(default_factory=dict)  # label -> tick before which we do not reapply
+    noticed: Mapping[int, int] = field(default_factory=dict)  # label -> when we last sent a vacancy notice for it
+    label_tick: int = 0  # when our label last changed: what we heard before is from elsewhere (agent.healing)
     # the distance to our target when we last got closer to it (or were pushed away), and when: a robot that has
     # not got closer for a while is blocked (agent.healing); reset whenever our label changes
     progress_cm: float = math.inf

@@ -40,6 +40,8 @@ NO_LABEL_WIRE = 0xFFFF
 LABEL_MAX = 0xFFFE
 ROBOT_ID_MAX = 0xFFFF
 
+HOPS_MAX = 0xFF
+
 STATE_NAMES = ("FREE", "ASKING", "JOINING", "JOINED", "UP_ASKING", "GO_UP", "GO_DOWN")
 """The behaviour states by wire code: ``STATE_NAMES[code]`` (the members of ``agent.fsm.State``, in order)."""
 STATE_MAX = len(STATE_NAMES) - 1
@@ -121,6 +123,7 @@ class FrameType(IntEnum):
     EXCHANGE_APPROVE = 0x07
     EXCHANGE_DENY = 0x08
     GO_DOWN_APPLY = 0x09
+    VACANCY_NOTICE = 0x0A
 
 
 # --- messages ------------------------------------------------------------------------------------------
@@ -200,6 +203,15 @@ class GoDownApply:
     label: int
 
 
+@dataclass(frozen=True, slots=True)
+class VacancyNotice:
+    """A Joined robot tells every robot in earshot that ``label`` has been vacant for long; ``hops``: how many more
+    times the notice may be relayed (each relay sends it on with one hop less)."""
+
+    label: int
+    hops: int
+
+
 Message: TypeAlias = (
     Beacon
     | LabelApply
@@ -210,6 +222,7 @@ Message: TypeAlias = (
     | ExchangeApprove
     | ExchangeDeny
     | GoDownApply
+    | VacancyNotice
 )
 
 
@@ -232,6 +245,12 @@ def _robot_out(robot_id: int) -> int:
     if 0 <= robot_id <= ROBOT_ID_MAX:
         return robot_id
     raise LocalProtocolError(f"robot id {robot_id!r} is outside 0..{ROBOT_ID_MAX}")
+
+
+def _hops_out(hops: int) -> int:
+    if 0 <= hops <= HOPS_MAX:
+        return hops
+    raise LocalProtocolError(f"hop count {hops!r} is outside 0..{HOPS_MAX}")
 
 
 def _state_out(state: int) -> int:
@@ -276,6 +295,7 @@ _LABEL = struct.Struct(">BH")  # type, label u16
 _LABEL_ROBOT = struct.Struct(">BHH")  # type, label u16, robot id u16
 _GUIDANCE = struct.Struct(">BHHHH")  # type, label u16, bearing u16, range u16, error angle u16
 _LABEL_SOC = struct.Struct(">BHB")  # type, label u16, soc u8
+_LABEL_HOPS = struct.Struct(">BHB")  # type, label u16, hops u8
 
 
 def _encode_beacon(frame_type: int, m: Beacon) -> bytes:
@@ -337,6 +357,15 @@ def _decode_label_soc(cls: type[ExchangeRequest], data: bytes) -> ExchangeReques
     return cls(_label_in(label), soc / 255.0)
 
 
+def _encode_label_hops(frame_type: int, m: VacancyNotice) -> bytes:
+    return _LABEL_HOPS.pack(frame_type, _label_out(m.label), _hops_out(m.hops))
+
+
+def _decode_label_hops(cls: type[VacancyNotice], data: bytes) -> VacancyNotice:
+    _, label, hops = _LABEL_HOPS.unpack_from(data)
+    return cls(_label_in(label), hops)
+
+
 _Encoder: TypeAlias = Callable[[int, Any], bytes]
 _Decoder: TypeAlias = Callable[[Any, bytes], Message]
 
@@ -351,6 +380,7 @@ _FRAMES: tuple[tuple[FrameType, type[Message], struct.Struct, _Encoder, _Decoder
     (FrameType.EXCHANGE_APPROVE, ExchangeApprove, _LABEL_ROBOT, _encode_label_requester, _decode_label_robot),
     (FrameType.EXCHANGE_DENY, ExchangeDeny, _LABEL_ROBOT, _encode_label_requester, _decode_label_robot),
     (FrameType.GO_DOWN_APPLY, GoDownApply, _LABEL, _encode_label, _decode_label),
+    (FrameType.VACANCY_NOTICE, VacancyNotice, _LABEL_HOPS, _encode_label_hops, _decode_label_hops),
 )
 
 FRAME_SIZES: dict[type[Message], int] = {cls: layout.size + CRC_BYTES for _, cls, layout, _, _ in _FRAMES}

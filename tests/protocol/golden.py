@@ -26,6 +26,7 @@ from protocol.radio import (
     LabelConfirm,
     LabelReject,
     Message,
+    VacancyNotice,
 )
 
 PI = math.pi
@@ -110,6 +111,11 @@ GOLDEN_BODIES: list[tuple[Message, bytes, Message]] = [
     (GoDownApply(0xFFFE), b"\x09\xff\xfe", GoDownApply(0xFFFE)),
     (GoDownApply(0), b"\x09\x00\x00", GoDownApply(0)),
     (GoDownApply(-1), b"\x09\xff\xff", GoDownApply(-1)),
+    # VacancyNotice: 0A | label u16 | hops u8
+    (VacancyNotice(8, 3), b"\x0a\x00\x08\x03", VacancyNotice(8, 3)),
+    (VacancyNotice(0xFFFE, 0xFF), b"\x0a\xff\xfe\xff", VacancyNotice(0xFFFE, 0xFF)),
+    (VacancyNotice(1, 0), b"\x0a\x00\x01\x00", VacancyNotice(1, 0)),
+    (VacancyNotice(-1, 1), b"\x0a\xff\xff\x01", VacancyNotice(-1, 1)),
 ]
 
 # message as built, frame on the wire, message as decoded

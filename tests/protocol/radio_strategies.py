@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from protocol import radio
 from tests.protocol.golden import framed
 
-WIRE_SIZES = {0x01: 6, 0x02: 4, 0x03: 6, 0x04: 6, 0x05: 10, 0x06: 5, 0x07: 6, 0x08: 6, 0x09: 4}
+WIRE_SIZES = {0x01: 6, 0x02: 4, 0x03: 6, 0x04: 6, 0x05: 10, 0x06: 5, 0x07: 6, 0x08: 6, 0x09: 4, 0x0A: 5}
 """Frame length by type byte, CRC trailer included, from protocol/SPEC.md."""
 
 labels = st.integers(min_value=radio.NO_LABEL, max_value=radio.LABEL_MAX)
@@ -27,6 +27,7 @@ messages: st.SearchStrategy[radio.Message] = st.one_of(
     st.builds(radio.ExchangeApprove, labels, robot_ids),
     st.builds(radio.ExchangeDeny, labels, robot_ids),
     st.builds(radio.GoDownApply, labels),
+    st.builds(radio.VacancyNotice, labels, st.integers(min_value=0, max_value=radio.HOPS_MAX)),
 )
 
 

@@ -23,6 +23,7 @@ from protocol.radio import (
     LocalProtocolError,
     ProtocolError,
     RemoteProtocolError,
+    VacancyNotice,
 )
 from tests.protocol.golden import GOLDEN, framed, reference_crc8
 from tests.protocol.radio_strategies import WIRE_SIZES
@@ -39,6 +40,9 @@ BAD_MESSAGES: list[Any] = [
     Beacon(0, 0, NAN),
     LabelApply(0xFFFF),
     GoDownApply(-2),
+    VacancyNotice(1, -1),
+    VacancyNotice(1, 0x100),
+    VacancyNotice(0x10000, 1),
     LabelConfirm(1, -1),
     LabelReject(1, 0x10000),
     ExchangeApprove(1, 0x10000),
@@ -81,7 +85,8 @@ BAD_FRAMES = [
     (b"", "empty"),
     (b"\x00", "unknown frame type"),
     (framed(b"\x00\x00\x00"), "unknown frame type"),
-    (framed(b"\x0a\x00\x00"), "unknown frame type"),
+    (framed(b"\x0b\x00\x00"), "unknown frame type"),
+    (framed(b"\x0a\x00\x00"), "5 bytes, got 4"),  # a VacancyNotice without its hop count
     (framed(b"\xff" * 5), "unknown frame type"),
     (b"\x01\x00\x00\x00\x00", "6 bytes, got 5"),  # a beacon body without its trailer
     (framed(b"\x01\x00\x00\x00\x00")[:-1] + b"\x00", "checksum"),

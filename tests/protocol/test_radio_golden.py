@@ -20,6 +20,7 @@ from protocol.radio import (
     LabelConfirm,
     LabelReject,
     Message,
+    VacancyNotice,
 )
 from tests.protocol.golden import GOLDEN, GOLDEN_IDS, PI, framed, reference_crc8
 
@@ -73,6 +74,7 @@ def test_frame_sizes_match_the_layouts_and_the_mtu() -> None:
         ExchangeApprove: 6,
         ExchangeDeny: 6,
         GoDownApply: 4,
+        VacancyNotice: 5,
     } == radio.FRAME_SIZES
     assert radio.MTU_BYTES == 10
     assert max(radio.FRAME_SIZES.values()) <= radio.MTU_BYTES

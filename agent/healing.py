@@ -35,9 +35,19 @@ Lost predecessors while moving are handled by the recovery rows already (Joining
 Free robot then finds the lowest free label), and a restarted robot boots Free and does the same. None of these
 rules fires in the paper's runs without faults (their trajectories are unchanged).
 
-What it cannot do: knowledge is one hop. A hole at a leaf whose label is out of earshot of every higher leaf stays
-where it is (pattern c: label 8 empty while label 9 is held, 400 cm away); the survivors still reach the station,
-but the swarm does not hold the tree's prefix. And a dead robot's body on the charger ends all charging.
+- **vacancy notice** (condition 18): knowledge of a vacancy is carried beyond earshot. A Joined robot that has
+  held its label for more than ``vacancy_notice_after`` ticks and judges another label vacant for that long
+  (local healing had its chance) sends a :class:`protocol.radio.VacancyNotice` naming it every
+  ``vacancy_notice_period`` ticks, with ``vacancy_notice_hops`` hops; a Joined robot that hears one with hops left
+  relays it with one hop less (a label at most once a period), unless it hears that label held itself. So the
+  notices die out within a few ticks once the label is held again. A Joined leaf with a higher label than a noticed
+  one, which does not hear that label held, gives its label up and goes Free (that label refused to it for
+  ``refused_label_wait`` ticks): a Free robot finds the lowest free label, and a leaf's going leaves the swarm a
+  prefix still (pattern c: a hole at label 8 is filled by label 9's holder, 400 cm away). The robot must have
+  held its label a while before its own notices count, because what it heard held before it came there was heard
+  from elsewhere.
+
+What it cannot do: a dead robot's body on the charger ends all charging.
 
 Pure functions; imports the state value, the FSM's names, the parameters and the tree; never sense, decide, entry,
 act nor the firmware shell. Standard library only.
@@ -46,6 +56,7 @@ act nor the firmware shell. Standard library only.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 from agent.fsm import NO_LABEL, Condition, State
 from agent.params import FirmwareParams
@@ -80,7 +91,9 @@ def heard_joined(s: FirmwareState, label: int) -> bool:
     return any(n.label == label and n.state == JOINED for n in s.neighbours.by_id.values())
 
 
-def move(setup: Setup, s: FirmwareState, t: int, notices: list[tuple[int, int]]) -> tuple[Condition, int] | None:
+def move(
+    setup: Setup, s: FirmwareState, t: int, notices: Sequence[tuple[int, int]] = ()
+) -> tuple[Condition, int] | None:
     """A Joined robot's healing move, if one is due: (condition 17, NO_LABEL) when it gives its label up to a
     duplicate, (condition 14 or 15, the label to apply for) when it fills a vacant one, (condition 18, NO_LABEL)
     when ``notices`` (heard this tick: (label, hops left)) tell it, a leaf, of a lower label vacant; else None."""
@@ -129,17 +142,17 @@ def leaf(params: FirmwareParams, tree: Tree, s: FirmwareState, t: int) -> bool:
     return all(unheld(params, s, child, t) for child in tree.children(s.label))
 
 
-def vacancy_noticed(setup: Setup, s: FirmwareState, notices: list[tuple[int, int]], t: int) -> bool:
+def vacancy_noticed(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int, int]], t: int) -> bool:
     """Noticed vacancy: we are a leaf, and a notice names a label lower than ours that we do not hear held."""
     p, label = setup.params, s.label
     return any(v < label and unheld(p, s, v, t) for v, _ in notices) and leaf(p, setup.tree, s, t)
 
 
-def notices_due(setup: Setup, s: FirmwareState, notices: list[tuple[int, int]], t: int) -> dict[int, int]:
-    """The vacancy notices a Joined robot sends at tick ``t``, label -> hops left: its own, for every label
-    other than its own that it judges vacant for more than ``vacancy_notice_after`` ticks, having held its own
-    label that long (with ``vacancy_notice_hops``), and a relay, with one hop less, of every notice heard with hops left for a label it
-    does not hear held; a label at most once every ``vacancy_notice_period`` ticks (``s.noticed``)."""
+def notices_due(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int, int]], t: int) -> dict[int, int]:
+    """The vacancy notices a Joined robot sends at tick ``t``, label -> hops left: its own, for every label other
+    than its own that it judges vacant for more than ``vacancy_notice_after`` ticks, having held its own label that
+    long (with ``vacancy_notice_hops``), and a relay, with one hop less, of every notice heard with hops left for a
+    label it does not hear held; a label at most once every ``vacancy_notice_period`` ticks (``s.noticed``)."""
     p, tree, own = setup.params, setup.tree, s.label
     due: dict[int, int] = {}
     listened = t - s.label_tick > p.vacancy_notice_after  # what we heard before was heard from elsewhere

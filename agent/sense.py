@@ -3,10 +3,10 @@
 Theory of operation. :func:`sense` decodes every frame heard since the last tick, stamps its sender into the
 neighbour table (range, bearing; state, label and energy from beacons; the tick, as the last time the label it
 announces was heard held, when that is a holding state) and sorts the rest into a :class:`Heard` record:
-applications and exchange requests for our successor labels, vacancy notices, replies to our own application or request, and the
-latest guidance for our label from our predecessor (or from a GoDown robot applying for a sibling label: it still
-stands on our predecessor's place; going up, from our original predecessor when the new one is not heard). It
-updates the neighbour table the state holds and nothing else; what the guidance means for the estimate is
+applications and exchange requests for our successor labels, vacancy notices, replies to our own application or
+request, and the latest guidance for our label from our predecessor (or from a GoDown robot applying for a sibling
+label: it still stands on our predecessor's place; going up, from our original predecessor when the new one is not
+heard). It updates the neighbour table the state holds and nothing else; what the guidance means for the estimate is
 :mod:`agent.estimate`'s business.
 
 :class:`FrameDecoder` is the shell's decoder: a :class:`DecodeMemo` of recent payloads and its count of bad frames (in

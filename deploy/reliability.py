@@ -93,7 +93,7 @@ RUNS: tuple[Run, ...] = (
     Run(
         "kill=3@2500",
         "robot 3's process killed at step 2500 (it holds label 4 then), never restarted; the hole ends at label 8, "
-        "out of earshot of label 9's holder (one-hop knowledge, agent/healing.py)",
+        "out of earshot of label 9's holder, which hears of it by a relayed vacancy notice (agent/healing.py)",
         (Check("0 depleted", _depleted_none), _healed_by(3500), _joined_share(4000, 0.6)),
     ),
     Run(

@@ -64,6 +64,7 @@ HEALING_ROWS = {
     (State.JOINED, Condition.LOWER_LABEL_VACANT, State.ASKING),  # a leaf fills a lower vacant label
     (State.ASKING, Condition.MOVE_REFUSED, State.JOINED),  # refused: keep the label we hold
     (State.JOINED, Condition.DUPLICATE_LABEL, State.FREE),  # a lower id holds our label too: give it up
+    (State.JOINED, Condition.VACANCY_NOTICED, State.FREE),  # a leaf hears of a lower label vacant far off
 }
 
 

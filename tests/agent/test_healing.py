@@ -257,3 +257,77 @@ def test_a_new_label_starts_the_progress_record_afresh(new_state: State) -> None
     s = replace(joined(5), progress_cm=3.0, progress_tick=7, rest_cm=12.0, target_label=3)
     after = enter(setup(), s, new_state, decide(setup(), s, Heard(), T, 1.0), T)
     assert after.label != 5 and (after.progress_cm, after.progress_tick, after.rest_cm) == (math.inf, T, 0.0)
+
+
+# ---------------------------------------------------------------------------------------- vacancy notices (18)
+NOTICE_AFTER = PARAMS.vacancy_notice_after
+HOPS = PARAMS.vacancy_notice_hops
+LONG_VACANT = T - NOTICE_AFTER - 1  # a label last heard held then is noticed beyond earshot at T
+
+
+def settled(label: int, *neighbours: Neighbour, held: dict[int, int] | None = None) -> FirmwareState:
+    """A Joined robot that has held ``label`` for longer than ``vacancy_notice_after`` ticks."""
+    return replace(joined(label, *neighbours, held=held), label_tick=LONG_VACANT)
+
+
+def test_a_robot_long_settled_sends_a_notice_for_a_label_long_vacant_in_its_earshot() -> None:
+    # robot at 6 (200, -100); label 8 (200, 0) last heard held long ago
+    s = settled(6, joined_neighbour(6, 4), held={8: LONG_VACANT})
+    d = decide(setup(), s, Heard(), T, 1.0)
+    assert d.notices == (radio.VacancyNotice(8, HOPS),) and d.noticed == {8: T}
+    sent_now = replace(s, noticed={8: T})
+    assert healing.notices_due(setup(), sent_now, [], T + 1) == {}  # ... not before every vacancy_notice_period ticks
+    assert healing.notices_due(setup(), sent_now, [], T + PARAMS.vacancy_notice_period) == {8: HOPS}
+    not_yet = settled(6, joined_neighbour(6, 4), held={8: T - NOTICE_AFTER})
+    assert healing.notices_due(setup(), not_yet, [], T) == {}  # local healing gets its chance first
+    far = settled(7, held={8: LONG_VACANT})  # label 7 (-200, -100) is 412 cm from label 8
+    assert healing.notices_due(setup(), far, [], T) == {}
+
+
+def test_a_robot_new_at_its_label_sends_no_notice_of_its_own() -> None:
+    # what it heard held before it came here was heard from elsewhere
+    s = replace(settled(6, held={8: LONG_VACANT}), label_tick=T - NOTICE_AFTER)
+    assert healing.notices_due(setup(), s, [], T) == {}
+    fw = firmware(settled(5, joined_neighbour(6, 3)))
+    tick(fw, T, beacon(6, State.JOINED, 3))
+    entered = enter(setup(), fw.state_value, State.ASKING, decide(setup(), fw.state_value, Heard(), T, 1.0), T)
+    assert entered.label_tick == T  # any change of label starts the listening time afresh
+
+
+def test_a_notice_is_relayed_with_one_hop_less_until_none_is_left_or_the_label_is_heard_held() -> None:
+    s = settled(3, joined_neighbour(6, 1))
+    assert healing.notices_due(setup(), s, [(8, 2)], T) == {8: 1}
+    assert healing.notices_due(setup(), s, [(8, 1), (8, 2)], T) == {8: 1}  # the best of several copies
+    assert healing.notices_due(setup(), s, [(8, 0)], T) == {}
+    assert healing.notices_due(setup(), s, [(3, 2)], T) == {}  # never for our own label
+    held_here = settled(3, joined_neighbour(6, 1), held={8: JUST_NOW})
+    assert healing.notices_due(setup(), held_here, [(8, 2)], T) == {}  # stale: the label is held again
+
+
+def test_a_leaf_hearing_a_notice_for_a_lower_label_gives_its_own_up_and_leaves_it_alone_for_a_while() -> None:
+    s = joined(9, joined_neighbour(6, 7))
+    d = decide(setup(), s, Heard(vacancy_notices=[(8, 0)]), T, 1.0)
+    assert d.conditions == Conditions.of(Condition.VACANCY_NOTICED)
+    free = enter(setup(), s, State.FREE, d, T)
+    assert free.state is State.FREE and free.label == NO_LABEL
+    assert free.refused_until == {9: T + PARAMS.refused_label_wait}  # a Free robot looks for the lower label first
+
+
+def test_a_notice_moves_no_robot_with_a_successor_held_a_lower_label_or_one_that_hears_the_label_held() -> None:
+    not_a_leaf = joined(7, joined_neighbour(6, 5), held={9: T})
+    assert healing.move(setup(), not_a_leaf, T, [(6, 0)]) is None
+    lower = joined(7, joined_neighbour(6, 5))
+    assert healing.move(setup(), lower, T, [(8, 0)]) is None
+    hears_it_held = joined(9, joined_neighbour(6, 7), held={8: JUST_NOW})
+    assert healing.move(setup(), hears_it_held, T, [(8, 0)]) is None
+    label_1 = joined(1, joined_neighbour(6, 0))
+    assert healing.move(setup(), label_1, T, [(1, 0)]) is None
+
+
+def test_notices_go_out_on_the_air() -> None:
+    fw = firmware(settled(3, joined_neighbour(6, 1)))
+    out = tick(fw, T, beacon(6, State.JOINED, 1), heard(7, radio.VacancyNotice(8, 2)))
+    assert radio.VacancyNotice(8, 1) in sent(out)
+    assert fw.state_value.noticed == {8: T}
+    again = tick(fw, T + 1, beacon(6, State.JOINED, 1), heard(7, radio.VacancyNotice(8, 2)))
+    assert not any(isinstance(m, radio.VacancyNotice) for m in sent(again))

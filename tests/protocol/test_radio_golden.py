@@ -36,6 +36,7 @@ LITERAL_FRAMES: list[tuple[Message, bytes]] = [
     (Guidance(3, PI, 100.0, PI / 2), b"\x05\x00\x03\x80\x00\x03\xe8\x40\x00\xe2"),
     (LabelConfirm(-1, 42), b"\x03\xff\xff\x00\x2a\x6b"),
     (LabelApply(0), b"\x02\x00\x00\x8a"),
+    (VacancyNotice(8, 3), b"\x0a\x00\x08\x03\x98"),
 ]
 
 

@@ -5,9 +5,8 @@ firmware's healing rules are :mod:`agent.healing`; what each schedule does is :m
 
 Which robot holds which label at step 2500 of seed 5 (the roles the schedules pick): robot 7 is on the charging
 station (label 1), robot 4 holds label 7 in the middle of the branch 1-3-5-7-9 with robot 9 behind it at label 9,
-robots 3 and 6 hold labels 4 and 8 of the other branch. A hole the healing rules cannot close (:mod:`agent.healing`,
-*What it cannot do*) is a leaf of one branch while the other branch's leaf is held: pattern c's labels 8 and 9 are
-400 cm apart.
+robots 3 and 6 hold labels 4 and 8 of the other branch. Killing robot 3 leaves the hole at label 8 in the end,
+400 cm from label 9: out of earshot, closed only by a relayed vacancy notice (:mod:`agent.healing`).
 """
 
 from __future__ import annotations
@@ -50,6 +49,14 @@ def test_frames_lost_in_bursts_nobody_runs_empty(swarm: SwarmMaker) -> None:
 @pytest.mark.slow
 def test_a_killed_robot_is_healed_around(swarm: SwarmMaker) -> None:
     s = finished(swarm, "kill=4@2500")  # robot 4 holds label 7; robot 9 behind it, at label 9, moves up
+    assert s.summary["depleted"] == 0
+    assert s.summary["healed_step"] is not None and s.summary["healed_step"] <= 3500
+    assert s.joined_share(4000) >= 0.6
+
+
+@pytest.mark.slow
+def test_a_hole_out_of_earshot_of_every_higher_leaf_is_healed_by_a_vacancy_notice(swarm: SwarmMaker) -> None:
+    s = finished(swarm, "kill=3@2500")  # robot 3 holds label 4; the hole travels down to label 8
     assert s.summary["depleted"] == 0
     assert s.summary["healed_step"] is not None and s.summary["healed_step"] <= 3500
     assert s.joined_share(4000) >= 0.6

@@ -4,7 +4,7 @@ Theory of operation: a fixed list of fault schedules (:data:`RUNS`) on one scena
 8000 steps, seed 5 by default), each run through the :class:`deploy.testing.Swarm` API over Zenoh lockstep (or
 in process with ``--transport inproc``), each checked against what it must show (:class:`Check`): no robot
 depleted, the pattern formed or healed by a step, restarted robots Joined again within a number of steps. Over
-Zenoh the kill schedule is also run in process, and the two trajectory hashes must be equal. The figures and
+Zenoh each single-kill schedule is also run in process, and the two trajectory hashes must be equal. The figures and
 verdicts go into a markdown report (``--out``, default docs/RELIABILITY.md) and every summary into a JSON file
 beside it; the command prints one line per run as it goes and exits 1 if any check failed.
 
@@ -159,7 +159,7 @@ def main(argv: list[str]) -> int:
         )
         summary = swarm.finish()
         verdicts = [(check.name, check.holds(summary, swarm)) for check in run.checks]
-        if args.transport == "zenoh" and run.faults.startswith("kill=4@2500") and "," not in run.faults:
+        if args.transport == "zenoh" and run.faults.startswith("kill=") and "," not in run.faults:
             twin = Swarm(args.pattern, out_dir=work / "inproc", steps=args.steps, seed=args.seed, faults=faults)
             same = twin.finish()["trajectory_sha256"] == summary["trajectory_sha256"]
             verdicts.append(("same trajectory in process", same))

@@ -36,8 +36,10 @@ Free robot then finds the lowest free label), and a restarted robot boots Free a
 rules fires in the paper's runs without faults (their trajectories are unchanged).
 
 - **vacancy notice** (condition 18): knowledge of a vacancy is carried beyond earshot. A Joined robot that has
-  held its label for more than ``vacancy_notice_after`` ticks and judges another label vacant for that long
-  (local healing had its chance) sends a :class:`protocol.radio.VacancyNotice` naming it every
+  held its label for more than ``vacancy_notice_after`` ticks and has not heard one of its successor labels held
+  for that long (local healing had its chance, and a burst of lost frames that long is rare; the predecessor is
+  the one that would confirm an application for the label, so it knows best), while it hears no Free or Asking
+  robot (one looking for a label fills it), sends a :class:`protocol.radio.VacancyNotice` naming it every
   ``vacancy_notice_period`` ticks, with ``vacancy_notice_hops`` hops; a Joined robot that hears one with hops left
   relays it with one hop less (a label at most once a period), unless it hears that label held itself. So the
   notices die out within a few ticks once the label is held again. A Joined leaf with a higher label than a noticed
@@ -64,6 +66,8 @@ from agent.state import FirmwareState, Setup
 from agent.tree import Tree
 
 JOINED = int(State.JOINED)
+FREE = int(State.FREE)
+ASKING = int(State.ASKING)
 
 
 def in_earshot(tree: Tree, params: FirmwareParams, own_label: int, label: int) -> bool:
@@ -149,15 +153,21 @@ def vacancy_noticed(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int,
 
 
 def notices_due(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int, int]], t: int) -> dict[int, int]:
-    """The vacancy notices a Joined robot sends at tick ``t``, label -> hops left: its own, for every label other
-    than its own that it judges vacant for more than ``vacancy_notice_after`` ticks, having held its own label that
-    long (with ``vacancy_notice_hops``), and a relay, with one hop less, of every notice heard with hops left for a
-    label it does not hear held; a label at most once every ``vacancy_notice_period`` ticks (``s.noticed``)."""
+    """The vacancy notices a Joined robot sends at tick ``t``, label -> hops left: its own, for every successor
+    label once heard held but not for more than ``vacancy_notice_after`` ticks, having held its own label that long
+    and hearing no robot that looks for a label (with ``vacancy_notice_hops``), and a relay, with one hop less, of
+    every notice heard with hops left for a label it does not hear held; a label at most once every
+    ``vacancy_notice_period`` ticks (``s.noticed``)."""
     p, tree, own = setup.params, setup.tree, s.label
     due: dict[int, int] = {}
-    listened = t - s.label_tick > p.vacancy_notice_after  # what we heard before was heard from elsewhere
-    for label, tick in s.neighbours.held_tick.items() if listened else ():
-        if label >= 1 and label != own and t - tick > p.vacancy_notice_after and in_earshot(tree, p, own, label):
+    # what we heard before we came here was heard from elsewhere; a robot looking for a label will fill the vacancy
+    listened = t - s.label_tick > p.vacancy_notice_after and not any(
+        n.state == FREE or n.state == ASKING for n in s.neighbours.by_id.values()
+    )
+    held_tick = s.neighbours.held_tick
+    for label in tree.children(own) if listened else ():  # we would confirm an application for it: we know best
+        tick = held_tick.get(label)
+        if tick is not None and t - tick > p.vacancy_notice_after:
             due[label] = p.vacancy_notice_hops
     for label, hops in notices:
         if hops > 0 and label >= 1 and label != own and due.get(label, -1) < hops - 1 and unheld(p, s, label, t):

@@ -39,8 +39,8 @@ class FirmwareParams:
     # --- healing (agent/healing.py): a label whose holder is gone ---
     vacancy_timeout: int = 100  # a label once heard held and unheard for longer than this is vacant
     vacancy_earshot_cm: float = 230.0  # ... judged only this near: the radio's 300 cm range less a margin
-    # a label vacant for longer than this (vacancy_timeout plus the time a move from next to it takes) is noticed
-    # beyond earshot: a Joined robot that judges it so sends a vacancy notice every vacancy_notice_period ticks,
+    # a successor label unheld for longer than this (local healing had its chance; a burst of lost frames this long
+    # is rare) is noticed beyond earshot: its predecessor sends a vacancy notice every vacancy_notice_period ticks,
     # relayed at most vacancy_notice_hops times; a Joined leaf with a higher label that hears it goes Free
     vacancy_notice_after: int = 200
     vacancy_notice_period: int = 20

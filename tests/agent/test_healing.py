@@ -270,7 +270,7 @@ def settled(label: int, *neighbours: Neighbour, held: dict[int, int] | None = No
     return replace(joined(label, *neighbours, held=held), label_tick=LONG_VACANT)
 
 
-def test_a_robot_long_settled_sends_a_notice_for_a_label_long_vacant_in_its_earshot() -> None:
+def test_a_predecessor_long_settled_sends_a_notice_for_a_successor_label_long_vacant() -> None:
     # robot at 6 (200, -100); label 8 (200, 0) last heard held long ago
     s = settled(6, joined_neighbour(6, 4), held={8: LONG_VACANT})
     d = decide(setup(), s, Heard(), T, 1.0)
@@ -280,8 +280,10 @@ def test_a_robot_long_settled_sends_a_notice_for_a_label_long_vacant_in_its_ears
     assert healing.notices_due(setup(), sent_now, [], T + PARAMS.vacancy_notice_period) == {8: HOPS}
     not_yet = settled(6, joined_neighbour(6, 4), held={8: T - NOTICE_AFTER})
     assert healing.notices_due(setup(), not_yet, [], T) == {}  # local healing gets its chance first
-    far = settled(7, held={8: LONG_VACANT})  # label 7 (-200, -100) is 412 cm from label 8
-    assert healing.notices_due(setup(), far, [], T) == {}
+    not_its_predecessor = settled(2, held={8: LONG_VACANT})  # label 2 (100, 0) is in earshot of label 8, no more
+    assert healing.notices_due(setup(), not_its_predecessor, [], T) == {}
+    someone_looking = settled(6, neighbour(9, State.FREE, NO_LABEL, heard_tick=T), held={8: LONG_VACANT})
+    assert healing.notices_due(setup(), someone_looking, [], T) == {}  # a robot looking for a label will fill it
 
 
 def test_a_robot_new_at_its_label_sends_no_notice_of_its_own() -> None:

@@ -36,10 +36,10 @@ whose own predecessor is Joined); Joined + ``LOWER_LABEL_VACANT`` (15) -> Asking
 so the hole drifts to the highest label and the swarm holds the tree's prefix); Asking + ``MOVE_REFUSED`` (16) ->
 Joined (that application was rejected or unanswered: keep the label we hold); Joined + ``DUPLICATE_LABEL`` (17) ->
 Free (a robot with a lower id is Joined at our label too, e.g. after a partition or a pause: we give it up and look
-for a free label); Joined + ``VACANCY_NOTICED`` (18) -> Free (a leaf hears a vacancy notice for a lower label
-than its own, out of its earshot: it gives its label up, and as a Free robot finds the lowest free label). Condition
-(5)/(11), "arrived", also holds for a robot blocked short of its target (a dead
-robot's body stands on it, see :mod:`agent.healing`).
+for a free label); Joined + ``VACANCY_NOTICED`` (18) -> Free (a leaf hears a vacancy notice for a lower label than
+its own, out of its earshot: it gives its label up, and as a Free robot finds the lowest free label). Condition
+(5)/(11), "arrived", also holds for a robot blocked short of its target (a dead robot's body stands on it, see
+:mod:`agent.healing`).
 
 Standard library only.
 """

@@ -30,11 +30,6 @@ a lower label), and every survivor can still reach the station through exchanges
   ``blocked_arrive_cm`` of its target has arrived (conditions 5 and 11): it is as close as it will get, and as a
   Joined robot it closes in again only when pushed farther than where it came to rest (driving costs energy).
   Not at label 1, which must be on the charger.
-
-Lost predecessors while moving are handled by the recovery rows already (Joining/GoUp + (4) -> Asking -> Free, a
-Free robot then finds the lowest free label), and a restarted robot boots Free and does the same. None of these
-rules fires in the paper's runs without faults (their trajectories are unchanged).
-
 - **vacancy notice** (condition 18): knowledge of a vacancy is carried beyond earshot. A Joined robot that has
   held its label for more than ``vacancy_notice_after`` ticks and has not heard one of its successor labels held
   for that long (local healing had its chance, and a burst of lost frames that long is rare; the predecessor is
@@ -45,9 +40,12 @@ rules fires in the paper's runs without faults (their trajectories are unchanged
   notices die out within a few ticks once the label is held again. A Joined leaf with a higher label than a noticed
   one, which does not hear that label held, gives its label up and goes Free (that label refused to it for
   ``refused_label_wait`` ticks): a Free robot finds the lowest free label, and a leaf's going leaves the swarm a
-  prefix still (pattern c: a hole at label 8 is filled by label 9's holder, 400 cm away). The robot must have
-  held its label a while before its own notices count, because what it heard held before it came there was heard
-  from elsewhere.
+  prefix still (pattern c: a hole at label 8 is filled by label 9's holder, 400 cm away). The wait at its own
+  label is there because what a robot heard held before it came there was heard from elsewhere.
+
+Lost predecessors while moving are handled by the recovery rows already (Joining/GoUp + (4) -> Asking -> Free, a
+Free robot then finds the lowest free label), and a restarted robot boots Free and does the same. None of these
+rules fires in the paper's runs without faults (their trajectories are unchanged).
 
 What it cannot do: a dead robot's body on the charger ends all charging.
 

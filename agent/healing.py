@@ -30,14 +30,24 @@ a lower label), and every survivor can still reach the station through exchanges
   ``blocked_arrive_cm`` of its target has arrived (conditions 5 and 11): it is as close as it will get, and as a
   Joined robot it closes in again only when pushed farther than where it came to rest (driving costs energy).
   Not at label 1, which must be on the charger.
+- **vacancy notice** (condition 18): knowledge of a vacancy is carried beyond earshot. A Joined robot that has
+  held its label for more than ``vacancy_notice_after`` ticks and has not heard one of its successor labels held
+  for that long (local healing had its chance, and a burst of lost frames that long is rare; the predecessor is
+  the one that would confirm an application for the label, so it knows best), while it hears no Free or Asking
+  robot (one looking for a label fills it), sends a :class:`protocol.radio.VacancyNotice` naming it every
+  ``vacancy_notice_period`` ticks, with ``vacancy_notice_hops`` hops; a Joined robot that hears one with hops left
+  relays it with one hop less (a label at most once a period), unless it hears that label held itself. So the
+  notices die out within a few ticks once the label is held again. A Joined leaf with a higher label than a noticed
+  one, which does not hear that label held, gives its label up and goes Free (that label refused to it for
+  ``refused_label_wait`` ticks): a Free robot finds the lowest free label, and a leaf's going leaves the swarm a
+  prefix still (pattern c: a hole at label 8 is filled by label 9's holder, 400 cm away). The wait at its own
+  label is there because what a robot heard held before it came there was heard from elsewhere.
 
 Lost predecessors while moving are handled by the recovery rows already (Joining/GoUp + (4) -> Asking -> Free, a
 Free robot then finds the lowest free label), and a restarted robot boots Free and does the same. None of these
 rules fires in the paper's runs without faults (their trajectories are unchanged).
 
-What it cannot do: knowledge is one hop. A hole at a leaf whose label is out of earshot of every higher leaf stays
-where it is (pattern c: label 8 empty while label 9 is held, 400 cm away); the survivors still reach the station,
-but the swarm does not hold the tree's prefix. And a dead robot's body on the charger ends all charging.
+What it cannot do: a dead robot's body on the charger ends all charging.
 
 Pure functions; imports the state value, the FSM's names, the parameters and the tree; never sense, decide, entry,
 act nor the firmware shell. Standard library only.
@@ -46,6 +56,7 @@ act nor the firmware shell. Standard library only.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 from agent.fsm import NO_LABEL, Condition, State
 from agent.params import FirmwareParams
@@ -53,6 +64,8 @@ from agent.state import FirmwareState, Setup
 from agent.tree import Tree
 
 JOINED = int(State.JOINED)
+FREE = int(State.FREE)
+ASKING = int(State.ASKING)
 
 
 def in_earshot(tree: Tree, params: FirmwareParams, own_label: int, label: int) -> bool:
@@ -80,9 +93,12 @@ def heard_joined(s: FirmwareState, label: int) -> bool:
     return any(n.label == label and n.state == JOINED for n in s.neighbours.by_id.values())
 
 
-def move(setup: Setup, s: FirmwareState, t: int) -> tuple[Condition, int] | None:
+def move(
+    setup: Setup, s: FirmwareState, t: int, notices: Sequence[tuple[int, int]] = ()
+) -> tuple[Condition, int] | None:
     """A Joined robot's healing move, if one is due: (condition 17, NO_LABEL) when it gives its label up to a
-    duplicate, (condition 14 or 15, the label to apply for) when it fills a vacant one; else None."""
+    duplicate, (condition 14 or 15, the label to apply for) when it fills a vacant one, (condition 18, NO_LABEL)
+    when ``notices`` (heard this tick: (label, hops left)) tell it, a leaf, of a lower label vacant; else None."""
     if duplicated(setup, s):
         return Condition.DUPLICATE_LABEL, NO_LABEL
     if s.label < 2 or t < s.retry_after_tick:  # label 1 has nowhere to go up to
@@ -93,6 +109,8 @@ def move(setup: Setup, s: FirmwareState, t: int) -> tuple[Condition, int] | None
     lower = lower_label_to_fill(setup, s, t)
     if lower != NO_LABEL:
         return Condition.LOWER_LABEL_VACANT, lower
+    if notices and vacancy_noticed(setup, s, notices, t):
+        return Condition.VACANCY_NOTICED, NO_LABEL
     return None
 
 
@@ -113,12 +131,53 @@ def lower_label_to_fill(setup: Setup, s: FirmwareState, t: int) -> int:
     """Leaf fill: for a robot none of whose successor labels is held, the lowest vacant label below its own whose
     predecessor is heard Joined and which was not refused to it; else NO_LABEL."""
     tree, p = setup.tree, setup.params
-    if not all(unheld(p, s, child, t) for child in tree.children(s.label)):
+    if not leaf(p, tree, s, t):
         return NO_LABEL
     for label in range(1, s.label):
         if vacant(setup, s, label, t) and heard_joined(s, tree.pred(label)) and s.refused_until.get(label, -1) <= t:
             return label
     return NO_LABEL
+
+
+def leaf(params: FirmwareParams, tree: Tree, s: FirmwareState, t: int) -> bool:
+    """None of our successor labels is held (as far as we hear)."""
+    return all(unheld(params, s, child, t) for child in tree.children(s.label))
+
+
+def vacancy_noticed(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int, int]], t: int) -> bool:
+    """Noticed vacancy: we are a leaf, and a notice names a label lower than ours that we do not hear held."""
+    p, label = setup.params, s.label
+    return any(v < label and unheld(p, s, v, t) for v, _ in notices) and leaf(p, setup.tree, s, t)
+
+
+def notices_due(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int, int]], t: int) -> dict[int, int]:
+    """The vacancy notices a Joined robot sends at tick ``t``, label -> hops left: its own, for every successor
+    label once heard held but not for more than ``vacancy_notice_after`` ticks, having held its own label that long
+    and hearing no robot that looks for a label (with ``vacancy_notice_hops``), and a relay, with one hop less, of
+    every notice heard with hops left for a label it does not hear held; a label at most once every
+    ``vacancy_notice_period`` ticks (``s.noticed``)."""
+    p, tree, own = setup.params, setup.tree, s.label
+    due: dict[int, int] = {}
+    # what we heard before we came here was heard from elsewhere; a robot looking for a label will fill the vacancy
+    listened = t - s.label_tick > p.vacancy_notice_after and not any(
+        n.state == FREE or n.state == ASKING for n in s.neighbours.by_id.values()
+    )
+    held_tick = s.neighbours.held_tick
+    for label in tree.children(own) if listened else ():  # we would confirm an application for it: we know best
+        tick = held_tick.get(label)
+        if tick is not None and t - tick > p.vacancy_notice_after:
+            due[label] = p.vacancy_notice_hops
+    for label, hops in notices:
+        if hops > 0 and label >= 1 and label != own and due.get(label, -1) < hops - 1 and unheld(p, s, label, t):
+            due[label] = hops - 1
+    if not due:
+        return due
+    noticed = s.noticed
+    return {
+        label: hops
+        for label, hops in sorted(due.items())
+        if label not in noticed or t - noticed[label] >= p.vacancy_notice_period
+    }
 
 
 def duplicated(setup: Setup, s: FirmwareState) -> bool:

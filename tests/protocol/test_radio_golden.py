@@ -20,6 +20,7 @@ from protocol.radio import (
     LabelConfirm,
     LabelReject,
     Message,
+    VacancyNotice,
 )
 from tests.protocol.golden import GOLDEN, GOLDEN_IDS, PI, framed, reference_crc8
 
@@ -35,6 +36,7 @@ LITERAL_FRAMES: list[tuple[Message, bytes]] = [
     (Guidance(3, PI, 100.0, PI / 2), b"\x05\x00\x03\x80\x00\x03\xe8\x40\x00\xe2"),
     (LabelConfirm(-1, 42), b"\x03\xff\xff\x00\x2a\x6b"),
     (LabelApply(0), b"\x02\x00\x00\x8a"),
+    (VacancyNotice(8, 3), b"\x0a\x00\x08\x03\x98"),
 ]
 
 
@@ -73,6 +75,7 @@ def test_frame_sizes_match_the_layouts_and_the_mtu() -> None:
         ExchangeApprove: 6,
         ExchangeDeny: 6,
         GoDownApply: 4,
+        VacancyNotice: 5,
     } == radio.FRAME_SIZES
     assert radio.MTU_BYTES == 10
     assert max(radio.FRAME_SIZES.values()) <= radio.MTU_BYTES

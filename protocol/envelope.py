@@ -80,7 +80,8 @@ class TelemetryRecord(NamedTuple):
     soc: float
 
 
-def _pack(obj: list[Any], kind: str) -> bytes:
+def pack(obj: list[Any], kind: str) -> bytes:
+    """``obj`` as a msgpack array; a value msgpack cannot encode is an :class:`EnvelopeError` naming ``kind``."""
     try:
         data: bytes = msgpack.packb(obj, use_bin_type=True)
     except (OverflowError, TypeError, ValueError) as err:
@@ -88,7 +89,7 @@ def _pack(obj: list[Any], kind: str) -> bytes:
     return data
 
 
-def _unpack(data: bytes, kind: str, length: int | None) -> tuple[Any, ...]:
+def unpack(data: bytes, kind: str, length: int | None) -> tuple[Any, ...]:
     """The msgpack array in ``data`` (of ``length`` elements, unless ``None``), as a tuple."""
     if not isinstance(data, bytes | bytearray | memoryview):
         raise EnvelopeError(f"{kind} envelope is {type(data).__name__}, not bytes", BAD_TYPE)
@@ -186,11 +187,11 @@ def _bad_row(row: Any, kind: str) -> EnvelopeError:
 
 
 def encode_sensor(step: int, inputs: TickInputs) -> bytes:
-    return _pack([step, inputs.tick, float(inputs.battery_soc), _frame_rows(inputs.frames)], "sensor")
+    return pack([step, inputs.tick, float(inputs.battery_soc), _frame_rows(inputs.frames)], "sensor")
 
 
 def decode_sensor(data: bytes) -> tuple[int, TickInputs]:
-    step, tick, battery_soc, rows = _unpack(data, "sensor", 4)
+    step, tick, battery_soc, rows = unpack(data, "sensor", 4)
     if type(step) is not int or type(tick) is not int or type(battery_soc) is not float:
         raise _bad_type("sensor")
     _check_step(step, "sensor")
@@ -214,11 +215,11 @@ def encode_actuator(step: int, outputs: TickOutputs) -> bytes:
         telemetry.state,
         telemetry.label,
     ]
-    return _pack(obj, "actuator")
+    return pack(obj, "actuator")
 
 
 def decode_actuator(data: bytes) -> tuple[int, TickOutputs]:
-    step, left, right, broadcasts, load, state, label = _unpack(data, "actuator", 7)
+    step, left, right, broadcasts, load, state, label = unpack(data, "actuator", 7)
     if not (
         type(step) is int
         and type(left) is float
@@ -248,11 +249,11 @@ def decode_actuator(data: bytes) -> tuple[int, TickOutputs]:
 
 
 def encode_radio_rx_batch(frames: Iterable[RadioFrame]) -> bytes:
-    return _pack(_frame_rows(frames), "radio rx batch")
+    return pack(_frame_rows(frames), "radio rx batch")
 
 
 def decode_radio_rx_batch(data: bytes) -> tuple[RadioFrame, ...]:
-    return _frames_from_rows(_unpack(data, "radio rx batch", None), "radio rx batch")
+    return _frames_from_rows(unpack(data, "radio rx batch", None), "radio rx batch")
 
 
 # --- radio tx: agent -> world, one raw radio frame (real-time mode) ------------------------------------------
@@ -286,11 +287,11 @@ def encode_telemetry(
     soc: float,
 ) -> bytes:
     obj = [step, robot_id, float(x_cm), float(y_cm), float(heading_rad), state, label, float(soc)]
-    return _pack(obj, "telemetry")
+    return pack(obj, "telemetry")
 
 
 def decode_telemetry(data: bytes) -> TelemetryRecord:
-    step, robot_id, x_cm, y_cm, heading_rad, state, label, soc = _unpack(data, "telemetry", 8)
+    step, robot_id, x_cm, y_cm, heading_rad, state, label, soc = unpack(data, "telemetry", 8)
     if not (
         type(step) is int
         and type(robot_id) is int

@@ -26,23 +26,17 @@ from __future__ import annotations
 from math import isfinite
 from typing import Any, NamedTuple
 
-import msgpack
-
 from protocol.checks import (
     BAD_LENGTH,
     BAD_TYPE,
     LABEL_FIELD_MAX,
     LABEL_MIN,
-    MAX_ENVELOPE_BYTES,
     NOT_FINITE,
-    NOT_MSGPACK,
     OUT_OF_RANGE,
     STEP_MAX,
     TELEMETRY_STATE_MIN,
-    TOO_LARGE,
-    UNENCODABLE,
 )
-from protocol.envelope import EnvelopeError
+from protocol.envelope import EnvelopeError, pack, unpack
 from protocol.radio import ROBOT_ID_MAX, STATE_MAX
 
 SCENE = "scene"
@@ -108,14 +102,6 @@ class StepRecord(NamedTuple):
 # --- encoding ---------------------------------------------------------------------------------------------------
 
 
-def _pack(obj: list[Any], kind: str) -> bytes:
-    try:
-        data: bytes = msgpack.packb(obj, use_bin_type=True)
-    except (OverflowError, TypeError, ValueError) as err:
-        raise EnvelopeError(f"cannot encode {kind} record: {err}", UNENCODABLE) from None
-    return data
-
-
 def encode_scene(scene: SceneRecord) -> bytes:
     targets = [[t.label, t.pred, float(t.x_cm), float(t.y_cm)] for t in scene.targets]
     obj = [
@@ -131,7 +117,7 @@ def encode_scene(scene: SceneRecord) -> bytes:
         list(scene.robot_ids),
         targets,
     ]
-    return _pack(obj, SCENE)
+    return pack(obj, f"telemetry {SCENE}")
 
 
 def encode_step(record: StepRecord) -> bytes:
@@ -153,7 +139,7 @@ def encode_step(record: StepRecord) -> bytes:
         [[e.step, e.kind, e.robot, e.level, e.text] for e in record.events],
         record.dropped,
     ]
-    return _pack(obj, STEP)
+    return pack(obj, f"telemetry {STEP}")
 
 
 # --- decoding ---------------------------------------------------------------------------------------------------
@@ -161,7 +147,7 @@ def encode_step(record: StepRecord) -> bytes:
 
 def decode(data: bytes) -> SceneRecord | StepRecord:
     """The record in ``data``, of either kind; :class:`EnvelopeError` for anything else."""
-    obj = _unpack(data)
+    obj = unpack(data, "telemetry", None)
     if not obj:
         raise EnvelopeError("telemetry record is an empty array", BAD_LENGTH)
     if obj[0] == SCENE:
@@ -169,20 +155,6 @@ def decode(data: bytes) -> SceneRecord | StepRecord:
     if obj[0] == STEP:
         return _step(obj)
     raise EnvelopeError(f"telemetry record of unknown kind {obj[0]!r}", BAD_TYPE)
-
-
-def _unpack(data: bytes) -> tuple[Any, ...]:
-    if not isinstance(data, bytes | bytearray | memoryview):
-        raise EnvelopeError(f"telemetry record is {type(data).__name__}, not bytes", BAD_TYPE)
-    if len(data) > MAX_ENVELOPE_BYTES:
-        raise EnvelopeError(f"telemetry record of {len(data)} bytes is over {MAX_ENVELOPE_BYTES}", TOO_LARGE)
-    try:
-        obj = msgpack.unpackb(data, raw=False, use_list=False)
-    except Exception as err:  # msgpack raises several types for malformed input
-        raise EnvelopeError(f"telemetry record is not msgpack: {err}", NOT_MSGPACK) from None
-    if type(obj) is not tuple:
-        raise EnvelopeError("telemetry record is not an array", BAD_TYPE)
-    return obj
 
 
 def _fail(reason: str, what: str) -> EnvelopeError:

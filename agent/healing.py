@@ -157,16 +157,20 @@ def notices_due(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int, int
     every notice heard with hops left for a label it does not hear held; a label at most once every
     ``vacancy_notice_period`` ticks (``s.noticed``)."""
     p, tree, own = setup.params, setup.tree, s.label
-    due: dict[int, int] = {}
-    # what we heard before we came here was heard from elsewhere; a robot looking for a label will fill the vacancy
-    listened = t - s.label_tick > p.vacancy_notice_after and not any(
-        n.state == FREE or n.state == ASKING for n in s.neighbours.by_id.values()
-    )
     held_tick = s.neighbours.held_tick
-    for label in tree.children(own) if listened else ():  # we would confirm an application for it: we know best
-        tick = held_tick.get(label)
-        if tick is not None and t - tick > p.vacancy_notice_after:
-            due[label] = p.vacancy_notice_hops
+    # our successor labels (we would confirm an application for one: we know best) once held, unheld for long
+    stale = [
+        label
+        for label in tree.children(own)
+        if (tick := held_tick.get(label)) is not None and t - tick > p.vacancy_notice_after
+    ]
+    # what we heard before we came here was heard from elsewhere; a robot looking for a label will fill the vacancy
+    listened = (
+        stale
+        and t - s.label_tick > p.vacancy_notice_after
+        and not any(n.state == FREE or n.state == ASKING for n in s.neighbours.by_id.values())
+    )
+    due: dict[int, int] = dict.fromkeys(stale, p.vacancy_notice_hops) if listened else {}
     for label, hops in notices:
         if hops > 0 and label >= 1 and label != own and due.get(label, -1) < hops - 1 and unheld(p, s, label, t):
             due[label] = hops - 1

@@ -13,10 +13,10 @@ token last, so that the world sees it alive only once its subscriptions are in p
   ``time.monotonic`` starts with the first sensor envelope (power on). Sensor envelopes and radio rx batches
   (the world sends each robot's frames a few milliseconds' worth at a time) wait in Zenoh ring buffers (no Python
   callback per sample); each tick drains them (the latest battery reading, every radio frame since the previous
-  tick, oldest first), runs ``Firmware.tick``, publishes the actuator envelope and each broadcast on its
-  own radio tx key (dropped rather than queued under congestion, as a radio would). A tick that starts more than
-  half a period late is counted late; a tick more than a whole period behind is skipped (and counted late), never
-  replayed.
+  tick, oldest first), runs ``Firmware.tick`` and publishes one actuator envelope with its broadcasts inside
+  (dropped rather than queued under congestion, as a radio would; the world stamps the broadcasts the moment the
+  envelope arrives). A tick that starts more than half a period late is counted late; a tick more than a whole
+  period behind is skipped (and counted late), never replayed.
 
 The process ends on the world's stop announcement, when the world's liveliness token has been gone for
 ``WORLD_GONE_GRACE_S`` (a process frozen past the Zenoh lease sees the token go and come back when it resumes,
@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import dataclasses
 import gc
 import sys
 import threading
@@ -64,7 +63,9 @@ RADIO_QUEUE_FRAMES = 4096
 """Real time: radio frames an agent holds between two ticks (its receive buffer); older ones are dropped."""
 RADIO_QUEUE_BATCHES = 1024
 """Real time: radio rx batch envelopes waiting for the next tick (the world sends one every few ms at most)."""
-POWER_POLL_S = 0.01
+POWER_POLL_S = 0.1
+"""Real time: how often an agent not yet powered on looks for its first sensor envelope (a robot powers on when it
+will; hundreds of agents looking every 10 ms while a run starts took most of a core from the starting ones)."""
 WORLD_GONE_GRACE_S = 3.0
 """How long the world's liveliness token may be gone before the agent gives up (a frozen agent reconnects)."""
 
@@ -100,7 +101,6 @@ class AgentShell:
         # lockstep: every frame matters, so wait rather than drop; real time: a late frame is a lost frame
         congestion = zenoh.CongestionControl.BLOCK if clock == "lockstep" else zenoh.CongestionControl.DROP
         self._actuator = session.declare_publisher(keys.actuator(run, robot_id), congestion_control=congestion)
-        self._radio_tx = session.declare_publisher(keys.radio_tx(run, robot_id))
         self._subscribers: list[Any] = []
         self._world_lock = threading.Lock()
         self._world_timer: threading.Timer | None = None
@@ -233,9 +233,7 @@ class AgentShell:
             started = time.perf_counter()
             outputs = self._firmware.tick(TickInputs(tick, frames, self._soc))
             self.report.firmware_s += time.perf_counter() - started
-            for payload in outputs.broadcasts:
-                self._radio_tx.put(payload)
-            self._actuator.put(encode_actuator(tick, dataclasses.replace(outputs, broadcasts=())))
+            self._actuator.put(encode_actuator(tick, outputs))  # its broadcasts ride inside: one message a tick
         except Exception:
             self._fail()
             return

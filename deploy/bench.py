@@ -9,7 +9,11 @@ Theory of operation: four measurements, printed as they come and written togethe
    time of a step in the world and of a tick in an agent (firmware and the rest); every launched run is on an
    authenticated bus with access control, so the same run follows on an open bus, and their ratio is the cost
    of the security;
-3. **resident memory** of every agent process during run 2 (``VmRSS`` from ``/proc/PID/status``, sampled
+3. **memory** of every agent process during run 2, sampled while it runs: resident (``VmRSS`` of
+   ``/proc/PID/status``: every page it maps, the shared libraries' too), and every few seconds from
+   ``/proc/PID/smaps_rollup`` (costly to read: the kernel walks the process's page tables) proportional (``Pss``:
+   each shared page divided among the processes mapping it, what an agent really adds when many run) and private
+   (``Private_*``: what would be freed if it exited); each as mean and max MiB, and the world's resident memory;
    while it runs): mean and max MiB, and the world's;
 4. **real-time capacity**: real-time runs of pattern c with more and more agent processes (robots beyond the
    labels stay Free and keep talking), stopping at the first level that does not hold 10 Hz with under 1 % late
@@ -58,13 +62,19 @@ LATE_LIMIT = 0.01
 MIB = 1024 * 1024
 
 
+ROLLUP_FIELDS = {"Pss:": "pss", "Private_Clean:": "private", "Private_Dirty:": "private"}
+"""The lines of ``/proc/PID/smaps_rollup`` sampled, and the figure each adds to."""
+ROLLUP_EVERY = 20
+"""``smaps_rollup`` is read every this many samples (at 200 agents, reading it 4 times a second took a core)."""
+
+
 class ProcessMonitor:
-    """Samples the VmRSS of a set of pids from /proc until stopped and keeps each one's largest."""
+    """Samples the memory of a set of pids from /proc until stopped and keeps each one's largest of each figure."""
 
     def __init__(self, period_s: float = 0.25) -> None:
         self._period_s = period_s
         self._pids: list[int] = []
-        self.rss_max_bytes: dict[int, int] = {}
+        self.max_bytes: dict[str, dict[int, int]] = {"rss": {}, "pss": {}, "private": {}}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="bench-monitor", daemon=True)
 
@@ -83,22 +93,34 @@ class ProcessMonitor:
             self._thread.join()
 
     def _loop(self) -> None:
+        samples = 0
         while not self._stop.wait(self._period_s):
+            samples += 1
             for pid in self._pids:
-                self._sample(pid)
+                self._sample(pid, rollup=samples % ROLLUP_EVERY == 1)
 
-    def _sample(self, pid: int) -> None:
+    def _sample(self, pid: int, rollup: bool) -> None:
+        sample: dict[str, int] = {}
         try:
-            status = Path(f"/proc/{pid}/status").read_text()
+            for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    sample["rss"] = int(line.split()[1]) * 1024
+            if rollup:
+                for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+                    name, _, rest = line.partition(" ")
+                    if name in ROLLUP_FIELDS:
+                        figure = ROLLUP_FIELDS[name]
+                        sample[figure] = sample.get(figure, 0) + int(rest.split()[0]) * 1024
         except OSError:
             return
-        for line in status.splitlines():
-            if line.startswith("VmRSS:"):
-                rss = int(line.split()[1]) * 1024
-                self.rss_max_bytes[pid] = max(rss, self.rss_max_bytes.get(pid, 0))
+        for figure, value in sample.items():
+            largest = self.max_bytes[figure]
+            largest[pid] = max(value, largest.get(pid, 0))
 
-    def rss_mib(self, pids: Sequence[int]) -> list[float]:
-        return [self.rss_max_bytes[pid] / MIB for pid in pids if pid in self.rss_max_bytes]
+    def mib(self, pids: Sequence[int], figure: str = "rss") -> list[float]:
+        """The largest ``figure`` (rss, pss, private) of each of ``pids`` that was sampled, in MiB."""
+        largest = self.max_bytes[figure]
+        return [largest[pid] / MIB for pid in pids if pid in largest]
 
 
 def _share(cpu_s: Any, wall_s: Any) -> float:
@@ -129,8 +151,7 @@ def bench_lockstep(out: Path, steps: int, profile: bool) -> dict[str, Any]:
     finally:
         monitor.stop()
     pids = monitor.pids
-    agents_mib = monitor.rss_mib(pids[1:])
-    world_mib = monitor.rss_mib(pids[:1])
+    world_mib = monitor.mib(pids[:1])
     ratio = float(zenoh["steps_per_s"]) / float(inproc["steps_per_s"])
     same = zenoh["trajectory_sha256"] == inproc["trajectory_sha256"]
     _say(
@@ -144,15 +165,20 @@ def bench_lockstep(out: Path, steps: int, profile: bool) -> dict[str, Any]:
         + f"; world CPU {costs['world_cpu_us_per_step']} us a step; an agent's tick: CPU "
         f"{costs['agent_cpu_us_per_tick']} us, of it firmware (wall) {costs['agent_firmware_us_per_tick']} us"
     )
-    memory = {
-        "agent_rss_mib_mean": round(sum(agents_mib) / len(agents_mib), 1) if agents_mib else None,
-        "agent_rss_mib_max": round(max(agents_mib), 1) if agents_mib else None,
+    memory: dict[str, Any] = {}
+    for figure in ("rss", "pss", "private"):
+        agents_mib = monitor.mib(pids[1:], figure)
+        memory[f"agent_{figure}_mib_mean"] = round(sum(agents_mib) / len(agents_mib), 1) if agents_mib else None
+        memory[f"agent_{figure}_mib_max"] = round(max(agents_mib), 1) if agents_mib else None
+    memory |= {
         "world_rss_mib": round(world_mib[0], 1) if world_mib else None,
         "agents_sampled": len(agents_mib),
     }
     _say(
-        f"memory per agent process: mean {memory['agent_rss_mib_mean']} MiB, max {memory['agent_rss_mib_max']} MiB "
-        f"(world {memory['world_rss_mib']} MiB)"
+        f"memory per agent process: resident mean {memory['agent_rss_mib_mean']} MiB, max "
+        f"{memory['agent_rss_mib_max']} MiB; proportional (shared pages divided) mean {memory['agent_pss_mib_mean']}"
+        f" MiB, max {memory['agent_pss_mib_max']} MiB; private mean {memory['agent_private_mib_mean']} MiB "
+        f"(world resident {memory['world_rss_mib']} MiB)"
     )
     open_bus = run_zenoh(dataclasses.replace(scenario, transport="zenoh"), out / "zenoh-open", secure=False)
     auth_cost = float(zenoh["steps_per_s"]) / float(open_bus["steps_per_s"])
@@ -324,7 +350,8 @@ def bench_realtime_level(
         agents_cpu_share=_share(summary["agent_cpu_s"], wall_s),
         agent_cpu_us_per_tick=round(float(summary["agent_cpu_s"]) / ticks * 1e6),
         agent_firmware_us_per_tick=round(float(summary.get("agent_firmware_s", 0.0)) / ticks * 1e6),
-        agent_rss_mib_max=round(max(monitor.rss_mib(pids[1:]), default=0.0), 1),
+        agent_rss_mib_max=round(max(monitor.mib(pids[1:]), default=0.0), 1),
+        agent_pss_mib_max=round(max(monitor.mib(pids[1:], "pss"), default=0.0), 1),
     )
     problems = []
     if agent_late >= LATE_LIMIT:

@@ -17,6 +17,13 @@ on ``keys.telemetry`` (:class:`deploy.telemetry_pub.TelemetryPublisher`, one of 
 step's path, dropping rather than waiting; ``telemetry`` in the summary counts what it published and dropped).
 With ``--rerun SPEC`` (``--rerun-every N``) the experiment draws the run in Rerun (:class:`deploy.viz.Viz`),
 exactly as an in-process run does.
+
+In real time several of the world's threads want the interpreter at once (the step loop, the radio flusher, the
+Zenoh threads running the actuator callbacks), and most of what the step loop does is short calls into Zenoh that
+let go of the interpreter and take it back. With CPython's default switch interval (5 ms) a thread back from such a
+call waits for a busy one to give the interpreter up: at 200 agents each of the step's sensor puts took ~250 us
+instead of ~10 and the world fell behind its 10 Hz. A real-time world therefore switches every
+:data:`REALTIME_SWITCH_INTERVAL_S`.
 """
 
 from __future__ import annotations
@@ -43,6 +50,9 @@ from deploy.zenoh_config import StopFlag, close_session, open_session, session_c
 from protocol import keys
 
 DEFAULT_START_TIMEOUT_S = 60.0
+
+REALTIME_SWITCH_INTERVAL_S = 0.0002
+"""The interpreter's switch interval in a real-time world (``sys.setswitchinterval``; CPython's default: 5 ms)."""
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -110,6 +120,8 @@ def main(argv: list[str]) -> int:
     scenario = load_scenario(args.scenario)
     clock: str = args.clock or scenario.clock
     scenario = dataclasses.replace(scenario, transport="zenoh", clock=clock)
+    if clock == "realtime":
+        sys.setswitchinterval(REALTIME_SWITCH_INTERVAL_S)
     viz = None if args.rerun is None else Viz(parse_spec(args.rerun), every=args.rerun_every)
     exp = Experiment(scenario, args.out, viz)
     robot_ids = frozenset(exp.world.ids)

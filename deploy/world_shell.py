@@ -15,10 +15,12 @@ until the station and every robot have been alive once, then steps the experimen
   (:func:`deploy.zenoh_config.direct_callback`).
 - **real time** (:class:`RealtimeAgents`): a world step every ``period_s`` (:class:`deploy.pacing.Pacer`; a step
   more than half a period late is counted in ``late_ticks``), applying each agent's latest actuator envelope; the
-  sensor envelope carries only the tick and the battery reading. The radio proxy routes each radio tx frame the
-  moment it arrives: the medium (``exp.deliver``) decides who hears it, stamped in the receiver's frame, and the
-  frame joins its receiver's batch (:class:`deploy.radio_batcher.RadioBatcher`), sent within ``radio_flush_s``
-  and at once after every world step. One lock keeps the proxy (Zenoh threads) and the step off the world at once.
+  sensor envelope carries only the tick and the battery reading. The radio proxy routes each broadcast the moment
+  it arrives (inside its agent's actuator envelope, one message per tick; or as a raw frame on the robot's radio
+  tx key, the way in for a radio bridge): the medium (``exp.deliver``) decides who hears it, stamped in the
+  receiver's frame, and the frame joins its receiver's batch (:class:`deploy.radio_batcher.RadioBatcher`), sent
+  within ``radio_flush_s`` and at once after every world step. One lock keeps the proxy (Zenoh threads) and the
+  step off the world at once.
 
 The world trusts nothing it decodes: every actuator and radio tx envelope is checked (types, lengths, finite
 values, wheel speeds within the robot's limit, the sender known by its key) and a bad one is dropped and counted
@@ -298,15 +300,26 @@ class WorldShell:
                     self.barrier.answer(*decoded)
 
     def _on_actuator_realtime(self, sample: zenoh.Sample) -> None:
+        """Keep the newest command of each agent; its broadcasts go on the air now, stamped as they arrive."""
         decoded = self._decoded_actuator(sample)
-        if decoded is not None:
-            rid, tick, outputs = decoded
-            with self.lock:
-                previous = self.latest.get(rid)
-                if previous is None or tick > previous[0]:
-                    self.latest[rid] = (tick, outputs)
+        if decoded is None:
+            return
+        rid, tick, outputs = decoded
+        broadcasts = outputs.broadcasts
+        deliveries: list[tuple[int, RadioFrame]] = []
+        with self.lock:
+            previous = self.latest.get(rid)
+            if previous is None or tick > previous[0]:
+                self.latest[rid] = (tick, dataclasses.replace(outputs, broadcasts=()) if broadcasts else outputs)
+            if broadcasts and rid in self.live:
+                live, deliver = self.live, self._exp.deliver
+                deliveries = [(to, got) for payload in broadcasts for to, got in deliver(rid, payload) if to in live]
+        if deliveries:
+            assert self.radio is not None
+            self.radio.add(deliveries)
 
     def _on_radio_tx(self, sample: zenoh.Sample) -> None:
+        """A raw frame on a robot's radio tx key (a radio bridge's way in): on the air now, like a broadcast."""
         sender = self._robot_id(str(sample.key_expr))
         if sender is None or self.radio is None:
             return
@@ -417,9 +430,7 @@ class RealtimeAgents:
         """Runs under the shell's lock (the driver holds it around sense, answer and advance)."""
         shell = self._shell
         latest, live = shell.latest, shell.live
-        return {
-            rid: dataclasses.replace(latest[rid][1], broadcasts=()) for rid in inputs if rid in live and rid in latest
-        }
+        return {rid: latest[rid][1] for rid in inputs if rid in live and rid in latest}  # broadcasts went on arrival
 
     def after(self, step: int, inputs: Mapping[int, TickInputs]) -> None:
         shell = self._shell

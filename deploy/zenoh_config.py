@@ -23,6 +23,7 @@ import json
 import os
 import re
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -161,8 +162,14 @@ class StopFlag:
 
 
 def close_session(session: zenoh.Session) -> None:
-    """Close a session (undeclaring everything it declared); without this the interpreter hangs at exit."""
-    session.close()  # type: ignore[no-untyped-call]
+    """Close a session (undeclaring everything it declared); without this the interpreter hangs at exit.
+
+    A close that times out (a router with hundreds of sessions still winding down) is said in one line on stderr:
+    the process has done its work and exits as it would have."""
+    try:
+        session.close()  # type: ignore[no-untyped-call]
+    except zenoh.ZError as err:
+        print(f"swarmfw: closing the Zenoh session: {_first_line(err)}", file=sys.stderr, flush=True)
 
 
 def direct_callback(callback: Callable[[zenoh.Sample], None]) -> zenoh.handlers.Callback[zenoh.Sample]:

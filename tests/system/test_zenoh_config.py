@@ -6,10 +6,11 @@ import json
 from pathlib import Path
 
 import pytest
+import zenoh
 
 from base.errors import SwarmfwError
 from deploy.contract import loopback_endpoint
-from deploy.zenoh_config import config_path, session_config
+from deploy.zenoh_config import close_session, config_path, session_config
 
 
 @pytest.mark.parametrize("role", ["router", "client"])
@@ -20,6 +21,8 @@ def test_shipped_files_give_loopback_sessions_without_multicast(role: str) -> No
     assert json.loads(config.get_json("scouting/gossip/enabled")) is False
     side = "listen" if role == "router" else "connect"
     assert json.loads(config.get_json(f"{side}/endpoints")) == [loopback_endpoint(7447)]
+    # unused here, and its watchdog would wake every process ten times a second (Zenoh's default is on)
+    assert json.loads(config.get_json("transport/shared_memory/enabled")) is False
 
 
 def test_endpoint_overrides_replace_the_file_and_the_mode_is_forced(tmp_path: Path) -> None:
@@ -47,3 +50,16 @@ def test_a_missing_or_broken_config_file_is_a_user_error(tmp_path: Path) -> None
     with pytest.raises(SwarmfwError, match="bad Zenoh config"):
         session_config("router", config_file=broken)
     assert config_path("router").name == "router.json5"
+
+
+class SlowToClose:
+    """A session whose close times out, as one with hundreds of peers still winding down can."""
+
+    def close(self) -> None:
+        raise zenoh.ZError("close operation timed out! at close.rs:135")
+
+
+def test_a_close_that_times_out_is_one_line_not_a_traceback(capsys: pytest.CaptureFixture[str]) -> None:
+    close_session(SlowToClose())  # type: ignore[arg-type]
+    err = capsys.readouterr().err
+    assert err == "swarmfw: closing the Zenoh session: close operation timed out! at close.rs:135\n"

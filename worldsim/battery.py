@@ -20,6 +20,9 @@ Two gauges:
 
 ``current_jitter`` scales a robot's own draw (not the charger's current) by one seeded factor for the whole run.
 
+The gauge is read many times a step (the firmware's input, the recorders' columns) and changes only when the charge
+does, so :attr:`Battery.soc` is computed once, whenever the charge changes, and then only read.
+
 Standard library only; never imports pymunk or numpy.
 """
 
@@ -71,7 +74,17 @@ EMPTY_DEPTH = _empty_depth()  # 0.875 for the reference knots
 class Battery:
     """A single cell with a coulomb counter and a gauge."""
 
-    __slots__ = ("_charging", "_curve", "_drive_a", "_idle_a", "_processing_a", "capacity_as", "charge_as", "empty_as")
+    __slots__ = (
+        "_charging",
+        "_curve",
+        "_drive_a",
+        "_idle_a",
+        "_processing_a",
+        "capacity_as",
+        "charge_as",
+        "empty_as",
+        "soc",
+    )
 
     def __init__(self, params: WorldParams, current_scale: float = 1.0) -> None:
         self.capacity_as = params.capacity_mah * SECONDS_PER_HOUR / 1000.0
@@ -82,6 +95,8 @@ class Battery:
         self._drive_a = params.drive_current_a * current_scale
         self._processing_a = params.processing_current_a * current_scale
         self._charging = False
+        self.soc = self._gauge()
+        """The gauge reading the firmware sees, 0..1 (of the charge now)."""
 
     def draw_a(self, driving: bool, processing: bool) -> float:
         """The robot's own current draw for one step (Table III)."""
@@ -96,19 +111,20 @@ class Battery:
         """Integrate ``net_current_a`` (positive into the cell) over ``dt_s`` seconds."""
         self._charging = net_current_a > 0.0
         self.charge_as = min(self.capacity_as, max(0.0, self.charge_as + net_current_a * dt_s))
+        self.soc = self._gauge()
 
     def empty_now(self) -> None:
         """Drain the cell to its empty point at once (an injected fault)."""
         self._charging = False
         self.charge_as = min(self.charge_as, self.empty_as)
+        self.soc = self._gauge()
 
     @property
     def empty(self) -> bool:
         return self.charge_as <= self.empty_as
 
-    @property
-    def soc(self) -> float:
-        """The gauge reading the firmware sees, 0..1."""
+    def _gauge(self) -> float:
+        """The gauge reading of the charge now (linear, or through the voltage curve)."""
         if not self._curve:
             return self.charge_as / self.capacity_as
         depth = 1.0 - self.charge_as / self.capacity_as

@@ -30,6 +30,13 @@ ring widens if the robots do not fit); ``"spread"`` places them uniformly at ran
 station, sized so that there are ``spread_density_per_m2`` robots per square metre, none closer than
 spawn_min_cm to the station (a large swarm is then not all within one radio range).
 
+Most robots stand still most of the time (a Joined robot in place, a dead one), and a pymunk property costs about
+a microsecond: a body's velocity is set only when its command changed or a contact changed it since, and its pose is
+read back only when it may have moved in the step (a non-zero command or turn, a contact in this pymunk step or the
+one before, whose penetration bias pymunk applies in the next one, a separation push). A body with no velocity, no
+turn and no contact ends a pymunk step exactly where it started (pymunk adds zero to its position and angle), so the
+pose it keeps is the one pymunk has.
+
 Both the spacing check of a start layout and the separation pass look only at robots in nearby cells of a
 uniform grid (:class:`_Cells`, cells a little wider than the distance that matters): a robot farther away can
 neither be too close nor overlap, so the grid changes no result, only the cost (the robots near one, not all).
@@ -52,6 +59,7 @@ ROBOT_MASS = 1.0  # every robot weighs the same, so a push shares the motion equ
 SEPARATION_PASSES = 4  # sweeps over all pairs to push apart robots still overlapping after a contact
 SPAWN_TRIES_PER_RING = 2000
 SPAWN_RING_GROWTH_CM = 20.0  # the cluster's ring (or the spread's square) widens by this after as many tries
+AT_REST = (0.0, 0.0)  # a body velocity (cm/s)
 CELL_SLACK = 1.001  # grid cells a little wider than the distance that matters: rounding never hides a neighbour
 
 
@@ -172,9 +180,11 @@ class Physics:
             self._bodies.append(body)
         self._index = {body: index for index, body in enumerate(self._bodies)}
         self._contacts: set[int] = set()  # robots in a contact during the current pymunk step
+        self._disturbed: set[int] = set()  # robots a contact or a separation push moved during the current tick
         self._moving = [True] * len(self._bodies)
         self._turn = [0.0] * len(self._bodies)
-        self._commands: list[tuple[float, float]] = [(0.0, 0.0)] * len(self._bodies)
+        self._commands: list[tuple[float, float]] = [(0.0, 0.0)] * len(self._bodies)  # the velocity last set
+        self._commanded = [False] * len(self._bodies)  # the body's velocity is still its command (no contact since)
         self.x_cm = [x for x, _, _ in starts]
         self.y_cm = [y for _, y, _ in starts]
         self._angle = [heading for _, _, heading in starts]  # unwrapped, as pymunk integrates it
@@ -186,10 +196,13 @@ class Physics:
 
     def step(self, wheels: Sequence[tuple[float, float]]) -> None:
         """Drive every moving robot with its (left, right) wheel speeds, already clamped, for one tick."""
+        disturbed = self._disturbed
+        disturbed.clear()
         for _ in range(self._substeps):
             self._substep(wheels)
+        commands, turns, moving = self._commands, self._turn, self._moving
         for index, body in enumerate(self._bodies):
-            if self._moving[index]:
+            if moving[index] and (commands[index] != AT_REST or turns[index] or index in disturbed):
                 self.x_cm[index], self.y_cm[index] = body.position
                 angle = body.angle
                 self._angle[index] = angle
@@ -198,7 +211,8 @@ class Physics:
     def _substep(self, wheels: Sequence[tuple[float, float]]) -> None:
         dt, wheel_base_cm = self._dt_s, self._wheel_base_cm
         cos, sin = math.cos, math.sin
-        commands, turns, angles, moving = self._commands, self._turn, self._angle, self._moving
+        commands, commanded, turns = self._commands, self._commanded, self._turn
+        angles, moving = self._angle, self._moving
         for index, body in enumerate(self._bodies):
             if not moving[index]:
                 continue
@@ -210,14 +224,19 @@ class Physics:
             if half:
                 speed *= sin(half) / half
             velocity = (speed * cos(direction), speed * sin(direction))
-            body.velocity = velocity
-            commands[index] = velocity
+            if velocity != commands[index] or not commanded[index]:
+                body.velocity = velocity
+                commands[index] = velocity
+                commanded[index] = True
             if turn != turns[index]:
                 body.angular_velocity = turn
                 turns[index] = turn
+        self._disturbed.update(self._contacts)  # pymunk moves them once more by the last step's penetration bias
         self._contacts.clear()
         self.space.step(dt)
+        self._disturbed.update(self._contacts)
         for index in self._contacts:  # a contact changed the velocity: integrate the solved one instead
+            commanded[index] = False
             if not moving[index]:
                 continue
             body = self._bodies[index]
@@ -282,9 +301,10 @@ class Physics:
             if not overlapping:
                 break
         if moved:
-            for body, position, is_moving in zip(bodies, positions, moving, strict=True):
+            for index, (body, position, is_moving) in enumerate(zip(bodies, positions, moving, strict=True)):
                 if is_moving and (body.position.x, body.position.y) != position:
                     body.position = position
+                    self._disturbed.add(index)
 
     def _touched(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         for body in arbiter.bodies:
@@ -298,6 +318,7 @@ class Physics:
         body.position = (x_cm, y_cm)
         body.angle = heading_rad
         body.velocity = (0.0, 0.0)
+        self._commanded[index] = False
         self.space.reindex_shapes_for_body(body)
         self.x_cm[index], self.y_cm[index] = x_cm, y_cm
         self._angle[index] = heading_rad
@@ -313,6 +334,7 @@ class Physics:
         body.body_type = pymunk.Body.STATIC
         self.space.reindex_shapes_for_body(body)
         self._moving[index] = False
+        self._commanded[index] = False
 
     def start(self, index: int) -> None:
         """Undo :meth:`stop`: robot ``index`` moves again, at rest where it stood (a robot brought back to life)."""
@@ -325,3 +347,4 @@ class Physics:
         body.angular_velocity = 0.0
         self.space.reindex_shapes_for_body(body)
         self._moving[index] = True
+        self._commanded[index] = False

@@ -21,6 +21,12 @@ pairs. Both compute range and bearing with the same operations as a sender-by-se
 in ascending id, so they give the same links, bit for bit (``tests/worldsim/test_radio_grid.py`` checks both
 against that scan on random layouts).
 
+Most robots stand still most of the time, and the link between two agents depends on their two poses only. So
+the world hands each step's :class:`Poses` the one before (``previous``): an agent whose pose is the same as then
+keeps its cos/sin, two such agents keep the link they had (the same range and bearing), and only the pairs with an
+agent that moved, came or went are computed again (``tests/worldsim/test_radio_grid.py`` checks that this gives
+the links computed from scratch, step after step).
+
 Faults act per receiver, in this order, on each frame as it is sent; all are off by default, and all draw from
 the medium's one seeded ``random.Random`` only while switched on (so a run without them consumes the stream
 exactly as a medium that has never heard of them):
@@ -103,14 +109,25 @@ Geometry = tuple[float, float, float, float]  # x_cm, y_cm, cos(heading), sin(he
 class Poses:
     """Every live agent's pose at one step, with what the radio needs precomputed."""
 
-    __slots__ = ("_geometry", "_links", "_use_grid")
+    __slots__ = ("_before", "_geometry", "_links", "_poses", "_still", "_use_grid")
 
-    def __init__(self, poses: Mapping[int, Pose], *, grid: bool | None = None) -> None:
+    def __init__(self, poses: Mapping[int, Pose], *, grid: bool | None = None, previous: Poses | None = None) -> None:
         """``grid``: find receivers through the grid (True), by scanning every pair (False), or by the number of
-        agents (None, the default); all three give the same links."""
-        self._geometry: dict[int, Geometry] = {
-            agent_id: (x, y, math.cos(h), math.sin(h)) for agent_id, (x, y, h) in sorted(poses.items())
-        }
+        agents (None, the default); all three give the same links. ``previous``: the poses of the step before,
+        whose links those of the agents that have not moved since are taken from (the same links, found faster)."""
+        self._poses: dict[int, Pose] = dict(sorted(poses.items()))
+        self._before = None if previous is None else previous._reusable()
+        old_poses, old_geometry = (self._before[0], self._before[1]) if self._before is not None else ({}, {})
+        cos, sin = math.cos, math.sin
+        self._geometry: dict[int, Geometry] = {}
+        self._still: set[int] = set()  # the agents at the pose they had in self._before
+        for agent_id, pose in self._poses.items():
+            if old_poses.get(agent_id) == pose:
+                self._geometry[agent_id] = old_geometry[agent_id]
+                self._still.add(agent_id)
+            else:
+                x, y, heading = pose
+                self._geometry[agent_id] = (x, y, cos(heading), sin(heading))
         self._links: dict[float, dict[int, list[Link]]] = {}  # range_cm -> sender -> its links
         self._use_grid = len(self._geometry) >= GRID_MIN_AGENTS if grid is None else grid
 
@@ -133,7 +150,16 @@ class Poses:
             every = self._links[range_cm] = self._link_all(range_cm)
         return every[sender]
 
+    def _reusable(self) -> tuple[dict[int, Pose], dict[int, Geometry], dict[float, dict[int, list[Link]]]] | None:
+        """What the next step's poses may reuse: these poses and their links, or, while none have been asked for,
+        what these could reuse themselves (poses rebuilt between two steps by a fault lose nothing)."""
+        return (self._poses, self._geometry, self._links) if self._links else self._before
+
     def _link_all(self, range_cm: float) -> dict[int, list[Link]]:
+        before, self._before = self._before, None  # asked for once: the poses before are no longer needed
+        old_links = None if before is None else before[2].get(range_cm)
+        if old_links is not None and self._still:
+            return self._relink(range_cm, old_links)
         links: dict[int, list[Link]] = {agent_id: [] for agent_id in self._geometry}
         range2 = range_cm * range_cm
         members = list(self._geometry.items())
@@ -141,10 +167,7 @@ class Poses:
             for index, agent in enumerate(members):
                 _link_pairs((agent,), members[index + 1 :], range2, links)
             return links
-        cell_cm = range_cm * GRID_CELL_SLACK
-        grid: dict[tuple[int, int], list[tuple[int, Geometry]]] = {}
-        for member in members:
-            grid.setdefault((math.floor(member[1][0] / cell_cm), math.floor(member[1][1] / cell_cm)), []).append(member)
+        grid = self._grid(range_cm)
         for (cx, cy), cell in grid.items():  # each pair of agents in one cell, or in two neighbouring cells, once
             for index, agent in enumerate(cell):
                 _link_pairs((agent,), cell[index + 1 :], range2, links)
@@ -155,6 +178,48 @@ class Poses:
         for sender_links in links.values():
             sender_links.sort()  # ascending receiver id (ids are unique: the floats are never compared)
         return links
+
+    def _relink(self, range_cm: float, old_links: dict[int, list[Link]]) -> dict[int, list[Link]]:
+        """The links, from those of the step before: two agents that have not moved keep theirs; every pair with
+        an agent that moved (or came) is computed, once."""
+        still = self._still
+        if len(still) == len(old_links) == len(self._geometry):  # nobody moved, came or went
+            return old_links  # never changed once made: shared
+        links = {
+            agent_id: [link for link in old_links[agent_id] if link[0] in still] if agent_id in still else []
+            for agent_id in self._geometry
+        }
+        range2 = range_cm * range_cm
+        members = list(self._geometry.items())
+        grid = self._grid(range_cm) if self._use_grid else None
+        for mover in members:
+            mover_id = mover[0]
+            if mover_id in still:
+                continue
+            near = members if grid is None else _around(grid, mover[1], range_cm)
+            # each pair once: with an agent that has not moved, or with a later mover (never with itself)
+            _link_pairs((mover,), [m for m in near if m[0] in still or m[0] > mover_id], range2, links)
+        for sender_links in links.values():
+            sender_links.sort()  # ascending receiver id (ids are unique: the floats are never compared)
+        return links
+
+    def _grid(self, range_cm: float) -> dict[tuple[int, int], list[tuple[int, Geometry]]]:
+        """The agents by square cell a little wider than ``range_cm``, each cell's in ascending id."""
+        cell_cm = range_cm * GRID_CELL_SLACK
+        grid: dict[tuple[int, int], list[tuple[int, Geometry]]] = {}
+        for member in self._geometry.items():
+            grid.setdefault((math.floor(member[1][0] / cell_cm), math.floor(member[1][1] / cell_cm)), []).append(member)
+        return grid
+
+
+def _around(
+    grid: dict[tuple[int, int], list[tuple[int, Geometry]]], geometry: Geometry, range_cm: float
+) -> list[tuple[int, Geometry]]:
+    """The agents of :meth:`Poses._grid` in the 3 x 3 cells around the one ``geometry`` is in: every agent within
+    ``range_cm`` of it, and others."""
+    cell_cm, empty = range_cm * GRID_CELL_SLACK, ()
+    cx, cy = math.floor(geometry[0] / cell_cm), math.floor(geometry[1] / cell_cm)
+    return [member for x in (cx - 1, cx, cx + 1) for y in (cy - 1, cy, cy + 1) for member in grid.get((x, y), empty)]
 
 
 def _link_pairs(

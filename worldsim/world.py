@@ -77,7 +77,7 @@ class World:
         self.medium = RadioMedium(params.radio, random.Random(f"{seed}/radio"))
         self._inbox: dict[int, list[RadioFrame]] = {}
         self._charger2 = params.charger_radius_cm**2
-        self._poses = self._live_poses()
+        self._poses = self._live_poses(None)
         self._columns = self._make_columns()
 
     # --- the step loop ----------------------------------------------------------------------------------------
@@ -112,7 +112,7 @@ class World:
             loads.append((left != 0.0 or right != 0.0, out.processing_load))
         physics.step(wheels)
         self._drain(loads)
-        poses = self._poses = self._live_poses()
+        poses = self._poses = self._live_poses(self._poses)
         self._inbox = self._route(outputs, poses)
         self._columns = self._make_columns()
         self.step += 1
@@ -124,7 +124,7 @@ class World:
     def place(self, robot_id: int, x_cm: float, y_cm: float, heading_rad: float) -> None:
         """Put a robot at a pose, at rest, before or between steps (test set-ups and hand-made scenes)."""
         self._physics.place(self._index(robot_id), x_cm, y_cm, heading_rad)
-        self._poses = self._live_poses()
+        self._poses = self._live_poses(self._poses)
         self._columns = self._make_columns()
 
     def kill(self, robot_id: int) -> None:
@@ -134,7 +134,7 @@ class World:
         self._alive[index] = False
         self._stop_body(index)
         self._telemetry[robot_id] = OFF_TELEMETRY
-        self._poses = self._live_poses()
+        self._poses = self._live_poses(self._poses)
         self._columns = self._make_columns()
 
     def revive(self, robot_id: int) -> bool:
@@ -145,7 +145,7 @@ class World:
         self._alive[index] = True
         self._physics.start(index)  # its body moves again
         self._telemetry[robot_id] = IDLE_OUTPUTS.telemetry
-        self._poses = self._live_poses()
+        self._poses = self._live_poses(self._poses)
         self._columns = self._make_columns()
         return True
 
@@ -157,7 +157,7 @@ class World:
         self._alive[index] = False
         self._stop_body(index)
         self._telemetry[robot_id] = OFF_TELEMETRY
-        self._poses = self._live_poses()
+        self._poses = self._live_poses(self._poses)
         self._columns = self._make_columns()
 
     def _stop_body(self, index: int) -> None:
@@ -219,13 +219,14 @@ class World:
             tuple(self._alive),
         )
 
-    def _live_poses(self) -> Poses:
+    def _live_poses(self, previous: Poses | None) -> Poses:
+        """The poses of the live agents now (``previous``: those they replace, whose links they may reuse)."""
         physics = self._physics
         poses = {STATION_ID: STATION_POSE}
         for index, robot_id in enumerate(self.robot_ids):
             if self._alive[index]:
                 poses[robot_id] = (physics.x_cm[index], physics.y_cm[index], physics.heading_rad[index])
-        return Poses(poses)
+        return Poses(poses, previous=previous)
 
     def _on_charger(self) -> int | None:
         """The index of the live robot on the station spot (the nearest one within the radius), if any."""

@@ -83,3 +83,43 @@ def test_large_swarms_use_the_grid_and_small_ones_the_scan() -> None:
     heard = [receiver for receiver, _, _ in Poses(many).links(0, 300.0)]
     assert heard == sorted(heard) and heard  # some receivers, ascending id
     assert Poses(many).links(0, 300.0) == Poses(many, grid=False).links(0, 300.0)
+
+
+def every_link(poses: Poses, ids: list[int], range_cm: float) -> list[tuple[int, list[tuple[int, float, float]]]]:
+    return [(sender, poses.links(sender, range_cm)) for sender in ids]
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.integers(min_value=0, max_value=10_000),
+    st.integers(min_value=2, max_value=60),
+    st.floats(min_value=0.0, max_value=1.0),
+    st.booleans(),
+)
+def test_links_reused_from_the_step_before_are_the_links_from_scratch(
+    seed: int, agents: int, moving_share: float, grid: bool
+) -> None:
+    """Step after step some agents move, a few die or come back, the rest stand still: the poses built from the
+    step before (``previous``) give, bit for bit, the links of poses built from scratch."""
+    rng = random.Random(seed)
+    range_cm = rng.choice((300.0, 120.0))
+    poses: dict[int, Pose] = {
+        agent_id: (rng.uniform(-700, 700), rng.uniform(-700, 700), rng.uniform(-math.pi, math.pi))
+        for agent_id in range(agents)
+    }
+    alive = set(poses)
+    previous: Poses | None = None
+    for _ in range(12):
+        for agent_id in poses:
+            if rng.random() < moving_share:
+                x, y, heading = poses[agent_id]
+                poses[agent_id] = (x + rng.uniform(-30, 30), y + rng.uniform(-30, 30), heading + rng.uniform(-1, 1))
+            if rng.random() < 0.05:
+                alive ^= {agent_id}  # dies, or comes back
+        live = {agent_id: poses[agent_id] for agent_id in sorted(alive)}
+        current = Poses(live, grid=grid, previous=previous)
+        if rng.random() < 0.2:  # rebuilt between two steps (a fault), its links never asked for
+            current = Poses(live, grid=grid, previous=current)
+        ids = sorted(live)
+        assert every_link(current, ids, range_cm) == every_link(Poses(live, grid=grid), ids, range_cm)
+        previous = current

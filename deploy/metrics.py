@@ -131,6 +131,9 @@ class Metrics:
         self.formed_step: int | None = None
         self._previous_state = [-1] * robots
         self.depleted = 0
+        self._values = [0] * (3 * robots)  # the quantised poses of the step being recorded
+        self._near_seen: tuple[Sequence[float], Sequence[float], Sequence[bool]] | None = None  # _near's last input
+        self._near_counts = (0, 0)  # and its answer
 
     @property
     def exchanges(self) -> int:
@@ -138,44 +141,47 @@ class Metrics:
 
     def record(self, step: int, robots: RobotColumns, removed: frozenset[int] = frozenset()) -> None:
         """Measure the world after ``step``; ``removed`` robots were taken out by a fault (not depleted)."""
-        x_cm, y_cm, heading_rad = robots.x_cm, robots.y_cm, robots.heading_rad
-        alive, states, labels, soc = robots.alive, robots.state, robots.label, robots.soc
-        self.steps += 1
-        rnd = round
-        self._digest.update(
-            self._pack(
-                *[
-                    value
-                    for i in range(self._robots)
-                    for value in (rnd(x_cm[i] * 10.0), rnd(y_cm[i] * 10.0), rnd(heading_rad[i] * 1000.0))
-                ]
-            )
+        x_cm, y_cm, alive, states, labels, soc = (
+            robots.x_cm,
+            robots.y_cm,
+            robots.alive,
+            robots.state,
+            robots.label,
+            robots.soc,
         )
+        self.steps += 1
+        self._digest.update(self._pack(*self._quantised(x_cm, y_cm, robots.heading_rad)))
+        for series, level in zip(self.soc, soc, strict=True):
+            series.append(level)
+        if removed:
+            soc = [level for robot_id, level in zip(robots.robot_id, soc, strict=True) if robot_id not in removed]
+        lowest = min(soc, default=math.inf)
+        if lowest < self.min_soc:
+            self.min_soc = lowest
+        previous = self._previous_state
+        if states != previous:  # a robot changed its state: an exchange completes when GoUp turns Joined
+            for i, state in enumerate(states):
+                if state == JOINED and previous[i] == GO_UP:
+                    self.exchange_steps.append(step)
+            self._previous_state = list(states)
         joined = 0
         in_place: set[int] = set()
         held: set[int] = set()  # labels with a Joined holder within the coverage tolerance
         positions = self.label_positions
         tolerance2, network2 = self._in_place2, self._network2
-        for i in range(self._robots):
-            level = soc[i]
-            self.soc[i].append(level)
-            if level < self.min_soc and (not removed or robots.robot_id[i] not in removed):
-                self.min_soc = level
-            state = states[i]
-            if state == JOINED and self._previous_state[i] == GO_UP:
-                self.exchange_steps.append(step)
-            self._previous_state[i] = state
-            if not alive[i] or state != JOINED:
+        for i, state in enumerate(states):
+            if state != JOINED or not alive[i]:
                 continue
             joined += 1
-            target = positions.get(labels[i])
+            label = labels[i]
+            target = positions.get(label)
             if target is not None:
                 dx, dy = x_cm[i] - target[0], y_cm[i] - target[1]
                 dist2 = dx * dx + dy * dy
                 if dist2 <= tolerance2:
-                    in_place.add(labels[i])
+                    in_place.add(label)
                 if dist2 <= network2:
-                    held.add(labels[i])
+                    held.add(label)
         live = sum(alive)
         self.depleted = len(alive) - live - len(removed)
         self.joined_live_fraction.append(joined / live if live else 0.0)
@@ -189,11 +195,22 @@ class Metrics:
         if self.formed_step is None and len(in_place) == len(positions):
             self.formed_step = step
 
+    def _quantised(self, x_cm: Sequence[float], y_cm: Sequence[float], heading_rad: Sequence[float]) -> list[int]:
+        """Every robot's pose in mm and mrad, interleaved in id order (what the trajectory digest packs)."""
+        values, rnd = self._values, round
+        values[0::3] = [rnd(x * 10.0) for x in x_cm]
+        values[1::3] = [rnd(y * 10.0) for y in y_cm]
+        values[2::3] = [rnd(heading * 1000.0) for heading in heading_rad]
+        return values
+
     def _near(self, x_cm: Sequence[float], y_cm: Sequence[float], alive: Sequence[bool]) -> tuple[int, int]:
         """How many pattern labels have some live robot within the network tolerance (covered) and within the
-        in-place tolerance (occupied)."""
+        in-place tolerance (occupied). The same robots at the same places as the step before: the same answer."""
+        seen = (tuple(x_cm), tuple(y_cm), tuple(alive))  # (lists are copied: a later change in place shows)
+        if seen == self._near_seen:
+            return self._near_counts
         network2, occupied2 = self._network2, self._in_place2
-        live = [(x_cm[i], y_cm[i]) for i in range(self._robots) if alive[i]]
+        live = [(x, y) for x, y, is_alive in zip(x_cm, y_cm, alive, strict=True) if is_alive]
         covered = occupied = 0
         for tx, ty in self._positions:
             nearest2 = math.inf
@@ -206,6 +223,7 @@ class Metrics:
                         break
             covered += nearest2 <= network2
             occupied += nearest2 <= occupied2
+        self._near_seen, self._near_counts = seen, (covered, occupied)
         return covered, occupied
 
     @property

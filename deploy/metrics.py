@@ -131,7 +131,6 @@ class Metrics:
         self.formed_step: int | None = None
         self._previous_state = [-1] * robots
         self.depleted = 0
-        self._values = [0] * (3 * robots)  # the quantised poses of the step being recorded
         self._near_seen: tuple[Sequence[float], Sequence[float], Sequence[bool]] | None = None  # _near's last input
         self._near_counts = (0, 0)  # and its answer
 
@@ -141,16 +140,19 @@ class Metrics:
 
     def record(self, step: int, robots: RobotColumns, removed: frozenset[int] = frozenset()) -> None:
         """Measure the world after ``step``; ``removed`` robots were taken out by a fault (not depleted)."""
-        x_cm, y_cm, alive, states, labels, soc = (
-            robots.x_cm,
-            robots.y_cm,
-            robots.alive,
-            robots.state,
-            robots.label,
-            robots.soc,
-        )
+        x_cm, y_cm, heading_rad = robots.x_cm, robots.y_cm, robots.heading_rad
+        alive, states, labels, soc = robots.alive, robots.state, robots.label, robots.soc
         self.steps += 1
-        self._digest.update(self._pack(*self._quantised(x_cm, y_cm, robots.heading_rad)))
+        rnd = round
+        self._digest.update(
+            self._pack(
+                *[
+                    value
+                    for i in range(self._robots)
+                    for value in (rnd(x_cm[i] * 10.0), rnd(y_cm[i] * 10.0), rnd(heading_rad[i] * 1000.0))
+                ]
+            )
+        )
         for series, level in zip(self.soc, soc, strict=True):
             series.append(level)
         if removed:
@@ -194,14 +196,6 @@ class Metrics:
         self.joined.append(joined / self._robots)
         if self.formed_step is None and len(in_place) == len(positions):
             self.formed_step = step
-
-    def _quantised(self, x_cm: Sequence[float], y_cm: Sequence[float], heading_rad: Sequence[float]) -> list[int]:
-        """Every robot's pose in mm and mrad, interleaved in id order (what the trajectory digest packs)."""
-        values, rnd = self._values, round
-        values[0::3] = [rnd(x * 10.0) for x in x_cm]
-        values[1::3] = [rnd(y * 10.0) for y in y_cm]
-        values[2::3] = [rnd(heading * 1000.0) for heading in heading_rad]
-        return values
 
     def _near(self, x_cm: Sequence[float], y_cm: Sequence[float], alive: Sequence[bool]) -> tuple[int, int]:
         """How many pattern labels have some live robot within the network tolerance (covered) and within the

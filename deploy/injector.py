@@ -83,9 +83,23 @@ class FaultInjector:
         }
         self._watching: dict[int, int] = {}  # robot -> boundary it came back at, until it is Joined again
 
+    @property
+    def plan(self) -> FaultPlan:
+        """The fault plan in force (it may be replaced between steps: faults injected as a run goes)."""
+        return self._plan
+
+    @plan.setter
+    def plan(self, plan: FaultPlan) -> None:
+        self._plan = plan
+        self._boundaries = frozenset(  # the steps before which some fault starts or ends
+            step for fault in plan.faults for step in (fault.start, fault.end) if step is not None
+        )
+
     def __call__(self, step: int) -> None:
         """The boundary before ``step``."""
         self._watch(step)
+        if step not in self._boundaries:
+            return
         plan = self.plan
         if plan.radio_changes_at(step):
             self._exp.world.medium.set_faults(plan.radio_at(step, self._base))

@@ -217,6 +217,8 @@ class Physics:
             if not moving[index]:
                 continue
             left, right = wheels[index]
+            if left == right == 0.0 and commanded[index] and commands[index] == AT_REST and not turns[index]:
+                continue  # at rest and staying so: nothing to set
             speed = 0.5 * (left + right)
             turn = (right - left) / wheel_base_cm
             half = 0.5 * turn * dt

@@ -57,7 +57,12 @@ def interpolate(knots: Sequence[tuple[float, float]], x: float) -> float:
 
 def gauge_soc(volts: float) -> float:
     """The gauge reading of a cell voltage: 0 at EMPTY_V, 1 at FULL_V."""
-    return min(1.0, max(0.0, (volts - EMPTY_V) / (FULL_V - EMPTY_V)))
+    return _clamp((volts - EMPTY_V) / (FULL_V - EMPTY_V), 1.0)
+
+
+def _clamp(value: float, high: float) -> float:
+    """``min(high, max(0.0, value))`` (0.0 for -0.0 and NaN too), without the two calls: it runs every step."""
+    return high if value >= high else value if value > 0.0 else 0.0
 
 
 def _empty_depth() -> float:
@@ -110,7 +115,7 @@ class Battery:
     def step(self, net_current_a: float, dt_s: float) -> None:
         """Integrate ``net_current_a`` (positive into the cell) over ``dt_s`` seconds."""
         self._charging = net_current_a > 0.0
-        self.charge_as = min(self.capacity_as, max(0.0, self.charge_as + net_current_a * dt_s))
+        self.charge_as = _clamp(self.charge_as + net_current_a * dt_s, self.capacity_as)
         self.soc = self._gauge()
 
     def empty_now(self) -> None:

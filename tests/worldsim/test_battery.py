@@ -13,7 +13,7 @@ from agent.fsm import State
 from base.errors import SwarmfwError
 from base.hal import Telemetry, TickOutputs
 from tests.helpers.stand_ins import Scripted
-from worldsim.battery import CHARGE_KNOTS, DISCHARGE_KNOTS, EMPTY_DEPTH, Battery, gauge_soc, interpolate
+from worldsim.battery import CHARGE_KNOTS, DISCHARGE_KNOTS, EMPTY_DEPTH, Battery, _clamp, gauge_soc, interpolate
 from worldsim.params import WorldParams
 from worldsim.world import World
 
@@ -175,3 +175,8 @@ def test_current_jitter_scales_each_robot_once_and_is_seeded() -> None:
 def test_bad_battery_parameters_are_user_errors(change: dict[str, Any]) -> None:
     with pytest.raises(SwarmfwError, match=next(iter(change))):
         dataclasses.replace(WorldParams(), **change)
+
+
+@given(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([1.0, 720.0]))
+def test_the_clamp_is_min_of_max_to_the_sign_of_zero(value: float, high: float) -> None:
+    assert repr(_clamp(value, high)) == repr(min(high, max(0.0, value)))

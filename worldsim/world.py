@@ -42,6 +42,21 @@ from worldsim.radio import Delivery, Pose, Poses, RadioMedium
 STATION_ID = 0
 STATION_POSE: Pose = (0.0, 0.0, 0.0)
 
+# TickInputs is a frozen slotted dataclass like RadioFrame, and the world builds one per agent per step: it fills
+# the slots directly, as the radio medium builds its frames (tests/worldsim/test_world.py pins that the result
+# equals TickInputs(...)).
+_new_inputs = object.__new__
+_set_tick, _set_frames, _set_soc = (vars(TickInputs)[name].__set__ for name in ("tick", "frames", "battery_soc"))
+
+
+def make_inputs(tick: int, frames: tuple[RadioFrame, ...], battery_soc: float) -> TickInputs:
+    """``TickInputs(tick, frames, battery_soc)``, faster."""
+    inputs: TickInputs = _new_inputs(TickInputs)
+    _set_tick(inputs, tick)
+    _set_frames(inputs, frames)
+    _set_soc(inputs, battery_soc)
+    return inputs
+
 
 class RobotColumns(NamedTuple):
     """Every robot's state after the last step, one sequence per column, indexed by robot id - 1. Read only."""
@@ -84,11 +99,11 @@ class World:
 
     def sense(self) -> dict[int, TickInputs]:
         """The inputs of the current step for every live agent, the station included."""
-        tick, inbox, empty = self.step, self._inbox, ()
-        inputs = {STATION_ID: TickInputs(tick, tuple(inbox.get(STATION_ID, empty)), 1.0)}
-        for index, robot_id in enumerate(self.robot_ids):
-            if self._alive[index]:
-                inputs[robot_id] = TickInputs(tick, tuple(inbox.get(robot_id, empty)), self._batteries[index].soc)
+        tick, inbox, empty, make = self.step, self._inbox, (), make_inputs
+        inputs = {STATION_ID: make(tick, tuple(inbox.get(STATION_ID, empty)), 1.0)}
+        for robot_id, is_alive, battery in zip(self.robot_ids, self._alive, self._batteries, strict=True):
+            if is_alive:
+                inputs[robot_id] = make(tick, tuple(inbox.get(robot_id, empty)), battery.soc)
         return inputs
 
     def advance(self, outputs: Mapping[int, TickOutputs]) -> None:

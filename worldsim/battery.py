@@ -20,6 +20,9 @@ Two gauges:
 
 ``current_jitter`` scales a robot's own draw (not the charger's current) by one seeded factor for the whole run.
 
+The gauge is read many times a step (the firmware's input, the recorders' columns) and changes only when the charge
+does, so :attr:`Battery.soc` is computed once, whenever the charge changes, and then only read.
+
 Standard library only; never imports pymunk or numpy.
 """
 
@@ -54,7 +57,12 @@ def interpolate(knots: Sequence[tuple[float, float]], x: float) -> float:
 
 def gauge_soc(volts: float) -> float:
     """The gauge reading of a cell voltage: 0 at EMPTY_V, 1 at FULL_V."""
-    return min(1.0, max(0.0, (volts - EMPTY_V) / (FULL_V - EMPTY_V)))
+    return _clamp((volts - EMPTY_V) / (FULL_V - EMPTY_V), 1.0)
+
+
+def _clamp(value: float, high: float) -> float:
+    """``min(high, max(0.0, value))`` (0.0 for -0.0 and NaN too), without the two calls: it runs every step."""
+    return high if value >= high else value if value > 0.0 else 0.0
 
 
 def _empty_depth() -> float:
@@ -71,7 +79,17 @@ EMPTY_DEPTH = _empty_depth()  # 0.875 for the reference knots
 class Battery:
     """A single cell with a coulomb counter and a gauge."""
 
-    __slots__ = ("_charging", "_curve", "_drive_a", "_idle_a", "_processing_a", "capacity_as", "charge_as", "empty_as")
+    __slots__ = (
+        "_charging",
+        "_curve",
+        "_drive_a",
+        "_idle_a",
+        "_processing_a",
+        "capacity_as",
+        "charge_as",
+        "empty_as",
+        "soc",
+    )
 
     def __init__(self, params: WorldParams, current_scale: float = 1.0) -> None:
         self.capacity_as = params.capacity_mah * SECONDS_PER_HOUR / 1000.0
@@ -82,6 +100,8 @@ class Battery:
         self._drive_a = params.drive_current_a * current_scale
         self._processing_a = params.processing_current_a * current_scale
         self._charging = False
+        self.soc = self._gauge()
+        """The gauge reading the firmware sees, 0..1 (of the charge now)."""
 
     def draw_a(self, driving: bool, processing: bool) -> float:
         """The robot's own current draw for one step (Table III)."""
@@ -95,20 +115,21 @@ class Battery:
     def step(self, net_current_a: float, dt_s: float) -> None:
         """Integrate ``net_current_a`` (positive into the cell) over ``dt_s`` seconds."""
         self._charging = net_current_a > 0.0
-        self.charge_as = min(self.capacity_as, max(0.0, self.charge_as + net_current_a * dt_s))
+        self.charge_as = _clamp(self.charge_as + net_current_a * dt_s, self.capacity_as)
+        self.soc = self._gauge()
 
     def empty_now(self) -> None:
         """Drain the cell to its empty point at once (an injected fault)."""
         self._charging = False
         self.charge_as = min(self.charge_as, self.empty_as)
+        self.soc = self._gauge()
 
     @property
     def empty(self) -> bool:
         return self.charge_as <= self.empty_as
 
-    @property
-    def soc(self) -> float:
-        """The gauge reading the firmware sees, 0..1."""
+    def _gauge(self) -> float:
+        """The gauge reading of the charge now (linear, or through the voltage curve)."""
         if not self._curve:
             return self.charge_as / self.capacity_as
         depth = 1.0 - self.charge_as / self.capacity_as

@@ -42,6 +42,21 @@ from worldsim.radio import Delivery, Pose, Poses, RadioMedium
 STATION_ID = 0
 STATION_POSE: Pose = (0.0, 0.0, 0.0)
 
+# TickInputs is a frozen slotted dataclass like RadioFrame, and the world builds one per agent per step: it fills
+# the slots directly, as the radio medium builds its frames (tests/worldsim/test_world.py pins that the result
+# equals TickInputs(...)).
+_new_inputs = object.__new__
+_set_tick, _set_frames, _set_soc = (vars(TickInputs)[name].__set__ for name in ("tick", "frames", "battery_soc"))
+
+
+def make_inputs(tick: int, frames: tuple[RadioFrame, ...], battery_soc: float) -> TickInputs:
+    """``TickInputs(tick, frames, battery_soc)``, faster."""
+    inputs: TickInputs = _new_inputs(TickInputs)
+    _set_tick(inputs, tick)
+    _set_frames(inputs, frames)
+    _set_soc(inputs, battery_soc)
+    return inputs
+
 
 class RobotColumns(NamedTuple):
     """Every robot's state after the last step, one sequence per column, indexed by robot id - 1. Read only."""
@@ -77,18 +92,18 @@ class World:
         self.medium = RadioMedium(params.radio, random.Random(f"{seed}/radio"))
         self._inbox: dict[int, list[RadioFrame]] = {}
         self._charger2 = params.charger_radius_cm**2
-        self._poses = self._live_poses()
+        self._poses = self._live_poses(None)
         self._columns = self._make_columns()
 
     # --- the step loop ----------------------------------------------------------------------------------------
 
     def sense(self) -> dict[int, TickInputs]:
         """The inputs of the current step for every live agent, the station included."""
-        tick, inbox, empty = self.step, self._inbox, ()
-        inputs = {STATION_ID: TickInputs(tick, tuple(inbox.get(STATION_ID, empty)), 1.0)}
-        for index, robot_id in enumerate(self.robot_ids):
-            if self._alive[index]:
-                inputs[robot_id] = TickInputs(tick, tuple(inbox.get(robot_id, empty)), self._batteries[index].soc)
+        tick, inbox, empty, make = self.step, self._inbox, (), make_inputs
+        inputs = {STATION_ID: make(tick, tuple(inbox.get(STATION_ID, empty)), 1.0)}
+        for robot_id, is_alive, battery in zip(self.robot_ids, self._alive, self._batteries, strict=True):
+            if is_alive:
+                inputs[robot_id] = make(tick, tuple(inbox.get(robot_id, empty)), battery.soc)
         return inputs
 
     def advance(self, outputs: Mapping[int, TickOutputs]) -> None:
@@ -112,7 +127,7 @@ class World:
             loads.append((left != 0.0 or right != 0.0, out.processing_load))
         physics.step(wheels)
         self._drain(loads)
-        poses = self._poses = self._live_poses()
+        poses = self._poses = self._live_poses(self._poses)
         self._inbox = self._route(outputs, poses)
         self._columns = self._make_columns()
         self.step += 1
@@ -124,7 +139,7 @@ class World:
     def place(self, robot_id: int, x_cm: float, y_cm: float, heading_rad: float) -> None:
         """Put a robot at a pose, at rest, before or between steps (test set-ups and hand-made scenes)."""
         self._physics.place(self._index(robot_id), x_cm, y_cm, heading_rad)
-        self._poses = self._live_poses()
+        self._poses = self._live_poses(self._poses)
         self._columns = self._make_columns()
 
     def kill(self, robot_id: int) -> None:
@@ -134,7 +149,7 @@ class World:
         self._alive[index] = False
         self._stop_body(index)
         self._telemetry[robot_id] = OFF_TELEMETRY
-        self._poses = self._live_poses()
+        self._poses = self._live_poses(self._poses)
         self._columns = self._make_columns()
 
     def revive(self, robot_id: int) -> bool:
@@ -145,7 +160,7 @@ class World:
         self._alive[index] = True
         self._physics.start(index)  # its body moves again
         self._telemetry[robot_id] = IDLE_OUTPUTS.telemetry
-        self._poses = self._live_poses()
+        self._poses = self._live_poses(self._poses)
         self._columns = self._make_columns()
         return True
 
@@ -157,7 +172,7 @@ class World:
         self._alive[index] = False
         self._stop_body(index)
         self._telemetry[robot_id] = OFF_TELEMETRY
-        self._poses = self._live_poses()
+        self._poses = self._live_poses(self._poses)
         self._columns = self._make_columns()
 
     def _stop_body(self, index: int) -> None:
@@ -219,13 +234,14 @@ class World:
             tuple(self._alive),
         )
 
-    def _live_poses(self) -> Poses:
+    def _live_poses(self, previous: Poses | None) -> Poses:
+        """The poses of the live agents now (``previous``: those they replace, whose links they may reuse)."""
         physics = self._physics
         poses = {STATION_ID: STATION_POSE}
         for index, robot_id in enumerate(self.robot_ids):
             if self._alive[index]:
                 poses[robot_id] = (physics.x_cm[index], physics.y_cm[index], physics.heading_rad[index])
-        return Poses(poses)
+        return Poses(poses, previous=previous)
 
     def _on_charger(self) -> int | None:
         """The index of the live robot on the station spot (the nearest one within the radius), if any."""

@@ -118,10 +118,12 @@ class StopFlag:
     """Set once when the process should wind down: by SIGTERM/SIGINT, by the world's stop, or by a failure.
 
     The signal handler only stores the reason (no lock is taken inside a handler); loops poll :meth:`wait` with a
-    short timeout, so a signal is acted on within ``poll_s``.
+    short timeout, so a signal is acted on within ``poll_s``. Not shorter: every slice is a wake-up, and a wake-up
+    is not free (on a small virtual machine a bare ``time.sleep(0.01)`` loop costs 80-170 us of CPU a wake-up);
+    at 50 ms, 200 idle-looking real-time agents woke 4,000 times a second for nothing.
     """
 
-    def __init__(self, poll_s: float = 0.05) -> None:
+    def __init__(self, poll_s: float = 0.25) -> None:
         self._poll_s = poll_s
         self._event = threading.Event()
         self._signal_reason: str | None = None

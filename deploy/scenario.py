@@ -191,17 +191,22 @@ def apply_overrides(
 # --- reading ----------------------------------------------------------------------------------------------------
 
 
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """The TOML document in ``path`` (a ``what``: scenario, sweep file); one-line errors for a file that cannot be
+    read or is not TOML."""
+    try:
+        with path.open("rb") as file:
+            return tomllib.load(file)
+    except OSError as err:
+        raise SwarmfwError(f"{path}: cannot read {what}: {err.strerror or err}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise SwarmfwError(f"{path}: not valid TOML: {err}") from None
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read a scenario TOML file (see the module docstring for its sections)."""
     path = Path(path)
-    try:
-        with path.open("rb") as file:
-            document = tomllib.load(file)
-    except OSError as err:
-        raise SwarmfwError(f"{path}: cannot read scenario: {err.strerror or err}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise SwarmfwError(f"{path}: not valid TOML: {err}") from None
-    return scenario_from_document(document, str(path), base_dir=path.parent)
+    return scenario_from_document(read_toml(path, "scenario"), str(path), base_dir=path.parent)
 
 
 def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: Path | None = None) -> Scenario:

@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from base.errors import SwarmfwError
-from deploy.scenario import Scenario, scenario_from_document
+from deploy.scenario import Scenario, read_toml, scenario_from_document
 
 SWEEP_KEYS = ("seeds", "steps", "out", "grid", "scenario")
 ENTRY_KEYS = ("name", "file", "pattern", "robots", "firmware", "world")
@@ -118,13 +118,7 @@ def point_dir(point: GridPoint) -> str:
 
 def load_sweep(path: Path) -> Sweep:
     """Read and check a sweep file (see the module docstring)."""
-    try:
-        with path.open("rb") as file:
-            document = tomllib.load(file)
-    except OSError as err:
-        raise SwarmfwError(f"{path}: cannot read sweep file: {err.strerror or err}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise SwarmfwError(f"{path}: not valid TOML: {err}") from None
+    document = read_toml(path, "sweep file")
     for key in document:
         if key not in SWEEP_KEYS:
             raise SwarmfwError(f"{path}: unknown key {key!r} (expected one of {', '.join(SWEEP_KEYS)})")
@@ -210,12 +204,9 @@ def _entry(table: Mapping[str, Any], path: Path, index: int) -> Entry:
             raise SwarmfwError(f"{where}: file = {file!r}: expected a path")
         scenario_path = path.parent / file
         try:
-            with scenario_path.open("rb") as handle:
-                document = tomllib.load(handle)
-        except OSError as err:
-            raise SwarmfwError(f"{where}: cannot read {scenario_path}: {err.strerror or err}") from None
-        except tomllib.TOMLDecodeError as err:
-            raise SwarmfwError(f"{scenario_path}: not valid TOML: {err}") from None
+            document = read_toml(scenario_path, "scenario")
+        except SwarmfwError as err:
+            raise SwarmfwError(f"{where}: {err}") from None
         base_dir = scenario_path.parent
     run = document.get("run", {})
     if not isinstance(run, dict):

@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import pymunk
 
@@ -103,37 +103,49 @@ def spawn(params: WorldParams, count: int, rng: random.Random) -> list[tuple[flo
 
 def spawn_cluster(params: WorldParams, count: int, rng: random.Random) -> list[tuple[float, float, float]]:
     """``count`` non-overlapping poses (x_cm, y_cm, heading_rad) in the ring around the station."""
-    inner_cm, outer_cm = params.spawn_min_cm, params.spawn_max_cm
-    placed = _Placed(params)
-    tries = 0
-    while len(placed.poses) < count:
-        if tries == SPAWN_TRIES_PER_RING:
-            outer_cm += SPAWN_RING_GROWTH_CM
-            tries = 0
-        tries += 1
+    inner_cm = params.spawn_min_cm
+
+    def draw(outer_cm: float) -> tuple[float, float] | None:
         # uniform over the ring's area: r = sqrt(U(inner^2, outer^2))
         radius_cm = math.sqrt(rng.uniform(inner_cm * inner_cm, outer_cm * outer_cm))
         angle = rng.uniform(-math.pi, math.pi)
-        placed.offer(radius_cm * math.cos(angle), radius_cm * math.sin(angle), rng)
-    return placed.poses
+        return radius_cm * math.cos(angle), radius_cm * math.sin(angle)
+
+    return _fill(params, count, rng, params.spawn_max_cm, draw)
 
 
 def spawn_spread(params: WorldParams, count: int, rng: random.Random) -> list[tuple[float, float, float]]:
     """``count`` non-overlapping poses uniformly at random over a square around the station holding
     ``spread_density_per_m2`` robots a square metre (the square widens if they do not fit), none within
     spawn_min_cm of the station."""
-    half_cm = 0.5 * math.sqrt(count / params.spread_density_per_m2) * 100.0
     keep_out2 = params.spawn_min_cm**2
+
+    def draw(half_cm: float) -> tuple[float, float] | None:
+        x, y = rng.uniform(-half_cm, half_cm), rng.uniform(-half_cm, half_cm)
+        return (x, y) if x * x + y * y >= keep_out2 else None
+
+    return _fill(params, count, rng, 0.5 * math.sqrt(count / params.spread_density_per_m2) * 100.0, draw)
+
+
+def _fill(
+    params: WorldParams,
+    count: int,
+    rng: random.Random,
+    extent_cm: float,
+    draw: Callable[[float], tuple[float, float] | None],
+) -> list[tuple[float, float, float]]:
+    """``count`` poses from points ``draw(extent_cm)`` proposes (None: no point this try); the extent grows by
+    SPAWN_RING_GROWTH_CM after every SPAWN_TRIES_PER_RING tries, so that a crowded layout still fills."""
     placed = _Placed(params)
     tries = 0
     while len(placed.poses) < count:
         if tries == SPAWN_TRIES_PER_RING:
-            half_cm += SPAWN_RING_GROWTH_CM
+            extent_cm += SPAWN_RING_GROWTH_CM
             tries = 0
         tries += 1
-        x, y = rng.uniform(-half_cm, half_cm), rng.uniform(-half_cm, half_cm)
-        if x * x + y * y >= keep_out2:
-            placed.offer(x, y, rng)
+        point = draw(extent_cm)
+        if point is not None:
+            placed.offer(point[0], point[1], rng)
     return placed.poses
 
 

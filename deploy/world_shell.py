@@ -306,14 +306,11 @@ class WorldShell:
             return
         rid, tick, outputs = decoded
         broadcasts = outputs.broadcasts
-        deliveries: list[tuple[int, RadioFrame]] = []
         with self.lock:
             previous = self.latest.get(rid)
             if previous is None or tick > previous[0]:
                 self.latest[rid] = (tick, dataclasses.replace(outputs, broadcasts=()) if broadcasts else outputs)
-            if broadcasts and rid in self.live:
-                live, deliver = self.live, self._exp.deliver
-                deliveries = [(to, got) for payload in broadcasts for to, got in deliver(rid, payload) if to in live]
+            deliveries = self._heard(rid, broadcasts)
         if deliveries:
             assert self.radio is not None
             self.radio.add(deliveries)
@@ -330,11 +327,18 @@ class WorldShell:
                 self._reject("radio_tx", err.reason)
             return
         with self.lock:
-            if sender not in self.live:
-                return
-            live = self.live
-            deliveries = [(rid, frame) for rid, frame in self._exp.deliver(sender, payload) if rid in live]
-        self.radio.add(deliveries)
+            deliveries = self._heard(sender, (payload,))
+        if deliveries:
+            self.radio.add(deliveries)
+
+    def _heard(self, sender: int, payloads: tuple[bytes, ...]) -> list[tuple[int, RadioFrame]]:
+        """(Under the lock.) Who among the live robots hears each of ``sender``'s broadcasts, stamped in their frames
+        at the world's current poses; nothing from a robot that is not live."""
+        live = self.live
+        if not payloads or sender not in live:
+            return []
+        deliver = self._exp.deliver
+        return [(rid, frame) for payload in payloads for rid, frame in deliver(sender, payload) if rid in live]
 
     # --- stepping -------------------------------------------------------------------------------------------------
 

@@ -10,10 +10,13 @@ token last, so that the world sees it alive only once its subscriptions are in p
   (:func:`deploy.zenoh_config.direct_callback`), by ``Firmware.tick`` and one actuator envelope for step k (its
   radio broadcasts ride inside it). The agent never decides when a tick happens.
 - ``--clock realtime``: the agent is its own clock, as firmware on hardware: a 10 Hz tick timer on
-  ``time.monotonic`` starts with the first sensor envelope (power on). Sensor envelopes and radio rx batches
-  (the world sends each robot's frames a few milliseconds' worth at a time) wait in Zenoh ring buffers (no Python
-  callback per sample); each tick drains them (the latest battery reading, every radio frame since the previous
-  tick, oldest first), runs ``Firmware.tick`` and publishes one actuator envelope with its broadcasts inside
+  ``time.monotonic`` starts with the first sensor envelope (power on). Sensor envelopes and radio rx batches wait
+  in Zenoh ring buffers (no Python callback per sample): once the world has seen the agent tick, it sends one
+  sensor envelope just before each tick with the battery reading and the radio frames since the last one (and
+  now and then a radio rx batch of late frames); before that, a reading each world step and the frames a few
+  milliseconds' worth at a time (:mod:`deploy.radio_batcher`). Each tick drains both (the latest battery reading,
+  every radio frame since the previous tick, oldest first), runs ``Firmware.tick`` and publishes one actuator
+  envelope with its broadcasts inside
   (dropped rather than queued under congestion, as a radio would; the world stamps the broadcasts the moment the
   envelope arrives). A tick that starts more than half a period late is counted late; a tick more than a whole
   period behind is skipped (and counted late), never replayed.
@@ -30,14 +33,13 @@ Imports the firmware and the protocol; never worldsim (no physics in a robot).
 from __future__ import annotations
 
 import argparse
-import cProfile
 import gc
 import sys
 import threading
 import time
 import traceback
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import zenoh
 
@@ -59,10 +61,13 @@ from protocol import keys
 from protocol.envelope import EnvelopeError, decode_radio_rx_batch, decode_sensor, encode_actuator
 from protocol.radio import ROBOT_ID_MAX
 
+if TYPE_CHECKING:  # loaded only with --profile (every module an agent imports is resident in each process)
+    import cProfile
+
 RADIO_QUEUE_FRAMES = 4096
 """Real time: radio frames an agent holds between two ticks (its receive buffer); older ones are dropped."""
 RADIO_QUEUE_BATCHES = 1024
-"""Real time: radio rx batch envelopes waiting for the next tick (the world sends one every few ms at most)."""
+"""Real time: sensor envelopes and radio rx batches waiting for the next tick (about one of each a tick)."""
 POWER_POLL_S = 0.1
 """Real time: how often an agent not yet powered on looks for its first sensor envelope (a robot powers on when it
 will; hundreds of agents looking every 10 ms while a run starts took most of a core from the starting ones)."""
@@ -116,7 +121,7 @@ class AgentShell:
             self._subscribers.append(self._session.declare_subscriber(sensor, on_sensor))
         else:
             ring = zenoh.handlers.RingChannel
-            self._sensor_queue = self._session.declare_subscriber(sensor, ring(1))  # the latest reading only
+            self._sensor_queue = self._session.declare_subscriber(sensor, ring(RADIO_QUEUE_BATCHES))
             rx = keys.radio_rx(self._run, self._robot_id)
             self._radio_queue = self._session.declare_subscriber(rx, ring(RADIO_QUEUE_BATCHES))
         self._subscribers.append(self._session.declare_subscriber(keys.control(self._run), self._on_control))
@@ -171,24 +176,28 @@ class AgentShell:
 
     # --- real time -----------------------------------------------------------------------------------------------
 
-    def _read_sensor(self) -> None:
-        """Take the latest battery reading, if a sensor envelope arrived since the last look."""
+    def _read_sensor(self, frames: list[RadioFrame] | None = None) -> None:
+        """Take the latest battery reading, if a sensor envelope arrived since the last look, and the radio frames
+        the sensor envelopes carry into ``frames`` (None: dropped, before power-on)."""
         assert self._sensor_queue is not None
         latest = None
         while (sample := self._sensor_queue.try_recv()) is not None:
-            latest = sample
+            try:
+                _, inputs = decode_sensor(sample.payload.to_bytes())
+            except EnvelopeError as err:
+                self._reject(err.reason)
+                continue
+            latest = inputs
+            if frames is not None:
+                frames.extend(inputs.frames)
         if latest is None:
             return
-        try:
-            _, inputs = decode_sensor(latest.payload.to_bytes())
-        except EnvelopeError as err:
-            self._reject(err.reason)
-            return
-        self._soc = inputs.battery_soc
+        self._soc = latest.battery_soc
         self._power_on()
 
     def _radio_frames(self) -> tuple[RadioFrame, ...]:
-        """Every radio frame delivered since the last tick (only the newest RADIO_QUEUE_FRAMES are kept)."""
+        """Every radio frame delivered since the last tick, in radio rx batches and sensor envelopes (only the
+        newest RADIO_QUEUE_FRAMES are kept); the latest battery reading on the way."""
         assert self._radio_queue is not None
         frames: list[RadioFrame] = []
         while (sample := self._radio_queue.try_recv()) is not None:
@@ -196,6 +205,7 @@ class AgentShell:
                 frames.extend(decode_radio_rx_batch(sample.payload.to_bytes()))
             except EnvelopeError as err:
                 self._reject(err.reason)
+        self._read_sensor(frames)
         return tuple(frames[-RADIO_QUEUE_FRAMES:])
 
     def _tick_loop(self) -> None:
@@ -227,7 +237,6 @@ class AgentShell:
             tick += 1
 
     def _tick_realtime(self, tick: int) -> None:
-        self._read_sensor()
         frames = self._radio_frames()
         try:
             started = time.perf_counter()
@@ -313,7 +322,11 @@ def main(argv: list[str]) -> int:
     stop = StopFlag()
     stop.install_signal_handlers()
     use_small_runtime()
-    profiler = None if args.profile is None else cProfile.Profile()
+    profiler = None
+    if args.profile is not None:
+        import cProfile
+
+        profiler = cProfile.Profile()
     session = open_session(config, f"agent {robot_id}")
     try:
         shell = AgentShell(

@@ -309,7 +309,13 @@ def bench_scale(quick: bool) -> dict[str, Any]:
 
 
 def bench_realtime_level(
-    out: Path, agents: int, steps: int, flush_ms: float | None = None, start: str = "cluster"
+    out: Path,
+    agents: int,
+    steps: int,
+    flush_ms: float | None = None,
+    start: str = "cluster",
+    *,
+    radio_by_age: bool = False,
 ) -> dict[str, Any]:
     robots = agents - 1
     scenario = apply_overrides(default_scenario("c"), robots=robots, steps=steps, seed=1, transport="zenoh")
@@ -323,7 +329,10 @@ def bench_realtime_level(
             progress=False,
             clock="realtime",
             on_start=monitor.watch,
-            world_extra=[] if flush_ms is None else ["--radio-flush-ms", f"{flush_ms:g}"],
+            world_extra=[
+                *([] if flush_ms is None else ["--radio-flush-ms", f"{flush_ms:g}"]),
+                *(["--radio-by-age"] if radio_by_age else []),
+            ],
         )
     except SwarmfwError as err:
         level.update(ok=False, why=f"run failed: {err}")
@@ -335,6 +344,7 @@ def bench_realtime_level(
     world_late = int(summary["late_ticks"]) / int(summary["steps"])
     agent_late = float(summary["agent_late_fraction"])
     frames, batches = int(summary["radio_rx_sent"]), int(summary.get("radio_rx_batches", 0))
+    readings = int(summary.get("radio_rx_by_tick", 0))  # sensor envelopes with the frames since the last
     ticks = max(int(summary["agent_ticks"]), 1)
     level.update(
         agent_ticks=summary["agent_ticks"],
@@ -344,7 +354,11 @@ def bench_realtime_level(
         agents_lost=summary["agents_lost"],
         radio_rx_per_s=round(frames / wall_s),
         radio_rx_batches_per_s=round(batches / wall_s),
-        frames_per_batch=round(frames / batches, 1) if batches else None,
+        frames_per_batch=round(frames / (batches + readings), 1) if batches + readings else None,
+        radio_rx_batches_per_tick=round(batches / ticks, 2),
+        radio_rx_by_tick=readings,
+        readings_by_tick_per_tick=round(readings / ticks, 2),
+        radio_rx_late=summary.get("radio_rx_late", 0),
         radio_rx_wait_max_ms=summary.get("radio_rx_wait_max_ms"),
         world_cpu_share=_share(summary["loop_cpu_s"], wall_s),
         agents_cpu_share=_share(summary["agent_cpu_s"], wall_s),
@@ -373,17 +387,20 @@ def bench_realtime(
     flush_ms: float | None = None,
     all_levels: bool = False,
     start: str = "cluster",
+    radio_by_age: bool = False,
 ) -> dict[str, Any]:
     results = []
     limit = 0
     for agents in levels:
-        level = bench_realtime_level(out, agents, steps, flush_ms, start)
+        level = bench_realtime_level(out, agents, steps, flush_ms, start, radio_by_age=radio_by_age)
         results.append(level)
         _say(
             f"real time, {start}, {agents:>3} agent processes: {'ok  ' if level['ok'] else 'FAIL'} {level['why']}"
             + (
                 f" (agents late {level['agent_late_fraction']:.2%}, world late {level['world_late_fraction']:.2%}, "
-                f"radio rx {level['radio_rx_per_s']}/s in {level['radio_rx_batches_per_s']} batches/s, "
+                f"radio rx {level['radio_rx_per_s']}/s in {level['radio_rx_batches_per_s']} batches/s "
+                f"(an agent tick: {level['radio_rx_batches_per_tick']} batches, {level['readings_by_tick_per_tick']} "
+                f"readings with frames; {level['radio_rx_late']} sends late), "
                 f"CPU world {level['world_cpu_share']} agents {level['agents_cpu_share']}, agent tick "
                 f"{level['agent_cpu_us_per_tick']} us CPU / {level['agent_firmware_us_per_tick']} us firmware, "
                 f"{level['hearing_fraction']:.0%} of pairs in range)"
@@ -406,6 +423,7 @@ def bench_realtime(
         "first_failing_level": None if failing is None else failing["agents"],
         "limited_by": None if failing is None else failing["why"],
         "radio_flush_ms": flush_ms,
+        "radio_by_age": radio_by_age,
     }
 
 
@@ -418,6 +436,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--quick", action="store_true", help="short runs and two real-time levels")
     parser.add_argument("--profile", action="store_true", help="profile the Zenoh lockstep world and agent 1")
     parser.add_argument("--radio-flush-ms", type=float, help="real time: the world's --radio-flush-ms (default 5)")
+    parser.add_argument(
+        "--radio-by-age", action="store_true", help="real time: the world's --radio-by-age (frames not timed to ticks)"
+    )
     parser.add_argument("--all-levels", action="store_true", help="run every real-time level, even after one fails")
     parser.add_argument("--skip-lockstep", action="store_true", help="no lockstep runs (c-9 in process, over Zenoh)")
     parser.add_argument("--skip-realtime", action="store_true", help="no real-time ramps")
@@ -465,7 +486,13 @@ def main(argv: list[str]) -> int:
     if not args.skip_realtime:
         for key, start, ramp in (("realtime", "cluster", levels), ("realtime_spread", "spread", spread_levels)):
             result[key] = bench_realtime(
-                out, ramp, rt_steps, flush_ms=args.radio_flush_ms, all_levels=args.all_levels, start=start
+                out,
+                ramp,
+                rt_steps,
+                flush_ms=args.radio_flush_ms,
+                all_levels=args.all_levels,
+                start=start,
+                radio_by_age=args.radio_by_age,
             )
     if not args.skip_scale:
         result["scale"] = bench_scale(args.quick)

@@ -39,10 +39,12 @@ import math
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import ClassVar, Literal, cast
+from typing import TYPE_CHECKING, ClassVar, Literal, cast
 
 from base.errors import SwarmfwError
-from worldsim.radio import RadioFaults
+
+if TYPE_CHECKING:  # the world's radio: imported where used, so that an agent process never loads it
+    from worldsim.radio import RadioFaults
 
 ChanceName = Literal["loss", "dup", "corrupt"]
 RobotEventName = Literal["kill", "restart", "dead"]
@@ -193,6 +195,8 @@ class FaultPlan:
 
         Whole-run items override ``base``, windowed ones override both; partitions add to ``base``'s.
         """
+        from worldsim.radio import RadioFaults
+
         faults = RadioFaults() if base is None else base
         cuts = list(faults.partitions)
         active = [fault for fault in self.faults if isinstance(fault, RadioFault) and in_force(fault, step)]

@@ -12,7 +12,7 @@ zenoh.
 from __future__ import annotations
 
 import os
-from importlib import resources
+from pathlib import Path
 
 from agent.tree import Tree
 from base.errors import SwarmfwError
@@ -27,13 +27,14 @@ _BUILTIN_FILES = {
 }
 
 BUILTIN_PATTERNS: tuple[str, ...] = tuple(_BUILTIN_FILES)
+_BUILTIN_DIR = Path(__file__).resolve().parent / "patterns"
 
 
 def resolve_pattern(spec: str) -> Tree:
     """The tree of a built-in pattern name or of a CSV file (tree table or point cloud)."""
     if spec in _BUILTIN_FILES:
-        resource = resources.files("deploy").joinpath("patterns", _BUILTIN_FILES[spec])
-        return parse_pattern_csv(resource.read_text(encoding="utf-8"), f"built-in pattern {spec}")
+        text = (_BUILTIN_DIR / _BUILTIN_FILES[spec]).read_text(encoding="utf-8")
+        return parse_pattern_csv(text, f"built-in pattern {spec}")
     if os.path.exists(spec):
         return load_tree_file(spec)
     raise SwarmfwError(f"{spec!r} is neither a built-in pattern ({', '.join(BUILTIN_PATTERNS)}) nor an existing file")

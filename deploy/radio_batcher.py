@@ -1,103 +1,293 @@
-"""Real time: the radio proxy's outbox, one batch of delivered frames per receiver, sent a few milliseconds' worth
-at a time.
+"""Real time: the world's outbox to the agents, one envelope per agent shortly before each of its ticks: its
+battery reading and the radio frames delivered to it since the last one.
 
-Theory of operation: the proxy stamps each radio tx frame the moment it arrives and hands the deliveries to
-:meth:`RadioBatcher.add`, which appends each frame to its receiver's batch. One flusher thread sends every waiting
-batch, one radio rx batch envelope per receiver, once the oldest frame waiting is ``flush_s`` old, or at once after
-:meth:`RadioBatcher.flush_now` (each world step). Before batching, one Zenoh message per delivered frame capped real
-time at about 50 agents.
+Theory of operation: an agent reads its sensors and its radio only when it ticks, so what the world sends it
+between two of its ticks is not used earlier when it is sent earlier; every envelope it is sent is one more
+wake-up of its process, and with hundreds of agents on a few cores the wake-ups are what costs. So the world
+learns each agent's tick timer and sends it one envelope a tick, just before the tick:
 
-Imports the standard library, ``base.hal`` and ``protocol.envelope``; the publishers are handed in (anything
-with ``put(bytes)``), so the batcher itself needs no Zenoh.
+- **by tick** (the default, once the world has seen :data:`ALIGN_AFTER_TICKS` of the agent's ticks): every
+  actuator envelope carries the agent's tick number and arrives a little after that tick started; the earliest
+  ``arrival - tick * period`` seen (:meth:`RadioBatcher.ticked`) is when the agent's tick 0 was due, plus its
+  fastest reply, so the estimate is never early. ``lead_s`` before each of its ticks the agent gets one sensor
+  envelope with the newest battery reading (:meth:`RadioBatcher.read`, each world step) and every radio frame
+  delivered to it since the last one (:meth:`RadioBatcher.add`, the proxy, the moment each broadcast arrives). A
+  frame delivered after that send but more than ``flush_s`` before the tick goes in a last radio rx batch
+  ``flush_s`` after it, as by age below, so no frame is heard later than it would be by age; one delivered in the
+  last ``flush_s`` waits for the next tick (by age it would miss this one too). A send that goes out after the
+  tick it was for (an overloaded world) is counted in ``late_sends``: its frames are heard a tick later.
+- **by age** (an agent the world has not seen tick yet, a fresh process, or ``lead_s=None``): the world step
+  publishes the readings itself (:meth:`RadioBatcher.read` says for which robots), and a receiver's frames go out
+  as one radio rx batch ``flush_s`` after the oldest of them arrived, and at once after
+  :meth:`RadioBatcher.flush_now` (each world step).
+
+An agent's tick timer is forgotten (:meth:`forget`) when its liveliness changes, and restarts when its tick
+numbers go back (a new process counts from 0). A robot with no new reading and no frame gets nothing (a paused
+one). The flusher sends everything due within :data:`GROUP_S` of the earliest send in one round (earliest first),
+so it wakes a few times a period however many agents there are. One thread sends, so an agent gets its frames in
+the order the proxy delivered them.
+
+Imports the standard library, ``base.hal``, ``protocol.checks`` and ``protocol.envelope``; the publishers are
+handed in (anything with ``put(bytes)``), so the outbox itself needs no Zenoh.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Iterable, Mapping
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
-from base.hal import RadioFrame
-from protocol.envelope import encode_radio_rx_batch
+from base.hal import RadioFrame, TickInputs
+from protocol.checks import MAX_FRAMES
+from protocol.envelope import encode_radio_rx_batch, encode_sensor
 
 POLL_S = 0.05
+"""The flusher's longest sleep with nothing due (it also looks for :meth:`RadioBatcher.close` this often)."""
+GROUP_S = 0.005
+"""Sends due within this long of the earliest one go out in the same round."""
+ALIGN_AFTER_TICKS = 3
+"""Ticks of an agent seen before the world sends by its tick timer (its first replies are its slowest)."""
 
 
 class Publishing(Protocol):
-    """What the radio batcher needs of a publisher (a :class:`zenoh.Publisher`)."""
+    """What the outbox needs of a publisher (a :class:`zenoh.Publisher`)."""
 
     def put(self, payload: bytes) -> object: ...
 
 
-class RadioBatcher:
-    """Real time: per receiver, the radio frames the proxy delivered and has not sent yet.
+class _Phase:
+    """What the world has seen of one agent's tick timer."""
 
-    :meth:`add` (the proxy's callback) appends each delivery to its receiver's batch; one flusher thread sends every
-    waiting batch, one radio rx batch envelope per receiver, once the oldest frame waiting is ``flush_s`` old, or
-    at once after :meth:`flush_now` (each world step). One thread sends, so a receiver gets its frames in the order
-    the proxy delivered them.
+    __slots__ = ("seen", "tick", "zero_s")
+
+    def __init__(self, tick: int, zero_s: float) -> None:
+        self.tick = tick  # the last tick number seen
+        self.zero_s = zero_s  # the earliest arrival - tick * period seen: when its tick 0 was due, never early
+        self.seen = 1
+
+
+class RadioBatcher:
+    """Real time: per agent, its newest reading and the radio frames the proxy delivered and has not sent yet.
+
+    ``radio_publishers`` / ``sensor_publishers``: each robot's radio rx and sensor keys. ``flush_s``: how long
+    after its oldest frame a radio rx batch goes out by age. ``lead_s``: how long before an agent's tick its
+    envelope goes out by tick (None: by age only). ``period_s``: the agents' tick period.
     """
 
-    def __init__(self, publishers: Mapping[int, Publishing], flush_s: float) -> None:
-        self._publishers = publishers
+    def __init__(
+        self,
+        radio_publishers: Mapping[int, Publishing],
+        flush_s: float,
+        *,
+        sensor_publishers: Mapping[int, Publishing] | None = None,
+        lead_s: float | None = None,
+        period_s: float = 0.1,
+    ) -> None:
+        if lead_s is not None and not (sensor_publishers is not None and 0.0 <= lead_s < period_s):
+            raise ValueError(f"lead_s = {lead_s!r}: needs the sensor publishers and 0 <= lead_s < {period_s!r}")
+        self._radio_pubs = radio_publishers
+        self._sensor_pubs = sensor_publishers or {}
         self._flush_s = flush_s
+        self._lead_s = lead_s
+        self._period_s = period_s
         self._lock = threading.Lock()
-        self._batches: dict[int, list[RadioFrame]] = {}
-        self._oldest_s = 0.0  # when the oldest frame waiting was added
-        self._waiting = threading.Event()  # some frame waits
-        self._now = threading.Event()  # send without waiting out flush_s
+        self._batches: dict[int, list[RadioFrame]] = {}  # frames waiting, per receiver
+        self._since_s: dict[int, float] = {}  # when the oldest of them was added
+        self._due_s: dict[int, float] = {}  # when they go out as a radio rx batch (by age, or a last call)
+        self._last_call_s: dict[int, float] = {}  # a last call: the tick it is for
+        self._phases: dict[int, _Phase] = {}
+        self._next_s: dict[int, float] = {}  # by tick: the next tick of each agent the world sends by
+        self._readings: dict[int, tuple[int, TickInputs]] = {}  # (step, reading) newest, not sent yet
+        self._flusher_at_s = math.inf  # when the flusher means to wake next (others wake it only if sooner)
+        self._wake = threading.Event()
         self._closed = threading.Event()
         self.frames_sent = 0
-        self.batches_sent = 0
-        self.max_wait_s = 0.0  # the longest a frame stayed in the batcher: added to the end of its round of sends
+        self.batches_sent = 0  # radio rx batch envelopes
+        self.readings_sent = 0  # sensor envelopes sent by tick (each with the frames since the last)
+        self.late_sends = 0  # sends by tick (and last calls) that went out after the tick they were for
+        self.max_wait_s = 0.0  # the longest a frame stayed in the outbox: added to the end of its round of sends
         self._thread = threading.Thread(target=self._run, name="radio-flusher", daemon=True)
 
     def start(self) -> None:
         self._thread.start()
 
-    def add(self, deliveries: Iterable[tuple[int, RadioFrame]]) -> None:
-        with self._lock:
-            batches = self._batches
-            if not batches:
-                self._oldest_s = time.monotonic()
-            for rid, frame in deliveries:
-                batch = batches.get(rid)
-                if batch is None:
-                    batches[rid] = [frame]
-                else:
-                    batch.append(frame)
-            if batches:
-                self._waiting.set()
-
-    def flush_now(self) -> None:
-        if self._waiting.is_set():
-            self._now.set()
-
     def close(self) -> None:
         self._closed.set()
+        self._wake.set()
         if self._thread.is_alive():
             self._thread.join()
 
+    # --- what the world tells the outbox ---------------------------------------------------------------------------
+
+    def ticked(self, rid: int, tick: int) -> None:
+        """Robot ``rid``'s actuator envelope of tick ``tick`` arrived now."""
+        now = time.monotonic()
+        zero_s = now - tick * self._period_s
+        with self._lock:
+            phase = self._phases.get(rid)
+            if phase is None or tick <= phase.tick:  # the first tick seen, or a new process counting from 0
+                self._phases[rid] = _Phase(tick, zero_s)
+                self._by_age(rid, now)
+                return
+            phase.tick = tick
+            phase.seen += 1
+            if zero_s < phase.zero_s:
+                phase.zero_s = zero_s
+            if self._lead_s is None or rid in self._next_s or phase.seen < ALIGN_AFTER_TICKS:
+                return
+            tick_s = self._next_s[rid] = self._tick_after(phase, now + self._lead_s)
+            wake = tick_s - self._lead_s < self._flusher_at_s
+        if wake:
+            self._wake.set()
+
+    def forget(self, rid: int) -> None:
+        """Robot ``rid``'s process went or came: by age until its new ticks are seen."""
+        with self._lock:
+            self._phases.pop(rid, None)
+            self._by_age(rid, time.monotonic())
+
+    def _by_age(self, rid: int, now: float) -> None:
+        """(Under the lock.) Stop sending ``rid``'s envelopes by its tick timer."""
+        if self._next_s.pop(rid, None) is None:
+            return
+        self._readings.pop(rid, None)
+        if rid in self._batches and rid not in self._due_s:  # its frames were waiting for its tick
+            self._due_s[rid] = now + self._flush_s
+
+    def read(self, step: int, readings: Mapping[int, TickInputs]) -> set[int]:
+        """The world step's readings: those of the agents sent by tick are kept for their next send; the others'
+        robots are returned (the world publishes those readings itself)."""
+        with self._lock:
+            by_tick = self._next_s
+            kept = self._readings
+            own = set()
+            for rid, reading in readings.items():
+                if rid in by_tick:
+                    kept[rid] = (step, reading)
+                else:
+                    own.add(rid)
+        return own
+
+    def add(self, deliveries: Iterable[tuple[int, RadioFrame]]) -> None:
+        """Radio frames delivered to their receivers now."""
+        now = time.monotonic()
+        flush_s, period = self._flush_s, self._period_s
+        with self._lock:
+            batches, next_s, due_s = self._batches, self._next_s, self._due_s
+            soonest = math.inf
+            for rid, frame in deliveries:
+                batch = batches.get(rid)
+                if batch is not None:
+                    batch.append(frame)
+                    continue
+                batches[rid] = [frame]
+                self._since_s[rid] = now
+                tick_s = next_s.get(rid)
+                if tick_s is None:  # by age
+                    due_s[rid] = now + flush_s
+                elif now + flush_s < tick_s - period:  # its tick's send has gone: a last call, as by age
+                    due_s[rid] = now + flush_s
+                    self._last_call_s[rid] = tick_s - period
+                else:  # it rides the next send by tick
+                    continue
+                soonest = min(soonest, now + flush_s)
+            wake = soonest < self._flusher_at_s
+        if wake:
+            self._wake.set()
+
+    def flush_now(self) -> None:
+        """Send every radio rx batch going by age now (sends by tick and last calls keep their time)."""
+        now = time.monotonic()
+        with self._lock:
+            due_s, last_call_s = self._due_s, self._last_call_s
+            wake = False
+            for rid in due_s:
+                if rid not in last_call_s:
+                    due_s[rid] = now
+                    wake = True
+        if wake:
+            self._wake.set()
+
+    # --- the flusher -----------------------------------------------------------------------------------------------
+
+    def _tick_after(self, phase: _Phase, after_s: float) -> float:
+        """The first tick of ``phase``'s agent due after ``after_s``."""
+        period = self._period_s
+        return phase.zero_s + (math.floor((after_s - phase.zero_s) / period) + 1) * period
+
     def _run(self) -> None:
         while not self._closed.is_set():
-            if not self._waiting.wait(POLL_S):
-                continue
-            wait_s = self._oldest_s + self._flush_s - time.monotonic()
+            self._wake.clear()
+            now = time.monotonic()
+            with self._lock:
+                lead_s = self._lead_s or 0.0
+                earliest = min(
+                    min(self._due_s.values(), default=math.inf),
+                    min(self._next_s.values(), default=math.inf) - lead_s,
+                )
+                wait_s = min(earliest - now, POLL_S)
+                self._flusher_at_s = now + wait_s if wait_s > 0.0 else now
             if wait_s > 0.0:
-                self._now.wait(wait_s)
-            self._now.clear()
-            self._send()
+                self._wake.wait(wait_s)
+                continue
+            self._send(earliest + GROUP_S)
 
-    def _send(self) -> None:
+    def _send(self, until_s: float) -> None:
+        """Send everything due by ``until_s``, the earliest first."""
+        now = time.monotonic()
+        lead_s = self._lead_s or 0.0
+        sends: list[_Send] = []
+        oldest_s = now
         with self._lock:
-            batches, self._batches = self._batches, {}
-            oldest_s = self._oldest_s
-            self._waiting.clear()
-        publishers = self._publishers
-        for rid, frames in batches.items():
-            publishers[rid].put(encode_radio_rx_batch(frames))
-            self.frames_sent += len(frames)
-        self.batches_sent += len(batches)
-        if batches:
+            batches, since_s, due_s, next_s = self._batches, self._since_s, self._due_s, self._next_s
+            for rid in [rid for rid, tick_s in next_s.items() if tick_s - lead_s <= until_s]:
+                tick_s = next_s[rid]
+                next_s[rid] = self._tick_after(self._phases[rid], max(tick_s, now + lead_s))
+                frames = batches.pop(rid, [])
+                if frames:
+                    oldest_s = min(oldest_s, since_s.pop(rid))
+                    due_s.pop(rid, None)
+                    self._last_call_s.pop(rid, None)
+                kept = self._readings.pop(rid, None)
+                if kept is not None:
+                    step, reading = kept
+                    inputs = TickInputs(reading.tick, tuple(frames[-MAX_FRAMES:]), reading.battery_soc)
+                    sends.append(
+                        _Send(
+                            tick_s - lead_s, self._sensor_pubs[rid], encode_sensor(step, inputs), frames, True, tick_s
+                        )
+                    )
+                elif frames:  # no new reading (a paused robot): its frames alone
+                    sends.append(_Send(tick_s - lead_s, self._radio_pubs[rid], _batch(frames), frames, False, tick_s))
+            for rid in [rid for rid, due in due_s.items() if due <= until_s]:
+                frames = batches.pop(rid)
+                oldest_s = min(oldest_s, since_s.pop(rid))
+                call_s = self._last_call_s.pop(rid, None)
+                sends.append(_Send(due_s.pop(rid), self._radio_pubs[rid], _batch(frames), frames, False, call_s))
+        sends.sort(key=lambda send: send.due_s)
+        for send in sends:
+            send.publisher.put(send.payload)
+            self.frames_sent += min(len(send.frames), MAX_FRAMES)
+            if send.reading:
+                self.readings_sent += 1
+            else:
+                self.batches_sent += 1
+            if send.tick_s is not None and time.monotonic() > send.tick_s:
+                self.late_sends += 1
+        if sends:
             self.max_wait_s = max(self.max_wait_s, time.monotonic() - oldest_s)
+
+
+class _Send(NamedTuple):
+    due_s: float
+    publisher: Publishing
+    payload: bytes
+    frames: list[RadioFrame]
+    reading: bool  # a sensor envelope (by tick), else a radio rx batch
+    tick_s: float | None  # the tick it is for (by tick and last calls)
+
+
+def _batch(frames: list[RadioFrame]) -> bytes:
+    return encode_radio_rx_batch(frames[-MAX_FRAMES:])

@@ -19,11 +19,14 @@ With ``--rerun SPEC`` (``--rerun-every N``) the experiment draws the run in Reru
 exactly as an in-process run does.
 
 In real time several of the world's threads want the interpreter at once (the step loop, the radio flusher, the
-Zenoh threads running the actuator callbacks), and most of what the step loop does is short calls into Zenoh that
-let go of the interpreter and take it back. With CPython's default switch interval (5 ms) a thread back from such a
-call waits for a busy one to give the interpreter up: at 200 agents each of the step's sensor puts took ~250 us
-instead of ~10 and the world fell behind its 10 Hz. A real-time world therefore switches every
-:data:`REALTIME_SWITCH_INTERVAL_S`.
+Zenoh threads running the actuator callbacks), and a short call into Zenoh lets go of the interpreter and takes it
+back. With CPython's default switch interval (5 ms) a thread back from such a call waits for a busy one to give
+the interpreter up: when the step loop itself published every robot's reading, each of those puts took ~250 us
+instead of ~10 at 200 agents, and a 0.2 ms interval was what held 10 Hz. Now that the readings go out with each
+agent's radio frames from the flusher (:mod:`deploy.radio_batcher`), the step loop is mostly physics and a
+0.2 ms interval only makes it hand the interpreter over more often: at 200 spread agents 26 % of the steps were
+late with 0.2 ms and 9 % with 2 ms, at 150 the flusher's late sends went from 10 % to 4.5 %. A real-time world
+switches every :data:`REALTIME_SWITCH_INTERVAL_S`.
 """
 
 from __future__ import annotations
@@ -45,13 +48,20 @@ from deploy.injector import FaultInjector
 from deploy.scenario import CLOCKS, fault_plan, load_scenario
 from deploy.telemetry_pub import TelemetryPublisher
 from deploy.viz import SPEC_HELP, Viz, parse_spec
-from deploy.world_shell import DEFAULT_DEADLINE_S, DEFAULT_RADIO_FLUSH_S, WorldShell, ZenohControl, log
+from deploy.world_shell import (
+    DEFAULT_DEADLINE_S,
+    DEFAULT_RADIO_FLUSH_S,
+    DEFAULT_RADIO_LEAD_S,
+    WorldShell,
+    ZenohControl,
+    log,
+)
 from deploy.zenoh_config import StopFlag, close_session, open_session, session_config
 from protocol import keys
 
 DEFAULT_START_TIMEOUT_S = 60.0
 
-REALTIME_SWITCH_INTERVAL_S = 0.0002
+REALTIME_SWITCH_INTERVAL_S = 0.002
 """The interpreter's switch interval in a real-time world (``sys.setswitchinterval``; CPython's default: 5 ms)."""
 
 
@@ -86,7 +96,18 @@ def _parser() -> argparse.ArgumentParser:
         "--radio-flush-ms",
         type=float,
         default=DEFAULT_RADIO_FLUSH_S * 1000.0,
-        help="real time: send each robot's waiting radio frames once the oldest is this old (default 5 ms)",
+        help="real time, by age: send a robot's waiting radio frames once the oldest is this old (default 5 ms)",
+    )
+    parser.add_argument(
+        "--radio-lead-ms",
+        type=float,
+        default=DEFAULT_RADIO_LEAD_S * 1000.0,
+        help="real time, by tick: send a robot's waiting radio frames this long before its next tick (default 10 ms)",
+    )
+    parser.add_argument(
+        "--radio-by-age",
+        action="store_true",
+        help="real time: send radio frames by age only, not timed to each robot's next tick",
     )
     parser.add_argument("--progress", action="store_true", help="print a progress line about every second")
     parser.add_argument("--profile", type=Path, help="write a cProfile of the step loop (main thread) here")
@@ -118,6 +139,9 @@ def main(argv: list[str]) -> int:
         raise SwarmfwError(f"--radio-flush-ms {args.radio_flush_ms:g}: expected 0 to 1000 ms")
     run = keys.validate_run_id(args.run)
     scenario = load_scenario(args.scenario)
+    tick_ms = scenario.world.step_s * 1000.0
+    if not 0.0 <= args.radio_lead_ms < tick_ms:
+        raise SwarmfwError(f"--radio-lead-ms {args.radio_lead_ms:g}: expected 0 to less than a tick ({tick_ms:g} ms)")
     clock: str = args.clock or scenario.clock
     scenario = dataclasses.replace(scenario, transport="zenoh", clock=clock)
     if clock == "realtime":
@@ -147,6 +171,7 @@ def main(argv: list[str]) -> int:
             deadline_s=args.deadline_s,
             period_s=scenario.world.step_s,
             radio_flush_s=args.radio_flush_ms / 1000.0,
+            radio_lead_s=None if args.radio_by_age else args.radio_lead_ms / 1000.0,
             progress=args.progress,
             max_speed_cm_s=scenario.world.max_wheel_speed_cm_s,
         )

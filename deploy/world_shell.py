@@ -14,13 +14,15 @@ until the station and every robot have been alive once, then steps the experimen
   envelopes are decoded and counted in on the Zenoh threads that receive them
   (:func:`deploy.zenoh_config.direct_callback`).
 - **real time** (:class:`RealtimeAgents`): a world step every ``period_s`` (:class:`deploy.pacing.Pacer`; a step
-  more than half a period late is counted in ``late_ticks``), applying each agent's latest actuator envelope; the
-  sensor envelope carries only the tick and the battery reading. The radio proxy routes each broadcast the moment
-  it arrives (inside its agent's actuator envelope, one message per tick; or as a raw frame on the robot's radio
-  tx key, the way in for a radio bridge): the medium (``exp.deliver``) decides who hears it, stamped in the
-  receiver's frame, and the frame joins its receiver's batch (:class:`deploy.radio_batcher.RadioBatcher`), sent
-  within ``radio_flush_s`` and at once after every world step. One lock keeps the proxy (Zenoh threads) and the
-  step off the world at once.
+  more than half a period late is counted in ``late_ticks``), applying each agent's latest actuator envelope. The
+  radio proxy routes each broadcast the moment it arrives (inside its agent's actuator envelope, one message per
+  tick; or as a raw frame on the robot's radio tx key, the way in for a radio bridge): the medium
+  (``exp.deliver``) decides who hears it, stamped in the receiver's frame, and the frame joins its receiver's
+  batch in the outbox (:class:`deploy.radio_batcher.RadioBatcher`). Once the world has seen an agent tick (its
+  actuator envelopes carry its tick numbers), the outbox sends it one sensor envelope ``radio_lead_s`` before each
+  of its ticks, with the newest reading and the frames since the last; otherwise (or with ``radio_lead_s=None``)
+  the step publishes the reading and the frames go as radio rx batches within ``radio_flush_s`` and at once
+  after every world step. One lock keeps the proxy (Zenoh threads) and the step off the world at once.
 
 The world trusts nothing it decodes: every actuator and radio tx envelope is checked (types, lengths, finite
 values, wheel speeds within the robot's limit, the sender known by its key) and a bad one is dropped and counted
@@ -58,6 +60,8 @@ from protocol.envelope import EnvelopeError, decode_actuator, decode_radio_tx, e
 
 DEFAULT_DEADLINE_S = 2.0
 DEFAULT_RADIO_FLUSH_S = 0.005
+DEFAULT_RADIO_LEAD_S = 0.010
+"""Real time: a robot's frames go out together this long before its next tick (once the world has seen it tick)."""
 """Real time: a frame waits at most this long in the proxy before its receiver's batch is sent."""
 RESTART_TIMEOUT_S = 60.0
 """Lockstep: how long the world waits at a restart's boundary for the fresh agent process to come alive."""
@@ -97,8 +101,10 @@ class WorldStats:
     decode_errors: int = 0  # envelopes rejected, all kinds and reasons together
     rejected: dict[str, dict[str, int]] = dataclasses.field(default_factory=dict)  # kind -> reason -> count
     radio_rx_sent: int = 0  # radio frames delivered to agents (real time)
-    radio_rx_batches: int = 0  # radio rx batch envelopes they travelled in
+    radio_rx_batches: int = 0  # radio rx batch envelopes they travelled in (by age, last calls; else with readings)
     radio_rx_wait_max_ms: float = 0.0  # the longest a delivered frame stayed in the proxy before it was sent
+    radio_rx_by_tick: int = 0  # sensor envelopes sent just before their agent's tick, with the frames since the last
+    radio_rx_late: int = 0  # of those and the last calls, sent after that tick had started (heard a tick later)
     start_wait_s: float = 0.0
     loop_cpu_s: float = 0.0  # process CPU time of the step loop (all threads: barrier, proxy, physics)
     phase_s: dict[str, float] = dataclasses.field(default_factory=dict)  # the step loop's wall time, by phase
@@ -123,6 +129,7 @@ class WorldShell:
         deadline_s: float = DEFAULT_DEADLINE_S,
         period_s: float = PERIOD_S,
         radio_flush_s: float = DEFAULT_RADIO_FLUSH_S,
+        radio_lead_s: float | None = DEFAULT_RADIO_LEAD_S,
         progress: bool = False,
         max_speed_cm_s: float = math.inf,
     ) -> None:
@@ -160,7 +167,9 @@ class WorldShell:
         self.radio: RadioBatcher | None = None
         if clock == "realtime":
             radio_pubs = {rid: session.declare_publisher(keys.radio_rx(run, rid)) for rid in robot_ids}
-            self.radio = RadioBatcher(radio_pubs, radio_flush_s)
+            self.radio = RadioBatcher(
+                radio_pubs, radio_flush_s, sensor_publishers=self.sensor_pubs, lead_s=radio_lead_s, period_s=period_s
+            )
         self._declared: list[Any] = []
 
     def declare(self) -> None:
@@ -194,6 +203,8 @@ class WorldShell:
         now = time.monotonic()
         with self.lock:
             self.latest.pop(rid, None)  # real time: a lost or fresh process's commands count from its own first
+            if self.radio is not None:
+                self.radio.forget(rid)  # and its tick timer is its own
             if sample.kind == zenoh.SampleKind.DELETE:
                 if rid not in self.live:
                     return
@@ -310,6 +321,8 @@ class WorldShell:
             previous = self.latest.get(rid)
             if previous is None or tick > previous[0]:
                 self.latest[rid] = (tick, dataclasses.replace(outputs, broadcasts=()) if broadcasts else outputs)
+                assert self.radio is not None
+                self.radio.ticked(rid, tick)
             deliveries = self._heard(rid, broadcasts)
         if deliveries:
             assert self.radio is not None
@@ -377,6 +390,8 @@ class WorldShell:
                 self.stats.radio_rx_sent = radio.frames_sent
                 self.stats.radio_rx_batches = radio.batches_sent
                 self.stats.radio_rx_wait_max_ms = round(radio.max_wait_s * 1000.0, 2)
+                self.stats.radio_rx_by_tick = radio.readings_sent
+                self.stats.radio_rx_late = radio.late_sends
                 self.stats.late_ticks = pacer.late_ticks
                 self.stats.late_steps = list(pacer.late_list)
         self.stats.steps_done = driver.steps_done
@@ -441,11 +456,12 @@ class RealtimeAgents:
         radio = shell.radio
         assert radio is not None
         publishers = shell.sensor_pubs
-        for rid, reading in inputs.items():
+        for rid in radio.read(step, inputs):  # the readings of agents sent by their tick timer go with their frames
             publisher = publishers.get(rid)
             if publisher is not None:
+                reading = inputs[rid]
                 publisher.put(encode_sensor(step, TickInputs(reading.tick, (), reading.battery_soc)))
-        # frames the medium held back (fault model), released this step; then every batch goes out
+        # frames the medium held back (fault model), released this step; then every batch by age goes out
         radio.add([(rid, frame) for rid, reading in inputs.items() for frame in reading.frames])
         radio.flush_now()
 

@@ -33,17 +33,29 @@ def test_lockstep_over_zenoh_reproduces_the_inproc_run_exactly(tmp_path: Path, r
 
 
 @pytest.mark.slow
-def test_realtime_run_forms_the_pattern(tmp_path: Path, tiny_pattern: Path, reaper: list[int]) -> None:
+@pytest.mark.parametrize("by_age", [False, True], ids=["by-tick", "by-age"])
+def test_realtime_run_forms_the_pattern(tmp_path: Path, tiny_pattern: Path, reaper: list[int], by_age: bool) -> None:
     scenario = apply_overrides(
         default_scenario("c"), pattern=str(tiny_pattern), robots=3, steps=320, seed=1, transport="zenoh"
     )
-    summary = run_zenoh(scenario, tmp_path / "rt", progress=False, clock="realtime", on_start=reaper.extend)
+    summary = run_zenoh(
+        scenario,
+        tmp_path / "rt",
+        progress=False,
+        clock="realtime",
+        on_start=reaper.extend,
+        world_extra=["--radio-by-age"] if by_age else [],
+    )
     assert summary["clock"] == "realtime"
     assert summary["formed_step"] is not None
     assert summary["steps"] == 320
     assert summary["agent_reports"] == 4 and summary["agent_ticks"] > 0
-    assert summary["radio_rx_sent"] > 0  # the radio went through the proxy, in batches of frames
-    assert 0 < summary["radio_rx_batches"] <= summary["radio_rx_sent"]
+    assert summary["radio_rx_sent"] > 0  # the radio went through the proxy
+    assert 0 < summary["radio_rx_batches"] <= summary["radio_rx_sent"]  # before the agents' ticks are known: batches
+    if by_age:
+        assert summary["radio_rx_by_tick"] == 0
+    else:  # then one sensor envelope before each tick of each agent, with its frames
+        assert summary["radio_rx_by_tick"] > summary["agent_ticks"] / 2
 
 
 def test_run_zenoh_leaves_no_process_behind(tmp_path: Path, reaper: list[int]) -> None:

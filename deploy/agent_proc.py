@@ -10,7 +10,8 @@ token last, so that the world sees it alive only once its subscriptions are in p
   (:func:`deploy.zenoh_config.direct_callback`), by ``Firmware.tick`` and one actuator envelope for step k (its
   radio broadcasts ride inside it). The agent never decides when a tick happens.
 - ``--clock realtime``: the agent is its own clock, as firmware on hardware: a 10 Hz tick timer on
-  ``time.monotonic`` starts with the first sensor envelope (power on). Sensor envelopes and radio rx batches wait
+  ``time.monotonic`` starts with the first sensor envelope (power on), at a phase of its own
+  (:func:`tick_phase_s`). Sensor envelopes and radio rx batches wait
   in Zenoh ring buffers (no Python callback per sample): once the world has seen the agent tick, it sends one
   sensor envelope just before each tick with the battery reading and the radio frames since the last one (and
   now and then a radio rx batch of late frames); before that, a reading each world step and the frames a few
@@ -73,6 +74,18 @@ POWER_POLL_S = 0.1
 will; hundreds of agents looking every 10 ms while a run starts took most of a core from the starting ones)."""
 WORLD_GONE_GRACE_S = 3.0
 """How long the world's liveliness token may be gone before the agent gives up (a frozen agent reconnects)."""
+
+
+def tick_phase_s(robot_id: int, period_s: float) -> float:
+    """Real time: how long after power-on robot ``robot_id``'s tick timer starts, in [0, period_s).
+
+    Robots that power on together would otherwise all tick at the same moments, and so broadcast, get their
+    envelopes and load the world in one burst a period; robots are not synchronised. The phases are spread by
+    the golden ratio, so any run of consecutive ids is spread over the whole period."""
+    return (robot_id * GOLDEN_FRACTION) % 1.0 * period_s
+
+
+GOLDEN_FRACTION = 0.6180339887498949
 
 
 class AgentShell:
@@ -214,6 +227,8 @@ class AgentShell:
             if self._stop.wait(POWER_POLL_S):
                 return
             self._read_sensor()
+        if self._stop.wait(tick_phase_s(self._robot_id, period_s)):
+            return
         pacer = Pacer(period_s, wait=self._stop.wait)
         try:
             self._paced_ticks(pacer)

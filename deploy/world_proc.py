@@ -56,7 +56,7 @@ from deploy.world_shell import (
     ZenohControl,
     log,
 )
-from deploy.zenoh_config import StopFlag, close_session, open_session, session_config
+from deploy.zenoh_config import StopFlag, close_session, open_session, session_config, use_small_runtime
 from protocol import keys
 
 DEFAULT_START_TIMEOUT_S = 60.0
@@ -159,6 +159,7 @@ def main(argv: list[str]) -> int:
     stop.install_signal_handlers()
     if args.exit_with_parent:
         _watch_parent(stop)
+    use_small_runtime()
     session = open_session(config, "world router")
     try:
         shell = WorldShell(

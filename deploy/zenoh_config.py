@@ -7,9 +7,10 @@ editing a file, passing another file (``--zenoh-config``), or overriding the end
 ``--connect`` for an agent). :func:`session_config` is the one place that turns those into a ``zenoh.Config``;
 :func:`open_session` opens it and turns Zenoh's failure into one line for the user.
 
-Also here, the life cycle both process kinds share: :data:`RUNTIME_ENV`, the small Zenoh thread budget a firmware
+Also here, the life cycle both process kinds share: :data:`RUNTIME_ENV`, the small Zenoh thread budget every
 process runs with (one worker thread, the other runtimes handed over to it), so that hundreds of agent processes
-do not each start a dozen threads; :class:`StopFlag`, which SIGTERM/SIGINT, the world's stop and failures set;
+do not each start a dozen threads, and the world's Zenoh threads do not take turns at its interpreter with its
+step loop and its radio flusher; :class:`StopFlag`, which SIGTERM/SIGINT, the world's stop and failures set;
 and :func:`close_session`, which every process calls in a ``finally`` (an open session hangs the interpreter at
 exit); and :func:`direct_callback`, the subscriber handler of the busy keys, run on the Zenoh thread itself.
 
@@ -45,7 +46,10 @@ DEFAULT_PORT = 7447
 RUNTIME_ENV = (
     "(app: (worker_threads: 1), rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app))"
 )
-"""Value of the ``ZENOH_RUNTIME`` variable for firmware processes: one Zenoh worker thread for everything."""
+"""Value of the ``ZENOH_RUNTIME`` variable for firmware processes and the world: one Zenoh worker thread for
+everything. (The world's router too: its Zenoh callbacks hold the interpreter anyway, one at a time, and with the
+default runtime's several threads at 200 real-time agents 31 % of its sends to the agents were late against 8.5 %
+with one, its late steps 0.67 % against 0.33 %.)"""
 
 _ENDPOINT = re.compile(r"^(tcp|udp|tls|quic|unixsock-stream)/.+$")
 

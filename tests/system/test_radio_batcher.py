@@ -10,6 +10,7 @@ from collections.abc import Iterator
 import pytest
 
 from base.hal import RadioFrame, TickInputs
+from deploy.agent_proc import tick_phase_s
 from deploy.radio_batcher import ALIGN_AFTER_TICKS, GROUP_S, RadioBatcher
 from protocol.envelope import decode_radio_rx_batch, decode_sensor
 from tests.helpers.processes import wait_until
@@ -197,3 +198,14 @@ def test_a_lead_that_is_not_within_a_period_is_refused(recorders: dict[int, Reco
         RadioBatcher(recorders, FLUSH_S, sensor_publishers=recorders, lead_s=PERIOD_S, period_s=PERIOD_S)
     with pytest.raises(ValueError, match="lead_s"):
         RadioBatcher(recorders, FLUSH_S, lead_s=LEAD_S, period_s=PERIOD_S)  # by tick needs the sensor keys
+
+
+# --- the agents' tick phases -----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("robots", [1, 2, 10, 50, 300])
+def test_agents_that_power_on_together_tick_spread_over_the_period(robots: int) -> None:
+    phases = sorted(tick_phase_s(rid, PERIOD_S) for rid in range(robots + 1))  # the station (0) and the robots
+    assert all(0.0 <= phase < PERIOD_S for phase in phases)
+    gaps = [later - earlier for earlier, later in zip(phases, [*phases[1:], phases[0] + PERIOD_S], strict=True)]
+    assert max(gaps) <= 2.7 * PERIOD_S / (robots + 1)  # no two bunched up, no long quiet stretch (golden ratio)

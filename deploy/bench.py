@@ -399,8 +399,8 @@ def bench_realtime(
             + (
                 f" (agents late {level['agent_late_fraction']:.2%}, world late {level['world_late_fraction']:.2%}, "
                 f"radio rx {level['radio_rx_per_s']}/s in {level['radio_rx_batches_per_s']} batches/s "
-                f"(an agent tick: {level['radio_rx_batches_per_tick']} batches, {level['readings_by_tick_per_tick']} "
-                f"readings with frames; {level['radio_rx_late']} sends late), "
+                f"(an agent tick: {level['readings_by_tick_per_tick']} sensor envelopes with frames, "
+                f"{level['radio_rx_batches_per_tick']} radio rx batches; {level['radio_rx_late']} sends late), "
                 f"CPU world {level['world_cpu_share']} agents {level['agents_cpu_share']}, agent tick "
                 f"{level['agent_cpu_us_per_tick']} us CPU / {level['agent_firmware_us_per_tick']} us firmware, "
                 f"{level['hearing_fraction']:.0%} of pairs in range)"

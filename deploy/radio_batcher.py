@@ -12,10 +12,11 @@ learns each agent's tick timer and sends it one envelope a tick, just before the
   fastest reply, so the estimate is never early. ``lead_s`` before each of its ticks the agent gets one sensor
   envelope with the newest battery reading (:meth:`RadioBatcher.read`, each world step) and every radio frame
   delivered to it since the last one (:meth:`RadioBatcher.add`, the proxy, the moment each broadcast arrives). A
-  frame delivered after that send but more than ``flush_s`` before the tick goes in a last radio rx batch
-  ``flush_s`` after it, as by age below, so no frame is heard later than it would be by age; one delivered in the
-  last ``flush_s`` waits for the next tick (by age it would miss this one too). A send that goes out after the
-  tick it was for (an overloaded world) is counted in ``late_sends``: its frames are heard a tick later.
+  frame delivered after that send but more than ``flush_s`` before the tick goes in a last call, one more sensor
+  envelope (the same reading) ``flush_s`` after it, as by age below, so no frame is heard later than it would be
+  by age; one delivered in the last ``flush_s`` waits for the next tick (by age it would miss this one too). A
+  send that goes out after the tick it was for (an overloaded world) is counted in ``late_sends``: its frames are
+  heard a tick later. (A robot the world has no reading of yet gets its frames in radio rx batches.)
 - **by age** (an agent the world has not seen tick yet, a fresh process, or ``lead_s=None``): the world step
   publishes the readings itself (:meth:`RadioBatcher.read` says for which robots), and a receiver's frames go out
   as one radio rx batch ``flush_s`` after the oldest of them arrived, and at once after
@@ -25,7 +26,9 @@ An agent's tick timer is forgotten (:meth:`forget`) when its liveliness changes,
 numbers go back (a new process counts from 0). A robot with no new reading and no frame gets nothing (a paused
 one). The flusher sends everything due within :data:`GROUP_S` of the earliest send in one round (earliest first),
 so it wakes a few times a period however many agents there are. One thread sends, so an agent gets its frames in
-the order the proxy delivered them.
+the order the proxy delivered them: by age on its radio rx key, then by tick on its sensor key, and it reads the
+radio rx key first. (Only when an agent goes back from by tick to by age, a fresh process, may a tick's frames
+come out of order.)
 
 Imports the standard library, ``base.hal``, ``protocol.checks`` and ``protocol.envelope``; the publishers are
 handed in (anything with ``put(bytes)``), so the outbox itself needs no Zenoh.
@@ -99,13 +102,14 @@ class RadioBatcher:
         self._last_call_s: dict[int, float] = {}  # a last call: the tick it is for
         self._phases: dict[int, _Phase] = {}
         self._next_s: dict[int, float] = {}  # by tick: the next tick of each agent the world sends by
-        self._readings: dict[int, tuple[int, TickInputs]] = {}  # (step, reading) newest, not sent yet
+        self._readings: dict[int, tuple[int, TickInputs]] = {}  # by tick: (step, reading), the newest
+        self._fresh: set[int] = set()  # by tick: robots whose newest reading has not been sent yet
         self._flusher_at_s = math.inf  # when the flusher means to wake next (others wake it only if sooner)
         self._wake = threading.Event()
         self._closed = threading.Event()
         self.frames_sent = 0
         self.batches_sent = 0  # radio rx batch envelopes
-        self.readings_sent = 0  # sensor envelopes sent by tick (each with the frames since the last)
+        self.readings_sent = 0  # sensor envelopes sent by tick or as last calls (each with the frames since the last)
         self.late_sends = 0  # sends by tick (and last calls) that went out after the tick they were for
         self.max_wait_s = 0.0  # the longest a frame stayed in the outbox: added to the end of its round of sends
         self._thread = threading.Thread(target=self._run, name="radio-flusher", daemon=True)
@@ -153,6 +157,7 @@ class RadioBatcher:
         if self._next_s.pop(rid, None) is None:
             return
         self._readings.pop(rid, None)
+        self._fresh.discard(rid)
         if rid in self._batches and rid not in self._due_s:  # its frames were waiting for its tick
             self._due_s[rid] = now + self._flush_s
 
@@ -161,11 +166,12 @@ class RadioBatcher:
         robots are returned (the world publishes those readings itself)."""
         with self._lock:
             by_tick = self._next_s
-            kept = self._readings
+            kept, fresh = self._readings, self._fresh
             own = set()
             for rid, reading in readings.items():
                 if rid in by_tick:
                     kept[rid] = (step, reading)
+                    fresh.add(rid)
                 else:
                     own.add(rid)
         return own
@@ -250,22 +256,12 @@ class RadioBatcher:
                     oldest_s = min(oldest_s, since_s.pop(rid))
                     due_s.pop(rid, None)
                     self._last_call_s.pop(rid, None)
-                kept = self._readings.pop(rid, None)
-                if kept is not None:
-                    step, reading = kept
-                    inputs = TickInputs(reading.tick, tuple(frames[-MAX_FRAMES:]), reading.battery_soc)
-                    sends.append(
-                        _Send(
-                            tick_s - lead_s, self._sensor_pubs[rid], encode_sensor(step, inputs), frames, True, tick_s
-                        )
-                    )
-                elif frames:  # no new reading (a paused robot): its frames alone
-                    sends.append(_Send(tick_s - lead_s, self._radio_pubs[rid], _batch(frames), frames, False, tick_s))
+                if frames or rid in self._fresh:  # nothing new (a paused robot): nothing to send
+                    sends.append(self._envelope(rid, frames, tick_s - lead_s, tick_s))
             for rid in [rid for rid, due in due_s.items() if due <= until_s]:
                 frames = batches.pop(rid)
                 oldest_s = min(oldest_s, since_s.pop(rid))
-                call_s = self._last_call_s.pop(rid, None)
-                sends.append(_Send(due_s.pop(rid), self._radio_pubs[rid], _batch(frames), frames, False, call_s))
+                sends.append(self._envelope(rid, frames, due_s.pop(rid), self._last_call_s.pop(rid, None)))
         sends.sort(key=lambda send: send.due_s)
         for send in sends:
             send.publisher.put(send.payload)
@@ -279,13 +275,25 @@ class RadioBatcher:
         if sends:
             self.max_wait_s = max(self.max_wait_s, time.monotonic() - oldest_s)
 
+    def _envelope(self, rid: int, frames: list[RadioFrame], due_s: float, tick_s: float | None) -> _Send:
+        """(Under the lock.) What goes to ``rid``: by tick (``tick_s``) a sensor envelope with its newest reading and
+        ``frames``, so that everything for one tick comes in order on one key; by age (or with no reading yet) a
+        radio rx batch."""
+        kept = self._readings.get(rid) if tick_s is not None else None
+        if kept is None:
+            return _Send(due_s, self._radio_pubs[rid], _batch(frames), frames, False, tick_s)
+        self._fresh.discard(rid)
+        step, reading = kept
+        inputs = TickInputs(reading.tick, tuple(frames[-MAX_FRAMES:]), reading.battery_soc)
+        return _Send(due_s, self._sensor_pubs[rid], encode_sensor(step, inputs), frames, True, tick_s)
+
 
 class _Send(NamedTuple):
     due_s: float
     publisher: Publishing
     payload: bytes
     frames: list[RadioFrame]
-    reading: bool  # a sensor envelope (by tick), else a radio rx batch
+    reading: bool  # a sensor envelope (by tick, or a last call), else a radio rx batch
     tick_s: float | None  # the tick it is for (by tick and last calls)
 
 

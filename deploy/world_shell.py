@@ -103,7 +103,7 @@ class WorldStats:
     radio_rx_sent: int = 0  # radio frames delivered to agents (real time)
     radio_rx_batches: int = 0  # radio rx batch envelopes they travelled in (by age, last calls; else with readings)
     radio_rx_wait_max_ms: float = 0.0  # the longest a delivered frame stayed in the proxy before it was sent
-    radio_rx_by_tick: int = 0  # sensor envelopes sent just before their agent's tick, with the frames since the last
+    radio_rx_by_tick: int = 0  # sensor envelopes sent by tick (and last calls), with the frames since the last
     radio_rx_late: int = 0  # of those and the last calls, sent after that tick had started (heard a tick later)
     start_wait_s: float = 0.0
     loop_cpu_s: float = 0.0  # process CPU time of the step loop (all threads: barrier, proxy, physics)

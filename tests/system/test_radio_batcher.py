@@ -152,17 +152,18 @@ def test_a_frame_after_the_send_goes_in_a_last_call_unless_too_late_for_the_tick
     tick_s = seen_ticking(by_tick, 1)
     by_tick.read(6, {1: reading(0.7)})
     assert sensors[1].arrived.wait(10.0)  # the send for the tick at tick_s
-    by_tick.add([(1, frame(2, 1))])  # lead_s before the tick: as by age, it makes the tick
-    assert recorders[1].arrived.wait(10.0)
-    assert recorders[1].frames() == [(frame(2, 1),)] and recorders[1].times[0] <= tick_s
+    by_tick.add([(1, frame(2, 1))])  # lead_s before the tick: as by age, it makes the tick, in a last call
+    wait_until(lambda: len(sensors[1].sent) >= 2, 10.0, poll_s=0.001)
+    assert sensors[1].readings()[1] == (6, TickInputs(7, (frame(2, 1),), 0.7)) and sensors[1].times[1] <= tick_s
     wait_until(lambda: time.monotonic() > tick_s - FLUSH_S / 2, 10.0, poll_s=0.001)
     by_tick.add([(1, frame(2, 2))])  # within flush_s of the tick: it waits for the next tick's envelope
     by_tick.read(7, {1: reading(0.6)})
-    wait_until(lambda: len(sensors[1].sent) >= 2, 10.0, poll_s=0.01)
+    wait_until(lambda: len(sensors[1].sent) >= 3, 10.0, poll_s=0.01)
     by_tick.close()
-    assert sensors[1].readings()[1] == (7, TickInputs(7, (frame(2, 2),), 0.6))
-    assert len(recorders[1].sent) == 1
-    assert sensors[1].times[1] - sensors[1].times[0] == pytest.approx(PERIOD_S, abs=GROUP_S + 0.05)
+    assert sensors[1].readings()[2] == (7, TickInputs(7, (frame(2, 2),), 0.6))
+    assert recorders[1].sent == []  # everything for a robot sent by tick comes on its sensor key, in order
+    assert sensors[1].times[2] - sensors[1].times[0] == pytest.approx(PERIOD_S, abs=GROUP_S + 0.05)
+    assert (by_tick.readings_sent, by_tick.batches_sent, by_tick.late_sends) == (3, 0, 0)
 
 
 def test_no_reading_and_no_frame_sends_nothing_and_frames_alone_go_as_a_batch(

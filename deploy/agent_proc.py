@@ -11,13 +11,13 @@ token last, so that the world sees it alive only once its subscriptions are in p
   radio broadcasts ride inside it). The agent never decides when a tick happens.
 - ``--clock realtime``: the agent is its own clock, as firmware on hardware: a 10 Hz tick timer on
   ``time.monotonic`` starts with the first sensor envelope (power on), at a phase of its own
-  (:func:`tick_phase_s`). Sensor envelopes and radio rx batches wait
-  in Zenoh ring buffers (no Python callback per sample): once the world has seen the agent tick, it sends one
-  sensor envelope just before each tick with the battery reading and the radio frames since the last one (and
-  now and then a radio rx batch of late frames); before that, a reading each world step and the frames a few
-  milliseconds' worth at a time (:mod:`deploy.radio_batcher`). Each tick drains both (the latest battery reading,
-  every radio frame since the previous tick, oldest first), runs ``Firmware.tick`` and publishes one actuator
-  envelope with its broadcasts inside
+  (:func:`tick_phase_s`). Sensor envelopes and radio rx batches wait in Zenoh ring buffers (no Python callback
+  per sample): once the world has seen the agent tick, it sends one sensor envelope just before each tick with
+  the battery reading and the radio frames since the last one (and now and then one more, of frames that came
+  after it); before that, a reading each world step and radio rx batches of the frames a few milliseconds' worth
+  at a time (:mod:`deploy.radio_batcher`). Each tick drains both (the radio rx batches first: the latest battery
+  reading, every radio frame since the previous tick, oldest first), runs ``Firmware.tick`` and publishes one
+  actuator envelope with its broadcasts inside
   (dropped rather than queued under congestion, as a radio would; the world stamps the broadcasts the moment the
   envelope arrives). A tick that starts more than half a period late is counted late; a tick more than a whole
   period behind is skipped (and counted late), never replayed.

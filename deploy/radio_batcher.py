@@ -98,7 +98,7 @@ class RadioBatcher:
         self._lock = threading.Lock()
         self._batches: dict[int, list[RadioFrame]] = {}  # frames waiting, per receiver
         self._since_s: dict[int, float] = {}  # when the oldest of them was added
-        self._due_s: dict[int, float] = {}  # when they go out as a radio rx batch (by age, or a last call)
+        self._due_s: dict[int, float] = {}  # when they go out on their own (by age, or a last call)
         self._last_call_s: dict[int, float] = {}  # a last call: the tick it is for
         self._phases: dict[int, _Phase] = {}
         self._next_s: dict[int, float] = {}  # by tick: the next tick of each agent the world sends by

@@ -69,3 +69,16 @@ def test_a_pattern_with_nothing_besides_the_station(tmp_path: Path, capsys: pyte
     pattern.write_text(POINTS_ONLY_STATION, encoding="utf-8")
     code, err = run_cli(["--pattern", str(pattern), "--steps", "2", "--out", str(tmp_path / "out")], capsys)
     assert code == 2 and "nothing to form" in err
+
+
+@pytest.mark.parametrize(
+    ("flag", "value"), [("--radio-lead-ms", "100"), ("--radio-lead-ms", "-1"), ("--radio-flush-ms", "2000")]
+)
+def test_a_radio_timing_the_world_cannot_keep_is_one_line(
+    flag: str, value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scenario = Path(__file__).resolve().parents[2] / "deploy" / "scenarios" / "c9.toml"  # ticks of 100 ms
+    code = cli.main(["world", "--scenario", str(scenario), "--out", str(tmp_path / "out"), flag, value])
+    err = capsys.readouterr().err
+    assert code == 2 and f"{flag} {value}:" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()  # refused before anything was started or written

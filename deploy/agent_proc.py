@@ -76,6 +76,9 @@ WORLD_GONE_GRACE_S = 3.0
 """How long the world's liveliness token may be gone before the agent gives up (a frozen agent reconnects)."""
 
 
+GOLDEN_FRACTION = 0.6180339887498949
+
+
 def tick_phase_s(robot_id: int, period_s: float) -> float:
     """Real time: how long after power-on robot ``robot_id``'s tick timer starts, in [0, period_s).
 
@@ -83,9 +86,6 @@ def tick_phase_s(robot_id: int, period_s: float) -> float:
     envelopes and load the world in one burst a period; robots are not synchronised. The phases are spread by
     the golden ratio, so any run of consecutive ids is spread over the whole period."""
     return (robot_id * GOLDEN_FRACTION) % 1.0 * period_s
-
-
-GOLDEN_FRACTION = 0.6180339887498949
 
 
 class AgentShell:
@@ -208,9 +208,10 @@ class AgentShell:
         self._soc = latest.battery_soc
         self._power_on()
 
-    def _radio_frames(self) -> tuple[RadioFrame, ...]:
-        """Every radio frame delivered since the last tick, in radio rx batches and sensor envelopes (only the
-        newest RADIO_QUEUE_FRAMES are kept); the latest battery reading on the way."""
+    def _drain_inbox(self) -> tuple[RadioFrame, ...]:
+        """Every radio frame delivered since the last tick, oldest first: the radio rx batches' (by age), then the
+        sensor envelopes' (by tick), taking the latest battery reading on the way; only the newest
+        RADIO_QUEUE_FRAMES are kept."""
         assert self._radio_queue is not None
         frames: list[RadioFrame] = []
         while (sample := self._radio_queue.try_recv()) is not None:
@@ -252,7 +253,7 @@ class AgentShell:
             tick += 1
 
     def _tick_realtime(self, tick: int) -> None:
-        frames = self._radio_frames()
+        frames = self._drain_inbox()
         try:
             started = time.perf_counter()
             outputs = self._firmware.tick(TickInputs(tick, frames, self._soc))

@@ -127,6 +127,8 @@ class RadioBatcher:
 
     def ticked(self, rid: int, tick: int) -> None:
         """Robot ``rid``'s actuator envelope of tick ``tick`` arrived now."""
+        if self._lead_s is None:  # by age only: nothing is timed by the agents' ticks
+            return
         now = time.monotonic()
         zero_s = now - tick * self._period_s
         with self._lock:
@@ -139,7 +141,7 @@ class RadioBatcher:
             phase.seen += 1
             if zero_s < phase.zero_s:
                 phase.zero_s = zero_s
-            if self._lead_s is None or rid in self._next_s or phase.seen < ALIGN_AFTER_TICKS:
+            if rid in self._next_s or phase.seen < ALIGN_AFTER_TICKS:
                 return
             tick_s = self._next_s[rid] = self._tick_after(phase, now + self._lead_s)
             wake = tick_s - self._lead_s < self._flusher_at_s
@@ -284,8 +286,7 @@ class RadioBatcher:
             return _Send(due_s, self._radio_pubs[rid], _batch(frames), frames, False, tick_s)
         self._fresh.discard(rid)
         step, reading = kept
-        inputs = TickInputs(reading.tick, tuple(frames[-MAX_FRAMES:]), reading.battery_soc)
-        return _Send(due_s, self._sensor_pubs[rid], encode_sensor(step, inputs), frames, True, tick_s)
+        return _Send(due_s, self._sensor_pubs[rid], sensor_envelope(step, reading, frames), frames, True, tick_s)
 
 
 class _Send(NamedTuple):
@@ -295,6 +296,12 @@ class _Send(NamedTuple):
     frames: list[RadioFrame]
     reading: bool  # a sensor envelope (by tick, or a last call), else a radio rx batch
     tick_s: float | None  # the tick it is for (by tick and last calls)
+
+
+def sensor_envelope(step: int, reading: TickInputs, frames: list[RadioFrame]) -> bytes:
+    """A real-time sensor envelope: the world step's ``reading`` (its tick and battery), with ``frames`` (the newest
+    MAX_FRAMES of them) in place of the frames the world held back for the proxy."""
+    return encode_sensor(step, TickInputs(reading.tick, tuple(frames[-MAX_FRAMES:]), reading.battery_soc))
 
 
 def _batch(frames: list[RadioFrame]) -> bytes:

@@ -51,7 +51,7 @@ from deploy.barrier import LockstepBarrier
 from deploy.contract import PERIOD_S, STOP_PAYLOAD, fault_request_line
 from deploy.pacing import Pacer
 from deploy.progress import Progress
-from deploy.radio_batcher import RadioBatcher
+from deploy.radio_batcher import RadioBatcher, sensor_envelope
 from deploy.stepper import BoundaryHook, StepDriver
 from deploy.zenoh_config import StopFlag, direct_callback
 from protocol import keys
@@ -60,9 +60,9 @@ from protocol.envelope import EnvelopeError, decode_actuator, decode_radio_tx, e
 
 DEFAULT_DEADLINE_S = 2.0
 DEFAULT_RADIO_FLUSH_S = 0.005
+"""Real time, by age: a frame waits at most this long in the proxy before its receiver's batch is sent."""
 DEFAULT_RADIO_LEAD_S = 0.010
-"""Real time: a robot's frames go out together this long before its next tick (once the world has seen it tick)."""
-"""Real time: a frame waits at most this long in the proxy before its receiver's batch is sent."""
+"""Real time, by tick: a robot's reading and frames go out this long before its next tick."""
 RESTART_TIMEOUT_S = 60.0
 """Lockstep: how long the world waits at a restart's boundary for the fresh agent process to come alive."""
 
@@ -459,8 +459,7 @@ class RealtimeAgents:
         for rid in radio.read(step, inputs):  # the readings of agents sent by their tick timer go with their frames
             publisher = publishers.get(rid)
             if publisher is not None:
-                reading = inputs[rid]
-                publisher.put(encode_sensor(step, TickInputs(reading.tick, (), reading.battery_soc)))
+                publisher.put(sensor_envelope(step, inputs[rid], []))
         # frames the medium held back (fault model), released this step; then every batch by age goes out
         radio.add([(rid, frame) for rid, reading in inputs.items() for frame in reading.frames])
         radio.flush_now()

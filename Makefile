@@ -23,10 +23,10 @@ $(STAMP): pyproject.toml
 # the firmware compiled with mypyc (agent/native.py runs it only while it matches these sources); when the build
 # fails the firmware runs pure Python, so install goes on
 $(NATIVE): $(STAMP) $(FIRMWARE_SOURCES)
-	-$(BIN)/python -m deploy.build_native
+	-$(BIN)/python -m deploy.tools.build_native
 
 run: install
-	$(BIN)/swarmfw run --scenario deploy/scenarios/c9.toml --transport zenoh --out $(OUT)
+	$(BIN)/swarmfw run --scenario deploy/config/scenarios/c9.toml --transport zenoh --out $(OUT)
 
 lint: install
 	$(BIN)/ruff check .

@@ -1,7 +1,7 @@
 """The compiled firmware: this package's modules built with mypyc, used only while they are exactly today's source.
 
 Theory of operation: ``make install`` compiles every module of ``agent`` but this one and the package itself with
-mypyc (:mod:`deploy.build_native`) into ``build/native/`` at the repository root, with a manifest naming the
+mypyc (:mod:`deploy.tools.build_native`) into ``build/native/`` at the repository root, with a manifest naming the
 interpreter it is for and a copy of every source the build read (``agent/``, ``base/``, ``protocol/``). When
 ``agent`` is imported, before any of its modules, :func:`use_compiled` puts the compiled modules first on the
 package's search path, but only if the build is complete, for this interpreter, and every source it was built

@@ -9,7 +9,7 @@ station are derived from the offsets.
 This module owns the model only: :class:`Vertex` (one row of Table I), :class:`Tree` (validated on
 construction, immutable) and the tree rules (:func:`first_problem`). How a tree is made from a point cloud is
 Algorithm 1 (:mod:`agent.algorithm1`); reading and writing pattern files is the deployment's business
-(:mod:`deploy.pattern_files`).
+(:mod:`deploy.config.pattern_files`).
 
 Standard library only (and ``base.errors``); this module must never import the rest of ``agent``,
 ``deploy``, file or CSV handling, or anything outside the standard library.

@@ -12,18 +12,24 @@ import sys
 from base.errors import SwarmfwError
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "tree": ("deploy.tree_cmd", "build and print the tree model of a pattern (Algorithm 1, Table I)"),
-    "run": ("deploy.run", "run a scenario (in-process or over Zenoh) and write summary, trace and plots"),
-    "world": ("deploy.world_proc", "the world process: physics, battery, charger, radio proxy, metrics"),
-    "agent": ("deploy.agent_proc", "one robot (or the charging station) as a firmware process over Zenoh"),
-    "router": ("deploy.router_proc", "a Zenoh router that carries a run's traffic to agents on another machine"),
-    "sweep": ("deploy.sweep", "scenarios x seeds x a parameter grid on every core: CSV, table, box plots"),
-    "monitor": ("deploy.monitor", "watch a running swarm in Rerun: its telemetry over Zenoh, from outside the run"),
-    "replay": ("deploy.replay", "draw a finished run in Rerun from its trace, events and scene"),
-    "bench": ("deploy.bench", "benchmarks: in-process and Zenoh steps/s, real-time capacity, memory"),
-    "bench-monitor": ("deploy.monitor_bench", "lockstep steps/s over Zenoh with one monitor attached vs none"),
-    "reliability": ("deploy.reliability", "the fault runs of docs/RELIABILITY.md: run them, check them, write it"),
-    "fuzz": ("deploy.fuzz", "feed every bus decoder random and mutated inputs; count crashes (must be 0)"),
+    "tree": ("deploy.tools.tree", "build and print the tree model of a pattern (Algorithm 1, Table I)"),
+    "run": ("deploy.processes.run", "run a scenario (in-process or over Zenoh) and write summary, trace and plots"),
+    "world": ("deploy.processes.world", "the world process: physics, battery, charger, radio proxy, metrics"),
+    "agent": ("deploy.processes.agent", "one robot (or the charging station) as a firmware process over Zenoh"),
+    "router": ("deploy.processes.router", "a Zenoh router that carries a run's traffic to agents on another machine"),
+    "sweep": ("deploy.tools.sweep", "scenarios x seeds x a parameter grid on every core: CSV, table, box plots"),
+    "monitor": (
+        "deploy.views.monitor",
+        "watch a running swarm in Rerun: its telemetry over Zenoh, from outside the run",
+    ),
+    "replay": ("deploy.views.replay", "draw a finished run in Rerun from its trace, events and scene"),
+    "bench": ("deploy.tools.bench", "benchmarks: in-process and Zenoh steps/s, real-time capacity, memory"),
+    "bench-monitor": ("deploy.tools.monitor_bench", "lockstep steps/s over Zenoh with one monitor attached vs none"),
+    "reliability": (
+        "deploy.tools.reliability",
+        "the fault runs of docs/RELIABILITY.md: run them, check them, write it",
+    ),
+    "fuzz": ("deploy.tools.fuzz", "feed every bus decoder random and mutated inputs; count crashes (must be 0)"),
 }
 
 

@@ -30,12 +30,12 @@ from typing import TYPE_CHECKING, Any
 
 from agent.fsm import State
 from base.errors import SwarmfwError
-from deploy import outputs
-from deploy.metrics import pattern_labels
-from deploy.scenario import Scenario, apply_overrides, default_scenario, fault_plan, load_scenario, scenario_tree
+from deploy.config.scenario import Scenario, apply_overrides, default_scenario, fault_plan, load_scenario, scenario_tree
+from deploy.experiment import run_files
+from deploy.experiment.metrics import pattern_labels
 
 if TYPE_CHECKING:
-    from deploy.run import InProcessRun
+    from deploy.processes.run import InProcessRun
 
 JOINED = int(State.JOINED)
 
@@ -134,7 +134,7 @@ class Swarm:
         if self.scenario.transport == "zenoh":
             if self.summary:
                 raise SwarmfwError("over Zenoh a swarm runs once: schedule every fault before run_to")
-            from deploy.launcher import run_zenoh
+            from deploy.processes.launcher import run_zenoh
 
             scenario = dataclasses.replace(self.scenario, steps=step)
             self.scenario = scenario
@@ -142,7 +142,7 @@ class Swarm:
             self._done = True
             return
         if self._run is None:
-            from deploy.run import InProcessRun
+            from deploy.processes.run import InProcessRun
 
             self._run = InProcessRun(self.scenario, self.out_dir)
         self._run.run_to(step)
@@ -169,7 +169,7 @@ class Swarm:
     def trace(self) -> list[TraceRow]:
         """Every row of trace.csv (in process: finishes the run's outputs first)."""
         self._flush()
-        path = self.out_dir / outputs.TRACE_FILE
+        path = self.out_dir / run_files.TRACE_FILE
         with path.open(encoding="ascii", newline="") as file:
             rows = csv.reader(file)
             next(rows)
@@ -191,7 +191,7 @@ class Swarm:
     def events(self) -> list[dict[str, str]]:
         """Every row of events.csv (step, kind, robot, level, text)."""
         self._flush()
-        with (self.out_dir / outputs.EVENTS_FILE).open(encoding="utf-8", newline="") as file:
+        with (self.out_dir / run_files.EVENTS_FILE).open(encoding="utf-8", newline="") as file:
             return list(csv.DictReader(file))
 
     def _flush(self) -> None:

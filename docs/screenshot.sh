@@ -24,7 +24,7 @@ cleanup() {
 }
 trap cleanup EXIT
 
-"$python" -m deploy.cli run --scenario deploy/scenarios/c9.toml --steps 1500 --seed 1 --no-progress \
+"$python" -m deploy.cli run --scenario deploy/config/scenarios/c9.toml --steps 1500 --seed 1 --no-progress \
     --faults kill=3@900 --faults partition=1000-1500:5+6+9 --faults pause=7@1200-1500 \
     --out "$work/run" --rerun "save:$work/run.rrd" >/dev/null
 

@@ -8,7 +8,7 @@ carries telemetry envelopes. ``all_*`` functions give the wildcard over every ro
 :func:`robot_id_from_key` reads the robot id back from a concrete per-robot key.
 
 :data:`ROBOT_KEYS` and :data:`WORLD_KEYS` list every kind of key with who writes it and who reads it, so that
-code which must treat every key (the router's access control, deploy/bus_auth.py) is generated from this table
+code which must treat every key (the router's access control, deploy/bus/bus_auth.py) is generated from this table
 and a new key cannot be forgotten (tests/protocol/test_keys.py checks that every builder here is in a table).
 
 Builds strings only: no Zenoh import, no session. Standard library plus :mod:`protocol.radio` (robot ids are

@@ -1,6 +1,6 @@
 """Telemetry records: what a run looks like, step by step, for whoever draws it (world -> monitors, sans-IO).
 
-Theory of operation: one drawing code (deploy/viz.py) is fed *records*, whether they come from the experiment in
+Theory of operation: one drawing code (deploy/views/viz.py) is fed *records*, whether they come from the experiment in
 the same process, from the world over Zenoh (``keys.telemetry``), or from a finished run's files. Two kinds:
 
 - a :class:`SceneRecord`: what never changes during a run: its title and length, the step period, the sizes to
@@ -70,7 +70,7 @@ class SceneRecord(NamedTuple):
 
 
 class LoggedEvent(NamedTuple):
-    """One event of the run's event log (deploy/events.py), at the step it happened."""
+    """One event of the run's event log (deploy/experiment/events.py), at the step it happened."""
 
     step: int
     kind: str

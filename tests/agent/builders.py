@@ -14,7 +14,7 @@ from agent.params import FirmwareParams
 from agent.sense import quantised_soc
 from agent.state import FirmwareState, Setup
 from base.hal import RadioFrame, TickInputs, TickOutputs
-from deploy.patterns import resolve_pattern
+from deploy.config.patterns import resolve_pattern
 from protocol import radio
 
 TREE = resolve_pattern("c")

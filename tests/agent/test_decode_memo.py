@@ -4,8 +4,8 @@ payload is decoded; each firmware still counts its own bad frames."""
 from __future__ import annotations
 
 from agent.sense import DecodeMemo, FrameDecoder
-from deploy.run import InProcessRun
-from deploy.scenario import apply_overrides, default_scenario, firmware_for
+from deploy.config.scenario import apply_overrides, default_scenario, firmware_for
+from deploy.processes.run import InProcessRun
 from protocol import radio
 
 BEACON = radio.encode(radio.Beacon(state=4, label=3, soc=0.5))
@@ -33,7 +33,7 @@ def test_a_full_memo_forgets_and_starts_again() -> None:
 
 def test_a_swarm_sharing_one_memo_moves_as_one_with_a_memo_each() -> None:
     scenario = apply_overrides(default_scenario("c"), robots=9, steps=400, seed=2)
-    shared = InProcessRun(scenario, None)  # every firmware built by deploy.scenario.swarm_firmware
+    shared = InProcessRun(scenario, None)  # every firmware built by deploy.config.scenario.swarm_firmware
     alone = InProcessRun(scenario, None, lambda robot_id, station: firmware_for(scenario, robot_id, station))
     shared.run_to(400)
     alone.run_to(400)

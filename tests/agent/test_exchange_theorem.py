@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from agent.exchange import POLICIES, exchange_margin, grants_exchange, policy_parameters, wants_exchange
 from agent.params import FirmwareParams
 from agent.tree import Tree
-from deploy.patterns import resolve_pattern
+from deploy.config.patterns import resolve_pattern
 
 PARAMS = FirmwareParams(exchange_policy="margin")
 # the paper's rule: any energy difference starts an exchange, whatever the asker's own energy

@@ -18,8 +18,8 @@ SUFFIX = EXTENSION_SUFFIXES[0]
 TRAJECTORY = """
 import json
 from agent.native import running_compiled
-from deploy.run import InProcessRun
-from deploy.scenario import apply_overrides, default_scenario
+from deploy.processes.run import InProcessRun
+from deploy.config.scenario import apply_overrides, default_scenario
 scenario = apply_overrides(default_scenario("c"), robots=9, steps=600, seed=4)
 run = InProcessRun(scenario, None)
 run.run_to(600)

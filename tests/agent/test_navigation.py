@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from agent import navigation as nav
 from agent.tree import Tree
-from deploy.patterns import resolve_pattern
+from deploy.config.patterns import resolve_pattern
 
 
 def local_bearing(from_xy: tuple[float, float], heading: float, to_xy: tuple[float, float]) -> float:

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from agent.tree import STATION, Tree, TreeError, Vertex
-from deploy.patterns import BUILTIN_PATTERNS, resolve_pattern
+from deploy.config.patterns import BUILTIN_PATTERNS, resolve_pattern
 
 # --- built-in patterns --------------------------------------------------------------------------------------
 

@@ -77,7 +77,7 @@ def test_a_pattern_with_nothing_besides_the_station(tmp_path: Path, capsys: pyte
 def test_a_radio_timing_the_world_cannot_keep_is_one_line(
     flag: str, value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    scenario = Path(__file__).resolve().parents[2] / "deploy" / "scenarios" / "c9.toml"  # ticks of 100 ms
+    scenario = Path(__file__).resolve().parents[2] / "deploy" / "config" / "scenarios" / "c9.toml"  # ticks of 100 ms
     code = cli.main(["world", "--scenario", str(scenario), "--out", str(tmp_path / "out"), flag, value])
     err = capsys.readouterr().err
     assert code == 2 and f"{flag} {value}:" in err and len(err.strip().splitlines()) == 1

@@ -1,7 +1,7 @@
 """A swarm that heals: the must-hold fault schedules of ``swarmfw reliability`` as scenario tests (in process).
 
 Pattern c, 9 robots, 8000 steps, seed 5, through the ``swarm`` fixture; each run takes about 10 s (``slow``). The
-firmware's healing rules are :mod:`agent.healing`; what each schedule does is :mod:`deploy.faults`.
+firmware's healing rules are :mod:`agent.healing`; what each schedule does is :mod:`deploy.config.faults`.
 
 Which robot holds which label at step 2500 of seed 5 (the roles the schedules pick): robot 7 is on the charging
 station (label 1), robot 4 holds label 7 in the middle of the branch 1-3-5-7-9 with robot 9 behind it at label 9,

@@ -17,10 +17,10 @@ from typing import Any
 import pytest
 
 from agent.exchange import POLICIES
-from deploy.run import run_inproc
-from deploy.scenario import load_scenario
+from deploy.config.scenario import load_scenario
+from deploy.processes.run import run_inproc
 
-SCENARIOS = Path(__file__).resolve().parents[2] / "deploy" / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "deploy" / "config" / "scenarios"
 
 
 @pytest.mark.slow

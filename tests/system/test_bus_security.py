@@ -1,6 +1,6 @@
 """The secured bus over real Zenoh sessions on loopback: who may connect, and what the router lets through.
 
-Each test opens the world's router in this process (deploy/bus_auth.py's settings on the shipped router.json5)
+Each test opens the world's router in this process (deploy/bus/bus_auth.py's settings on the shipped router.json5)
 and client sessions to it, every one closed in a ``finally``. "Does not arrive" is shown with a marker: after the
 forbidden messages, the same client sends a permitted one on the same link (or makes a round trip to the
 router), and once that has arrived the forbidden ones, which would have come first, are known never to come. The
@@ -27,10 +27,11 @@ import pytest
 import zenoh
 
 from base.errors import SwarmfwError
-from deploy import bus_auth
-from deploy.launcher import free_port, run_zenoh
-from deploy.scenario import apply_overrides, default_scenario
-from deploy.zenoh_config import close_session, open_session, session_config
+from deploy.bus import bus_auth
+from deploy.bus.zenoh_config import close_session, open_session, session_config
+from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.experiment import run_files
+from deploy.processes.launcher import free_port, run_zenoh
 from protocol import keys
 
 RUN = "sec"
@@ -315,7 +316,7 @@ def test_a_whole_run_on_the_secured_bus_runs_as_an_open_one(tmp_path: Path, reap
     ids = range(scenario.robots + 1)
     secured = run_zenoh(scenario, tmp_path / "secured", clock=clock, on_start=reaper.extend)
     assert secured["bus_auth"] is True
-    auth_dir = tmp_path / "secured" / bus_auth.AUTH_DIR
+    auth_dir = tmp_path / "secured" / run_files.AUTH_DIR
     for path in auth_dir.iterdir():
         assert path.stat().st_mode & 0o077 == 0, path  # readable by the user alone
     assert secured["agent_reports"] == len(ids) and secured["agents_lost"] == 0

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from deploy.launcher import swarmfw_command
+from deploy.processes.launcher import swarmfw_command
 from deploy.testing import Swarm
 from tests.helpers.processes import children_of, wait_until
 

@@ -18,7 +18,8 @@ from typing import Any
 
 import pytest
 
-from deploy.launcher import (
+from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.processes.launcher import (
     ProcessGroup,
     RunLayout,
     free_port,
@@ -27,7 +28,6 @@ from deploy.launcher import (
     wait_listening,
     write_scenario,
 )
-from deploy.scenario import apply_overrides, default_scenario
 from deploy.testing import Swarm
 from tests.helpers.processes import children_of, wait_until
 from tests.helpers.recordings import read_rrd, read_trace

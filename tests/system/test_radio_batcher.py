@@ -10,8 +10,8 @@ from collections.abc import Iterator
 import pytest
 
 from base.hal import RadioFrame, TickInputs
-from deploy.agent_proc import tick_phase_s
-from deploy.radio_batcher import ALIGN_AFTER_TICKS, GROUP_S, RadioBatcher
+from deploy.bus.radio_batcher import ALIGN_AFTER_TICKS, GROUP_S, RadioBatcher
+from deploy.processes.agent import tick_phase_s
 from protocol.envelope import decode_radio_rx_batch, decode_sensor
 from tests.helpers.processes import wait_until
 

@@ -19,11 +19,11 @@ import zenoh
 
 from base.errors import SwarmfwError
 from base.hal import Telemetry, TickOutputs
-from deploy import bus_auth
-from deploy.launcher import ProcessGroup, RunLayout, free_port, new_run_id, start_run, write_scenario
-from deploy.run import run_inproc
-from deploy.scenario import apply_overrides, default_scenario
-from deploy.zenoh_config import close_session, open_session, session_config
+from deploy.bus import bus_auth
+from deploy.bus.zenoh_config import close_session, open_session, session_config
+from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.processes.launcher import ProcessGroup, RunLayout, free_port, new_run_id, start_run, write_scenario
+from deploy.processes.run import run_inproc
 from protocol import keys, radio
 from protocol.envelope import encode_actuator
 

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import pytest
 
-from deploy import bus_auth
-from deploy.launcher import new_run_id, swarmfw_command, write_scenario
-from deploy.run import run_inproc
-from deploy.scenario import apply_overrides, default_scenario
+from deploy.bus import bus_auth
+from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.processes.launcher import new_run_id, swarmfw_command, write_scenario
+from deploy.processes.run import run_inproc
 from tests.helpers.processes import kill_all, wait_gone
 
 SUBNET = "10.231.77"  # only ever inside the two namespaces below

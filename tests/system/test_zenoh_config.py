@@ -9,8 +9,8 @@ import pytest
 import zenoh
 
 from base.errors import SwarmfwError
-from deploy.contract import loopback_endpoint
-from deploy.zenoh_config import close_session, config_path, session_config
+from deploy.bus.zenoh_config import close_session, config_path, session_config
+from protocol.contract import loopback_endpoint
 
 
 @pytest.mark.parametrize("role", ["router", "client"])

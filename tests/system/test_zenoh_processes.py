@@ -13,7 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from deploy.launcher import (
+from deploy.bus.zenoh_config import close_session, open_session, session_config
+from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.processes.launcher import (
     ProcessGroup,
     RunLayout,
     free_port,
@@ -23,8 +25,6 @@ from deploy.launcher import (
     wait_listening,
     write_scenario,
 )
-from deploy.scenario import apply_overrides, default_scenario
-from deploy.zenoh_config import close_session, open_session, session_config
 from protocol import keys
 from protocol.telemetry import SceneRecord, StepRecord, decode
 from tests.helpers.processes import children_of, wait_gone, wait_until

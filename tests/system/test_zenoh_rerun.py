@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from agent.fsm import NO_LABEL, STATE_NAMES, State
-from deploy import run
+from deploy.processes import run
 from tests.helpers.recordings import read_rrd, read_trace
 
 pytestmark = pytest.mark.system

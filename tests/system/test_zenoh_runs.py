@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from deploy.launcher import run_zenoh
-from deploy.run import run_inproc
-from deploy.scenario import apply_overrides, default_scenario
+from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.processes.launcher import run_zenoh
+from deploy.processes.run import run_inproc
 from tests.helpers.processes import pid_running
 
 pytestmark = pytest.mark.system

@@ -10,8 +10,8 @@ import pytest
 
 from base.errors import SwarmfwError
 from base.hal import IDLE_OUTPUTS, RadioFrame, TickOutputs
-from deploy.run import InProcessRun
-from deploy.scenario import apply_overrides, default_scenario
+from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.processes.run import InProcessRun
 from worldsim.params import RadioParams, WorldParams
 from worldsim.radio import Poses, RadioMedium
 from worldsim.world import World

@@ -11,8 +11,8 @@ import pytest
 from agent.fsm import NO_LABEL, State
 from base.errors import SwarmfwError
 from base.hal import RadioFrame, Telemetry, TickInputs, TickOutputs
-from deploy.metrics import Metrics
-from deploy.stepper import InProcessAgents, StepDriver
+from deploy.experiment.metrics import Metrics
+from deploy.experiment.stepper import InProcessAgents, StepDriver
 from tests.helpers.stand_ins import Circler, LineTree
 from worldsim.params import RadioParams, WorldParams
 from worldsim.world import World, make_inputs

@@ -1,0 +1,386 @@
+"""A scenario: which pattern, how many robots, how long, which seed, and every firmware and world parameter.
+
+Theory of operation: a :class:`Scenario` is frozen data, read from a TOML file by :func:`load_scenario`:
+
+    [run]            pattern, robots, steps, seed, transport, clock
+    [firmware]       any field of agent.params.FirmwareParams
+    [world]          any field of worldsim.params.WorldParams but ``radio``
+    [world.radio]    any field of worldsim.params.RadioParams
+    [faults]         schedule = ["kill=3@2500", "loss=0.2", ...] (the grammar of deploy.config.faults), restart_lost
+
+Every key is optional; an unknown key or a value of the wrong type is a :class:`base.errors.SwarmfwError` of
+one line naming the file and the key. ``robots`` defaults to one robot per label of the pattern. A pattern that
+names a CSV file is looked up relative to the scenario file first. :func:`apply_overrides` lays command-line flags
+over a scenario; :func:`dump_scenario` writes one back as TOML that loads to the same scenario (the Zenoh launcher
+hands its children the resolved scenario this way), and :func:`firmware_for` builds an agent's firmware from it,
+the same way for the in-process runner and for an agent process.
+
+Imports the standard library, ``agent``, ``worldsim.params``, ``deploy.config.patterns`` and ``deploy.config.faults``;
+never
+pymunk or zenoh.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+import tomllib
+import types
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Union, get_args, get_origin, get_type_hints
+
+from agent.exchange import POLICIES
+from agent.params import FirmwareParams
+from base.errors import SwarmfwError
+from deploy.config.faults import FaultPlan, parse_faults
+from deploy.config.patterns import BUILTIN_PATTERNS, resolve_pattern
+from protocol.radio import ROBOT_ID_MAX
+from worldsim.params import RadioParams, WorldParams
+
+if TYPE_CHECKING:
+    from agent.tree import Tree
+    from base.hal import Controller
+
+TRANSPORTS = ("inproc", "zenoh")
+CLOCKS = ("lockstep", "realtime")
+DEFAULT_PATTERN = "c"
+RUN_KEYS = ("pattern", "robots", "steps", "seed", "transport", "clock")
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """One run, fully specified. Build it with :func:`default_scenario`, :func:`load_scenario` or replace()."""
+
+    pattern: str = DEFAULT_PATTERN  # a built-in pattern name (a, b, c, d, fig2) or a CSV file
+    robots: int = 9  # robots 1..N besides the charging station (id 0)
+    steps: int = 8000  # control steps of 0.1 s
+    seed: int = 1
+    transport: str = "inproc"  # "inproc": every agent in this process; "zenoh": one process per agent
+    clock: str = "lockstep"  # "lockstep": the world waits for every agent; "realtime": 10 Hz wall clock
+    firmware: FirmwareParams = field(default_factory=FirmwareParams)
+    world: WorldParams = field(default_factory=WorldParams)
+    faults: tuple[str, ...] = ()  # the fault schedule, in the grammar of deploy.config.faults (e.g. "kill=3@2500")
+    restart_lost: bool = False  # Zenoh runs: restart an agent process that died unscheduled, as a supervisor
+    # robots was not given: one per label, re-derived if apply_overrides changes the pattern
+    robots_from_pattern: bool = field(default=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.robots < 1:
+            raise SwarmfwError(f"robots = {self.robots}: must be at least 1")
+        if self.robots > ROBOT_ID_MAX:
+            raise SwarmfwError(f"robots = {self.robots}: robot ids are 1..{ROBOT_ID_MAX} (the radio's u16)")
+        if self.steps < 1:
+            raise SwarmfwError(f"steps = {self.steps}: must be at least 1")
+        if self.seed < 0:
+            raise SwarmfwError(f"seed = {self.seed}: must be >= 0")
+        if self.transport not in TRANSPORTS:
+            raise SwarmfwError(f"transport = {self.transport!r}: must be one of {', '.join(TRANSPORTS)}")
+        if self.clock not in CLOCKS:
+            raise SwarmfwError(f"clock = {self.clock!r}: must be one of {', '.join(CLOCKS)}")
+        check_firmware(self.firmware)
+        fault_plan(self)  # a bad schedule is a one-line error now, not at its step
+
+
+def check_firmware(params: FirmwareParams) -> None:
+    """The firmware's thresholds must make sense: finite, 0 <= lower < upper <= 1 (one-line error otherwise)."""
+    values = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
+    for name, value in values.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise SwarmfwError(f"[firmware] {name} = {value!r}: must be a finite number")
+        if isinstance(value, int | float) and not isinstance(value, bool) and value < 0:
+            raise SwarmfwError(f"[firmware] {name} = {value!r}: must not be negative")
+    lower, upper = params.lower_threshold_soc, params.upper_threshold_soc
+    if not 0.0 <= lower < upper <= 1.0:
+        raise SwarmfwError(
+            f"[firmware] lower_threshold_soc = {lower!r}, upper_threshold_soc = {upper!r}: "
+            "must be 0 <= lower < upper <= 1"
+        )
+    if params.exchange_policy not in POLICIES:
+        raise SwarmfwError(
+            f"[firmware] exchange_policy = {params.exchange_policy!r}: must be one of {', '.join(POLICIES)}"
+        )
+    if not 0.0 <= params.exchange_below_soc <= 1.0:
+        raise SwarmfwError(f"[firmware] exchange_below_soc = {params.exchange_below_soc!r}: must be in [0, 1]")
+
+
+def pattern_tree(pattern: str) -> Tree:
+    """The tree of a pattern, which must have a position besides the charging station (else: nothing to form)."""
+    tree = resolve_pattern(pattern)
+    if tree.n_labels < 2 and tree.position_cm(1) == (0.0, 0.0):
+        raise SwarmfwError(f"pattern {pattern!r} has no position besides the charging station: nothing to form")
+    return tree
+
+
+def fault_plan(scenario: Scenario) -> FaultPlan:
+    """The scenario's checked fault schedule."""
+    return parse_faults(scenario.faults, scenario.robots, scenario.steps)
+
+
+def scenario_tree(scenario: Scenario) -> Tree:
+    """The tree model the scenario's robots share: the pattern's labels 1..robots (all of them when there are at
+    least as many robots as labels)."""
+    return pattern_tree(scenario.pattern).prefix(scenario.robots)
+
+
+def firmware_for(scenario: Scenario, robot_id: int, station: bool = False) -> Controller:
+    """The firmware of one agent (0 = the station), built as every runner builds it."""
+    from agent.firmware import make_firmware
+
+    return make_firmware(robot_id, scenario_tree(scenario), scenario.firmware, station=station)
+
+
+def swarm_firmware(scenario: Scenario) -> Callable[[int, bool], Controller]:
+    """``build(robot_id, station)``: the firmware of any agent of one process (in process: every agent, restarted
+    ones too), built as :func:`firmware_for` builds it, but sharing the tree and one memo of decoded payloads."""
+    from agent.firmware import make_firmware
+    from agent.sense import DecodeMemo
+
+    tree, params = scenario_tree(scenario), scenario.firmware
+    memo = DecodeMemo(params.decode_cache_size * (scenario.robots + 1))
+
+    def build(robot_id: int, station: bool) -> Controller:
+        return make_firmware(robot_id, tree, params, station=station, decode_memo=memo)
+
+    return build
+
+
+def default_scenario(pattern: str = DEFAULT_PATTERN) -> Scenario:
+    """The paper's setup on ``pattern``: one robot per label, 8000 steps, seed 1, every default."""
+    return Scenario(pattern=pattern, robots=pattern_tree(pattern).n_labels, robots_from_pattern=True)
+
+
+# --- overrides --------------------------------------------------------------------------------------------------
+
+
+def apply_overrides(
+    scenario: Scenario,
+    *,
+    pattern: str | None = None,
+    robots: int | None = None,
+    steps: int | None = None,
+    seed: int | None = None,
+    transport: str | None = None,
+    clock: str | None = None,
+    faults: tuple[str, ...] = (),
+    restart_lost: bool | None = None,
+) -> Scenario:
+    """The scenario with every flag that is not None laid over it (command line beats file; ``faults`` are added to
+    the file's)."""
+    changes: dict[str, Any] = {}
+    if faults:
+        changes["faults"] = (*scenario.faults, *faults)
+    if restart_lost is not None:
+        changes["restart_lost"] = restart_lost
+    if pattern is not None:
+        tree = pattern_tree(pattern)
+        changes["pattern"] = pattern
+        if robots is None and scenario.robots_from_pattern:
+            changes["robots"] = tree.n_labels
+    if robots is not None:
+        changes["robots"] = robots
+        changes["robots_from_pattern"] = False
+    for name, value in (("steps", steps), ("seed", seed), ("transport", transport), ("clock", clock)):
+        if value is not None:
+            changes[name] = value
+    return dataclasses.replace(scenario, **changes)
+
+
+# --- reading ----------------------------------------------------------------------------------------------------
+
+
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """The TOML document in ``path`` (a ``what``: scenario, sweep file); one-line errors for a file that cannot be
+    read or is not TOML."""
+    try:
+        with path.open("rb") as file:
+            return tomllib.load(file)
+    except OSError as err:
+        raise SwarmfwError(f"{path}: cannot read {what}: {err.strerror or err}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise SwarmfwError(f"{path}: not valid TOML: {err}") from None
+
+
+SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+"""The built-in scenarios: the paper's four evaluation runs (``a6``, ``b7``, ``c9``, ``d9``)."""
+_OLD_SCENARIOS_DIR = ("deploy", "scenarios")
+_moved_said: list[bool] = []
+
+
+def scenario_path(path: str | Path) -> Path:
+    """Where the scenario ``path`` is: a file, a built-in's name (``c9``), or a built-in at its old place
+    ``deploy/scenarios/`` (said once on stderr: they live in ``deploy/config/scenarios/`` now)."""
+    given = Path(path)
+    if given.exists():
+        return given
+    if given.suffix == "" and len(given.parts) == 1 and (SCENARIOS_DIR / f"{given}.toml").is_file():
+        return SCENARIOS_DIR / f"{given}.toml"
+    if given.parts[-3:-1] == _OLD_SCENARIOS_DIR and (SCENARIOS_DIR / given.name).is_file():
+        if not _moved_said:
+            _moved_said.append(True)
+            print(f"swarmfw: note: {given} is now {SCENARIOS_DIR / given.name} (or just {given.stem})", file=sys.stderr)
+        return SCENARIOS_DIR / given.name
+    return given
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario TOML file (see the module docstring for its sections); ``path`` as :func:`scenario_path`
+    takes it."""
+    path = scenario_path(path)
+    return scenario_from_document(read_toml(path, "scenario"), str(path), base_dir=path.parent)
+
+
+def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: Path | None = None) -> Scenario:
+    """A scenario from a parsed TOML document; ``source`` names it in error messages."""
+    for key, value in document.items():
+        if key not in ("run", "firmware", "world", "faults"):
+            raise SwarmfwError(
+                f"{source}: unknown section or key {key!r} (expected [run], [firmware], [world], [faults])"
+            )
+        if not isinstance(value, dict):
+            raise SwarmfwError(f"{source}: {key} must be a table [{key}]")
+    run = dict(document.get("run", {}))
+    for key in run:
+        if key not in RUN_KEYS:
+            raise SwarmfwError(f"{source}: [run] unknown key {key!r} (expected one of {', '.join(RUN_KEYS)})")
+    hints = get_type_hints(Scenario)
+    values = {key: _coerce(run[key], hints[key], f"{source}: [run] {key}") for key in run}
+    pattern = str(values.get("pattern", DEFAULT_PATTERN))
+    values["pattern"] = _locate_pattern(pattern, base_dir)
+    try:
+        values["firmware"] = _build(FirmwareParams, document.get("firmware", {}), f"{source}: [firmware]")
+        world = dict(document.get("world", {}))
+        radio = world.pop("radio", {})
+        if not isinstance(radio, dict):
+            raise SwarmfwError(f"{source}: [world] radio must be a table [world.radio]")
+        values["world"] = _build(
+            WorldParams, world, f"{source}: [world]", radio=_build(RadioParams, radio, f"{source}: [world.radio]")
+        )
+        values.update(_faults_table(document.get("faults", {}), f"{source}: [faults]"))
+        if "robots" not in values:
+            values["robots"] = pattern_tree(values["pattern"]).n_labels
+            values["robots_from_pattern"] = True
+        else:
+            pattern_tree(values["pattern"])
+        return Scenario(**values)
+    except SwarmfwError as err:
+        message = str(err)
+        raise SwarmfwError(message if message.startswith(source) else f"{source}: {message}") from None
+
+
+FAULT_KEYS = ("schedule", "restart_lost")
+
+
+def _faults_table(table: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """``[faults]``: ``schedule = ["kill=3@2500", ...]`` (strings of the fault grammar), ``restart_lost = true``."""
+    values: dict[str, Any] = {}
+    for key in table:
+        if key not in FAULT_KEYS:
+            raise SwarmfwError(f"{where} unknown key {key!r} (expected one of {', '.join(FAULT_KEYS)})")
+    if "schedule" in table:
+        values["faults"] = _coerce(table["schedule"], tuple[str, ...], f"{where} schedule")
+    if "restart_lost" in table:
+        values["restart_lost"] = _coerce(table["restart_lost"], bool, f"{where} restart_lost")
+    return values
+
+
+def _locate_pattern(pattern: str, base_dir: Path | None) -> str:
+    """A CSV pattern named relative to the scenario file, as a path that works from anywhere."""
+    if pattern in BUILTIN_PATTERNS or base_dir is None or os.path.isabs(pattern):
+        return pattern
+    beside = base_dir / pattern
+    return str(beside) if beside.exists() else pattern
+
+
+def _build(cls: type[Any], table: Mapping[str, Any], where: str, **fixed: Any) -> Any:
+    """An instance of the parameter dataclass ``cls`` from a TOML table, every value type-checked."""
+    hints = get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls) if f.name not in fixed]
+    kwargs: dict[str, Any] = dict(fixed)
+    for key, value in table.items():
+        if key not in names:
+            raise SwarmfwError(f"{where} unknown key {key!r} (expected one of {', '.join(names)})")
+        kwargs[key] = _coerce(value, hints[key], f"{where} {key}")
+    try:
+        return cls(**kwargs)
+    except SwarmfwError as err:
+        raise SwarmfwError(f"{where} {err}") from None
+
+
+def _coerce(value: Any, hint: Any, where: str) -> Any:
+    """``value`` checked against (and converted to) the annotated type ``hint``."""
+    origin = get_origin(hint)
+    if origin in (Union, types.UnionType):
+        members = [arg for arg in get_args(hint) if arg is not type(None)]
+        if len(members) == 1:
+            return _coerce(value, members[0], where)
+        raise TypeError(f"unsupported parameter type {hint!r}")
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+        raise SwarmfwError(f"{where} = {value!r}: expected true or false")
+    if hint is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        raise SwarmfwError(f"{where} = {value!r}: expected an integer")
+    if hint is float:
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return float(value)
+        raise SwarmfwError(f"{where} = {value!r}: expected a number")
+    if hint is str:
+        if isinstance(value, str):
+            return value
+        raise SwarmfwError(f"{where} = {value!r}: expected a string")
+    if origin is tuple:
+        args = get_args(hint)
+        if not isinstance(value, list):
+            raise SwarmfwError(f"{where} = {value!r}: expected an array")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(item, args[0], f"{where}[{i}]") for i, item in enumerate(value))
+        if len(value) != len(args):
+            raise SwarmfwError(f"{where} = {value!r}: expected an array of {len(args)} values")
+        return tuple(_coerce(item, arg, f"{where}[{i}]") for i, (item, arg) in enumerate(zip(value, args, strict=True)))
+    raise TypeError(f"unsupported parameter type {hint!r}")
+
+
+# --- writing ----------------------------------------------------------------------------------------------------
+
+
+def dump_scenario(scenario: Scenario) -> str:
+    """The scenario as TOML that :func:`load_scenario` reads back to an equal scenario (from any directory)."""
+    pattern = scenario.pattern
+    if pattern not in BUILTIN_PATTERNS:
+        pattern = str(Path(pattern).resolve())
+    run = {name: getattr(scenario, name) for name in RUN_KEYS}
+    run["pattern"] = pattern
+    world = {f.name: getattr(scenario.world, f.name) for f in dataclasses.fields(WorldParams) if f.name != "radio"}
+    radio = {f.name: getattr(scenario.world.radio, f.name) for f in dataclasses.fields(RadioParams)}
+    firmware = {f.name: getattr(scenario.firmware, f.name) for f in dataclasses.fields(FirmwareParams)}
+    faults = {"schedule": scenario.faults, "restart_lost": scenario.restart_lost}
+    lines: list[str] = []
+    sections = (("run", run), ("firmware", firmware), ("world", world), ("world.radio", radio), ("faults", faults))
+    for section, table in sections:
+        lines.append(f"[{section}]")
+        lines += [f"{key} = {_toml_value(value)}" for key, value in table.items() if value is not None]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _toml_value(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(_toml_value(item) for item in value) + "]"
+    raise TypeError(f"cannot write {value!r} as TOML")

@@ -1,0 +1,183 @@
+"""Faults on a schedule: the step driver's boundary hook that applies a run's :class:`deploy.config.faults.FaultPlan`.
+
+Theory of operation: :class:`FaultInjector` is called at every step boundary (:mod:`deploy.experiment.stepper`), before
+the
+step's sense, so a faulted lockstep run is reproducible: the same scenario, seed and faults give the same
+trajectory in process and over Zenoh. At boundary k it
+
+- switches the radio medium to the faults in force during step k (:meth:`FaultPlan.radio_at` over the scenario's
+  own ``[world.radio]``) whenever one starts or ends there, and logs it (``radio partition=... starts``);
+- applies the robot events of boundary k: ``kill`` (the body stops for good, falls silent, stays as an obstacle,
+  and the robot's firmware is stopped), ``restart`` (the body comes back if its battery allows, and a fresh
+  firmware boots Free), ``pause``/its end (the firmware is frozen and the motors stop; then it resumes where it
+  was), ``dead`` (the battery is emptied);
+- watches every restarted or resumed robot until it is Joined again (``rejoined``).
+
+What happens to the firmware is a :class:`RobotControl`: :class:`InProcessControl` swaps firmware objects in
+this process; the Zenoh world has its own (real signals to agent processes, through the launcher). Bodies and
+metrics go through the :class:`deploy.experiment.experiment.Experiment`, so a robot removed on purpose is never counted
+depleted. :meth:`FaultInjector.summary` is the ``faults`` object of summary.json.
+
+Imports deploy and ``base``; never zenoh or the firmware itself.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import TYPE_CHECKING, Protocol
+
+from agent.fsm import State
+from deploy.config.faults import FaultPlan, Pause, RobotEvent, fault_spec
+from deploy.experiment.stepper import ControllerFactory, InProcessAgents
+
+if TYPE_CHECKING:
+    from deploy.experiment.experiment import Experiment
+
+JOINED = int(State.JOINED)
+
+
+class RobotControl(Protocol):
+    """What a fault does to a robot's firmware (its body is the experiment's business)."""
+
+    def kill(self, robot_id: int) -> None: ...
+
+    def restart(self, robot_id: int) -> None: ...
+
+    def pause(self, robot_id: int) -> None: ...
+
+    def resume(self, robot_id: int) -> None: ...
+
+
+class InProcessControl:
+    """Firmware objects in this process: a kill drops one, a restart builds a fresh one, a pause skips its ticks."""
+
+    def __init__(self, agents: InProcessAgents, build: ControllerFactory) -> None:
+        self._agents = agents
+        self._build = build
+
+    def kill(self, robot_id: int) -> None:
+        self._agents.controllers.pop(robot_id, None)
+        self._agents.paused.discard(robot_id)
+
+    def restart(self, robot_id: int) -> None:
+        self._agents.controllers[robot_id] = self._build(robot_id, robot_id == 0)
+        self._agents.paused.discard(robot_id)
+
+    def pause(self, robot_id: int) -> None:
+        self._agents.paused.add(robot_id)
+
+    def resume(self, robot_id: int) -> None:
+        self._agents.paused.discard(robot_id)
+
+
+class FaultInjector:
+    """Applies a fault plan at the step boundaries of one experiment (see the module docstring)."""
+
+    def __init__(self, plan: FaultPlan, exp: Experiment, control: RobotControl) -> None:
+        self.plan = plan
+        self._exp = exp
+        self._control = control
+        self._base = exp.world.medium.faults  # the scenario's own radio faults, under every scheduled one
+        self.applied: list[dict[str, object]] = []
+        self.robots: dict[str, dict[int, list[int]]] = {
+            name: {} for name in ("killed", "restarted", "paused", "resumed", "dead", "rejoined")
+        }
+        self._watching: dict[int, int] = {}  # robot -> boundary it came back at, until it is Joined again
+
+    @property
+    def plan(self) -> FaultPlan:
+        """The fault plan in force (it may be replaced between steps: faults injected as a run goes)."""
+        return self._plan
+
+    @plan.setter
+    def plan(self, plan: FaultPlan) -> None:
+        self._plan = plan
+        self._boundaries = frozenset(  # the steps before which some fault starts or ends
+            step for fault in plan.faults for step in (fault.start, fault.end) if step is not None
+        )
+
+    def __call__(self, step: int) -> None:
+        """The boundary before ``step``."""
+        self._watch(step)
+        if step not in self._boundaries:
+            return
+        plan = self.plan
+        if plan.radio_changes_at(step):
+            self._exp.world.medium.set_faults(plan.radio_at(step, self._base))
+        for fault in plan.events_at(step):
+            if isinstance(fault, RobotEvent):
+                self._robot_event(fault.name, fault.robot, step)
+            elif isinstance(fault, Pause):
+                self._pause(fault.robot, step, starting=fault.start == step)
+            else:  # a radio fault: the medium changed above; the log says so
+                what = "ends" if fault.end == step else "starts"
+                self._exp.note(
+                    -1, "fault", f"radio {fault_spec(fault)} {what}", "INFO" if fault.end == step else "WARN"
+                )
+            self.applied.append({"step": step, "fault": fault_spec(fault), "ends": fault.end == step})
+
+    def _robot_event(self, name: str, robot_id: int, step: int) -> None:
+        exp = self._exp
+        exp.paused = exp.paused - {robot_id}  # a kill, a restart or an emptied battery ends a pause
+        if name == "kill":
+            exp.kill(robot_id, "killed: its firmware process is gone")
+            self._control.kill(robot_id)
+            self._record("killed", robot_id, step)
+        elif name == "restart":
+            if not (exp.world.alive(robot_id) or exp.revive(robot_id)):
+                exp.note(robot_id, "fault", f"R{robot_id} not restarted: its battery is empty", "WARN")
+                return
+            exp.world.reset_telemetry(robot_id)
+            self._control.restart(robot_id)
+            exp.note(robot_id, "fault", f"R{robot_id} restarted: a fresh firmware boots Free")
+            self._record("restarted", robot_id, step)
+            self._watching[robot_id] = step
+        elif name == "dead":
+            exp.empty_battery(robot_id)
+            self._control.kill(robot_id)
+            self._record("dead", robot_id, step)
+
+    def _pause(self, robot_id: int, step: int, *, starting: bool) -> None:
+        exp = self._exp
+        if not exp.world.alive(robot_id):
+            return
+        if starting:
+            self._control.pause(robot_id)
+            exp.paused = exp.paused | {robot_id}
+            exp.note(robot_id, "fault", f"R{robot_id} paused: its firmware is frozen, its motors stop", "WARN")
+            self._record("paused", robot_id, step)
+        else:
+            self._control.resume(robot_id)
+            exp.paused = exp.paused - {robot_id}
+            exp.note(robot_id, "fault", f"R{robot_id} resumed")
+            self._record("resumed", robot_id, step)
+            self._watching[robot_id] = step
+
+    def _watch(self, step: int) -> None:
+        """Robots back from a restart or a pause that are Joined again after step ``step - 1``."""
+        if not self._watching:
+            return
+        world = self._exp.world
+        for robot_id, since in list(self._watching.items()):
+            if step > since and world.alive(robot_id) and world.telemetry(robot_id).state == JOINED:
+                del self._watching[robot_id]
+                self._record("rejoined", robot_id, step - 1)
+                self._exp.note(robot_id, "rejoined", f"R{robot_id} Joined again, {step - 1 - since} steps after")
+
+    def _record(self, what: str, robot_id: int, step: int) -> None:
+        self.robots[what].setdefault(robot_id, []).append(step)
+
+    def summary(self) -> dict[str, object]:
+        """The ``faults`` object of summary.json."""
+        stats = self._exp.world.medium.stats.as_dict()
+        frames = {
+            name: stats.get(name, 0)
+            for name in ("lost", "burst_lost", "duplicated", "corrupted", "delayed", "partitioned")
+        }
+        return {
+            **self.plan.as_dict(),
+            "applied": self.applied,
+            "frames": frames,
+            "robots": {what: {str(k): v for k, v in sorted(by.items())} for what, by in self.robots.items()},
+            "counts": dict(Counter({what: sum(len(v) for v in by.values()) for what, by in self.robots.items()})),
+        }

@@ -1,0 +1,257 @@
+"""What a run achieved, measured from the outside (neither the firmware nor the world sees any of it).
+
+Theory of operation: part of the experiment layer (ARGoS's loop functions). After every world step the
+:class:`deploy.experiment.experiment.Experiment` hands :meth:`Metrics.record` every robot's pose, liveness, reported
+telemetry and gauge SoC. Per step it keeps three pattern measures, one for each way the paper counts, named so
+that they cannot be mixed up:
+
+- ``robots_at_position`` (the paper's Fig. 6, "robots at their exact position"): the share of the robots that
+  hold a pattern label, report Joined with it, and stand within ``in_place_tolerance_cm`` (10 cm) of that label's
+  true position (station position + ``tree.position_cm(label)``, in the world frame, whose x axis is the tree's
+  shared reference direction). Each label counts once; the share is of all robots, so with more robots than
+  labels it is at most labels / robots.
+- ``labels_covered`` (the paper's Fig. 7 text, "robots keeping the network alive ... not in the pattern or at a
+  nearby position"): the share of pattern labels with some live robot, in any state, within
+  ``network_tolerance_cm`` (30 cm) of the position. A GoDown robot that has stepped aside for its successor still
+  covers its spot: it still acts as a base station.
+- ``all_labels_occupied`` (the paper's Fig. 7 caption, "unavailable if any of the positions ... are not
+  occupied"): 1 when every pattern label has a live robot within ``in_place_tolerance_cm`` of its position, else
+  0. A GoDown robot beside its spot does not occupy it.
+
+and the share of robots in Joined (``joined``), the completed *exchanges* (a robot's telemetry going from GoUp to
+Joined), the SoC of every robot (the paper's Fig. 5), its minimum, and how many robots ran empty (``depleted``; a
+robot killed or emptied by an injected fault is not counted). ``formed_step`` is the first step with every
+pattern label held in place (Joined, within ``in_place_tolerance_cm``).
+
+The summary gives each measure over two windows of steps, ``after_formation`` (from ``formed_step`` on) and
+``after_step_2000`` (steps 2000 on: the first 2000 steps, formation and the first recharges, left out): the mean
+and the spread over the window's steps (``p10``, ``median``, ``p90``, linear interpolation between order
+statistics) of ``robots_at_position``, ``labels_covered`` and ``joined``; the share of the window's steps with
+``all_labels_occupied``; ``exchanges_per_1000_steps``. A window that would be empty (the pattern never formed, or
+the run ended by step 2000) is the whole run instead, and its ``from_step`` says 0: every figure is a number
+whenever the run has a step.
+
+After a robot is removed (:meth:`Metrics.disrupted`), ``healed_step`` is the first step at which labels
+1..(live robots) are each held by a Joined robot within ``network_tolerance_cm`` (the swarm holds the tree's
+prefix again), and per step the share of live robots in Joined is kept. ``trajectory_sha256`` is SHA-256 over
+every robot's pose at every step, quantised to mm and mrad (``round(x_cm * 10)``, ``round(y_cm * 10)``,
+``round(heading_rad * 1000)``), packed little-endian int32 in id order. Same seed, same firmware -> same digest.
+
+The pattern labels are 1..K with K = min(robots, N): with fewer robots than labels the pattern to form is the
+subtree of the first K labels (Algorithm 1 numbers labels so that every prefix is a subtree, cf. Corollary 1.1).
+
+Imports the standard library and ``agent.fsm`` (the state numbers telemetry reports); never pymunk, numpy or the
+firmware's logic.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import struct
+from array import array
+from bisect import bisect_left
+from collections.abc import Sequence
+from typing import Protocol
+
+from agent.fsm import State
+from deploy.experiment.stats import DIGITS, spread
+from worldsim.params import WorldParams
+from worldsim.world import RobotColumns
+
+JOINED = int(State.JOINED)
+GO_UP = int(State.GO_UP)
+SETTLED_FROM_STEP = 2000
+"""The late window leaves out the steps before this one (formation and the first recharges)."""
+
+
+class PatternTree(Protocol):
+    """What the world needs of the tree model (agent.tree.Tree provides it)."""
+
+    @property
+    def n_labels(self) -> int: ...  # the highest label N; labels run 0..N
+
+    def position_cm(self, label: int) -> tuple[float, float]: ...
+
+
+def pattern_labels(tree: PatternTree, robots: int) -> range:
+    """The labels the robots are to hold: 1..min(robots, N)."""
+    return range(1, min(robots, tree.n_labels) + 1)
+
+
+class Metrics:
+    """Per-step measurements of one run and their summary."""
+
+    def __init__(
+        self, tree: PatternTree, params: WorldParams, robots: int, settled_from_step: int = SETTLED_FROM_STEP
+    ) -> None:
+        labels = pattern_labels(tree, robots)
+        self.labels = labels
+        self.label_positions = {label: tree.position_cm(label) for label in labels}
+        self._positions = list(self.label_positions.values())
+        self._robots = robots
+        self._in_place2 = params.in_place_tolerance_cm**2
+        self._network2 = params.network_tolerance_cm**2
+        self._pack = struct.Struct(f"<{3 * robots}i").pack
+        self._digest = hashlib.sha256()
+        self.settled_from_step = settled_from_step
+        self.steps = 0
+        self.soc: list[array[float]] = [array("d") for _ in range(robots)]  # per robot, per step
+        self.robots_at_position: array[float] = array("d")  # per step, Fig. 6: share of robots at their position
+        self.labels_covered: array[float] = array("d")  # per step, Fig. 7 text: share of labels with a robot near
+        self.all_labels_occupied: array[int] = array("b")  # per step, Fig. 7 caption: 1 if every label occupied
+        self.joined: array[float] = array("d")  # per step: share of robots in Joined
+        self.joined_live_fraction: array[float] = array("d")  # per step: share of live robots in Joined
+        self.prefix_held: array[int] = array("b")  # per step: labels 1..live robots each held by a Joined robot
+        self.exchange_steps: list[int] = []  # the step of every completed exchange, in order
+        self.disrupted_step: int | None = None  # the last step a robot was removed (killed, emptied, lost)
+        self.min_soc = math.inf
+        self.formed_step: int | None = None
+        self._previous_state = [-1] * robots
+        self.depleted = 0
+        self._near_seen: tuple[Sequence[float], Sequence[float], Sequence[bool]] | None = None  # _near's last input
+        self._near_counts = (0, 0)  # and its answer
+
+    @property
+    def exchanges(self) -> int:
+        return len(self.exchange_steps)
+
+    def record(self, step: int, robots: RobotColumns, removed: frozenset[int] = frozenset()) -> None:
+        """Measure the world after ``step``; ``removed`` robots were taken out by a fault (not depleted)."""
+        x_cm, y_cm, heading_rad = robots.x_cm, robots.y_cm, robots.heading_rad
+        alive, states, labels, soc = robots.alive, robots.state, robots.label, robots.soc
+        self.steps += 1
+        rnd = round
+        self._digest.update(
+            self._pack(
+                *[
+                    value
+                    for i in range(self._robots)
+                    for value in (rnd(x_cm[i] * 10.0), rnd(y_cm[i] * 10.0), rnd(heading_rad[i] * 1000.0))
+                ]
+            )
+        )
+        for series, level in zip(self.soc, soc, strict=True):
+            series.append(level)
+        if removed:
+            soc = [level for robot_id, level in zip(robots.robot_id, soc, strict=True) if robot_id not in removed]
+        lowest = min(soc, default=math.inf)
+        if lowest < self.min_soc:
+            self.min_soc = lowest
+        previous = self._previous_state
+        if states != previous:  # a robot changed its state: an exchange completes when GoUp turns Joined
+            for i, state in enumerate(states):
+                if state == JOINED and previous[i] == GO_UP:
+                    self.exchange_steps.append(step)
+            self._previous_state = list(states)
+        joined = 0
+        in_place: set[int] = set()
+        held: set[int] = set()  # labels with a Joined holder within the coverage tolerance
+        positions = self.label_positions
+        tolerance2, network2 = self._in_place2, self._network2
+        for i, state in enumerate(states):
+            if state != JOINED or not alive[i]:
+                continue
+            joined += 1
+            label = labels[i]
+            target = positions.get(label)
+            if target is not None:
+                dx, dy = x_cm[i] - target[0], y_cm[i] - target[1]
+                dist2 = dx * dx + dy * dy
+                if dist2 <= tolerance2:
+                    in_place.add(label)
+                if dist2 <= network2:
+                    held.add(label)
+        live = sum(alive)
+        self.depleted = len(alive) - live - len(removed)
+        self.joined_live_fraction.append(joined / live if live else 0.0)
+        prefix = min(live, len(positions))
+        self.prefix_held.append(all(label in held for label in range(1, prefix + 1)))
+        covered, occupied = self._near(x_cm, y_cm, alive)
+        self.robots_at_position.append(len(in_place) / self._robots)
+        self.labels_covered.append(covered / len(positions))
+        self.all_labels_occupied.append(occupied == len(positions))
+        self.joined.append(joined / self._robots)
+        if self.formed_step is None and len(in_place) == len(positions):
+            self.formed_step = step
+
+    def _near(self, x_cm: Sequence[float], y_cm: Sequence[float], alive: Sequence[bool]) -> tuple[int, int]:
+        """How many pattern labels have some live robot within the network tolerance (covered) and within the
+        in-place tolerance (occupied). The same robots at the same places as the step before: the same answer."""
+        seen = (tuple(x_cm), tuple(y_cm), tuple(alive))  # (lists are copied: a later change in place shows)
+        if seen == self._near_seen:
+            return self._near_counts
+        network2, occupied2 = self._network2, self._in_place2
+        live = [(x, y) for x, y, is_alive in zip(x_cm, y_cm, alive, strict=True) if is_alive]
+        covered = occupied = 0
+        for tx, ty in self._positions:
+            nearest2 = math.inf
+            for x, y in live:
+                dx, dy = x - tx, y - ty
+                dist2 = dx * dx + dy * dy
+                if dist2 < nearest2:
+                    nearest2 = dist2
+                    if dist2 <= occupied2:
+                        break
+            covered += nearest2 <= network2
+            occupied += nearest2 <= occupied2
+        self._near_seen, self._near_counts = seen, (covered, occupied)
+        return covered, occupied
+
+    @property
+    def trajectory_sha256(self) -> str:
+        return self._digest.hexdigest()
+
+    def disrupted(self, step: int) -> None:
+        """A robot was removed at ``step``: the pattern has to heal from there."""
+        self.disrupted_step = step
+
+    @property
+    def healed_step(self) -> int | None:
+        """After the last removal: the first step with labels 1..(live robots) each held by a Joined robot within
+        the coverage tolerance (the swarm holds the tree's prefix again); None if it never did (or nothing broke)."""
+        start = self.disrupted_step
+        if start is None:
+            return None
+        held = self.prefix_held
+        return next((step for step in range(start, len(held)) if held[step]), None)
+
+    def joined_live_mean(self, from_step: int) -> float | None:
+        """The mean share of live robots in Joined over the steps from ``from_step`` on."""
+        shares = self.joined_live_fraction[from_step:]
+        return sum(shares) / len(shares) if shares else None
+
+    def window(self, from_step: int | None) -> dict[str, object] | None:
+        """The pattern measures over the steps from ``from_step`` on; the whole run if that leaves no step (or
+        ``from_step`` is None); None for a run without steps."""
+        if from_step is None or from_step >= self.steps:
+            from_step = 0
+        steps = self.steps - from_step
+        if steps <= 0:
+            return None
+        occupied = self.all_labels_occupied[from_step:]
+        exchanges = len(self.exchange_steps) - bisect_left(self.exchange_steps, from_step)
+        return {
+            "from_step": from_step,
+            "steps": steps,
+            "robots_at_position": spread(self.robots_at_position[from_step:]),
+            "labels_covered": spread(self.labels_covered[from_step:]),
+            "all_labels_occupied": round(sum(occupied) / steps, DIGITS),
+            "joined": spread(self.joined[from_step:]),
+            "exchanges_per_1000_steps": round(1000.0 * exchanges / steps, 3),
+        }
+
+    def summary(self) -> dict[str, object]:
+        """The run's figures (see the module's docstring for each one's meaning)."""
+        return {
+            "disrupted_step": self.disrupted_step,
+            "healed_step": self.healed_step,
+            "min_soc": None if math.isinf(self.min_soc) else round(self.min_soc, DIGITS),
+            "depleted": self.depleted,
+            "formed_step": self.formed_step,
+            "exchanges": self.exchanges,
+            "exchanges_per_1000_steps": round(1000.0 * self.exchanges / self.steps, 3) if self.steps else 0.0,
+            "after_formation": self.window(self.formed_step),
+            f"after_step_{self.settled_from_step}": self.window(self.settled_from_step),
+            "trajectory_sha256": self.trajectory_sha256,
+        }

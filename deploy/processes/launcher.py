@@ -1,0 +1,537 @@
+"""The Zenoh launcher behind ``swarmfw run --transport zenoh``: one world process and one process per robot.
+
+Theory of operation: :func:`run_zenoh` writes the resolved scenario into the output directory (every child loads
+exactly that file), picks a free loopback port and a fresh run id (so two runs on one machine never share a router
+or a key), and starts, each as its own OS process in its own session (``start_new_session``):
+
+    swarmfw world --run RUN --listen tcp/127.0.0.1:PORT --scenario OUT/scenario.toml --out OUT --clock C
+                  [--rerun SPEC --rerun-every N]
+    swarmfw agent --id 0 --station --run RUN --connect tcp/127.0.0.1:PORT --scenario ... --clock C
+    swarmfw agent --id K           --run RUN --connect tcp/127.0.0.1:PORT --scenario ... --clock C   (K = 1..N)
+
+It then watches them (:class:`Supervisor`): the world's exit ends the run (0: outputs written). An agent that dies
+does not: it is logged, the world stops its robot and goes on, and with ``restart_lost`` (``--restart-lost``) a
+fresh process takes its place. The supervisor also carries out the fault schedule's process faults, which the
+world asks for on its stdout at the step boundary they belong to (SIGKILL, restart, SIGSTOP, SIGCONT, by pid).
+Whatever happens (completion, a crash, Ctrl-C, SIGTERM to the
+launcher), every child still running is sent SIGTERM, then SIGKILL after a grace period, by pid, and reaped, in a
+``finally``: no orphans. Should the launcher itself be killed outright, the world notices that its parent is gone
+and stops, and the agents stop when the world's liveliness token goes away.
+
+The agents' report lines (ticks, late ticks) are read from their stdout and added to the summary.
+
+Never imports ``worldsim``, ``agent.firmware`` or zenoh: the children do the work.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import resource
+import secrets
+import shlex
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections import Counter
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import IO, Any
+
+from base.errors import SwarmfwError
+from deploy.bus.bus_auth import RunCredentials, create_credentials
+from deploy.config.scenario import Scenario, dump_scenario
+from deploy.experiment import outputs, run_files
+from protocol.contract import AgentReport, loopback_endpoint, parse_fault_request, parse_report
+
+GRACE_S = 3.0
+"""How long a child has between SIGTERM and SIGKILL."""
+
+POLL_S = 0.05
+START_S_PER_AGENT = 0.5
+"""The world waits at least 60 s, and this long per agent, for every agent to come alive."""
+LISTEN_TIMEOUT_S = 60.0
+"""How long the world process may take to open its router before the run is given up."""
+
+
+AGENT_MEMORY_MIB = 40
+"""What one agent process needs, with margin (about 32 MiB measured): the capacity check's unit."""
+
+
+def check_capacity(processes: int) -> None:
+    """A one-line error if this machine cannot hold ``processes`` processes (memory, process and file limits)."""
+    need_mib = processes * AGENT_MEMORY_MIB
+    available_mib = _available_memory_mib()
+    if available_mib is not None and need_mib > available_mib:
+        raise SwarmfwError(
+            f"{processes} processes need about {need_mib / 1024:.1f} GiB; this machine has "
+            f"{available_mib / 1024:.1f} GiB available (at most {int(available_mib // AGENT_MEMORY_MIB)} processes)"
+        )
+    procs_soft, _ = resource.getrlimit(resource.RLIMIT_NPROC)
+    if procs_soft != resource.RLIM_INFINITY and processes > procs_soft:
+        raise SwarmfwError(f"{processes} processes exceed this user's process limit ({procs_soft}, ulimit -u)")
+    files_soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if files_soft != resource.RLIM_INFINITY and 2 * processes + 64 > files_soft:
+        raise SwarmfwError(
+            f"{processes} processes need about {2 * processes + 64} open files; the limit is {files_soft} (ulimit -n)"
+        )
+
+
+def _available_memory_mib() -> float | None:
+    try:
+        for line in Path("/proc/meminfo").read_text(encoding="ascii").splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) / 1024.0
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on right now (the kernel's choice)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port: int = sock.getsockname()[1]
+        return port
+
+
+def new_run_id() -> str:
+    """A run id no other run on this machine uses: launcher pid plus random hex."""
+    return f"r{os.getpid()}-{secrets.token_hex(4)}"
+
+
+def swarmfw_command() -> list[str]:
+    """How to start a ``swarmfw`` subcommand so that ``ps`` shows ``swarmfw agent --id K``."""
+    script = Path(sys.executable).parent / "swarmfw"
+    if script.exists():
+        return [sys.executable, str(script)]
+    which = shutil.which("swarmfw")
+    if which is not None:
+        return [sys.executable, which]
+    return [sys.executable, "-m", "deploy.cli"]
+
+
+@dataclass(frozen=True)
+class RunLayout:
+    """Everything the command lines of one run share (``auth``: the run's bus credentials, None for an open bus)."""
+
+    run: str
+    port: int
+    scenario_path: Path
+    out_dir: Path
+    clock: str
+    auth: RunCredentials | None = None
+
+    @property
+    def endpoint(self) -> str:
+        return loopback_endpoint(self.port)
+
+    def world_argv(self, *, progress: bool = False, extra: Sequence[str] = ()) -> list[str]:
+        argv = [*swarmfw_command(), "world", "--run", self.run, "--listen", self.endpoint, "--exit-with-parent"]
+        argv += ["--scenario", str(self.scenario_path), "--out", str(self.out_dir), "--clock", self.clock]
+        if progress:
+            argv.append("--progress")
+        if self.auth is not None:
+            argv += ["--credentials", str(self.auth.world)]
+        return [*argv, *extra]
+
+    def monitor_command(self) -> str:
+        """The ``swarmfw monitor`` command line that watches this run in a Rerun viewer."""
+        login = [] if self.auth is None else ["--credentials", str(self.auth.monitor)]
+        argv = ["swarmfw", "monitor", "--run", self.run, "--connect", self.endpoint, *login, "--rerun", "spawn"]
+        return shlex.join(argv)
+
+    def agent_argv(self, robot_id: int, extra: Sequence[str] = ()) -> list[str]:
+        argv = [*swarmfw_command(), "agent", "--id", str(robot_id)]
+        if robot_id == 0:
+            argv.append("--station")
+        argv += ["--run", self.run, "--connect", self.endpoint, "--scenario", str(self.scenario_path)]
+        if self.auth is not None:
+            argv += ["--credentials", str(self.auth.robot(robot_id))]
+        return [*argv, "--clock", self.clock, *extra]
+
+
+@dataclass
+class Child:
+    name: str
+    popen: subprocess.Popen[bytes]
+    stdout_lines: list[str] = field(default_factory=list)
+    reader: threading.Thread | None = None
+    on_line: Callable[[str], None] | None = None  # called with each stdout line as it comes (reader thread)
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+
+class ProcessGroup:
+    """The processes of one run. :meth:`stop_all` (also on leaving the ``with``) leaves none of them running."""
+
+    def __init__(self, grace_s: float = GRACE_S) -> None:
+        self.children: list[Child] = []
+        self._grace_s = grace_s
+
+    def __enter__(self) -> ProcessGroup:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.stop_all()
+
+    @property
+    def pids(self) -> list[int]:
+        return [child.pid for child in self.children]
+
+    def spawn(
+        self,
+        name: str,
+        argv: Sequence[str],
+        *,
+        capture_stdout: bool = False,
+        stderr: IO[bytes] | int | None = None,
+        env: dict[str, str] | None = None,
+        on_line: Callable[[str], None] | None = None,
+    ) -> Child:
+        """Start ``argv`` in its own session; with ``capture_stdout`` its stdout lines are kept in memory (and
+        handed to ``on_line`` as they come)."""
+        popen = subprocess.Popen(
+            list(argv),
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE if capture_stdout else subprocess.DEVNULL,
+            stderr=stderr,
+            start_new_session=True,
+            env=env,
+        )
+        child = Child(name, popen, on_line=on_line)
+        if capture_stdout:
+            child.reader = threading.Thread(target=_read_lines, args=(child,), name=f"{name}-stdout", daemon=True)
+            child.reader.start()
+        self.children.append(child)
+        return child
+
+    def first_failed(self, among: Sequence[Child] | None = None) -> Child | None:
+        """A child that has exited with a non-zero status or by a signal (an agent told to stop exits with 0)."""
+        for child in self.children if among is None else among:
+            code = child.popen.poll()
+            if code is not None and code != 0:
+                return child
+        return None
+
+    def wait_all(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` for every child to exit by itself; True if they all did."""
+        deadline = time.monotonic() + timeout_s
+        for child in self.children:
+            left = deadline - time.monotonic()
+            try:
+                child.popen.wait(max(left, 0.0))
+            except subprocess.TimeoutExpired:
+                return False
+        return True
+
+    def stop_all(self) -> None:
+        """SIGTERM every child still running, SIGKILL those left after the grace period, reap them all."""
+        for child in self.children:
+            if child.popen.poll() is None:
+                _signal(child.pid, signal.SIGTERM)
+                _signal(child.pid, signal.SIGCONT)  # a paused child handles its SIGTERM only once it runs
+        deadline = time.monotonic() + self._grace_s
+        for child in self.children:
+            left = deadline - time.monotonic()
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                child.popen.wait(max(left, 0.0))
+        for child in self.children:
+            if child.popen.poll() is None:
+                _signal(child.pid, signal.SIGKILL)
+        for child in self.children:
+            child.popen.wait()
+            if child.reader is not None:
+                child.reader.join(timeout=1.0)
+            if child.popen.stdout is not None:
+                child.popen.stdout.close()
+
+    def reports(self) -> list[AgentReport]:
+        found = []
+        for child in self.children:
+            for line in child.stdout_lines:
+                report = parse_report(line)
+                if report is not None:
+                    found.append(report)
+        return found
+
+
+def _read_lines(child: Child) -> None:
+    stream = child.popen.stdout
+    if stream is None:
+        return
+    for raw in stream:
+        line = raw.decode("utf-8", errors="replace").rstrip("\n")
+        child.stdout_lines.append(line)
+        if child.on_line is not None:
+            child.on_line(line)
+
+
+def _signal(pid: int, signum: int) -> None:
+    with contextlib.suppress(ProcessLookupError):
+        os.kill(pid, signum)
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """Treat SIGTERM like Ctrl-C while a run is up, so that the ``finally`` clauses tear it down."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(_signum: int, _frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def start_run(
+    group: ProcessGroup,
+    layout: RunLayout,
+    robots: int,
+    *,
+    progress: bool = False,
+    world_extra: Sequence[str] = (),
+    world_stderr: IO[bytes] | int | None = None,
+    agent_extra: Mapping[int, Sequence[str]] | None = None,
+    restart_lost: bool = False,
+) -> tuple[Child, list[Child], Supervisor]:
+    """Start the world, then the station and robots 1..``robots``; return (world, agents, their supervisor).
+
+    ``agent_extra`` maps a robot id to arguments appended to that agent's command line. The supervisor carries
+    out the fault requests the world prints on stdout and watches the agents (``restart_lost``: restart the dead).
+    """
+    env = dict(os.environ)
+    env.setdefault("RERUN_ANALYTICS", "0")
+    supervisor = Supervisor(group, layout, env, restart_lost=restart_lost)
+    world = group.spawn(
+        "world",
+        layout.world_argv(progress=progress, extra=world_extra),
+        stderr=world_stderr,
+        capture_stdout=True,
+        on_line=supervisor.on_world_line,
+    )
+    wait_listening(world, layout.port)
+    extra = agent_extra or {}
+    agents = [supervisor.spawn_agent(rid, extra.get(rid, ())) for rid in range(robots + 1)]
+    return world, agents, supervisor
+
+
+def wait_listening(world: Child, port: int, timeout_s: float = LISTEN_TIMEOUT_S) -> None:
+    """Block until the world's router accepts TCP connections on ``port`` (agents then connect at once)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        code = world.popen.poll()
+        if code is not None:
+            raise SwarmfwError(f"the world process exited before listening (exit status {code})")
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                return
+        except OSError:
+            if time.monotonic() > deadline:
+                raise SwarmfwError(f"the world process did not listen on port {port} within {timeout_s:g} s") from None
+            time.sleep(POLL_S)
+
+
+class Supervisor:
+    """Keeps a run going whatever happens to its agent processes.
+
+    It carries out the world's fault requests (:func:`protocol.contract.parse_fault_request` lines on the world's
+    stdout): SIGKILL, a fresh process with the same command line, SIGSTOP, SIGCONT, each by pid. An agent that
+    exits unscheduled is logged and the run goes on (the world stops its robot); with ``restart_lost`` it is
+    started again, as a supervisor would. Every process it starts joins the run's :class:`ProcessGroup`, so the
+    teardown stops it by pid like the others.
+    """
+
+    def __init__(
+        self, group: ProcessGroup, layout: RunLayout, env: dict[str, str], *, restart_lost: bool = False
+    ) -> None:
+        self._group = group
+        self._layout = layout
+        self._env = env
+        self._restart_lost = restart_lost
+        self._lock = threading.Lock()
+        self.agents: dict[int, Child] = {}
+        self._expected: set[int] = set()  # pids killed on purpose
+        self._noticed: set[int] = set()  # pids whose exit was already dealt with
+        self.exited: list[dict[str, int]] = []  # unscheduled exits: robot, exit status
+        self.restarted_lost = 0
+        self.requests: Counter[str] = Counter()
+
+    def spawn_agent(self, robot_id: int, extra: Sequence[str] = ()) -> Child:
+        child = self._group.spawn(
+            f"agent {robot_id}",
+            self._layout.agent_argv(robot_id, extra),
+            capture_stdout=True,
+            env=self._env,
+        )
+        self.agents[robot_id] = child
+        return child
+
+    def on_world_line(self, line: str) -> None:
+        """A line of the world's stdout (reader thread): carry out a fault request."""
+        request = parse_fault_request(line)
+        if request is None:
+            return
+        action, robot_id = request
+        with self._lock:
+            child = self.agents.get(robot_id)
+            self.requests[action] += 1
+            if action in ("kill", "restart") and child is not None and child.popen.poll() is None:
+                self._expected.add(child.pid)
+                _signal(child.pid, signal.SIGKILL)
+                child.popen.wait()
+            if action == "restart":
+                self.spawn_agent(robot_id)
+            elif action == "pause" and child is not None:
+                _signal(child.pid, signal.SIGSTOP)
+            elif action == "resume" and child is not None:
+                _signal(child.pid, signal.SIGCONT)
+
+    def poll(self) -> None:
+        """Notice agents that exited unscheduled; restart them when asked to."""
+        with self._lock:
+            for robot_id, child in list(self.agents.items()):
+                code = child.popen.poll()
+                if code is None or child.pid in self._noticed or child.pid in self._expected:
+                    continue
+                self._noticed.add(child.pid)
+                if code == 0:  # told to stop (the world is done): not news
+                    continue
+                self.exited.append({"robot": robot_id, "status": code})
+                what = f"signal {-code}" if code < 0 else f"status {code}"
+                print(f"swarmfw: agent {robot_id} exited ({what}); the run goes on", file=sys.stderr, flush=True)
+                if self._restart_lost:
+                    self.spawn_agent(robot_id)
+                    self.restarted_lost += 1
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "agents_exited": self.exited,
+            "agents_restarted_lost": self.restarted_lost,
+            "fault_requests": dict(sorted(self.requests.items())),
+        }
+
+
+def supervise(world: Child, supervisor: Supervisor) -> None:
+    """Return when the world has exited with status 0; raise :class:`SwarmfwError` if the world failed. Agents
+    that die do not end the run."""
+    while True:
+        code = world.popen.poll()
+        if code is not None:
+            supervisor.poll()
+            if code != 0:
+                raise SwarmfwError(f"the world process failed (exit status {code}); see its messages above")
+            return
+        supervisor.poll()
+        time.sleep(POLL_S)
+
+
+def write_scenario(scenario: Scenario, path: Path) -> None:
+    """Write the resolved scenario where the children read it."""
+    path.write_text(dump_scenario(scenario), encoding="utf-8")
+
+
+def merge_reports(summary: dict[str, Any], reports: Sequence[AgentReport]) -> dict[str, Any]:
+    """Add the agents' own counts (ticks, late ticks, CPU and firmware seconds, all agents together) to the summary."""
+    ticks = sum(report.ticks for report in reports)
+    late = sum(report.late_ticks for report in reports)
+    summary["agent_reports"] = len(reports)
+    summary["agent_ticks"] = ticks
+    summary["agent_late_ticks"] = late
+    summary["agent_late_fraction"] = late / ticks if ticks else 0.0
+    summary["agent_cpu_s"] = round(sum(report.cpu_s for report in reports), 3)
+    summary["agent_firmware_s"] = round(sum(report.firmware_s for report in reports), 3)
+    summary["agent_stop_reasons"] = dict(sorted(Counter(report.stop_reason for report in reports).items()))
+    rejected: Counter[str] = Counter()
+    for report in reports:
+        rejected.update(report.rejected)
+    summary["agent_rejected"] = dict(sorted(rejected.items()))
+    radio: Counter[str] = Counter()
+    for report in reports:
+        radio.update(report.radio_rejected)
+    summary["codec_rejected"] = dict(sorted(radio.items()))  # radio frames the firmwares dropped, by reason
+    return summary
+
+
+def run_zenoh(
+    scenario: Scenario,
+    out_dir: Path,
+    progress: bool = False,
+    *,
+    clock: str | None = None,
+    world_extra: Sequence[str] = (),
+    on_start: Callable[[Sequence[int]], None] | None = None,
+    rerun: str | None = None,
+    rerun_every: int = 1,
+    agent_extra: Mapping[int, Sequence[str]] | None = None,
+    secure: bool = True,
+) -> dict[str, Any]:
+    """Run ``scenario`` with every robot its own process over Zenoh; return the summary (also in summary.json).
+
+    ``secure`` (the default) gives the run fresh per-process credentials and the router's access control
+    (:mod:`deploy.bus.bus_auth`, files in ``OUT/bus-auth/``); without it the bus is open to anyone on loopback.
+
+    ``clock`` overrides the scenario's; ``world_extra`` is appended to the world's command line; ``on_start`` is
+    called with the pids of every process of the run once they are all started. ``rerun`` (a ``--rerun`` SPEC)
+    has the world process show the run in Rerun, every ``rerun_every`` steps; ``agent_extra`` maps a robot id to
+    arguments appended to that agent's command line.
+    """
+    out_dir = Path(out_dir)
+    check_capacity(scenario.robots + 2)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / run_files.SCENARIO_FILE).touch()
+    except OSError as err:
+        raise SwarmfwError(f"cannot write outputs to {out_dir}: {err.strerror or err}") from None
+    scenario_path = out_dir / run_files.SCENARIO_FILE
+    if clock is not None:
+        scenario = dataclasses.replace(scenario, clock=clock)
+    scenario = dataclasses.replace(scenario, transport="zenoh")
+    write_scenario(scenario, scenario_path)
+    run = new_run_id()
+    auth = create_credentials(run, range(scenario.robots + 1), out_dir) if secure else None
+    layout = RunLayout(run, free_port(), scenario_path, out_dir, scenario.clock, auth)
+    # many agent processes take a while to start on a small machine; world_extra may still override this
+    start_timeout_s = max(60.0, START_S_PER_AGENT * (scenario.robots + 1))
+    viz_args = [] if rerun is None else ["--rerun", rerun, "--rerun-every", str(rerun_every)]
+    world_extra = ["--start-timeout-s", f"{start_timeout_s:g}", *viz_args, *world_extra]
+    summary_path = out_dir / run_files.SUMMARY_FILE
+    summary_path.unlink(missing_ok=True)
+    with _sigterm_raises(), ProcessGroup() as group:
+        world, _, supervisor = start_run(
+            group,
+            layout,
+            scenario.robots,
+            progress=progress,
+            world_extra=world_extra,
+            agent_extra=agent_extra,
+            restart_lost=scenario.restart_lost,
+        )
+        print(f"swarmfw run: watch it live with: {layout.monitor_command()}", file=sys.stderr, flush=True)
+        if on_start is not None:
+            on_start(group.pids)
+        supervise(world, supervisor)
+        group.wait_all(GRACE_S)  # agents leave on the world's stop; give them time to report
+    if not summary_path.exists():
+        raise SwarmfwError(f"the world process wrote no {summary_path}")
+    summary: dict[str, Any] = json.loads(summary_path.read_text(encoding="utf-8"))
+    summary = merge_reports(summary, group.reports())
+    summary["launcher"] = supervisor.summary()
+    summary["bus_auth"] = secure
+    outputs.write_summary(summary_path, summary)
+    return summary

@@ -1,0 +1,214 @@
+"""``swarmfw world``: the world process — physics, battery, charger, metrics and the radio proxy — over Zenoh.
+
+Theory of operation: the process builds one :class:`deploy.experiment.experiment.Experiment` (the very object the
+in-process
+runner drives), opens the Zenoh **router** session every agent connects to, and hands both to a
+:class:`deploy.bus.world_shell.WorldShell`, which waits for the agents and steps the experiment with the one step
+driver, in lockstep or real time (see that module). When the steps are done the world announces stop on
+``keys.control`` and writes summary, trace, events and plots through ``exp.finish``. SIGTERM/SIGINT end the run
+early (exit status 130) with a summary marked ``"complete": false``; a SIGKILL loses at most the last second of
+the trace (it is flushed as the run goes). The session is always closed. The run's fault schedule is applied at
+the step boundaries (:class:`deploy.experiment.injector.FaultInjector`); what it does to agent processes goes to the
+launcher as request lines on stdout (:class:`deploy.bus.world_shell.ZenohControl`). With ``--exit-with-parent`` (the
+launcher passes it) the world also stops if its parent disappears, so that no run outlives the command that
+started it.
+
+While a telemetry reader (``swarmfw monitor``) is subscribed, the world publishes every step's telemetry record
+on ``keys.telemetry`` (:class:`deploy.bus.telemetry_pub.TelemetryPublisher`, one of the experiment's views: off the
+step's path, dropping rather than waiting; ``telemetry`` in the summary counts what it published and dropped).
+With ``--rerun SPEC`` (``--rerun-every N``) the experiment draws the run in Rerun (:class:`deploy.views.viz.Viz`),
+exactly as an in-process run does.
+
+In real time several of the world's threads want the interpreter at once (the step loop, the radio flusher, the
+Zenoh threads running the actuator callbacks), and a short call into Zenoh lets go of the interpreter and takes it
+back. With CPython's default switch interval (5 ms) a thread back from such a call waits for a busy one to give
+the interpreter up: when the step loop itself published every robot's reading, each of those puts took ~250 us
+instead of ~10 at 200 agents, and a 0.2 ms interval was what held 10 Hz. Now that the readings go out with each
+agent's radio frames from the flusher (:mod:`deploy.bus.radio_batcher`), the step loop is mostly physics and a
+0.2 ms interval only makes it hand the interpreter over more often: at 200 spread agents 26 % of the steps were
+late with 0.2 ms and 9 % with 2 ms, at 150 the flusher's late sends went from 10 % to 4.5 %. A real-time world
+switches every :data:`REALTIME_SWITCH_INTERVAL_S`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import dataclasses
+import gc
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+from base.errors import SwarmfwError
+from deploy.bus import bus_auth
+from deploy.bus.telemetry_pub import TelemetryPublisher
+from deploy.bus.world_shell import (
+    DEFAULT_DEADLINE_S,
+    DEFAULT_RADIO_FLUSH_S,
+    DEFAULT_RADIO_LEAD_S,
+    WorldShell,
+    ZenohControl,
+    log,
+)
+from deploy.bus.zenoh_config import StopFlag, close_session, open_session, session_config, use_small_runtime
+from deploy.config.scenario import CLOCKS, fault_plan, load_scenario
+from deploy.experiment.experiment import Experiment
+from deploy.experiment.injector import FaultInjector
+from deploy.views.viz import SPEC_HELP, Viz, parse_spec
+from protocol import keys
+
+DEFAULT_START_TIMEOUT_S = 60.0
+
+REALTIME_SWITCH_INTERVAL_S = 0.002
+"""The interpreter's switch interval in a real-time world (``sys.setswitchinterval``; CPython's default: 5 ms)."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="swarmfw world", description="Run the world (physics, battery, radio proxy, metrics) over Zenoh."
+    )
+    parser.add_argument("--scenario", type=Path, required=True, help="scenario file (the agents load the same)")
+    parser.add_argument("--out", type=Path, required=True, help="output directory (summary.json, trace.csv, plots)")
+    parser.add_argument("--run", default="swarmfw", help="run id shared with the agents (default: swarmfw)")
+    parser.add_argument("--clock", choices=CLOCKS, help="lockstep or realtime (default: the scenario's)")
+    parser.add_argument(
+        "--listen", action="append", metavar="ENDPOINT", help="endpoint to listen on (default: from router.json5)"
+    )
+    bus_auth.add_tls_arguments(parser)
+    parser.add_argument(
+        "--zenoh-config", type=Path, help="router session JSON5 (default: deploy/bus/zenoh/router.json5)"
+    )
+    parser.add_argument(
+        "--credentials",
+        type=Path,
+        help="the world's credentials file (OUT/bus-auth/world.credentials.json): password and access control on",
+    )
+    parser.add_argument(
+        "--deadline-s", type=float, default=DEFAULT_DEADLINE_S, help="lockstep: wait this long for a lagging agent"
+    )
+    parser.add_argument(
+        "--start-timeout-s",
+        type=float,
+        default=DEFAULT_START_TIMEOUT_S,
+        help="give up if the agents are not all alive after this long",
+    )
+    parser.add_argument(
+        "--radio-flush-ms",
+        type=float,
+        default=DEFAULT_RADIO_FLUSH_S * 1000.0,
+        help="real time, by age: send a robot's waiting radio frames once the oldest is this old (default 5 ms)",
+    )
+    parser.add_argument(
+        "--radio-lead-ms",
+        type=float,
+        default=DEFAULT_RADIO_LEAD_S * 1000.0,
+        help="real time, by tick: send a robot's waiting radio frames this long before its next tick (default 10 ms)",
+    )
+    parser.add_argument(
+        "--radio-by-age",
+        action="store_true",
+        help="real time: send radio frames by age only, not timed to each robot's next tick",
+    )
+    parser.add_argument("--progress", action="store_true", help="print a progress line about every second")
+    parser.add_argument("--profile", type=Path, help="write a cProfile of the step loop (main thread) here")
+    parser.add_argument("--rerun", metavar="SPEC", help=f"show the run in Rerun: {SPEC_HELP}")
+    parser.add_argument("--rerun-every", metavar="N", type=int, default=1, help="draw every N-th step (default 1)")
+    parser.add_argument(
+        "--exit-with-parent", action="store_true", help="stop when the process that started this one goes away"
+    )
+    return parser
+
+
+def _watch_parent(stop: StopFlag) -> None:
+    """Stop the run if the process that started the world goes away (its children are then re-parented)."""
+    parent = os.getppid()
+
+    def watch() -> None:
+        while not stop.wait(0.25):
+            if os.getppid() != parent:
+                stop.set("launcher gone")
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+def main(argv: list[str]) -> int:
+    args = _parser().parse_args(argv)
+    if args.deadline_s <= 0 or args.start_timeout_s <= 0:
+        raise SwarmfwError("--deadline-s and --start-timeout-s must be positive")
+    if not 0.0 <= args.radio_flush_ms <= 1000.0:
+        raise SwarmfwError(f"--radio-flush-ms {args.radio_flush_ms:g}: expected 0 to 1000 ms")
+    run = keys.validate_run_id(args.run)
+    scenario = load_scenario(args.scenario)
+    tick_ms = scenario.world.step_s * 1000.0
+    if not 0.0 <= args.radio_lead_ms < tick_ms:
+        raise SwarmfwError(f"--radio-lead-ms {args.radio_lead_ms:g}: expected 0 to less than a tick ({tick_ms:g} ms)")
+    clock: str = args.clock or scenario.clock
+    scenario = dataclasses.replace(scenario, transport="zenoh", clock=clock)
+    if clock == "realtime":
+        sys.setswitchinterval(REALTIME_SWITCH_INTERVAL_S)
+    viz = None if args.rerun is None else Viz(parse_spec(args.rerun), every=args.rerun_every)
+    exp = Experiment(scenario, args.out, viz)
+    robot_ids = frozenset(exp.world.ids)
+    config = session_config("router", config_file=args.zenoh_config, listen=args.listen)
+    if args.credentials is not None:
+        bus_auth.apply(config, bus_auth.router_security(args.credentials, run, robot_ids))
+    else:
+        log("no --credentials: the bus is open to anyone who reaches its port")
+    bus_auth.apply(config, bus_auth.tls_from_arguments("router", args))
+    stop = StopFlag()
+    stop.install_signal_handlers()
+    if args.exit_with_parent:
+        _watch_parent(stop)
+    use_small_runtime()
+    session = open_session(config, "world router")
+    try:
+        shell = WorldShell(
+            session,
+            run,
+            exp,
+            robot_ids,
+            clock,
+            stop,
+            deadline_s=args.deadline_s,
+            period_s=scenario.world.step_s,
+            radio_flush_s=args.radio_flush_ms / 1000.0,
+            radio_lead_s=None if args.radio_by_age else args.radio_lead_ms / 1000.0,
+            progress=args.progress,
+            max_speed_cm_s=scenario.world.max_wheel_speed_cm_s,
+        )
+        injector = FaultInjector(fault_plan(scenario), exp, ZenohControl(shell))
+        telemetry = TelemetryPublisher(session, run)
+        exp.add_view(telemetry)
+        shell.declare()
+        shell.wait_for_agents(args.start_timeout_s)
+        gc.freeze()  # the start-up heap (modules, physics, scenario) is never walked by a collection again
+        cpu_start_s = time.process_time()
+        if args.profile is None:
+            driver = shell.run(scenario.steps, [injector])
+        else:
+            profiler = cProfile.Profile()
+            driver = profiler.runcall(shell.run, scenario.steps, [injector])
+            profiler.dump_stats(args.profile)
+        shell.stats.loop_cpu_s = round(time.process_time() - cpu_start_s, 3)
+        telemetry.close()  # the last records reach the monitors before the world says stop
+        shell.announce_stop()
+        extra = {**dataclasses.asdict(shell.stats), "faults": injector.summary(), "telemetry": telemetry.stats()}
+        if stop.is_set():  # cut short: what was recorded is kept, and the summary says it is incomplete
+            extra |= {"complete": False, "stop_reason": stop.reason}
+            exp.finish(extra, driver.stepping_s)
+            log(f"stopped early ({stop.reason}) after {shell.stats.steps_done} steps; summary marked incomplete")
+            return 130
+        summary = exp.finish({**extra, "complete": True}, driver.stepping_s)
+    finally:
+        close_session(session)
+        exp.close()  # idempotent: finish closed it already unless the run was cut short
+    if args.progress:
+        log(f"outputs in {args.out} (formed_step={summary.get('formed_step')})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,81 @@
+"""``python -m deploy.tools.build_native``: compile the firmware with mypyc into ``build/native/`` (``make install``
+runs it).
+
+Theory of operation: the firmware is ``mypy --strict`` clean, so mypyc can compile it to C extension modules, about
+1.5 times as fast as the same code interpreted. The sources (``agent/``, ``base/``, ``protocol/``) are copied to a
+temporary directory, mypyc compiles every module of ``agent`` there except the package and its loader (gcc, a few
+tens of seconds), and the extension modules land in ``build/native/`` with ``manifest.json`` (the interpreter they
+are for, the modules) and a copy of every source the build read, so that :mod:`agent.native` can tell, byte for
+byte, whether they are still today's code; it uses them only then (see there). The old build is removed first:
+a build that fails leaves none, the firmware then runs pure Python, and the command says why in one line and exits
+with status 1 (``make install`` goes on: pure Python is always a working firmware).
+
+Imports the standard library and ``agent.native`` (the file layout both sides share); runs mypyc as a subprocess.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from importlib.machinery import EXTENSION_SUFFIXES
+from pathlib import Path
+
+os.environ["SWARMFW_PURE_PYTHON"] = "1"  # importing agent must not load (nor warn about) the build being replaced
+
+from agent.native import (
+    MANIFEST,
+    NATIVE_DIR,
+    REPO,
+    SOURCE_PACKAGES,
+    SOURCES,
+    compiled_modules,
+    source_files,
+)
+
+
+def build(repo: Path = REPO, native_dir: Path = NATIVE_DIR) -> None:
+    """Compile ``repo``'s firmware into ``native_dir``; raise RuntimeError (one line) when mypyc fails."""
+    shutil.rmtree(native_dir, ignore_errors=True)
+    modules, sources = compiled_modules(repo), source_files(repo)
+    suffix = EXTENSION_SUFFIXES[0]
+    with tempfile.TemporaryDirectory(prefix="swarmfw-native-") as tmp:
+        work = Path(tmp)
+        for package in SOURCE_PACKAGES:
+            shutil.copytree(repo / package, work / package, ignore=shutil.ignore_patterns("__pycache__", "*.so"))
+        command = [sys.executable, "-m", "mypyc", *(f"agent/{module}.py" for module in modules)]
+        done = subprocess.run(command, cwd=work, capture_output=True, text=True, check=False)
+        if done.returncode != 0:
+            lines = (done.stdout + done.stderr).strip().splitlines()
+            raise RuntimeError(f"mypyc failed: {lines[-1] if lines else f'exit status {done.returncode}'}")
+        staging = native_dir.with_name(native_dir.name + ".partial")
+        shutil.rmtree(staging, ignore_errors=True)
+        (staging / "agent").mkdir(parents=True)
+        for module in modules:
+            shutil.copy2(work / "agent" / f"{module}{suffix}", staging / "agent")
+        for shared in work.glob(f"*__mypyc{suffix}"):  # the runtime and code the modules share
+            shutil.copy2(shared, staging)
+        for source in sources:
+            copy = staging / SOURCES / source
+            copy.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(work / source, copy)
+        manifest = {"cache_tag": sys.implementation.cache_tag, "suffix": suffix, "modules": modules, "sources": sources}
+        (staging / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
+        staging.rename(native_dir)  # complete or absent, never half there
+
+
+def main() -> int:
+    try:
+        build()
+    except (RuntimeError, OSError) as err:
+        print(f"swarmfw build-native: {err}; the firmware runs pure Python", file=sys.stderr)
+        return 1
+    print(f"compiled firmware in {NATIVE_DIR} ({len(compiled_modules())} modules)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

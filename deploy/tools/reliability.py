@@ -1,0 +1,260 @@
+"""``swarmfw reliability``: the fault runs of docs/RELIABILITY.md, run and written by one command.
+
+Theory of operation: a fixed list of fault schedules (:data:`RUNS`) on one scenario (pattern c, 9 robots,
+8000 steps, seed 5 by default), each run through the :class:`deploy.testing.Swarm` API over Zenoh lockstep (or
+in process with ``--transport inproc``), each checked against what it must show (:class:`Check`): no robot
+depleted, the pattern formed or healed by a step, restarted robots Joined again within a number of steps. Over
+Zenoh each single-kill schedule is also run in process, and the two trajectory hashes must be equal. The figures and
+verdicts go into a markdown report (``--out``, default docs/RELIABILITY.md) and every summary into a JSON file
+beside it; the command prints one line per run as it goes and exits 1 if any check failed.
+
+Imports deploy; the runs start their own processes through the launcher.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from base.errors import SwarmfwError
+from deploy.testing import Swarm
+from deploy.tools.fuzz import FuzzReport, fuzz
+
+Summary = dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Check:
+    """One must-hold of a run: a name and a test of its summary (and metrics series)."""
+
+    name: str
+    holds: Callable[[Summary, Swarm], bool]
+
+
+def _depleted_none(summary: Summary, _: Swarm) -> bool:
+    return int(summary["depleted"]) == 0
+
+
+def _formed(summary: Summary, _: Swarm) -> bool:
+    return summary["formed_step"] is not None
+
+
+def _healed_by(step: int) -> Check:
+    return Check(f"healed by step {step}", lambda s, _: s["healed_step"] is not None and s["healed_step"] <= step)
+
+
+def _joined_share(from_step: int, share: float) -> Check:
+    return Check(
+        f"live robots Joined >= {share:.0%} from step {from_step}",
+        lambda _, swarm: swarm.joined_share(from_step) >= share,
+    )
+
+
+def _rejoined_within(robots: tuple[int, ...], since: int, within: int) -> Check:
+    def holds(summary: Summary, _: Swarm) -> bool:
+        rejoined = summary["faults"]["robots"]["rejoined"]
+        return all(any(since <= k <= since + within for k in rejoined.get(str(r), [])) for r in robots)
+
+    return Check(f"robot(s) {'+'.join(map(str, robots))} Joined again within {within} steps", holds)
+
+
+def _formed_again_within(since: int, within: int) -> Check:
+    def holds(_: Summary, swarm: Swarm) -> bool:
+        formed = swarm.formed_again(since)
+        return formed is not None and formed <= since + within
+
+    return Check(f"formed again within {within} steps of the heal", holds)
+
+
+@dataclass(frozen=True)
+class Run:
+    faults: str
+    meaning: str
+    checks: tuple[Check, ...]
+
+
+RUNS: tuple[Run, ...] = (
+    Run("", "no fault: the reference", (Check("0 depleted", _depleted_none), Check("forms", _formed))),
+    Run(
+        "loss=0.2",
+        "every frame lost with probability 0.2, independently",
+        (Check("forms", _formed), Check("0 depleted", _depleted_none)),
+    ),
+    Run(
+        "burst=0.2:10",
+        "20 % of frames lost in bursts of 10 frames on average (Gilbert-Elliott, per link)",
+        (Check("0 depleted", _depleted_none),),
+    ),
+    Run(
+        "kill=3@2500",
+        "robot 3's process killed at step 2500 (it holds label 4 then), never restarted; the hole ends at label 8, "
+        "out of earshot of label 9's holder, which hears of it by a relayed vacancy notice (agent/healing.py)",
+        (Check("0 depleted", _depleted_none), _healed_by(3500), _joined_share(4000, 0.6)),
+    ),
+    Run(
+        "kill=4@2500",
+        "robot 4's process killed at step 2500 and never restarted: its body stays as an obstacle",
+        (Check("0 depleted", _depleted_none), _healed_by(3500), _joined_share(4000, 0.6)),
+    ),
+    Run(
+        "kill=4@2500,kill=6@2500,restart=4@3000,restart=6@3000",
+        "two robots killed, restarted 500 steps later",
+        (Check("0 depleted", _depleted_none), _rejoined_within((4, 6), 3000, 500)),
+    ),
+    Run(
+        "pause=5@2000-2300",
+        "robot 5's firmware frozen (SIGSTOP) for 300 steps, its motors stopped",
+        (Check("0 depleted", _depleted_none), _rejoined_within((5,), 2300, 500)),
+    ),
+    Run(
+        "dead=4@2500",
+        "robot 4's battery emptied at step 2500 (it holds label 7 then)",
+        (Check("0 depleted", _depleted_none), _healed_by(3500)),
+    ),
+    Run(
+        "dead=7@2500",
+        "robot 7's battery emptied at step 2500, on the charging station",
+        (Check("0 depleted", _depleted_none), _healed_by(3500)),
+    ),
+    Run(
+        "partition=2000-2600:1+2+3+4",
+        "robots 1-4 hear nobody else (and nobody hears them) for 600 steps",
+        (Check("0 depleted", _depleted_none), _formed_again_within(2600, 1000)),
+    ),
+)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="swarmfw reliability", description=__doc__.splitlines()[0])
+    parser.add_argument("--transport", choices=("zenoh", "inproc"), default="zenoh")
+    parser.add_argument("--pattern", default="c")
+    parser.add_argument("--steps", type=int, default=8000)
+    parser.add_argument("--seed", type=int, default=5)
+    parser.add_argument("--out", type=Path, default=Path("docs/RELIABILITY.md"))
+    parser.add_argument("--work", type=Path, default=Path("out/reliability"), help="where the runs' outputs go")
+    parser.add_argument("--only", metavar="N", type=int, action="append", help="run only the N-th run (1-based)")
+    parser.add_argument(
+        "--fuzz", metavar="N", type=int, default=1_000_000, help="inputs for the decoders' fuzz section (0: none)"
+    )
+    return parser
+
+
+def main(argv: list[str]) -> int:
+    args = _parser().parse_args(argv)
+    if args.steps < 3000:
+        raise SwarmfwError(f"--steps {args.steps}: the schedules act up to step 3000; give at least 3000 steps")
+    rows: list[dict[str, Any]] = []
+    chosen = [(i, run) for i, run in enumerate(RUNS, 1) if not args.only or i in args.only]
+    for index, run in chosen:
+        started = time.monotonic()
+        faults = [run.faults] if run.faults else []
+        work = args.work / f"run{index}"
+        swarm = Swarm(
+            args.pattern, out_dir=work, transport=args.transport, steps=args.steps, seed=args.seed, faults=faults
+        )
+        summary = swarm.finish()
+        verdicts = [(check.name, check.holds(summary, swarm)) for check in run.checks]
+        if args.transport == "zenoh" and run.faults.startswith("kill=") and "," not in run.faults:
+            twin = Swarm(args.pattern, out_dir=work / "inproc", steps=args.steps, seed=args.seed, faults=faults)
+            same = twin.finish()["trajectory_sha256"] == summary["trajectory_sha256"]
+            verdicts.append(("same trajectory in process", same))
+        rows.append(
+            {"run": run, "summary": summary, "verdicts": verdicts, "swarm": swarm, "wall_s": time.monotonic() - started}
+        )
+        marks = ", ".join(f"{name}: {'met' if ok else 'NOT met'}" for name, ok in verdicts)
+        print(f"{run.faults or 'none'}: {marks} ({time.monotonic() - started:.0f} s)", flush=True)
+    fuzz_report = None
+    if args.fuzz > 0:
+        fuzz_report = fuzz(seed=1, inputs=args.fuzz)
+        print(f"fuzz: {fuzz_report.inputs:,} inputs, {fuzz_report.crashes} crashes ({fuzz_report.seconds:.0f} s)")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    sections = [_report(rows, args), _fuzz_section(fuzz_report), ROGUE_SECTION]
+    args.out.write_text("\n".join(section for section in sections if section), encoding="utf-8")
+    args.out.with_suffix(".json").write_text(
+        json.dumps([{"faults": r["run"].faults, "summary": r["summary"]} for r in rows], indent=1, sort_keys=True)
+        + "\n",
+        encoding="utf-8",
+    )
+    print(f"  {args.out}")
+    crashed = fuzz_report is not None and fuzz_report.crashes > 0
+    return 0 if all(ok for row in rows for _, ok in row["verdicts"]) and not crashed else 1
+
+
+def _fuzz_section(report: FuzzReport | None) -> str:
+    if report is None:
+        return ""
+    data = report.as_dict()
+    lines = [
+        "## Hostile input: the decoders under fuzzing",
+        "",
+        f"`swarmfw fuzz --inputs {data['inputs']} --seed {data['seed']}` fed {data['inputs']:,} random and mutated "
+        "inputs (bit flips, truncations, extensions, type swaps, NaN, infinities and huge numbers in valid frames) "
+        "through every decoder the world and the agents use: radio frames, the sensor, actuator, radio rx batch, "
+        "telemetry and radio tx envelopes, and the world's check of a robot's commands. Every input is accepted "
+        "(and must re-encode to itself) or rejected with a counted reason; anything else is a crash.",
+        "",
+        f"**{data['crashes']} crashes**, {data['accepted']:,} accepted, in {data['seconds']:.0f} s.",
+        "",
+        "| rejected because | inputs |",
+        "|---|---|",
+        *(f"| `{reason}` | {count:,} |" for reason, count in sorted(data["rejected"].items(), key=lambda kv: -kv[1])),
+        "",
+    ]
+    return "\n".join(lines)
+
+
+ROGUE_SECTION = """## Rogue clients on a run's bus
+
+Every launched run gets fresh per-process credentials (`OUT/bus-auth/`, each file 0600) and a router access
+control generated from `protocol/keys.py` (default deny). `tests/system/test_rogue_clients.py` attacks a lockstep
+run while it steps: a client without credentials (refused: it cannot open a session), the telemetry monitor
+publishing `stop` and commands, and a client holding robot 2's own credentials that puts robot 3's commands and
+radio frames, the station's frames, sensor frames and the world's `stop` (all dropped by the router's access
+control), and garbage, NaN and 1e9 cm/s wheel speeds on robot 2's own key (dropped by the world and counted in
+`rejected`, by reason). The run's `trajectory_sha256` equals the undisturbed in-process run's, no agent is lost,
+and the same attack on an open bus does change the run (its twin in the same test). What is not covered: a thief
+of robot K's credentials can still speak as robot K (one login per robot, not per process), and a relay router's
+link to the world carries the world's rights on the relay's side (it listens for its agents on loopback only).
+"""
+
+
+def _report(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
+    lines = [
+        "# Reliability: the swarm under faults",
+        "",
+        f"Pattern {args.pattern}, 9 robots, {args.steps} steps, seed {args.seed}, {args.transport} lockstep "
+        "(one process per robot over Zenoh unless said). Regenerate with:",
+        "",
+        "```sh",
+        f".venv/bin/swarmfw reliability --transport {args.transport} --steps {args.steps} --seed {args.seed}",
+        "```",
+        "",
+        "| faults | what it means | min SoC | depleted | formed | healed | Joined from 4000 | exchanges "
+        "| frames dropped | checks |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        run, summary, swarm = row["run"], row["summary"], row["swarm"]
+        frames = summary["faults"]["frames"]
+        dropped = frames["lost"] + frames["burst_lost"] + frames["partitioned"]
+        checks = "; ".join(f"{name}: {'met' if ok else '**not met**'}" for name, ok in row["verdicts"])
+        lines.append(
+            f"| `{run.faults or 'none'}` | {run.meaning} | {summary['min_soc']} | {summary['depleted']} "
+            f"| {summary['formed_step']} | {summary['healed_step']} | {swarm.joined_share(4000):.2f} "
+            f"| {summary['exchanges']} | {dropped} | {checks} |"
+        )
+    lines += [
+        "",
+        "Columns: *min SoC* over the robots not removed by a fault; *depleted* counts robots that ran empty (not "
+        "those killed or emptied on purpose); *formed* the first step every pattern label was in place; *healed* "
+        "the first step after the last removal at which labels 1..(live robots) were each held by a Joined robot "
+        "within 30 cm; *Joined from 4000* the mean share of live robots in Joined from step 4000 on; *frames "
+        "dropped* lost + burst-lost + partitioned radio frames.",
+        "",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,274 @@
+"""What a sweep writes: every run's summary as one CSV, a markdown table of medians and worst cases, box plots, and
+a results section that can replace the text between two markers of a README.
+
+Theory of operation: the report is made from the runs' summary.json files alone, so a resumed sweep writes the
+same report as one that ran everything at once. ``runs.csv`` has one row per finished run: the scenario entry's
+name, one column per grid key, the seed, the run directory, then every summary key flattened with dots
+(``after_formation.joined.median``; lists as JSON). The table has one row per scenario entry and grid point, and
+one column per :data:`COLUMNS` entry: the median over the seeds and, in brackets, the worst seed (the lowest of a
+figure where higher is better, the highest where lower is better). Box plots (:mod:`deploy.tools.boxplot`) show the
+spread over the seeds of the figures in :data:`PLOTS`, one box per scenario entry and grid point.
+:func:`rewrite_between_markers` puts the results section between :data:`BEGIN_MARKER` and :data:`END_MARKER`.
+
+Imports the standard library and deploy; never the firmware, pymunk or zenoh.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import statistics
+import textwrap
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from base.errors import SwarmfwError
+from deploy.config.sweep_file import GridPoint, Run, format_value, point_label, short_key
+from deploy.experiment.metrics import SETTLED_FROM_STEP
+from deploy.tools.boxplot import box_plot_svg
+
+RUNS_CSV = "runs.csv"
+RESULTS_MD = "results.md"
+BEGIN_MARKER = "<!-- begin: written by swarmfw sweep (edits between these markers are overwritten) -->"
+END_MARKER = "<!-- end: written by swarmfw sweep -->"
+SETTLED = f"after_step_{SETTLED_FROM_STEP}"
+PROSE_WIDTH = 116
+"""The results section's text is wrapped to this width (its table and figure line are not)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Column:
+    """One figure of the table: a flattened summary key, which way is better, and how many decimals it shows."""
+
+    header: str
+    key: str
+    higher_is_better: bool
+    digits: int
+
+
+COLUMNS = (
+    Column("formed at step", "formed_step", False, 0),
+    Column("depleted", "depleted", False, 0),
+    Column("min SoC", "min_soc", True, 3),
+    Column("Joined", f"{SETTLED}.joined.mean", True, 2),
+    Column("robots at position", f"{SETTLED}.robots_at_position.mean", True, 2),
+    Column("labels covered", f"{SETTLED}.labels_covered.mean", True, 2),
+    Column("all labels occupied", "after_formation.all_labels_occupied", True, 2),
+    Column("exchanges / 1000 steps", "exchanges_per_1000_steps", False, 1),
+)
+"""The table's figures; Joined, robots at position and labels covered are means over steps 2000 on, all labels
+occupied the share of the steps after formation with every position occupied."""
+
+PLOTS = (
+    ("min_soc", "lowest SoC of any robot", "min_soc"),
+    ("joined", f"share of robots in Joined (mean, steps {SETTLED_FROM_STEP} on)", f"{SETTLED}.joined.mean"),
+    ("labels_covered", f"labels covered (mean, steps {SETTLED_FROM_STEP} on)", f"{SETTLED}.labels_covered.mean"),
+    (
+        "all_labels_occupied",
+        "share of steps with all labels occupied (after formation)",
+        "after_formation.all_labels_occupied",
+    ),
+)
+"""The box plots: file stem, title, flattened summary key (every one a share or a SoC: the axis runs 0..1)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Group:
+    """The finished runs of one scenario entry at one grid point."""
+
+    entry: str
+    point: GridPoint
+    rows: tuple[Mapping[str, Any], ...]  # flattened summaries, in seed order
+
+    @property
+    def label(self) -> str:
+        return self.entry if not self.point else f"{self.entry} {point_label(self.point)}"
+
+
+def flatten(summary: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested summary tables as dotted keys; lists and tuples as JSON text."""
+    flat: dict[str, Any] = {}
+    for key, value in summary.items():
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, f"{prefix}{key}."))
+        elif isinstance(value, list | tuple):
+            flat[f"{prefix}{key}"] = json.dumps(value)
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def groups(runs: Sequence[Run], summaries: Mapping[Path, Mapping[str, Any]]) -> list[Group]:
+    """The finished runs, by scenario entry and grid point, in the sweep's order."""
+    ordered: dict[tuple[str, GridPoint], list[Mapping[str, Any]]] = {}
+    for run in runs:
+        rows = ordered.setdefault((run.entry, run.point), [])
+        if run.run_dir in summaries:
+            rows.append(flatten(summaries[run.run_dir]))
+    return [Group(entry, point, tuple(rows)) for (entry, point), rows in ordered.items()]
+
+
+# --- runs.csv ---------------------------------------------------------------------------------------------------
+
+
+def write_csv(path: Path, runs: Sequence[Run], summaries: Mapping[Path, Mapping[str, Any]]) -> int:
+    """One row per finished run; returns the number of rows."""
+    grid_keys = list(dict.fromkeys(key for run in runs for key, _ in run.point))
+    rows: list[dict[str, Any]] = []
+    for run in runs:
+        if run.run_dir not in summaries:
+            continue
+        row: dict[str, Any] = {"scenario": run.entry, **dict(run.point), "seed": run.seed, "run_dir": str(run.run_dir)}
+        for key, value in flatten(summaries[run.run_dir]).items():
+            row.setdefault(key, value)
+        rows.append(row)
+    leading = ["scenario", *grid_keys, "seed", "run_dir"]
+    rest = sorted({key for row in rows for key in row} - set(leading))
+    with path.open("w", encoding="utf-8", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=[*leading, *rest])
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({key: _csv_value(value) for key, value in row.items()})
+    return len(rows)
+
+
+def _csv_value(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return value
+
+
+# --- the table --------------------------------------------------------------------------------------------------
+
+
+def markdown_table(found: Sequence[Group]) -> str:
+    """One row per scenario entry and grid point: the median over the seeds and, in brackets, the worst seed."""
+    grid_keys = list(dict.fromkeys(key for group in found for key, _ in group.point))
+    header = ["scenario", *(short_key(key) for key in grid_keys), "seeds", *(c.header for c in COLUMNS)]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for group in found:
+        values = dict(group.point)
+        cells = [group.entry, *(format_value(values[key]) if key in values else "" for key in grid_keys)]
+        cells.append(str(len(group.rows)))
+        cells += [cell(column, [row.get(column.key) for row in group.rows]) for column in COLUMNS]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def cell(column: Column, values: Sequence[Any]) -> str:
+    """``median (worst)`` of one figure over the seeds; a run without the figure (a pattern that never formed, for
+    ``formed_step``) is the worst case, ``never``."""
+    numbers = [float(v) for v in values if isinstance(v, int | float) and not isinstance(v, bool)]
+    if not values:
+        return "-"
+    missing = len(values) - len(numbers)
+    if not numbers:
+        return "never"
+    median = _number(statistics.median(numbers), column.digits)
+    if missing:
+        worst = f"never in {missing}"
+    else:
+        worst = _number(max(numbers) if not column.higher_is_better else min(numbers), column.digits)
+    return f"{median} ({worst})"
+
+
+def _number(value: float, digits: int) -> str:
+    return f"{value:.{digits}f}"
+
+
+# --- box plots --------------------------------------------------------------------------------------------------
+
+
+def write_plots(out_dir: Path, found: Sequence[Group]) -> list[Path]:
+    """One SVG per :data:`PLOTS` entry; returns the files."""
+    paths = []
+    for stem, title, key in PLOTS:
+        boxes = [(group.label, [float(row[key]) for row in group.rows if _is_number(row.get(key))]) for group in found]
+        path = out_dir / f"{stem}.svg"
+        path.write_text(box_plot_svg(title, boxes, y_label=title.split(" (")[0]), encoding="utf-8")
+        paths.append(path)
+    return paths
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+# --- the results section ----------------------------------------------------------------------------------------
+
+
+def results_section(
+    command: str, runs: Sequence[Run], found: Sequence[Group], figures: Sequence[str], csv_path: Path
+) -> str:
+    """The results as markdown: how they were made, the table, the box plots (``figures``: their paths)."""
+    seeds = sorted({run.seed for run in runs})
+    steps = sorted({run.scenario.steps for run in runs})
+    steps_text = f"{steps[0]} steps of 0.1 s" if len(steps) == 1 else "each scenario's steps"
+    done = sum(len(group.rows) for group in found)
+    late = f"means over the steps from {SETTLED_FROM_STEP} on"
+    if steps[0] <= SETTLED_FROM_STEP:
+        late += f" (over the whole run for a run that ends by step {SETTLED_FROM_STEP})"
+    prose = (
+        f"{done} runs in process, seeds {_ranges(seeds)}, {steps_text}, each scenario's "
+        "parameters as in its file with the sweep's overrides. Each cell is the median over the seeds and, in "
+        f"brackets, the worst seed. Joined, robots at position and labels covered are {late}; all labels "
+        "occupied is the share of the steps after formation with every position occupied (see *What the pattern "
+        f"measures mean*); every run's figures are in `{csv_path}`."
+    )
+    lines = [
+        "Written by",
+        "",
+        "```sh",
+        command,
+        "```",
+        "",
+        textwrap.fill(prose, width=PROSE_WIDTH, break_on_hyphens=False, break_long_words=False),
+        "",
+        markdown_table(found).rstrip("\n"),
+    ]
+    if done < len(runs):
+        lines += ["", f"{len(runs) - done} of {len(runs)} runs have not finished: the table shows the others."]
+    if figures:
+        lines += ["", " ".join(f"![{Path(figure).stem}]({figure})" for figure in figures)]
+    return "\n".join(lines) + "\n"
+
+
+def _ranges(values: Sequence[int]) -> str:
+    """``1-5, 8``."""
+    parts: list[str] = []
+    start = previous = None
+    for value in [*values, None]:
+        if value is not None and previous is not None and value == previous + 1:
+            previous = value
+            continue
+        if start is not None:
+            parts.append(str(start) if start == previous else f"{start}-{previous}")
+        start = previous = value
+    return ", ".join(parts)
+
+
+def check_markers(path: Path) -> str:
+    """The file's text, if it has :data:`BEGIN_MARKER` once, then :data:`END_MARKER` once (else a one-line error)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise SwarmfwError(f"{path}: cannot read: {err.strerror or err}") from None
+    if (
+        text.count(BEGIN_MARKER) != 1
+        or text.count(END_MARKER) != 1
+        or text.index(BEGIN_MARKER) > text.index(END_MARKER)
+    ):
+        raise SwarmfwError(f"{path}: expected the line {BEGIN_MARKER} once, then the line {END_MARKER} once")
+    return text
+
+
+def rewrite_between_markers(path: Path, section: str) -> None:
+    """Replace what stands between the two markers of ``path`` with ``section``."""
+    text = check_markers(path)
+    head, rest = text.split(BEGIN_MARKER)
+    _, tail = rest.split(END_MARKER)
+    path.write_text(f"{head}{BEGIN_MARKER}\n{section}{END_MARKER}{tail}", encoding="utf-8")

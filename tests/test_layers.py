@@ -9,15 +9,15 @@ tests/agent/test_stdlib_only.py). Every import counts, also those under ``TYPE_C
 
 from __future__ import annotations
 
-import ast
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from tests.helpers.imports import FIRST_PARTY, imported_modules
+
 REPO = Path(__file__).resolve().parents[1]
-FIRST_PARTY = ("base", "protocol", "agent", "worldsim", "deploy")
 
 ALLOWED: dict[str, frozenset[str]] = {
     "base": frozenset(),
@@ -29,20 +29,6 @@ ALLOWED: dict[str, frozenset[str]] = {
     ),
 }
 """What each package may import besides the standard library and itself."""
-
-
-def imported_modules(source: str) -> list[tuple[int, str]]:
-    """(line, module) of every absolute import in ``source``; ``from p import m`` yields ``p.m`` for packages."""
-    found = []
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            found += [(node.lineno, alias.name) for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module is not None:
-            if node.module in FIRST_PARTY:  # from protocol import radio -> protocol.radio
-                found += [(node.lineno, f"{node.module}.{alias.name}") for alias in node.names]
-            else:
-                found.append((node.lineno, node.module))
-    return found
 
 
 def violations(package: str, source: str) -> list[str]:

@@ -1,19 +1,23 @@
 """Act: wheel speeds and radio frames from the state value after the transition (paper Section IV-B).
 
-Theory of operation. :func:`wheels` applies the navigation rule of the robot's state: Free and Asking robots orbit
-the pattern (a Joined robot applying to move, healing, holds still instead), Joining and GoUp robots drive to their
-target, Joined and UpAsking robots close in on it when they drifted (beyond where they came to rest, if they were
-blocked short of it: :mod:`agent.healing`), a GoDown robot steps aside at right angles to its partner for the first
-``sidestep_ticks`` once the partner is near (until then it holds its place); every moving robot is pushed away from
-Joined robots nearer than the safety distance. :func:`broadcasts` sends this tick's replies, then the state beacon
-(at once on entering a state, else every beacon period, staggered by id), the repeated application or exchange
-request of Asking, GoDown and UpAsking, and a Joined robot's guidance; a GoDown robot still on its place guides
-its other successors and the partner going up to it, as a Joined robot would, and a GoUp robot near the place it
-takes guides its partner going down. :func:`processing` says when the
-robot carries the processing load of a base station: Joined, and GoDown until the partner has taken its place.
+:func:`wheels` gives the wheel speeds, :func:`broadcasts` the frames to send and :func:`processing` whether the robot
+carries a base station's load. They are pure functions of the state value: they read it, never change it.
 
-Pure functions of the state value (they read, never change it); imports the state, estimate, navigation and
-``protocol.radio``; never sense, decide, entry nor the firmware shell. Standard library only.
+Theory of operation. :func:`wheels` applies the navigation rule of the robot's state:
+
+- Free and Asking robots orbit the pattern; a Joined robot applying to move (healing) holds still instead.
+- Joining and GoUp robots drive to their target.
+- Joined and UpAsking robots close in on their target when they drifted. A robot blocked short of it closes in only
+  beyond where it came to rest (:mod:`agent.healing`).
+- A GoDown robot holds its place until its partner is near. It then steps aside, at right angles to the partner, for
+  ``sidestep_ticks``.
+- Every moving robot is pushed away from Joined robots nearer than the safety distance.
+
+:func:`broadcasts` sends this tick's replies first. Then come the state beacon (on entering a state, then every beacon
+period, staggered by id), the repeated application or exchange request of Asking, GoDown and UpAsking, and a Joined
+robot's guidance. A GoDown robot still on its place guides its other successors and the partner going up to it, as a
+Joined robot would. A GoUp robot near the place it takes guides its partner going down. :func:`processing` says when the
+robot carries a base station's processing load: Joined, and GoDown until the partner has taken its place.
 """
 
 from __future__ import annotations

@@ -1,19 +1,17 @@
 """Algorithm 1 of the paper: the tree model of a point cloud G.
 
-Theory of operation: :func:`build_tree` takes the points of G, the first being the charging station v0, and
-returns a :class:`agent.tree.Tree`. Points are taken in order of distance to v0; each hangs on the nearest
-labelled point it can see, i.e. with no point of G on the segment between them. The station only ever takes
-label 1 as a successor (Section II-B), so later labels see label 1 (which sits on the station) instead. Two
-numerical rules make the result reproducible:
+:func:`build_tree` takes the points of G, the first being the charging station v0, and returns a
+:class:`agent.tree.Tree`; a bad cloud raises :class:`agent.tree.TreeError`. Points are taken in order of distance to v0,
+and each hangs on the nearest labelled point it can see: no point of G lies on the segment between them. The station
+only ever takes label 1 as a successor (Section II-B), so later labels see label 1, which sits on it, instead. Reading
+pattern files is :mod:`deploy.config.pattern_files`'s business.
 
-- a point lies on a segment if it is within :data:`POINT_TOLERANCE_CM` of the segment's line and its
-  projection falls inside the segment, more than :data:`POINT_TOLERANCE_CM` from either end; two points closer
-  than :data:`POINT_TOLERANCE_CM` are duplicates (:func:`find_duplicate`);
+Two tolerances make the result reproducible:
+
+- a point lies on a segment if it is within :data:`POINT_TOLERANCE_CM` of the segment's line and its projection falls
+  inside the segment, more than :data:`POINT_TOLERANCE_CM` from either end. Two points closer than
+  :data:`POINT_TOLERANCE_CM` are duplicates (:func:`find_duplicate`);
 - when several visible predecessors are equally near (within :data:`TIE_TOLERANCE_CM`), the lowest label wins.
-
-This module owns the construction and its tolerances; a bad cloud raises :class:`agent.tree.TreeError`. It
-is a pure function of the points: standard library and ``agent.tree`` only; it must never read files, parse
-CSV or import ``deploy`` or anything outside the standard library.
 """
 
 from __future__ import annotations

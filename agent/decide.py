@@ -1,21 +1,17 @@
 """Decide: what one tick concludes, as a :class:`Decision` value (paper Table II and Section IV-C).
 
-Theory of operation. :func:`decide` reads the state value and what was heard and returns, without changing
-anything: the conditions of Table II that hold (for :func:`agent.fsm.step`), the replies this robot owes as a
-predecessor (a confirmation or rejection for each application, an approval or denial for each exchange request of
-its successors), the successor labels it has confirmed, and the label and partner an entry action will need: the
-proper label a Free robot applies for, the label and id of the successor whose exchange a Joined robot approved,
-or the vacant label a Joined robot applies for to heal the pattern (:mod:`agent.healing`, which goes before any
-exchange wish of its own), and the vacancy notices a Joined robot sends or relays.
+:func:`decide` reads the state value and what was heard, and changes nothing. Its :class:`Decision` holds the conditions
+of Table II that hold (for :func:`agent.fsm.step`), the replies this robot owes as a predecessor, and the successor
+labels it has confirmed. It also holds what an entry action will need: the proper label a Free robot applies for, the
+successor whose exchange a Joined robot approved, or the vacant label a Joined robot applies for. That last one is
+healing's (:mod:`agent.healing`), and goes before any exchange wish of the robot's own. Last come the vacancy notices a
+Joined robot sends or relays.
 
-As a predecessor, a robot confirms one applicant per successor label (GoDown applicants first, then by id) while it
-is Joined and not handing over its own place (a GoUp robot near the place it takes confirms its partner going down),
-and approves at most one exchange request per tick (the weakest requester) while it is Joined, its successors hold
-still, someone can guide the robot going up, and no Free or Asking robot is about to take a free successor label.
-The station gives the same answers, but denies every exchange.
-
-Pure functions; imports the state, sense's :class:`Heard`, estimate, the energy rule, healing, the FSM's names
-and ``protocol.radio``; never entry, act nor the firmware shell. Standard library only.
+Theory of operation. As a predecessor, a robot confirms one applicant per successor label, GoDown applicants first, then
+by id. It does so while it is Joined and not handing over its own place; a GoUp robot near the place it takes confirms
+its partner going down. It approves at most one exchange request per tick, the weakest requester's. It approves only
+while it is Joined, its successors hold still, someone can guide the robot going up, and no Free or Asking robot is
+about to take a free successor label. The station gives the same answers, but denies every exchange.
 """
 
 from __future__ import annotations

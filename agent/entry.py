@@ -1,26 +1,25 @@
 """Entry actions: what a robot's state value becomes when the FSM enters a state (paper Section IV).
 
-Theory of operation. After :func:`agent.fsm.step` picks a new state, :func:`enter` returns the state value after
-the transition: the new state and its entry tick, and whatever the new state needs set up, from the old state and
-this tick's :class:`agent.decide.Decision`. :data:`ENTRY_ACTIONS` is the table, one pure function per state:
+After :func:`agent.fsm.step` picks a new state, :func:`enter` returns the state value after the transition. It is built
+from the old value and this tick's :class:`agent.decide.Decision`: the new state, its entry tick, and whatever the new
+state needs set up. :data:`ENTRY_ACTIONS` is the table, one pure function per state.
 
-- Asking: from Free, apply for the proper label found; after losing the predecessor (Joining, GoUp), apply again
-  for the label we were heading to; from Joined (healing), apply for the vacant label found, our own kept aside.
+Theory of operation. What each state's entry action does:
+
+- Asking: from Free, apply for the proper label found. After losing the predecessor (Joining, GoUp), apply again for the
+  label we were heading to. From Joined (healing), apply for the vacant label found, our own kept aside.
 - Joining: take the confirmed label; the old fix is for another target.
-- Free: drop the label; back off (staggered by id); a label refused to us, or one given up for a vacancy noticed
+- Free: drop the label and back off (staggered by id). A label refused to us, or one given up for a vacancy noticed
   farther off (healing), is left alone for a while.
-- Joined: after a denied exchange, back off; after an arrival blocked short of the target, rest there; after an
-  aborted GoDown, take our old label back; after a refused healing move, take our label back, back off and leave
-  the label refused alone for a while.
-- GoUp: take our predecessor's label; remember that predecessor (it guides us while the new one is not heard).
-- GoDown: give our label up, apply for the approved successor's; hold our place until the successor is near, then
+- Joined: after a denied exchange, back off. After an arrival blocked short of the target, rest there. After an aborted
+  GoDown, take our old label back. After a refused healing move, take our label back, back off, and leave the refused
+  label alone for a while.
+- GoUp: take our predecessor's label, and remember that predecessor: it guides us while the new one is not heard.
+- GoDown: give our label up and apply for the approved successor's. Hold our place until the successor is near, then
   step aside on the side with more room.
 
-Whenever the label changes, the record of how the robot gets on toward its target starts afresh, and so does the
-time it has listened from its place (healing's vacancy notices).
-
-Pure functions; imports the state, the decision, healing and navigation; never sense, act nor the firmware shell.
-Standard library only.
+Whenever the label changes, the record of how the robot gets on toward its target starts afresh. So does the time it has
+listened from its place (healing's vacancy notices).
 """
 
 from __future__ import annotations

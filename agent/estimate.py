@@ -1,15 +1,12 @@
 """Estimate: the error angle from fresh guidance, and the vector to the target (paper Section II-A).
 
-Theory of operation. A guidance frame heard this tick becomes the robot's fix (the shell stores it, with the tick,
-as the time the predecessor was last heard) and gives the error angle (:func:`updated_error_angle`). The vector to
-the target, in the shared frame, is only trusted on a fix no older than ``guidance_fresh_ticks``: after any turn of
-the robot, an older fix no longer matches its heading. A GoUp robot that does not hear its new predecessor is
-guided by its original one, which holds the place it goes to until it is near (paper, GoUp): on such a fix the
-target is the original predecessor itself. Once near its target (:func:`taking_place`) a GoUp robot has taken
-the place: its partner may go down to the label it left, guided by it.
-
-Pure functions; imports the state value's records, the FSM's names, the parameters, the tree and navigation; never
-sense, decide, entry, act nor the firmware shell. Standard library only.
+A guidance frame heard this tick becomes the robot's fix and gives its error angle (:func:`updated_error_angle`). The
+shell stores the fix with the tick, as the time the predecessor was last heard. The vector to the target, in the shared
+frame, is trusted only on a fix no older than ``guidance_fresh_ticks``: after any turn of the robot, an older fix no
+longer matches its heading. A GoUp robot that does not hear its new predecessor is guided by its original one, which
+holds the place it goes to until it is near (paper, GoUp); on such a fix the target is that predecessor itself. Once
+near its target (:func:`taking_place`) a GoUp robot has taken the place, and its partner may go down to the label it
+left, guided by it.
 """
 
 from __future__ import annotations

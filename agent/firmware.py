@@ -1,31 +1,28 @@
 """One robot's firmware: ``Firmware.tick(inputs) -> outputs``, a thin shell around a pure core.
 
-Theory of operation. Everything the robot remembers is one :class:`agent.state.FirmwareState` value, and each tick
-runs the same fixed pipeline over it:
+Everything the robot remembers is one :class:`agent.state.FirmwareState` value. Only this shell assigns to it (and keeps
+the frame decoder's memo and counters); the phases read it and return values, and sensing updates the neighbour table it
+holds. Nothing here reads a clock, sleeps or performs I/O: time is the tick number.
 
-1. **sense**    (:mod:`agent.sense`)    decode the frames heard since the last tick, update the neighbour table,
-                sort out what concerns us: replies, guidance, applications and requests for our successor labels;
-2. **estimate** (:mod:`agent.estimate`) the error angle from fresh guidance (Section II-A), and how the robot
-                gets on toward its target (:func:`agent.healing.progress`: a robot that no longer gets closer is
-                blocked);
-3. **decide**   (:mod:`agent.decide`)   the conditions of Table II, our replies as a predecessor, the label and
-                partner an entry action needs: a :class:`agent.decide.Decision`; a GoDown robot whose partner
-                has come near stops holding its place (:func:`agent.decide.makes_room`);
-4. **step**     (:func:`agent.fsm.step`) one pure FSM transition, then the new state's entry action
-                (:mod:`agent.entry`);
-5. **act**      (:mod:`agent.act`)      wheel speeds from the state's navigation rule; the replies, the state
-                beacon, applications, requests and guidance for every successor.
+Theory of operation. Each tick runs the same fixed pipeline over the state value:
 
-Only this shell assigns to the state value (and keeps the frame decoder's memo and counters); the phases read it
-and return values, and sensing updates the neighbour table it holds. Many firmwares can share a process. Nothing
-here reads a clock, sleeps or performs I/O; time is the tick number.
+1. **sense** (:mod:`agent.sense`): decode the frames heard since the last tick, update the neighbour table, and sort out
+   what concerns us: replies, guidance, applications and requests for our successor labels;
+2. **estimate** (:mod:`agent.estimate`): the error angle from fresh guidance (Section II-A), and how the robot gets on
+   toward its target (:func:`agent.healing.progress`: a robot that no longer gets closer is blocked);
+3. **decide** (:mod:`agent.decide`): the conditions of Table II, our replies as a predecessor, and the label and partner
+   an entry action needs, as one :class:`agent.decide.Decision`. A GoDown robot whose partner has come near stops
+   holding its place (:func:`agent.decide.makes_room`);
+4. **step** (:func:`agent.fsm.step`): one pure FSM transition, then the new state's entry action (:mod:`agent.entry`);
+5. **act** (:mod:`agent.act`): wheel speeds from the state's navigation rule; the replies, the state beacon,
+   applications, requests and guidance for every successor.
 
-The station is decided here, once, when the firmware is built: it starts Joined at label 0 with error angle 0 (it
-defines the shared reference direction) and runs its own short tick: it never moves and never changes state, it
-confirms applications for label 1, denies every exchange request, and beacons and guides like a Joined robot.
+No phase imports a later one, and no other module of the package but the loader imports this shell
+(tests/test_import_claims.py).
 
-Imports every phase of the tick; nothing in ``agent`` imports it. Standard library only (plus ``base.hal`` and
-``protocol.radio``).
+The station is decided here, once, when the firmware is built. It starts Joined at label 0 with error angle 0: it
+defines the shared reference direction. It runs its own short tick, never moves and never changes state. It confirms
+applications for label 1, denies every exchange request, and beacons and guides like a Joined robot.
 """
 
 from __future__ import annotations

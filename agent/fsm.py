@@ -1,9 +1,9 @@
 """The behaviour FSM of the paper's Section IV, as data plus one pure step function.
 
-Theory of operation (after crazyflie-firmware's supervisor): the firmware (:mod:`agent.decide`) gathers the
-conditions that hold (the eleven of Table II, two recovery and five healing conditions) into a :class:`Conditions`;
-:func:`step` then looks the current state up in :data:`TRANSITIONS` and takes the first row whose condition holds.
-Nothing here reads inputs or keeps state.
+Theory of operation (after crazyflie-firmware's supervisor). The firmware (:mod:`agent.decide`) gathers the conditions
+that hold into a :class:`Conditions`: the eleven of Table II, two recovery and five healing conditions. :func:`step`
+then looks the current state up in :data:`TRANSITIONS` and takes the first row whose condition holds. Nothing here reads
+inputs or keeps state.
 
 Table II of the paper, and the transition each condition drives (Fig. 3):
 
@@ -23,25 +23,30 @@ Table II of the paper, and the transition each condition drives (Fig. 3):
 
 Row (8) is the paper's wording; the energy rule the firmware applies is :func:`agent.exchange.wants_exchange`.
 
-Three recovery rows are not in Table II; without them a robot could wait forever after losing a peer or a frame.
-The first reuses condition (4), the other two have recovery conditions of their own (12, 13): GoUp + (4) -> Asking
-(re-apply for the label it was going up to); GoDown + ``GODOWN_LOST`` -> Free (the robot that was taking our place
-is gone); GoDown + ``EXCHANGE_ABORTED`` -> Joined (the successor we approved never went up, e.g. our approval
-crossed its time-out: we keep our place). The station never leaves Joined (it takes no FSM step at all, see
-:mod:`agent.firmware`).
+Three recovery rows are not in Table II; without them a robot could wait forever after losing a peer or a frame:
 
-Five healing rows (the paper leaves a lost robot to future work; :mod:`agent.healing` says when a label is
-*vacant*): Joined + ``PREDECESSOR_VACANT`` (14) -> Asking (move up: apply for the nearest vacant label above us
-whose own predecessor is Joined); Joined + ``LOWER_LABEL_VACANT`` (15) -> Asking (a leaf fills a lower vacant label,
-so the hole drifts to the highest label and the swarm holds the tree's prefix); Asking + ``MOVE_REFUSED`` (16) ->
-Joined (that application was rejected or unanswered: keep the label we hold); Joined + ``DUPLICATE_LABEL`` (17) ->
-Free (a robot with a lower id is Joined at our label too, e.g. after a partition or a pause: we give it up and look
-for a free label); Joined + ``VACANCY_NOTICED`` (18) -> Free (a leaf hears a vacancy notice for a lower label than
-its own, out of its earshot: it gives its label up, and as a Free robot finds the lowest free label). Condition
-(5)/(11), "arrived", also holds for a robot blocked short of its target (a dead robot's body stands on it, see
-:mod:`agent.healing`).
+- GoUp + (4) -> Asking: re-apply for the label it was going up to;
+- GoDown + ``GODOWN_LOST`` (12) -> Free: the robot that was taking our place is gone;
+- GoDown + ``EXCHANGE_ABORTED`` (13) -> Joined: the successor we approved never went up (our approval crossed its
+  time-out, say), so we keep our place.
 
-Standard library only.
+The station never leaves Joined: it takes no FSM step at all (:mod:`agent.firmware`).
+
+Five healing rows handle a lost robot, which the paper leaves to future work (:mod:`agent.healing` says when a label is
+*vacant*):
+
+- Joined + ``PREDECESSOR_VACANT`` (14) -> Asking: move up, applying for the nearest vacant label above us whose own
+  predecessor is Joined;
+- Joined + ``LOWER_LABEL_VACANT`` (15) -> Asking: a leaf fills a lower vacant label, so the hole drifts to the highest
+  label and the swarm holds the tree's prefix;
+- Asking + ``MOVE_REFUSED`` (16) -> Joined: that application was rejected or unanswered, so we keep the label we hold;
+- Joined + ``DUPLICATE_LABEL`` (17) -> Free: a robot with a lower id is Joined at our label too (after a partition or a
+  pause, say), so we give it up and look for a free label;
+- Joined + ``VACANCY_NOTICED`` (18) -> Free: a leaf hears a vacancy notice for a label lower than its own, out of its
+  earshot. It gives its label up, and as a Free robot finds the lowest free label.
+
+Conditions (5) and (11), "arrived", also hold for a robot blocked short of its target, say by a dead robot's body
+(:mod:`agent.healing`).
 """
 
 from __future__ import annotations

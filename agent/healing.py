@@ -1,56 +1,52 @@
 """Healing: when a label's holder is gone, the pattern closes around the hole (the paper leaves it as future work).
 
-Theory of operation. A robot that dies, is switched off or drifts out of reach leaves its label empty, and the
-robots behind it would wait for ever for a predecessor to guide them and to exchange with. Healing moves robots up
-the tree so that, with fewer robots, the swarm holds the tree's prefix again: labels 1..K, as a run with fewer
-robots than labels does (Algorithm 1 numbers labels so that every prefix is a subtree and a predecessor always has
-a lower label), and every survivor can still reach the station through exchanges. The rules:
+A robot that dies, is switched off or drifts out of reach leaves its label empty. The robots behind it would wait
+forever for a predecessor to guide them and to exchange with. Healing moves robots up the tree so that the fewer robots
+hold the tree's prefix again, labels 1..K, as a run with fewer robots than labels does. Algorithm 1 numbers labels so
+that every prefix is a subtree and a predecessor always has a lower label, so every survivor can still reach the station
+through exchanges.
 
-- **vacant**: a label counts as vacant for a Joined robot when some neighbour was once heard holding it (any
-  frame from a neighbour whose beacon announced it in a holding state, :data:`agent.fsm.HOLDING`; the neighbour
-  table keeps the tick) and none has been for more than ``vacancy_timeout`` ticks, and only when a holder there
-  would be heard: the label's position is within ``vacancy_earshot_cm`` (the radio's range less a margin) of our
-  own label's position (a Joined robot stands at its label's position, so the distance is the tree's). Exchanges
-  never look like a vacancy: the robots going up and down announce the labels they move between all the way.
-  A label never heard held is never vacant (deployment is not healing).
-- **move up** (condition 14): a Joined robot whose predecessor's label is vacant applies for the nearest vacant
-  label above it whose own predecessor is heard Joined (usually its predecessor's label, its grandparent being
-  Joined). Its own successors follow it up in turn, so a hole travels down its branch.
-- **leaf fill** (condition 15): a Joined robot none of whose successor labels is held (a leaf) applies for the
-  lowest vacant label below its own whose predecessor is heard Joined: the hole drifts to the highest label.
-- The robot applies while holding still (Asking, its old label kept aside); the predecessor of the label confirms
-  only when it hears no holder of that label (:func:`agent.decide.answer_applications`); a rejected or unanswered
-  application (condition 16) returns it to Joined at its old label, that label left alone for a while.
-- **duplicate** (condition 17): a Joined robot that hears a robot with a lower id Joined at its own label gives its
-  label up and goes Free (it finds a free label as any Free robot does). Two holders of a label arise when a
-  robot that was thought lost comes back (a pause, a partition, a burst of lost frames): the pattern has been
-  healed around it meanwhile.
-- **blocked**: a robot that has not got ``progress_cm`` closer to its target for ``blocked_wait`` ticks is
-  blocked (a dead robot's body may stand on the target). A Joining or GoUp robot blocked within
-  ``blocked_arrive_cm`` of its target has arrived (conditions 5 and 11): it is as close as it will get, and as a
-  Joined robot it closes in again only when pushed farther than where it came to rest (driving costs energy).
-  Not at label 1, which must be on the charger.
-- **vacancy notice** (condition 18): knowledge of a vacancy is carried beyond earshot. A Joined robot that has
-  held its label for more than ``vacancy_notice_after`` ticks and has not heard one of its successor labels held
-  for that long (local healing had its chance, and a burst of lost frames that long is rare; the predecessor is
-  the one that would confirm an application for the label, so it knows best), while it hears no Free or Asking
-  robot (one looking for a label fills it), sends a :class:`protocol.radio.VacancyNotice` naming it every
-  ``vacancy_notice_period`` ticks, with ``vacancy_notice_hops`` hops; a Joined robot that hears one with hops left
-  relays it with one hop less (a label at most once a period), unless it hears that label held itself. So the
-  notices die out within a few ticks once the label is held again. A Joined leaf with a higher label than a noticed
-  one, which does not hear that label held, gives its label up and goes Free (that label refused to it for
-  ``refused_label_wait`` ticks): a Free robot finds the lowest free label, and a leaf's going leaves the swarm a
-  prefix still (pattern c: a hole at label 8 is filled by label 9's holder, 400 cm away). The wait at its own
-  label is there because what a robot heard held before it came there was heard from elsewhere.
+Theory of operation. The rules, as pure functions of the state value:
 
-Lost predecessors while moving are handled by the recovery rows already (Joining/GoUp + (4) -> Asking -> Free, a
-Free robot then finds the lowest free label), and a restarted robot boots Free and does the same. None of these
-rules fires in the paper's runs without faults (their trajectories are unchanged).
+- **vacant**: a label is vacant for a Joined robot when a neighbour was once heard holding it and none has been for more
+  than ``vacancy_timeout`` ticks. Held means any frame from a neighbour whose beacon announced the label in a holding
+  state (:data:`agent.fsm.HOLDING`); the neighbour table keeps the tick. A holder there must also be within earshot: the
+  label's position is within ``vacancy_earshot_cm`` (the radio's range less a margin) of our own label's position.
+  Exchanges never look like a vacancy, as the robots going up and down announce their labels all the way. A label never
+  heard held is never vacant: deployment is not healing.
+- **move up** (condition 14): a Joined robot whose predecessor's label is vacant applies for the nearest vacant label
+  above it whose own predecessor is heard Joined (usually its predecessor's label). Its own successors follow it up in
+  turn, so a hole travels down its branch.
+- **leaf fill** (condition 15): a Joined leaf (none of its successor labels held) applies for the lowest vacant label
+  below its own whose predecessor is heard Joined, so the hole drifts to the highest label.
+- **applying**: the robot applies while holding still (Asking, its old label kept aside). The label's predecessor
+  confirms only when it hears no holder of that label (:func:`agent.decide.answer_applications`). A rejected or
+  unanswered application (condition 16) returns the robot to Joined at its old label, and that label is left alone for a
+  while.
+- **duplicate** (condition 17): a Joined robot that hears a robot with a lower id Joined at its own label goes Free, and
+  finds a free label as any Free robot does. Two holders arise when a robot thought lost comes back (a pause, a
+  partition, a burst of lost frames) after the pattern was healed around it.
+- **blocked**: a robot that has not got ``progress_cm`` closer to its target for ``blocked_wait`` ticks is blocked (a
+  dead robot's body may stand on the target). A Joining or GoUp robot blocked within ``blocked_arrive_cm`` of its target
+  has arrived (conditions 5 and 11). As a Joined robot it closes in again only when pushed farther than where it came to
+  rest, as driving costs energy. Not at label 1, which must be on the charger.
+- **vacancy notice** (condition 18): knowledge of a vacancy is carried beyond earshot. A Joined robot notices a vacant
+  successor label when it has held its own label for more than ``vacancy_notice_after`` ticks and has not heard that
+  successor label held for that long. Local healing has had its chance by then, and the predecessor is the one that
+  would confirm an application for the label. It waits at its own label because what it heard held before it came there
+  was heard from elsewhere. While it hears no Free or Asking robot (one looking for a label fills it), it sends a
+  :class:`protocol.radio.VacancyNotice` naming the label every ``vacancy_notice_period`` ticks, with
+  ``vacancy_notice_hops`` hops. A Joined robot that hears one with hops left relays it with one hop less (a label at
+  most once a period), unless it hears that label held itself. So the notices die out within a few ticks once the label
+  is held again. A Joined leaf with a higher label than a noticed one, which does not hear that label held, gives its
+  own label up and goes Free. Its old label is refused to it for ``refused_label_wait`` ticks. As a Free robot it finds
+  the lowest free label, and a leaf's going still leaves the swarm a prefix. In pattern c a hole at label 8 is filled
+  this way by label 9's holder, 400 cm away.
 
-What it cannot do: a dead robot's body on the charger ends all charging.
-
-Pure functions; imports the state value, the FSM's names, the parameters and the tree; never sense, decide, entry,
-act nor the firmware shell. Standard library only.
+Lost predecessors while moving are handled by the recovery rows already: Joining/GoUp + (4) -> Asking -> Free, and a
+Free robot then finds the lowest free label. A restarted robot boots Free and does the same. None of these rules fires
+in the paper's runs without faults, whose trajectories are unchanged. What healing cannot do: a dead robot's body on the
+charger ends all charging.
 """
 
 from __future__ import annotations

@@ -1,16 +1,16 @@
 """The compiled firmware: this package's modules built with mypyc, used only while they are exactly today's source.
 
-Theory of operation: ``make install`` compiles every module of ``agent`` but this one and the package itself with
-mypyc (:mod:`deploy.tools.build_native`) into ``build/native/`` at the repository root, with a manifest naming the
-interpreter it is for and a copy of every source the build read (``agent/``, ``base/``, ``protocol/``). When
-``agent`` is imported, before any of its modules, :func:`use_compiled` puts the compiled modules first on the
-package's search path, but only if the build is complete, for this interpreter, and every source it was built
-from is byte for byte the file in the tree now (and no source was added or removed since). Otherwise it warns, once
-per process, and the pure-Python modules run: they are the reference (``tests/agent/test_native.py`` runs both
-and compares the trajectories) and the fallback. A tree that was never built runs pure Python without a word;
-``SWARMFW_PURE_PYTHON=1`` (any non-empty value) always does.
+``make install`` compiles every module of ``agent`` but this one and the package itself with mypyc
+(:mod:`deploy.tools.build_native`) into ``build/native/`` at the repository root. Compiled and pure-Python modules of
+the package are never mixed.
 
-All or nothing: compiled and pure-Python modules of the package are never mixed. Standard library only.
+Theory of operation. The build has a manifest naming the interpreter it is for, and a copy of every source it read
+(``agent/``, ``base/``, ``protocol/``). When ``agent`` is imported, before any of its modules, :func:`use_compiled` puts
+the compiled modules first on the package's search path. It does so only if the build is complete, for this interpreter,
+and built from exactly the files in the tree now, byte for byte, none added or removed. Otherwise it warns, once per
+process, and the pure-Python modules run: they are the reference (tests/agent/test_native.py compares both trajectories)
+and the fallback. A tree that was never built runs pure Python without a word, and so does a process with
+``SWARMFW_PURE_PYTHON`` set (non-empty).
 """
 
 from __future__ import annotations

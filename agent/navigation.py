@@ -1,21 +1,18 @@
-"""Navigation with range and bearing only (paper Section II-A and IV-B), as pure functions.
+"""Navigation with range and bearing only (paper Sections II-A and IV-B), as pure functions.
 
 Theory of operation. Every robot has its own frame: bearing 0 is its forward axis, counter-clockwise positive. The
 tree's bearings are given in a shared reference direction that no robot can sense. A robot's *error angle* e is the
-offset between the two: a direction with shared bearing phi is seen by the robot at local bearing phi + e. The
-station (tree root) defines the shared direction, so its error angle is 0.
+offset between the two: a direction with shared bearing phi is seen by the robot at local bearing phi + e. The station
+(the tree's root) defines the shared direction, so its error angle is 0.
 
-A predecessor p measures its successor s at local bearing b_sp and sends it, with its own error angle e_p, in a
-guidance frame. s measures p at local bearing b_ps. Since the shared bearing from p to s and the one from s to p
-differ by pi::
+A predecessor p measures its successor s at local bearing b_sp, and sends it in a guidance frame with its own error
+angle e_p. s measures p at local bearing b_ps. The shared bearing from p to s and the one from s to p differ by pi, so::
 
     e_s = b_ps - b_sp + e_p - pi                                        (paper II-A, both cases at once)
 
-and the vector from s to its target, in the shared frame, is the vector to p plus the tree's offset of s's label
-from p; it is rotated into s's frame by adding e_s. :func:`wheel_speeds` maps a local control vector u to
-differential-drive wheel speeds (the paper's f(.)).
-
-Standard library only; no state.
+The vector from s to its target, in the shared frame, is the vector to p plus the tree's offset of s's label from p.
+Adding e_s rotates it into s's frame. :func:`wheel_speeds` maps a local control vector u to differential-drive wheel
+speeds (the paper's f(.)).
 """
 
 from __future__ import annotations

@@ -1,11 +1,10 @@
-"""What a robot knows about the robots it hears: the neighbour table.
+"""What a robot knows about the robots it hears: the neighbour table, one per firmware object.
 
-Theory of operation: every received frame is stamped by the radio with the sender's id, range and bearing; state
-beacons add the sender's state, label and energy. The table keeps the latest of each per sender and forgets a
-sender unheard for ``expiry`` ticks. It also remembers, per label, the last tick some neighbour was heard
-holding it (``held_tick``; sensing fills it in): a label's holder is forgotten after ``expiry`` ticks, the label's
-last sign of life is kept for good, so that healing (:mod:`agent.healing`) can tell how long a label has been
-unheard. Standard library only; one table per firmware object.
+The radio stamps every received frame with the sender's id, range and bearing; state beacons add the sender's state,
+label and energy. The table keeps the latest of each per sender, and forgets a sender unheard for ``expiry`` ticks. Per
+label it also keeps the last tick some neighbour was heard holding it (``held_tick``; sensing fills it in). A label's
+holder is forgotten after ``expiry`` ticks, but the label's last sign of life is kept for good, so healing
+(:mod:`agent.healing`) can tell how long a label has been unheard.
 """
 
 from __future__ import annotations

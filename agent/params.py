@@ -1,8 +1,7 @@
 """Firmware parameters: thresholds, timeouts, speeds and navigation gains, each overridable from a scenario.
 
-Defaults reproduce the paper's original simulations; every field can be set in a scenario file's [firmware]
-table. Timeouts are in control ticks (``tick_s`` each). No constant that shapes behaviour lives anywhere else in
-the firmware. Imports nothing but the standard library.
+Defaults reproduce the paper's original simulations; every field can be set in a scenario file's ``[firmware]`` table.
+Timeouts are in control ticks (``tick_s`` each). No constant that shapes behaviour lives anywhere else in the firmware.
 """
 
 from __future__ import annotations

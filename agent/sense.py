@@ -1,21 +1,17 @@
 """Sense: the radio frames and the battery gauge of one tick, turned into what matters to this robot.
 
-Theory of operation. :func:`sense` decodes every frame heard since the last tick, stamps its sender into the
-neighbour table (range, bearing; state, label and energy from beacons; the tick, as the last time the label it
-announces was heard held, when that is a holding state) and sorts the rest into a :class:`Heard` record:
-applications and exchange requests for our successor labels, vacancy notices, replies to our own application or
-request, and the latest guidance for our label from our predecessor (or from a GoDown robot applying for a sibling
-label: it still stands on our predecessor's place; going up, from our original predecessor when the new one is not
-heard). It updates the neighbour table the state holds and nothing else; what the guidance means for the estimate is
-:mod:`agent.estimate`'s business.
+:func:`sense` decodes every frame heard since the last tick and stamps its sender into the neighbour table: range and
+bearing, and state, label and energy from beacons. For a holding state it also stamps the tick, as the last time the
+announced label was heard held. It sorts the rest into a :class:`Heard` record: applications and exchange requests for
+our successor labels, vacancy notices, replies to our own application or request, and the latest guidance for our label.
+That guidance comes from our predecessor, or from a GoDown robot applying for a sibling label, which still stands on our
+predecessor's place. Going up, it comes from our original predecessor when the new one is not heard. Sensing updates the
+neighbour table the state holds and nothing else; what the guidance means is :mod:`agent.estimate`'s business.
 
-:class:`FrameDecoder` is the shell's decoder: a :class:`DecodeMemo` of recent payloads and its count of bad frames (in
-all and by reason); it is not robot state. Decoding is a pure function of the bytes, so the firmwares of one
-process may share one memo (in process every robot in earshot hears the same beacon, and one of them decodes it);
-each firmware counts its own bad frames.
-
-Imports the state value, the FSM's names and ``protocol.radio``; never the later phases (estimate, decide, entry,
-act) nor the firmware shell. Standard library only.
+:class:`FrameDecoder` is the shell's decoder, not robot state: a :class:`DecodeMemo` of recent payloads and its count of
+bad frames, in all and by reason. Decoding is a pure function of the bytes, so the firmwares of one process may share
+one memo. In process every robot in earshot hears the same beacon, and one of them decodes it. Each firmware counts its
+own bad frames.
 """
 
 from __future__ import annotations

@@ -1,21 +1,15 @@
 """One robot's state as one value: :class:`FirmwareState`, and :class:`Setup`, what the robot is built with.
 
-Theory of operation. Everything a robot remembers from one tick to the next is a field of one
-:class:`FirmwareState`: its FSM state and label, the label it applies for, when it entered its state, its back-off,
-its estimate (error angle and the guidance fix it rests on), its partner in an exchange, the labels it confirmed as
-predecessor and the ones refused to it, how it is getting on toward its target (to tell when it is blocked), and
-the :class:`agent.neighbours.NeighbourTable` of the robots it hears (with the last tick each label was heard held).
+Everything a robot remembers from one tick to the next is a field of one :class:`FirmwareState`. It holds the FSM state
+and label, the label applied for, when the state was entered, the back-off, and the estimate (error angle and the
+guidance fix it rests on). It also holds the exchange partner, the labels confirmed as predecessor and those refused to
+the robot, its progress toward the target (to tell when it is blocked), and the :class:`agent.neighbours.NeighbourTable`
+of the robots it hears. The phases of a tick read this value and return values; only the shell
+(:class:`agent.firmware.Firmware`) assigns to its fields, and sensing updates the neighbour table in place.
 
-The phases of a tick read this value and return values (a :class:`agent.decide.Decision`, an error angle, the
-value an entry action builds with ``dataclasses.replace``); none of them assigns to its fields. Only the shell
-(:class:`agent.firmware.Firmware`) does, and sensing updates the neighbour table in place. The value is a slotted
-dataclass rather than a frozen one for speed: a guidance frame changes it on about a quarter of all ticks, and
-``dataclasses.replace`` of a frozen value costs a third of a whole tick (measured on Python 3.11).
-
+The value is a slotted dataclass rather than a frozen one, for speed. A guidance frame changes it on about a quarter of
+all ticks, and ``dataclasses.replace`` of a frozen value costs a third of a whole tick (measured on Python 3.11).
 :class:`Setup` never changes: the robot's id, the tree model and the parameters.
-
-Imports the FSM's names, the neighbour table, the parameters and the tree; never the phases of the tick
-(sense, estimate, decide, entry, act) nor the firmware shell. Standard library only.
 """
 
 from __future__ import annotations

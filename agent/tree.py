@@ -1,18 +1,12 @@
 """The tree model of the paper's Section III: the shared map every robot uses to find its target position.
 
-Theory of operation: a pattern is a tree of labelled vertices (:class:`Tree`). Label 0 is the charging
-station (the root), label 1 is the robot sitting on the station, and every other label hangs on a
-predecessor at a distance and bearing given in one shared reference frame (0 deg = +x, counter-clockwise).
-A robot holding a label needs only its predecessor's label and this offset; positions relative to the
-station are derived from the offsets.
-
-This module owns the model only: :class:`Vertex` (one row of Table I), :class:`Tree` (validated on
-construction, immutable) and the tree rules (:func:`first_problem`). How a tree is made from a point cloud is
-Algorithm 1 (:mod:`agent.algorithm1`); reading and writing pattern files is the deployment's business
-(:mod:`deploy.config.pattern_files`).
-
-Standard library only (and ``base.errors``); this module must never import the rest of ``agent``,
-``deploy``, file or CSV handling, or anything outside the standard library.
+A pattern is a tree of labelled vertices (:class:`Tree`). Label 0 is the charging station (the root), label 1 the robot
+sitting on the station, and every other label hangs on a predecessor at a distance and bearing given in one shared
+reference frame (0 deg = +x, counter-clockwise). A robot holding a label needs only its predecessor's label and this
+offset; positions relative to the station follow from the offsets. This module owns the model only: :class:`Vertex` (one
+row of Table I), :class:`Tree` (validated on construction, immutable) and the tree rules (:func:`first_problem`).
+Algorithm 1 (:mod:`agent.algorithm1`) makes a tree from a point cloud, and :mod:`deploy.config.pattern_files` reads and
+writes pattern files.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Errors that the user caused (bad files, bad parameters).
 
-Every command-line entry point catches :class:`SwarmfwError` and prints its message as one line on stderr,
-exiting with status 2. Standard library only.
+Every command-line entry point catches :class:`SwarmfwError` and prints its message as one line on stderr, exiting with
+status 2.
 """
 
 

@@ -1,12 +1,10 @@
 """The hardware abstraction layer: everything the firmware can sense and actuate, as plain frozen data.
 
-Theory of operation: the firmware never touches hardware. Once per control tick the host (simulator, Zenoh shell,
-or a real robot's driver loop) builds a :class:`TickInputs`, calls ``Firmware.tick`` and applies the returned
-:class:`TickOutputs`. A received radio frame is situated: the receiver's radio stamps it with the sender's id and
-the sender's range and bearing in the *receiver's own* frame (bearing 0 = the robot's forward axis, counter-
-clockwise positive). Nothing here carries a global position or heading.
-
-Standard library only.
+The firmware never touches hardware. Once per control tick the host (the simulator, the Zenoh shell, or a real robot's
+driver loop) builds a :class:`TickInputs`, calls ``Firmware.tick`` and applies the returned :class:`TickOutputs`. A
+received radio frame is situated: the receiver's radio stamps it with the sender's id, range and bearing in the
+*receiver's own* frame (bearing 0 = the robot's forward axis, counter-clockwise positive). Nothing here carries a global
+position or heading.
 """
 
 from __future__ import annotations

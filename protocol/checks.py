@@ -1,13 +1,11 @@
 """What a well-formed value on the bus is: the limits every decoder enforces, and the reasons it gives when not.
 
-Theory of operation: nothing that arrives over Zenoh is trusted. :mod:`protocol.envelope`'s decoders check every
-element of an envelope against the limits below (types, array lengths, finite floats, counts, int ranges) and
-reject a bad one with :class:`protocol.envelope.EnvelopeError`, whose ``reason`` is one of :data:`REASONS`, so
-that a receiver can count rejections by reason. The limits that depend on the receiver's own knowledge live with
-the receiver: the world alone knows a robot's top wheel speed, so it calls :func:`check_outputs` on every
-:class:`~base.hal.TickOutputs` it is about to apply, whatever its origin (an envelope or an in-process firmware).
-
-Standard library, :mod:`protocol.radio` (MTU, id and state limits) and :mod:`base.hal` only.
+Nothing that arrives over Zenoh is trusted. :mod:`protocol.envelope`'s decoders check every element of an envelope
+against the limits here: types, array lengths, finite floats, counts, int ranges. They reject a bad one with
+:class:`protocol.envelope.EnvelopeError`, whose ``reason`` is one of :data:`REASONS`, so that a receiver can count
+rejections by reason. Limits that depend on the receiver's own knowledge live with the receiver. Only the world knows a
+robot's top wheel speed, so it calls :func:`check_outputs` on every :class:`~base.hal.TickOutputs` it is about to apply,
+whatever its origin (an envelope or an in-process firmware).
 """
 
 from __future__ import annotations

@@ -1,15 +1,13 @@
 """What the launcher, the world process and the agent processes agree on, in one small module without Zenoh.
 
-Theory of operation: the processes of a Zenoh run share a few conventions besides the key expressions (those live
-in :mod:`protocol.keys`): the payload the world puts on ``keys.control`` when a run is over, the one-line report
-an agent prints on stdout when it stops (read by the launcher and merged into the summary; its ``radio_rejected``
-are the firmware's rejected radio frames by reason, :func:`radio_rejected`, which an in-process run adds up
-into the summary's ``codec_rejected``), the default
-wall-clock length of a real-time tick, the loopback endpoint a launched run listens on, and the request lines
-the world prints for the launcher to carry out a fault on an agent process (kill, restart, pause, resume). The
-launcher imports this module, never the process modules, so importing the launcher loads no Zenoh.
-
-Standard library only.
+The key expressions live in :mod:`protocol.keys`; the other conventions the processes of a Zenoh run share live here.
+They are the payload the world puts on ``keys.control`` when a run is over, and the one-line report an agent prints on
+stdout when it stops, which the launcher merges into the summary. The report's ``radio_rejected`` are the firmware's
+rejected radio frames by reason (:func:`radio_rejected`); an in-process run adds them up into the summary's
+``codec_rejected``. Also here are the default wall-clock length of a real-time tick and the loopback endpoint a launched
+run listens on. So are the request lines the world prints for the launcher to carry out a fault on an agent process
+(kill, restart, pause, resume). The launcher takes these from here, never from the process modules, so importing it
+loads no Zenoh (tests/test_layers.py).
 """
 
 from __future__ import annotations

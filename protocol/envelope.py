@@ -1,29 +1,25 @@
 """Envelopes: the frames the world and the robot processes exchange over Zenoh (msgpack arrays).
 
-Theory of operation: in lockstep mode the world publishes one *sensor* envelope per robot and step (the
-robot's :class:`~base.hal.TickInputs`, radio frames included) and waits for one *actuator* envelope back (its
-:class:`~base.hal.TickOutputs`). In real-time mode the radio frames the world delivers to one robot travel
-together, a few milliseconds' worth at a time, as one *radio rx batch* envelope. The world also publishes one
-*telemetry* envelope per robot and step for loggers and viewers.
+In lockstep the world publishes one *sensor* envelope per robot and step (the robot's :class:`~base.hal.TickInputs`,
+radio frames included) and waits for one *actuator* envelope back (its :class:`~base.hal.TickOutputs`). In real time the
+radio frames the world delivers to one robot travel together, a few milliseconds' worth at a time, as one *radio rx
+batch* envelope. A *telemetry* envelope holds one robot's pose, state, label and SoC after one step; the world's
+telemetry for monitors is :mod:`protocol.telemetry`'s records. Key expressions live in :mod:`protocol.keys`; sessions
+live in ``deploy``.
 
-Every envelope is one msgpack array (never a map: positions, not names), floats as float64 and bytes as bin,
-so every float survives bit for bit (negative zero and subnormals included) and a run over Zenoh reproduces the
-in-process run exactly. protocol/SPEC.md lists every array. Encoders coerce float fields with ``float()`` (an
-int or a numpy scalar goes out as float64) and raise :class:`EnvelopeError` for a value msgpack cannot carry (an
-int beyond 64 bits).
+Every envelope is one msgpack array (positions, never names), with floats as float64 and bytes as bin. So every float
+survives bit for bit (negative zero and subnormals included), and a run over Zenoh reproduces the in-process run
+exactly. protocol/SPEC.md lists every array. Encoders coerce float fields with ``float()``, so an int or a numpy scalar
+goes out as float64. They raise :class:`EnvelopeError` for a value msgpack cannot carry (an int beyond 64 bits).
 
-Decoders trust nothing: before anything else the length of the bytes (at most
-:data:`protocol.checks.MAX_ENVELOPE_BYTES`), then for every element its type, and then its value: floats finite,
-ints in their field's range (steps and ticks 0..2**31-1, robot ids 0..0xFFFF, states -1..6, labels -1..0xFFFF),
-ranges non-negative, radio payloads at most the radio MTU, at most ``MAX_FRAMES`` frames or
-``MAX_BROADCASTS`` broadcasts. They raise :class:`EnvelopeError`, and only that, for bytes that are not a
-well-formed envelope of the expected kind; its ``reason`` (:data:`protocol.checks.REASONS`) says why, in one
-word a receiver can count by. The raw frames of a radio tx key go through :func:`decode_radio_tx` (length only:
-the world is a radio medium, it carries a corrupt frame as the air would).
-
-No transport here: key expressions live in :mod:`protocol.keys`, sessions in deploy/. Imports msgpack, the
-HAL dataclasses of :mod:`base.hal`, the limits of :mod:`protocol.checks` and :mod:`protocol.radio`; never
-zenoh, pymunk or numpy.
+Decoders trust nothing. They check the length of the bytes first (at most :data:`protocol.checks.MAX_ENVELOPE_BYTES`),
+then each element's type, then its value. Floats must be finite and ints in their field's range: steps and ticks
+0..2**31-1, robot ids 0..0xFFFF, states -1..6, labels -1..0xFFFF. Ranges are non-negative, radio payloads at most the
+radio MTU, and there are at most ``MAX_FRAMES`` frames or ``MAX_BROADCASTS`` broadcasts. For bytes that are not a
+well-formed envelope of the expected kind they raise :class:`EnvelopeError`, and only that. Its ``reason``
+(:data:`protocol.checks.REASONS`) says why, in one word a receiver can count by. The raw frames of a radio tx key go
+through :func:`decode_radio_tx`, which checks the length only: the world is a radio medium, and carries a corrupt frame
+as the air would.
 """
 
 from __future__ import annotations

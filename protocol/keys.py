@@ -1,18 +1,15 @@
 """Every Zenoh key expression of a run: the only place that formats one.
 
-Theory of operation: one run of the swarm lives under ``swarmfw/<run>/``; the run id (letters, digits, ``_``
-and ``-``) keeps concurrent runs on one Zenoh network apart. Each robot has its own subtree
-``swarmfw/<run>/robot/<id>/`` (``sensor``, ``actuator``, ``radio/tx``, ``radio/rx``, the liveliness token
-``alive``); the world has ``swarmfw/<run>/world/`` (``alive``, ``control``); ``swarmfw/<run>/telemetry``
-carries telemetry envelopes. ``all_*`` functions give the wildcard over every robot, and
-:func:`robot_id_from_key` reads the robot id back from a concrete per-robot key.
+One run of the swarm lives under ``swarmfw/<run>/``; the run id (letters, digits, ``_`` and ``-``) keeps concurrent runs
+on one Zenoh network apart. Each robot has its own subtree ``swarmfw/<run>/robot/<id>/``: ``sensor``, ``actuator``,
+``radio/tx``, ``radio/rx`` and the liveliness token ``alive``. The world has ``swarmfw/<run>/world/`` (``alive``,
+``control``), and ``swarmfw/<run>/telemetry`` carries the telemetry records. The ``all_*`` functions give the wildcard
+over every robot, and :func:`robot_id_from_key` reads the robot id back from a concrete per-robot key.
 
-:data:`ROBOT_KEYS` and :data:`WORLD_KEYS` list every kind of key with who writes it and who reads it, so that
-code which must treat every key (the router's access control, deploy/bus/bus_auth.py) is generated from this table
-and a new key cannot be forgotten (tests/protocol/test_keys.py checks that every builder here is in a table).
-
-Builds strings only: no Zenoh import, no session. Standard library plus :mod:`protocol.radio` (robot ids are
-the radio's u16) and :mod:`base.errors`.
+:data:`ROBOT_KEYS` and :data:`WORLD_KEYS` list every kind of key with who writes it and who reads it. Code that must
+treat every key, such as the router's access control (:mod:`deploy.bus.bus_auth`), is generated from these tables, so a
+new key cannot be forgotten; tests/protocol/test_keys.py checks that every builder here is in a table. This module
+builds strings only: it opens no session.
 """
 
 from __future__ import annotations

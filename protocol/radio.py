@@ -1,25 +1,24 @@
 """The radio wire protocol: the compact frames robots broadcast over the range-and-bearing radio.
 
-Theory of operation: a message is a frozen dataclass; :func:`encode` turns it into one frame of at most
-:data:`MTU_BYTES` bytes and :func:`decode` turns a frame back into a message. There is no I/O here: the caller
-hands the bytes to its radio, or takes them from it. The sender's id is not in the frame: the receiving radio
-stamps every delivered frame with the sender's id, range and bearing (``base.hal.RadioFrame``).
+A message is a frozen dataclass. :func:`encode` turns it into one frame of at most :data:`MTU_BYTES` bytes, and
+:func:`decode` turns a frame back into a message; there is no I/O here. The sender's id is not in the frame: the
+receiving radio stamps every delivered frame with the sender's id, range and bearing (:class:`base.hal.RadioFrame`).
 
-A frame is big-endian. Its first byte is the frame type (:class:`FrameType`); the body has a fixed layout per
-type, so the first byte fixes the length and the length must match exactly. The last byte is a CRC-8 trailer
-(CRC-8/AUTOSAR, :func:`crc8`) over every byte before it, type byte included: the radio channel flips bytes, and a
-frame whose trailer does not match is dropped, never believed. The CRC detects every error confined to one byte
-(any burst of up to 8 bits) and any 1, 2 or 3 flipped bits anywhere in a frame. Real numbers are quantised: SoC
-to 1/255, angles to 2π/65536, ranges to 0.1 cm. ``decode(encode(m))`` is ``m`` quantised, and
-``encode(decode(b)) == b`` for every valid frame ``b``. protocol/SPEC.md gives every layout byte by byte.
+A frame is big-endian. Its first byte is the frame type (:class:`FrameType`), and the body has a fixed layout per type,
+so the first byte fixes the length and the length must match exactly. The last byte is a CRC-8 trailer (CRC-8/AUTOSAR,
+:func:`crc8`) over every byte before it, type byte included. The radio channel flips bytes, and a frame whose trailer
+does not match is dropped, never believed. The CRC detects every error confined to one byte (any burst of up to 8 bits)
+and any 1, 2 or 3 flipped bits anywhere in a frame. Real numbers are quantised: SoC to 1/255, angles to 2π/65536, ranges
+to 0.1 cm. ``decode(encode(m))`` is ``m`` quantised, and ``encode(decode(b)) == b`` for every valid frame ``b``.
+protocol/SPEC.md gives every layout byte by byte.
 
-Errors are split as in a sans-IO protocol library: encoding a message whose values do not fit the wire raises
-:class:`LocalProtocolError` (the caller built a bad message); bytes that are not a valid frame raise
-:class:`RemoteProtocolError` and nothing else (the peer sent garbage), so a receiver drops a bad frame with
-one ``except``.
+Errors are split as in a sans-IO protocol library. Encoding a message whose values do not fit the wire raises
+:class:`LocalProtocolError`: the caller built a bad message. Bytes that are not a valid frame raise
+:class:`RemoteProtocolError` and nothing else: the peer sent garbage, and a receiver drops it with one ``except``.
 
-Standard library only, and nothing else from this project: the firmware (agent/) imports this module, never
-the other way round. State codes are therefore plain ints here; they are the values of ``agent.fsm.State``.
+This module imports only the standard library, nothing else of this project (tests/agent/test_stdlib_only.py): the
+firmware imports it, never the other way round. State codes are therefore plain ints here; they are the values of
+``agent.fsm.State``.
 """
 
 from __future__ import annotations

@@ -1,24 +1,21 @@
 """Telemetry records: what a run looks like, step by step, for whoever draws it (world -> monitors, sans-IO).
 
-Theory of operation: one drawing code (deploy/views/viz.py) is fed *records*, whether they come from the experiment in
-the same process, from the world over Zenoh (``keys.telemetry``), or from a finished run's files. Two kinds:
+One drawing code (:mod:`deploy.views.viz`) is fed *records*, whether they come from the experiment in the same process,
+from the world over Zenoh (``keys.telemetry``), or from a finished run's files. There are two kinds:
 
-- a :class:`SceneRecord`: what never changes during a run: its title and length, the step period, the sizes to
-  draw (robot, charger, in-place tolerance) and the coverage tolerance, the robot ids, every label's position and
-  predecessor, and how many labels the pattern to form has. The world sends it again every second or so, so a
-  monitor can attach at any step;
-- a :class:`StepRecord`: the swarm after one step: every robot's true pose, reported state and label, SoC and
-  liveness (columns, robot ids in order), the robots whose firmware is frozen (a pause fault), the radio
-  partitions in force, the pattern metrics of the step, the events logged since the last record (each with its
-  own step) and how many records the sender dropped since the last one it sent.
+- a :class:`SceneRecord` is what never changes during a run. It holds the run's title and length, the step period, the
+  sizes to draw (robot, charger, in-place tolerance) and the coverage tolerance. It also holds the robot ids, every
+  label's position and predecessor, and how many labels the pattern to form has. The world sends it again every second
+  or so, so a monitor can attach at any step;
+- a :class:`StepRecord` is the swarm after one step. It holds every robot's true pose, reported state and label, SoC and
+  liveness (as columns, robot ids in order), the robots whose firmware is frozen (a pause fault), the radio partitions
+  in force and the step's pattern metrics. It also holds the events logged since the last record (each with its own
+  step), and how many records the sender dropped since the last one it sent.
 
-On the wire each record is one msgpack array whose first element names its kind (``"scene"`` or ``"step"``),
-the same conventions as :mod:`protocol.envelope` (floats as float64, positions not names). Decoders trust nothing
-and raise only :class:`protocol.envelope.EnvelopeError`, its ``reason`` one of :data:`protocol.checks.REASONS`.
-protocol/SPEC.md lists both arrays.
-
-Standard library, msgpack, :mod:`protocol.checks`, :mod:`protocol.radio` (limits) and
-:class:`protocol.envelope.EnvelopeError`; never zenoh, rerun or deploy.
+On the wire each record is one msgpack array whose first element names its kind (``"scene"`` or ``"step"``), with the
+conventions of :mod:`protocol.envelope` (floats as float64, positions not names). protocol/SPEC.md lists both arrays.
+Decoders trust nothing and raise only :class:`protocol.envelope.EnvelopeError`, its ``reason`` one of
+:data:`protocol.checks.REASONS`.
 """
 
 from __future__ import annotations

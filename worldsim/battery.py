@@ -1,29 +1,24 @@
 """One robot's battery: the currents of Table III, the charger's input, and the gauge the firmware reads.
 
-Theory of operation: a battery holds a charge in ampere-seconds (capacity 200 mAh = 720 A·s by default). Each
-step the world asks for the robot's draw (:meth:`Battery.draw_a`: idle electronics always, driving while the
-commanded wheel speed is non-zero, processing while the firmware reports load, so a Joined robot at rest draws
-0.2 + 1.0 = 1.2 A, a robot driving without processing load 0.2 + 0.8 = 1.0 A), adds the charger's current when
-the robot is on the station spot, and integrates the net current over the step (:meth:`Battery.step`). The
-charge never exceeds the capacity.
-
-Two gauges:
-
-- linear (default): SoC = charge / capacity; the cell is empty when the charge reaches 0.
-- ``battery_curve``: the reference parameters' voltage curves, read as functions of the depth of discharge
-  x = 1 - charge / capacity (the consumed share of C). While discharging (or at rest) the cell's voltage follows
-  the discharge knots x = (0, .25, .75, 1) -> (4.2, 3.7, 3.2, 2.2) V; while the net current flows into the cell
-  it follows the charge knots x = (0, .1, .4, 1) -> (4.2, 4.15, 3.8, 2.2) V, so the gauge jumps up when
-  charging starts and drops back when it stops. Both are linear between knots. The gauge reads
-  SoC = (V - 2.7) / (4.2 - 2.7), clamped to [0, 1]. The cell is empty when the discharge voltage reaches 2.7 V,
-  i.e. at x = 0.875: only 87.5 % of C is usable.
-
+A battery holds a charge in ampere-seconds (capacity 200 mAh = 720 A·s by default). Each step the world asks for the
+robot's draw (:meth:`Battery.draw_a`): idle electronics always, driving while the commanded wheel speed is non-zero, and
+processing while the firmware reports load. So a Joined robot at rest draws 0.2 + 1.0 = 1.2 A, and a robot driving
+without processing load 0.2 + 0.8 = 1.0 A. The world adds the charger's current when the robot is on the station spot,
+and :meth:`Battery.step` integrates the net current over the step; the charge never exceeds the capacity.
 ``current_jitter`` scales a robot's own draw (not the charger's current) by one seeded factor for the whole run.
 
-The gauge is read many times a step (the firmware's input, the recorders' columns) and changes only when the charge
-does, so :attr:`Battery.soc` is computed once, whenever the charge changes, and then only read.
+There are two gauges:
 
-Standard library only; never imports pymunk or numpy.
+- linear (default): SoC = charge / capacity, and the cell is empty when the charge reaches 0.
+- ``battery_curve``: the reference parameters' voltage curves, as functions of the depth of discharge x = 1 - charge /
+  capacity (the consumed share of C). While discharging or at rest, the cell's voltage follows the discharge knots x =
+  (0, .25, .75, 1) -> (4.2, 3.7, 3.2, 2.2) V. While the net current flows into the cell it follows the charge knots x =
+  (0, .1, .4, 1) -> (4.2, 4.15, 3.8, 2.2) V, so the gauge jumps up when charging starts and drops back when it stops.
+  Both are linear between knots. The gauge reads SoC = (V - 2.7) / (4.2 - 2.7), clamped to [0, 1]. The cell is empty
+  when the discharge voltage reaches 2.7 V, at x = 0.875: only 87.5 % of C is usable.
+
+The gauge is read many times a step and changes only when the charge does, so :attr:`Battery.soc` is computed whenever
+the charge changes, and then only read.
 """
 
 from __future__ import annotations

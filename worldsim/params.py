@@ -1,12 +1,10 @@
 """World parameters: the physical robot, its battery, the charger, the radio medium and the metric tolerances.
 
-Theory of operation: everything the world simulates is set here, in frozen dataclasses, and every field can be
-set from a scenario file (``[world]`` and ``[world.radio]``). Defaults reproduce the paper's original simulations
-(Table III and the reference parameters): foot-bot-like robots, 0.1 s steps, a 200 mAh cell, a 15 A charger,
-a 3 m range-and-bearing radio with 10-byte frames. Values are checked when a dataclass is built; a bad value
-raises :class:`base.errors.SwarmfwError` with one line naming the field.
-
-Imports only the standard library, ``base.errors`` and ``protocol.radio`` (the MTU); never pymunk or numpy.
+Everything the world simulates is set here, in frozen dataclasses, and every field can be set from a scenario file
+(``[world]`` and ``[world.radio]``). Defaults reproduce the paper's original simulations (Table III and the reference
+parameters): foot-bot-like robots, 0.1 s steps, a 200 mAh cell, a 15 A charger, and a 3 m range-and-bearing radio with
+10-byte frames. Values are checked when a dataclass is built; a bad value raises :class:`base.errors.SwarmfwError` with
+one line naming the field.
 """
 
 from __future__ import annotations

@@ -1,48 +1,46 @@
-"""Rigid-body physics of the robots: differential drive, collisions, and the seeded starting cluster.
+"""Rigid-body physics of the robots: differential drive, collisions, and the seeded starting layouts.
 
-Theory of operation: every robot is a pymunk circle (foot-bot-like: radius 8.5 cm) on a frictionless floor, no
-gravity, no damping. Each step the wheel commands are clamped to the maximum wheel speed and turned into a body
-velocity and angular velocity: forward speed v = (left + right) / 2, turn rate w = (right - left) / wheel base.
-The body velocity points along the chord of the arc the robot would drive in one step (heading + w dt / 2,
-length scaled by sinc(w dt / 2)), so a free robot ends the step exactly where the unicycle model puts it.
+Every robot is a pymunk circle (foot-bot-like: radius 8.5 cm) on a frictionless floor, with no gravity and no damping.
+The charging station has no shape: it is a pad that robots drive onto. :class:`Physics` owns the bodies.
 
-Collisions: pymunk integrates positions before it finds contacts and solves velocities, so a velocity set
-before every step would overwrite the contact response and robots would drive through each other. Each step
-is therefore a predictor and a corrector: pymunk moves every body by its command (predictor), finds the
-contacts at those positions and solves the velocities; a body in a contact is then put where its solved velocity
-takes it from its starting point (corrector). The corrector works with the geometry of the predicted positions,
-so after a glancing contact, or in a crowd where a robot pushed aside meets a third one, two robots may still
-overlap a little: whenever a step had a contact, every overlapping pair is pushed apart along the line between
-them (a few passes; a dead robot does not move). So robots do not overlap (by more than about a millimetre,
-measured in crowds of nine driving into each other). A robot driving into another stops up to (closing speed x
-step) short of touching, as pymunk's penetration bias pushes the predicted overlap apart, and pushes it when it
-keeps driving; more ``physics_substeps`` shrink that gap. Contacts are frictionless, so they never spin a robot.
+Theory of operation.
 
-A dead robot's body (the world's ``dead_body``) is by default a passive mass: its wheels stop, so it never moves by
-itself, but a robot driving into it pushes it (a robot that dies on the charger's pad can be pushed off it); with
-``dead_body = "static"`` it becomes a static body (:meth:`Physics.stop`) that no push moves, and a robot brought
-back (a killed one restarted) becomes a moving body again (:meth:`Physics.start`). The charging station has no
-shape; it is a pad that robots drive onto.
+Driving: each step the wheel commands are clamped to the maximum wheel speed. They become a forward speed v = (left +
+right) / 2 and a turn rate w = (right - left) / wheel base. The body velocity points along the chord of the arc the
+robot would drive in one step (heading + w dt / 2, length scaled by sinc(w dt / 2)). So a free robot ends the step
+exactly where the unicycle model puts it.
 
-Start layouts (the world's ``start``), seeded, with uniformly random headings, at least 2 radii + clearance apart:
-``"cluster"`` places robots uniformly at random in the ring spawn_min_cm..spawn_max_cm around the station (the
-ring widens if the robots do not fit); ``"spread"`` places them uniformly at random over a square centred on the
-station, sized so that there are ``spread_density_per_m2`` robots per square metre, none closer than
-spawn_min_cm to the station (a large swarm is then not all within one radio range).
+Collisions: pymunk integrates positions before it finds contacts and solves velocities. A velocity set before every step
+would overwrite the contact response, and robots would drive through each other. Each step is therefore a predictor and
+a corrector. pymunk moves every body by its command (predictor), finds the contacts at those positions and solves the
+velocities. A body in a contact is then put where its solved velocity takes it from its starting point (corrector). The
+corrector works with the geometry of the predicted positions, so after a glancing contact, or in a crowd, two robots may
+still overlap a little. So whenever a step had a contact, every overlapping pair is pushed apart along the line between
+them (a few passes; a dead robot does not move). Robots then overlap by at most about a millimetre (measured in crowds
+of nine driving into each other). A robot driving into another stops up to (closing speed x step) short of touching, as
+pymunk's penetration bias pushes the predicted overlap apart. It pushes the other when it keeps driving; more
+``physics_substeps`` shrink that gap. Contacts are frictionless, so they never spin a robot.
 
-Most robots stand still most of the time (a Joined robot in place, a dead one), and a pymunk property costs about
-a microsecond: a body's velocity is set only when its command changed or a contact changed it since, and its pose is
-read back only when it may have moved in the step (a non-zero command or turn, a contact in this pymunk step or the
-one before, whose penetration bias pymunk applies in the next one, a separation push). A body with no velocity, no
-turn and no contact ends a pymunk step exactly where it started (pymunk adds zero to its position and angle), so the
-pose it keeps is the one pymunk has.
+Dead bodies: by default (the world's ``dead_body``) a dead robot is a passive mass. Its wheels stop, so it never moves
+by itself, but a robot driving into it pushes it; one that dies on the charger's pad can be pushed off it. With
+``dead_body = "static"`` it becomes a static body (:meth:`Physics.stop`) that no push moves. A robot brought back (a
+killed one restarted) becomes a moving body again (:meth:`Physics.start`).
 
-Both the spacing check of a start layout and the separation pass look only at robots in nearby cells of a
-uniform grid (:class:`_Cells`, cells a little wider than the distance that matters): a robot farther away can
-neither be too close nor overlap, so the grid changes no result, only the cost (the robots near one, not all).
-The separation pass visits the same overlapping pairs in the same order as a scan of all pairs would.
+Start layouts (the world's ``start``) are seeded, with uniformly random headings and robots at least 2 radii + clearance
+apart. ``"cluster"`` places robots uniformly at random in the ring spawn_min_cm..spawn_max_cm around the station; the
+ring widens if the robots do not fit. ``"spread"`` places them uniformly at random over a square centred on the station,
+sized for ``spread_density_per_m2`` robots per square metre, none closer than spawn_min_cm to the station. A large swarm
+is then not all within one radio range.
 
-Imports pymunk, the standard library and worldsim.params; never the firmware.
+Cost: most robots stand still most of the time (a Joined robot in place, a dead one), and a pymunk property costs about
+a microsecond. So a body's velocity is set only when its command changed or a contact changed it since. Its pose is read
+back only when it may have moved in the step: after a non-zero command or turn, a separation push, or a contact in this
+pymunk step or the one before. (pymunk applies a contact's penetration bias in the next step.) A body with no velocity,
+no turn and no contact ends a pymunk step exactly where it started, so the pose it keeps is the one pymunk has. The
+spacing check of a start layout and the separation pass look only at robots in nearby cells of a uniform grid
+(:class:`_Cells`, cells a little wider than the distance that matters). A robot farther away can neither be too close
+nor overlap, so the grid changes no result, only the cost. The separation pass visits the overlapping pairs in the same
+order as a scan of all pairs would.
 """
 
 from __future__ import annotations

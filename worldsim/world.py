@@ -1,29 +1,27 @@
 """One world: robots on a floor around a charging station, their batteries, the charger and the radio medium.
 
-Theory of operation: agent 0 is the charging station, fixed at the origin with heading 0 (its frame is the
-tree's shared reference frame); agents 1..N are robots, starting Free in a seeded cluster around it (or spread
-over an area at a given density: ``start``). The world
-is driven in lock-step by whoever owns the agents (the in-process runner or the Zenoh world process):
+Agent 0 is the charging station, fixed at the origin with heading 0: its frame is the tree's shared reference frame.
+Agents 1..N are robots, starting Free in a seeded cluster around it, or spread over an area at a given density
+(``start``). The world knows bodies, batteries and frames, never the firmware's states or the pattern. What a run
+achieved (metrics, events, the summary) is measured outside, by the experiment layer (:mod:`deploy.experiment`), from
+:meth:`World.columns`.
 
-1. :meth:`World.sense` -> a :class:`base.hal.TickInputs` for every live agent: the step number, the radio
-   frames delivered to it during the previous :meth:`advance`, and its battery gauge (the station reads 1.0).
+Theory of operation. Whoever owns the agents drives the world in lockstep (:mod:`deploy.experiment.stepper`):
+
+1. :meth:`World.sense` gives a :class:`base.hal.TickInputs` for every live agent: the step number, the radio frames
+   delivered to it during the previous :meth:`World.advance`, and its battery gauge (the station reads 1.0);
 2. the agents tick;
-3. :meth:`World.advance` with their :class:`base.hal.TickOutputs` (a missing agent idles): wheels are clamped
-   and applied, physics steps, every robot's battery draws its Table III current and the charger pushes its
-   current into the one robot nearest to the station within ``charger_radius_cm``; a robot whose battery is
-   empty dies (it stops where it is, as an obstacle, and no longer senses, sends or receives); every broadcast
-   goes through the radio medium, at the poses after the step, into the receivers' inboxes (at most
-   ``channel_capacity`` frames each, when that is set); ``step`` advances.
+3. :meth:`World.advance` takes their :class:`base.hal.TickOutputs` (a missing agent idles). Wheels are clamped and
+   applied, and physics steps. Every robot's battery draws its Table III current, and the charger pushes its current
+   into the one robot nearest to the station within ``charger_radius_cm``. A robot whose battery is empty dies: it stops
+   where it is, as an obstacle, and no longer senses, sends or receives. Every broadcast goes through the radio medium,
+   at the poses after the step, into the receivers' inboxes (at most ``channel_capacity`` frames each, when that is
+   set). Then ``step`` advances.
 
-What a run achieved (metrics, events, the summary) is measured outside, by the experiment layer in ``deploy``,
-from :meth:`World.columns`; the world knows bodies, batteries and frames, never the firmware's states or the
-pattern. Faults that hit a body (:meth:`World.kill`, :meth:`World.empty_battery`) are applied between steps.
-
-The telemetry of an agent is the last one it reported. Randomness comes from the run's seed only, through
-independent streams for the starting cluster, the battery jitter and the radio, so switching on radio noise
-does not move the robots' starting points. Same seed and same agents -> bit-identical trajectory.
-
-Imports the standard library, ``base.hal``/``base.errors`` and the rest of worldsim; never the firmware or deploy.
+Faults that hit a body (:meth:`World.kill`, :meth:`World.empty_battery`) are applied between steps. The telemetry of an
+agent is the last one it reported. Randomness comes from the run's seed only, through independent streams for the start
+layout, the battery jitter and the radio, so switching on radio noise does not move the robots' starting points. Same
+seed and same agents: a bit-identical trajectory.
 """
 
 from __future__ import annotations

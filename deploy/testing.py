@@ -1,23 +1,21 @@
 """Fault-injection tests of a swarm, in pytest: the :class:`Swarm` context manager and the ``swarm`` fixture.
 
-Theory of operation: a :class:`Swarm` is one scenario under test. In process (``transport="inproc"``, the
-default) it builds the run once and steps it as far as asked (:meth:`Swarm.run_to`); faults can be injected
-between steps (:meth:`Swarm.inject`, the grammar of ``--faults``, at steps not yet run), and the world, the
-metrics and the event log can be read at any step. Over Zenoh (``transport="zenoh"``) every robot is its own
-process started by the launcher: faults are scheduled before the run, :meth:`Swarm.run_to` runs the scenario to
-that step in one go, and the results are read from its outputs (summary.json, trace.csv, events.csv) once the
-processes are gone. Either way the same scenario, seed and faults give the same trajectory (lockstep).
+A :class:`Swarm` is one scenario under test. In process (``transport="inproc"``, the default) it builds the run once and
+steps it as far as asked (:meth:`Swarm.run_to`). Faults can be injected between steps (:meth:`Swarm.inject`, the grammar
+of ``--faults``, at steps not yet run), and the world, the metrics and the event log can be read at any step. Over Zenoh
+(``transport="zenoh"``) the launcher starts every robot as its own process. Faults are then scheduled before the run,
+:meth:`Swarm.run_to` runs the scenario to that step in one go, and the results are read from its outputs (summary.json,
+trace.csv, events.csv) once the processes are gone. Either way the same scenario, seed and faults give the same
+trajectory (lockstep).
 
-Leaving the ``with`` block tears everything down: in process the outputs are closed; over Zenoh the launcher has
-already stopped every process by pid, also when the run failed or was interrupted. The ``swarm`` fixture
-(registered as the ``swarmfw`` pytest plugin) makes swarms in the test's own temporary directory and closes
-them after the test::
+Leaving the ``with`` block tears everything down. In process the outputs are closed; over Zenoh the launcher has already
+stopped every process by pid, also when the run failed or was interrupted. The ``swarm`` fixture (registered as the
+``swarmfw`` pytest plugin, where pytest is installed) makes swarms in the test's own temporary directory and closes them
+after the test::
 
     def test_a_killed_robot_is_not_depleted(swarm: SwarmFactory) -> None:
         s = swarm("c", robots=9, seed=5, steps=4000, faults=["kill=3@2500"])
         assert s.finish()["depleted"] == 0
-
-Imports deploy; pytest only inside the fixture.
 """
 
 from __future__ import annotations

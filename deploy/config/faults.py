@@ -1,9 +1,12 @@
 """The declared, seeded fault schedule of a run: its grammar, its checks, and what is in force at each step.
 
-Theory of operation: ``swarmfw run --faults SPEC`` and a scenario's list of fault strings both go through
-:func:`parse_faults`, which turns comma-separated items into a frozen :class:`FaultPlan` of typed records, or
-raises a one-line :class:`base.errors.SwarmfwError` naming the offending item. The grammar (P a probability,
-L a mean burst in frames, T and J steps, S and E steps, ID a robot id, IDS ids joined by ``+``)::
+``swarmfw run --faults SPEC`` and a scenario's list of fault strings both go through :func:`parse_faults`. It turns
+comma-separated items into a frozen :class:`FaultPlan` of typed records, or raises a one-line
+:class:`base.errors.SwarmfwError` naming the offending item. The plan is pure data: no I/O, no clock, no randomness (the
+radio medium draws the radio faults from its own seeded stream).
+
+The grammar (P a probability, L a mean burst in frames, T and J steps, S and E steps, ID a robot id, IDS ids joined by
+``+``)::
 
     loss=P[@S-E]       each frame is lost (independently)
     burst=P:L[@S-E]    Gilbert-Elliott burst loss per directed link: a share P of frames lost, in bursts of
@@ -18,18 +21,16 @@ L a mean burst in frames, T and J steps, S and E steps, ID a robot id, IDS ids j
     pause=ID@S-E       the firmware is frozen and the motors stopped, then resumed
     dead=ID@S          the battery is emptied
 
-Steps are step boundaries: ``@S`` happens just before step S; a window ``@S-E`` is in force for the steps
-S <= step < E (it starts at boundary S, ends at boundary E; 0 <= S < E <= the run's steps). A radio item
-without a window holds for the whole run (it starts at boundary 0 and never ends); a windowed item of the same
-name overrides it while in force, and both override the scenario's ``[world.radio]`` values, which
-:meth:`FaultPlan.radio_at` takes as its base. Windowed items of one name may not overlap, and each name is given
-for the whole run at most once. Partitions add up: a frame is dropped when it crosses any cut in force.
-Per robot, the events must make a story: no two at one step, no kill of a killed robot, no pause of a killed
-one, no event inside one of its pause windows, nothing after ``dead``. The station may be partitioned but
-nothing else. A battery that runs flat by itself during the run is the step driver's business, not the plan's.
+Steps are step boundaries: ``@S`` happens just before step S. A window ``@S-E`` is in force for the steps S <= step < E:
+it starts at boundary S and ends at boundary E, with 0 <= S < E <= the run's steps. A radio item without a window holds
+for the whole run, from boundary 0 on. A windowed item of the same name overrides it while in force. Both override the
+scenario's ``[world.radio]`` values, which :meth:`FaultPlan.radio_at` takes as its base. Windowed items of one name may
+not overlap, and each name is given for the whole run at most once. Partitions add up: a frame is dropped when it
+crosses any cut in force.
 
-Pure: no I/O, no clock, no randomness (the medium draws the radio faults from its own seeded stream). Imports
-``base.errors`` and ``worldsim.radio`` only; never the firmware (``agent``).
+Per robot, the events must make a story: no two at one step, no kill of a killed robot, no pause of a killed one, no
+event inside one of its pause windows, nothing after ``dead``. The station may be partitioned but nothing else. A
+battery that runs flat by itself during the run is the world's business, not the plan's.
 """
 
 from __future__ import annotations

@@ -1,16 +1,12 @@
 """Pattern files: tree tables and point clouds read from CSV, and trees written out as Table I or JSON.
 
-Theory of operation: a pattern file is CSV with a header. A tree table in the form of the paper's Table I has
-the columns ``label,pred,dist_cm,bearing_deg`` (rows in any order); a point cloud has ``x_cm,y_cm``, its
-first row the charging station v0, and becomes a tree by Algorithm 1 (:func:`agent.algorithm1.build_tree`).
-:func:`parse_pattern_csv` and :func:`load_tree_file` tell the two apart by the header, never by the file
-name. Every bad input raises :class:`agent.tree.TreeError` (a :class:`base.errors.SwarmfwError`) with one
-line naming the file and the line. On the way out, :func:`format_table` prints a tree as Table I and
-:func:`tree_to_json` as a JSON list, both with values rounded to 1e-6.
-
-This module owns file I/O, CSV parsing and output formatting, so the firmware package never has to. It
-imports only the standard library, ``agent.tree`` and ``agent.algorithm1``; it must never import worldsim,
-protocol transports, zenoh or the rest of ``deploy``.
+A pattern file is CSV with a header. A tree table in the form of the paper's Table I has the columns
+``label,pred,dist_cm,bearing_deg`` (rows in any order). A point cloud has ``x_cm,y_cm``, its first row the charging
+station v0, and becomes a tree by Algorithm 1 (:func:`agent.algorithm1.build_tree`). :func:`parse_pattern_csv` and
+:func:`load_tree_file` tell the two apart by the header, never by the file name. Every bad input raises
+:class:`agent.tree.TreeError` (a :class:`base.errors.SwarmfwError`) with one line naming the file and the line. On the
+way out, :func:`format_table` prints a tree as Table I and :func:`tree_to_json` as a JSON list, both with values rounded
+to 1e-6. This module owns file I/O, CSV parsing and output formatting, so the firmware never has to.
 """
 
 from __future__ import annotations

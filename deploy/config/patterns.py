@@ -1,12 +1,9 @@
-"""The built-in patterns and how a pattern named on the command line or in a scenario becomes a tree.
+"""The built-in patterns, and how a pattern named on the command line or in a scenario becomes a tree.
 
-Theory of operation: a pattern spec is either a built-in name (the four evaluation patterns a..d of the
-paper's Fig. 4 as tree tables, and fig2, the point cloud of Fig. 2 turned into a tree by Algorithm 1) or a
-path to a CSV file holding a tree table or a point cloud. The built-in files ship as package data in
+A pattern spec is either a built-in name or a path to a CSV file holding a tree table or a point cloud
+(:mod:`deploy.config.pattern_files`). The built-ins are the four evaluation patterns a..d of the paper's Fig. 4, as tree
+tables, and fig2, the point cloud of Fig. 2 turned into a tree by Algorithm 1. They ship as package data in
 ``deploy/config/patterns/``.
-
-Imports only the standard library, ``agent`` and ``deploy.config.pattern_files``; never worldsim, protocol transports or
-zenoh.
 """
 
 from __future__ import annotations

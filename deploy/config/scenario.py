@@ -1,6 +1,6 @@
 """A scenario: which pattern, how many robots, how long, which seed, and every firmware and world parameter.
 
-Theory of operation: a :class:`Scenario` is frozen data, read from a TOML file by :func:`load_scenario`:
+A :class:`Scenario` is frozen data, read from a TOML file by :func:`load_scenario`::
 
     [run]            pattern, robots, steps, seed, transport, clock
     [firmware]       any field of agent.params.FirmwareParams
@@ -8,16 +8,14 @@ Theory of operation: a :class:`Scenario` is frozen data, read from a TOML file b
     [world.radio]    any field of worldsim.params.RadioParams
     [faults]         schedule = ["kill=3@2500", "loss=0.2", ...] (the grammar of deploy.config.faults), restart_lost
 
-Every key is optional; an unknown key or a value of the wrong type is a :class:`base.errors.SwarmfwError` of
-one line naming the file and the key. ``robots`` defaults to one robot per label of the pattern. A pattern that
-names a CSV file is looked up relative to the scenario file first. :func:`apply_overrides` lays command-line flags
-over a scenario; :func:`dump_scenario` writes one back as TOML that loads to the same scenario (the Zenoh launcher
-hands its children the resolved scenario this way), and :func:`firmware_for` builds an agent's firmware from it,
-the same way for the in-process runner and for an agent process.
+Every key is optional; an unknown key or a value of the wrong type is a one-line :class:`base.errors.SwarmfwError`
+naming the file and the key. ``robots`` defaults to one robot per label of the pattern. A pattern that names a CSV file
+is looked up relative to the scenario file first. The built-in scenarios, the paper's four evaluation runs, can be named
+instead of a file (``c9``: :data:`SCENARIOS_DIR`).
 
-Imports the standard library, ``agent``, ``worldsim.params``, ``deploy.config.patterns`` and ``deploy.config.faults``;
-never
-pymunk or zenoh.
+:func:`apply_overrides` lays command-line flags over a scenario. :func:`dump_scenario` writes one back as TOML that
+loads to the same scenario; the Zenoh launcher hands its children the resolved scenario this way. :func:`firmware_for`
+builds an agent's firmware from it, the same way for the in-process runner and for an agent process.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """A sweep file: which scenarios, which seeds, which parameter grid; and the runs it stands for.
 
-Theory of operation: a sweep is every scenario entry x every grid point x every seed, each run in process and in
-its own directory ``OUT/<scenario name>/<grid point>/s<seed>``. The file is TOML::
+A sweep is every scenario entry x every grid point x every seed, each run in process and in its own directory
+``OUT/<scenario name>/<grid point>/s<seed>``. The file is TOML::
 
     seeds = [1, 2, 3]              # or "1-10"
     steps = 8000                   # optional: else each scenario file's own
@@ -17,13 +17,11 @@ its own directory ``OUT/<scenario name>/<grid point>/s<seed>``. The file is TOML
     [scenario.firmware]            # optional overrides of the scenario file's sections
     [scenario.world]
 
-:func:`load_sweep` reads and checks it; :func:`plan` builds the scenario of every run before anything runs, so a
-bad key or value anywhere (in the sweep file, a scenario file or a grid value) is one
-:class:`base.errors.SwarmfwError` line naming where, and nothing has started. A run's scenario is its scenario
-file with the entry's overrides, then the grid point's values, then the seed and steps laid over it (in process,
-lock-step: a sweep compares firmware and world, not transports).
-
-Imports the standard library and ``deploy.config.scenario``; never the firmware's logic, pymunk or zenoh.
+:func:`load_sweep` reads and checks it. :func:`plan` builds the scenario of every run before anything runs, so a bad key
+or value anywhere (the sweep file, a scenario file, a grid value) is one :class:`base.errors.SwarmfwError` line naming
+where, and nothing has started. A run's scenario is its scenario file with the entry's overrides, then the grid point's
+values, then the seed and steps laid over it. Every run is in process and lockstep: a sweep compares firmware and world,
+not transports.
 """
 
 from __future__ import annotations

@@ -1,12 +1,10 @@
 """The run's event log: FSM transitions, robots running empty, the pattern forming, and injected faults.
 
-Theory of operation: part of the experiment layer. After every step :meth:`EventLog.observe` compares every
-robot's reported state and liveness with the previous step's and appends an :class:`Event` for each change, plus
-one when the pattern first forms; whoever injects a fault or notices a lost agent adds its own with
-:meth:`EventLog.add`. The Rerun view draws the events of each step (:meth:`EventLog.since`), and the experiment
-writes them all to events.csv. Texts read as a person would say them: ``R3 Joined -> UpAsking, L5``.
-
-Imports the standard library and ``agent.fsm`` (state names); never the firmware's logic, pymunk or zenoh.
+After every step :meth:`EventLog.observe` compares every robot's reported state and liveness with the previous step's.
+It appends an :class:`Event` for each change, and one when the pattern first forms. Whoever injects a fault or notices a
+lost agent adds its own with :meth:`EventLog.add`. The Rerun view draws the events of each step
+(:meth:`EventLog.since`), and the experiment writes them all to events.csv. Texts read as a person would say them: ``R3
+Joined -> UpAsking, L5``.
 """
 
 from __future__ import annotations

@@ -1,24 +1,18 @@
 """An experiment: one scenario's world, what it measures (metrics, events) and what it writes. No firmware inside.
 
-Theory of operation: the experiment layer (ARGoS's loop functions). :class:`Experiment` builds the
-:class:`worldsim.world.World` of a scenario, its :class:`deploy.experiment.metrics.Metrics` and
-:class:`deploy.experiment.events.EventLog`,
-and wraps the world's step: :meth:`Experiment.sense` is the world's; :meth:`Experiment.advance` advances the world,
-then records the step's metrics and events, appends its rows to trace.csv and hands the step's telemetry record
-(:mod:`deploy.experiment.records`) to its views: the Rerun view, the world's telemetry publisher.
-Whoever
-owns the agents drives it through the one step driver (:mod:`deploy.experiment.stepper`), in process or over Zenoh
-alike;
-:meth:`Experiment.deliver` routes one broadcast for a real-time radio proxy. :meth:`Experiment.finish` closes the
-trace, writes summary.json, events.csv and the two plots, and returns the summary; scene.json (the run's scene
-record, for ``swarmfw replay``) is written at the start.
+The experiment layer (ARGoS's loop functions). :class:`Experiment` builds a scenario's :class:`worldsim.world.World`,
+its :class:`deploy.experiment.metrics.Metrics` and its :class:`deploy.experiment.events.EventLog`, and wraps the world's
+step. :meth:`Experiment.sense` is the world's. :meth:`Experiment.advance` advances the world, then records the step's
+metrics and events, appends its rows to trace.csv, and hands the step's telemetry record
+(:mod:`deploy.experiment.records`) to its views: the Rerun view, the world's telemetry publisher. Whoever owns the
+agents drives it through the one step driver (:mod:`deploy.experiment.stepper`), in process or over Zenoh alike.
+:meth:`Experiment.deliver` routes one broadcast for a real-time radio proxy.
 
-Faults that hit a robot's body (:meth:`kill`, :meth:`empty_battery`) go through here, so that the metrics know a
-robot removed on purpose from one that ran empty (``depleted`` counts only the latter). With ``out_dir=None``
-nothing is written. Errors writing outputs are one-line :class:`base.errors.SwarmfwError`.
-
-Imports worldsim, deploy and the firmware's exchange rule (to name its parameters in the summary); never the rest of
-the firmware or zenoh.
+scene.json (the run's scene record, for ``swarmfw replay``) is written at the start. :meth:`Experiment.finish` closes
+the trace, writes summary.json, events.csv and the two plots, and returns the summary. Faults that hit a robot's body
+(:meth:`Experiment.kill`, :meth:`Experiment.empty_battery`) go through here, so the metrics tell a robot removed on
+purpose from one that ran empty (``depleted`` counts only the latter). With ``out_dir=None`` nothing is written. Errors
+writing outputs are one-line :class:`base.errors.SwarmfwError`.
 """
 
 from __future__ import annotations

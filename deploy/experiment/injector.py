@@ -1,24 +1,21 @@
 """Faults on a schedule: the step driver's boundary hook that applies a run's :class:`deploy.config.faults.FaultPlan`.
 
-Theory of operation: :class:`FaultInjector` is called at every step boundary (:mod:`deploy.experiment.stepper`), before
-the
-step's sense, so a faulted lockstep run is reproducible: the same scenario, seed and faults give the same
-trajectory in process and over Zenoh. At boundary k it
+:class:`FaultInjector` is called at every step boundary (:mod:`deploy.experiment.stepper`), before the step's sense, so
+a faulted lockstep run is reproducible: the same scenario, seed and faults give the same trajectory in process and over
+Zenoh. At boundary k it:
 
-- switches the radio medium to the faults in force during step k (:meth:`FaultPlan.radio_at` over the scenario's
-  own ``[world.radio]``) whenever one starts or ends there, and logs it (``radio partition=... starts``);
-- applies the robot events of boundary k: ``kill`` (the body stops for good, falls silent, stays as an obstacle,
-  and the robot's firmware is stopped), ``restart`` (the body comes back if its battery allows, and a fresh
-  firmware boots Free), ``pause``/its end (the firmware is frozen and the motors stop; then it resumes where it
-  was), ``dead`` (the battery is emptied);
+- switches the radio medium to the faults in force during step k whenever one starts or ends there
+  (:meth:`FaultPlan.radio_at` over the scenario's own ``[world.radio]``), and logs it (``radio partition=... starts``);
+- applies the robot events of boundary k. ``kill``: the body stops for good, falls silent and stays as an obstacle, and
+  the robot's firmware is stopped. ``restart``: the body comes back if its battery allows, and a fresh firmware boots
+  Free. ``pause`` and its end: the firmware is frozen and the motors stop, then it resumes where it was. ``dead``: the
+  battery is emptied;
 - watches every restarted or resumed robot until it is Joined again (``rejoined``).
 
-What happens to the firmware is a :class:`RobotControl`: :class:`InProcessControl` swaps firmware objects in
-this process; the Zenoh world has its own (real signals to agent processes, through the launcher). Bodies and
-metrics go through the :class:`deploy.experiment.experiment.Experiment`, so a robot removed on purpose is never counted
-depleted. :meth:`FaultInjector.summary` is the ``faults`` object of summary.json.
-
-Imports deploy and ``base``; never zenoh or the firmware itself.
+What happens to the firmware is a :class:`RobotControl`'s business. :class:`InProcessControl` swaps firmware objects in
+this process; the Zenoh world has its own, which signals agent processes through the launcher. Bodies and metrics go
+through the :class:`deploy.experiment.experiment.Experiment`, so a robot removed on purpose is never counted depleted.
+:meth:`FaultInjector.summary` is the ``faults`` object of summary.json.
 """
 
 from __future__ import annotations

@@ -1,47 +1,44 @@
-"""What a run achieved, measured from the outside (neither the firmware nor the world sees any of it).
+"""What a run achieved, measured from the outside: neither the firmware nor the world sees any of it.
 
-Theory of operation: part of the experiment layer (ARGoS's loop functions). After every world step the
+Part of the experiment layer (ARGoS's loop functions). After every world step the
 :class:`deploy.experiment.experiment.Experiment` hands :meth:`Metrics.record` every robot's pose, liveness, reported
-telemetry and gauge SoC. Per step it keeps three pattern measures, one for each way the paper counts, named so
-that they cannot be mixed up:
+telemetry and gauge SoC. Per step it keeps three pattern measures, one for each way the paper counts, named so that they
+cannot be mixed up:
 
-- ``robots_at_position`` (the paper's Fig. 6, "robots at their exact position"): the share of the robots that
-  hold a pattern label, report Joined with it, and stand within ``in_place_tolerance_cm`` (10 cm) of that label's
-  true position (station position + ``tree.position_cm(label)``, in the world frame, whose x axis is the tree's
-  shared reference direction). Each label counts once; the share is of all robots, so with more robots than
+- ``robots_at_position`` (the paper's Fig. 6, "robots at their exact position"): the share of the robots that hold a
+  pattern label, report Joined with it, and stand within ``in_place_tolerance_cm`` (10 cm) of that label's true
+  position. That position is the station's plus ``tree.position_cm(label)``, in the world frame, whose x axis is the
+  tree's shared reference direction. Each label counts once, and the share is of all robots: with more robots than
   labels it is at most labels / robots.
-- ``labels_covered`` (the paper's Fig. 7 text, "robots keeping the network alive ... not in the pattern or at a
-  nearby position"): the share of pattern labels with some live robot, in any state, within
-  ``network_tolerance_cm`` (30 cm) of the position. A GoDown robot that has stepped aside for its successor still
-  covers its spot: it still acts as a base station.
-- ``all_labels_occupied`` (the paper's Fig. 7 caption, "unavailable if any of the positions ... are not
-  occupied"): 1 when every pattern label has a live robot within ``in_place_tolerance_cm`` of its position, else
-  0. A GoDown robot beside its spot does not occupy it.
+- ``labels_covered`` (the paper's Fig. 7 text, "robots keeping the network alive ... not in the pattern or at a nearby
+  position"): the share of pattern labels with some live robot, in any state, within ``network_tolerance_cm`` (30 cm) of
+  the position. A GoDown robot that has stepped aside for its successor still covers its spot: it still acts as a base
+  station.
+- ``all_labels_occupied`` (the paper's Fig. 7 caption, "unavailable if any of the positions ... are not occupied"): 1
+  when every pattern label has a live robot within ``in_place_tolerance_cm`` of its position, else 0. A GoDown robot
+  beside its spot does not occupy it.
 
-and the share of robots in Joined (``joined``), the completed *exchanges* (a robot's telemetry going from GoUp to
-Joined), the SoC of every robot (the paper's Fig. 5), its minimum, and how many robots ran empty (``depleted``; a
-robot killed or emptied by an injected fault is not counted). ``formed_step`` is the first step with every
+It also keeps the share of robots in Joined (``joined``), the completed *exchanges* (a robot's telemetry going from GoUp
+to Joined), the SoC of every robot (the paper's Fig. 5), its minimum, and how many robots ran empty (``depleted``). A
+robot killed or emptied by an injected fault is not counted depleted. ``formed_step`` is the first step with every
 pattern label held in place (Joined, within ``in_place_tolerance_cm``).
 
-The summary gives each measure over two windows of steps, ``after_formation`` (from ``formed_step`` on) and
-``after_step_2000`` (steps 2000 on: the first 2000 steps, formation and the first recharges, left out): the mean
-and the spread over the window's steps (``p10``, ``median``, ``p90``, linear interpolation between order
-statistics) of ``robots_at_position``, ``labels_covered`` and ``joined``; the share of the window's steps with
-``all_labels_occupied``; ``exchanges_per_1000_steps``. A window that would be empty (the pattern never formed, or
-the run ended by step 2000) is the whole run instead, and its ``from_step`` says 0: every figure is a number
-whenever the run has a step.
+The summary gives each measure over two windows of steps: ``after_formation`` (from ``formed_step`` on) and
+``after_step_2000`` (from step 2000 on, leaving out formation and the first recharges). For ``robots_at_position``,
+``labels_covered`` and ``joined`` it gives the mean and the spread over the window's steps (``p10``, ``median``,
+``p90``, linear interpolation between order statistics). It also gives the share of the window's steps with
+``all_labels_occupied``, and ``exchanges_per_1000_steps``. A window that would be empty (the pattern never formed, or
+the run ended by step 2000) is the whole run instead, and its ``from_step`` says 0: every figure is a number whenever
+the run has a step.
 
-After a robot is removed (:meth:`Metrics.disrupted`), ``healed_step`` is the first step at which labels
-1..(live robots) are each held by a Joined robot within ``network_tolerance_cm`` (the swarm holds the tree's
-prefix again), and per step the share of live robots in Joined is kept. ``trajectory_sha256`` is SHA-256 over
-every robot's pose at every step, quantised to mm and mrad (``round(x_cm * 10)``, ``round(y_cm * 10)``,
-``round(heading_rad * 1000)``), packed little-endian int32 in id order. Same seed, same firmware -> same digest.
+After a robot is removed (:meth:`Metrics.disrupted`), ``healed_step`` is the first step at which labels 1..(live robots)
+are each held by a Joined robot within ``network_tolerance_cm``: the swarm holds the tree's prefix again. Per step it
+then keeps the share of live robots in Joined. ``trajectory_sha256`` is SHA-256 over every robot's pose at every step,
+quantised to mm and mrad (``round(x_cm * 10)``, ``round(y_cm * 10)``, ``round(heading_rad * 1000)``) and packed as
+little-endian int32 in id order. Same seed, same firmware: the same digest.
 
-The pattern labels are 1..K with K = min(robots, N): with fewer robots than labels the pattern to form is the
-subtree of the first K labels (Algorithm 1 numbers labels so that every prefix is a subtree, cf. Corollary 1.1).
-
-Imports the standard library and ``agent.fsm`` (the state numbers telemetry reports); never pymunk, numpy or the
-firmware's logic.
+The pattern labels are 1..K with K = min(robots, N). With fewer robots than labels, the pattern to form is the subtree
+of the first K labels (Algorithm 1 numbers labels so that every prefix is a subtree, cf. Corollary 1.1).
 """
 
 from __future__ import annotations

@@ -1,16 +1,15 @@
 """The files a run leaves behind: summary.json, trace.csv, events.csv, soc.png and availability.png.
 
-Theory of operation: :class:`TraceWriter` streams one CSV row per robot per step through a large write buffer,
-so a long run never holds its trace in memory, and hands the buffer to the operating system at least every
-:data:`TRACE_FLUSH_S` of wall time, so a process killed outright loses at most the last second of rows. The
-charging station is not in the trace (it never moves, is always Joined with label 0 and has no battery): a run of
-R robots and S steps has R * S rows. A row is the state after the step: pose, the telemetry the robot last
-reported, and its battery gauge. :func:`write_summary` writes the summary as sorted, indented JSON; events.csv
-lists the experiment's events (step, kind, robot, level, text). The two plots mirror the paper's figures: every
-robot's SoC over time (Fig. 5), and the pattern measures of :mod:`deploy.experiment.metrics` over time (Fig. 6/7).
-matplotlib is imported only when plotting, with the Agg backend.
+:class:`TraceWriter` streams one CSV row per robot per step through a large write buffer, so a long run never holds its
+trace in memory. It hands the buffer to the operating system at least every :data:`TRACE_FLUSH_S` of wall time, so a
+process killed outright loses at most the last second of rows. A row is the state after the step: pose, the telemetry
+the robot last reported, and its battery gauge. The charging station is not in the trace (it never moves, is always
+Joined with label 0 and has no battery), so a run of R robots and S steps has R * S rows.
 
-Imports the standard library (and matplotlib, lazily); never the firmware, pymunk or zenoh.
+:func:`write_summary` writes the summary as sorted, indented JSON; events.csv lists the experiment's events (step, kind,
+robot, level, text). The two plots mirror the paper's figures: every robot's SoC over time (Fig. 5), and the pattern
+measures of :mod:`deploy.experiment.metrics` over time (Fig. 6/7). matplotlib is imported only when plotting, with the
+Agg backend (tests/test_import_claims.py).
 """
 
 from __future__ import annotations

@@ -1,13 +1,11 @@
 """Real-time pacing: one tick every ``period_s`` of ``time.monotonic``, with late ticks counted.
 
-Theory of operation: a :class:`Pacer` is started once; :meth:`Pacer.wait_for` then blocks until tick ``k`` is due
-(``start + k * period_s``) and returns how late it is. A tick that starts more than half a period late is counted
-in ``late_ticks`` (the first :data:`LATE_TICKS_KEPT` of them listed in ``late_list``). The wait goes through a
-callable that may return early with True to stop the loop (e.g. :meth:`threading.Event.wait` of a stop flag);
-the default simply sleeps. The in-process runner's ``--clock realtime``, the world process's real-time loop and
-each agent process's tick timer all pace with this one class.
-
-Standard library only; the one place besides the processes' shells that reads the wall clock for pacing.
+A :class:`Pacer` is started once; :meth:`Pacer.wait_for` then blocks until tick ``k`` is due (``start + k * period_s``)
+and returns how late it is. A tick that starts more than half a period late is counted in ``late_ticks``, and the first
+:data:`LATE_TICKS_KEPT` of them are listed in ``late_list``. The wait goes through a callable that may return True early
+to stop the loop (:meth:`threading.Event.wait` of a stop flag, say); the default simply sleeps. Every paced loop uses
+this one class: the in-process runner's ``--clock realtime``, the world process's real-time loop and each agent
+process's tick timer.
 """
 
 from __future__ import annotations

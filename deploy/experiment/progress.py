@@ -1,9 +1,9 @@
 """Progress while a run steps: a redrawn bar on a terminal, or a log line about every second.
 
-Theory of operation: :class:`Progress` is called with the number of steps done after every step and decides itself
-when to draw (the bar at most every :data:`BAR_PERIOD_S`, log lines every :data:`LINE_PERIOD_S`), so callers pay a
-clock read per step and nothing else. The bar (``swarmfw run`` on a terminal) redraws one line on stderr; the
-lines (``swarmfw world --progress``) suit a log that several processes share.
+:class:`Progress` is called with the number of steps done after every step, and decides itself when to draw: the bar at
+most every :data:`BAR_PERIOD_S`, log lines every :data:`LINE_PERIOD_S`. So callers pay a clock read per step and nothing
+else. The bar (``swarmfw run`` on a terminal) redraws one line on stderr; the lines (``swarmfw world --progress``) suit
+a log that several processes share.
 """
 
 from __future__ import annotations

@@ -1,15 +1,10 @@
-"""The telemetry records of a run (protocol/telemetry.py), made from a live experiment or read from a run's files.
+"""The telemetry records of a run (:mod:`protocol.telemetry`), made from a live experiment or read from a run's files.
 
-Theory of operation: one drawing code (:class:`deploy.views.viz.Viz`) is fed records, wherever they come from.
-:func:`scene_of` makes the scene of a scenario, :func:`step_of` a step's record from a
-:class:`deploy.experiment.experiment.Experiment` after the step (the experiment calls them for its views: the Rerun
-view in
-this process, the world's telemetry publisher);
-:func:`write_scene` keeps the scene next to the trace (``scene.json``) and :func:`read_scene` reads it back for
-``swarmfw replay``. A :class:`View` is whatever takes the records: ``start`` once with the scene, ``log`` after
-every step it :meth:`View.wants`, ``close`` at the end.
-
-Imports the standard library, deploy and protocol; never zenoh or rerun (a view may).
+One drawing code (:class:`deploy.views.viz.Viz`) is fed records, wherever they come from. :func:`scene_of` makes the
+scene of a scenario, and :func:`step_record` a step's record from a :class:`deploy.experiment.experiment.Experiment`
+after the step; the experiment calls them for its views. :func:`write_scene` keeps the scene next to the trace
+(``scene.json``), and :func:`read_scene` reads it back for ``swarmfw replay``. A :class:`View` is whatever takes the
+records: ``start`` once with the scene, ``log`` after every step it :meth:`View.wants`, ``close`` at the end.
 """
 
 from __future__ import annotations

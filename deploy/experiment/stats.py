@@ -1,6 +1,7 @@
 """Order statistics of a run's per-step values: the percentiles of summaries, box plots and sweep tables.
 
-Standard library only, so a tool that needs a percentile does not load the world.
+It imports only the standard library, so a tool that needs a percentile does not load the world
+(tests/test_import_claims.py).
 """
 
 from __future__ import annotations

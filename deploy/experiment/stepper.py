@@ -1,7 +1,10 @@
 """The one step driver: sense -> the agents answer -> advance, whoever the agents are and whatever paces them.
 
-Theory of operation: a run is a loop over world steps, and it is written once, here. :meth:`StepDriver.run`
-does, for step k = 0, 1, ...::
+A run is a loop over world steps, and it is written once, here. Who the agents are is a :class:`StepAgents`: firmware
+objects in this process (:class:`InProcessAgents`), agent processes behind a lockstep barrier, or the latest commands of
+free-running agent processes in real time (both in :mod:`deploy.bus.world_shell`).
+
+Theory of operation. :meth:`StepDriver.run` does, for step k = 0, 1, ...::
 
     [pacer.wait_for(k)]                 real time only: the step is due (late steps are counted)
     boundary hooks(k)                   the one point between steps: scheduled faults, restarts, telemetry
@@ -11,16 +14,10 @@ does, for step k = 0, 1, ...::
         experiment.advance(outputs)     actuation, physics, battery, radio; metrics, events, trace
     agents.after(k, inputs)             hand the world's news out (real time: sensor readings, radio batches)
 
-and, when the loop ends (all steps done or stopped), calls the boundary hooks of the next step, so that work which
-follows a step (telemetry of the last step, say) also runs after the last one. Each boundary's hooks run once,
-however often :meth:`StepDriver.run` is called to go on stepping.
-
-Who the agents are is a :class:`StepAgents`: firmware objects in this process (:class:`InProcessAgents`), agent
-processes behind a lockstep barrier, or the latest commands of free-running agent processes in real time (both in
-:mod:`deploy.bus.world_shell`). ``lock`` guards the experiment against other threads (the real-time radio proxy);
-``stop`` ends the loop before the next step. ``phase_s`` adds up the loop's wall time per phase.
-
-Imports the standard library, ``base.hal`` and deploy; never zenoh or the firmware itself.
+When the loop ends (all steps done, or stopped) it calls the boundary hooks of the next step, so work that follows a
+step (the telemetry of the last step, say) also runs after the last one. Each boundary's hooks run once, however often
+:meth:`StepDriver.run` is called to go on stepping. ``lock`` guards the experiment against other threads (the real-time
+radio proxy), and ``stop`` ends the loop before the next step. ``phase_s`` adds up the loop's wall time per phase.
 """
 
 from __future__ import annotations

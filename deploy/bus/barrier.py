@@ -1,12 +1,10 @@
 """Lockstep: one world step waiting for the actuator envelopes of every live agent.
 
-Theory of operation: the world opens a :class:`LockstepBarrier` for step k with the agents it waits for, publishes
-their sensor envelopes and blocks in :meth:`LockstepBarrier.wait`. Zenoh threads call :meth:`answer` as actuator
-envelopes come in (a late answer to an earlier step, or a duplicate, is ignored) and :meth:`drop` when an agent's
-liveliness token goes; the one that empties ``pending`` releases the step loop: one wake-up per step, whatever
-the number of agents. After the deadline, ``pending`` is who lagged.
-
-Standard library and ``base.hal`` only.
+Theory of operation. The world opens a :class:`LockstepBarrier` for step k with the agents it waits for, publishes their
+sensor envelopes, and blocks in :meth:`LockstepBarrier.wait`. Zenoh threads call :meth:`LockstepBarrier.answer` as
+actuator envelopes come in; a late answer to an earlier step, or a duplicate, is ignored. They call
+:meth:`LockstepBarrier.drop` when an agent's liveliness token goes. The call that empties ``pending`` releases the step
+loop: one wake-up per step, whatever the number of agents. After the deadline, ``pending`` is who lagged.
 """
 
 from __future__ import annotations

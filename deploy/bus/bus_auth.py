@@ -1,32 +1,33 @@
 """Per-run bus credentials and the router's access control: who may join a run's Zenoh bus, and say what.
 
-Theory of operation: :func:`create_credentials` gives every process of one run a fresh random password: the
-world, each robot id (the station is robot 0) and one telemetry reader, the *monitor*. It writes them into
-``<run dir>/bus-auth/`` (a directory of mode 0700), every file created with mode 0600 (never widened and then
-narrowed): the router's Zenoh user-password dictionary (``router.usrpwd``, ``user:password`` per line) and one
-small JSON credentials file per process (``robot-7.credentials.json``: run id, user, password), the file a
-process is handed with ``--credentials FILE``. :func:`read_credentials` refuses a file that others may read.
+:func:`create_credentials` gives every process of one run a fresh random password: the world, each robot id (the station
+is robot 0), one telemetry reader (the *monitor*) and one *relay*, the login of a second machine's router
+(:mod:`deploy.processes.router`). It writes them into ``<run dir>/bus-auth/``, a directory of mode 0700, every file
+created with mode 0600 (never widened and then narrowed). There is the router's Zenoh user-password dictionary
+(``router.usrpwd``, ``user:password`` per line), and one small JSON credentials file per process
+(``robot-7.credentials.json``: run id, user, password), handed to it with ``--credentials FILE``.
+:func:`read_credentials` refuses a file that others may read. This module imports no Zenoh, so the launcher can create
+the files without loading it (tests/test_import_claims.py).
 
-The router (the world's session) gets :func:`router_security`: the dictionary, so that a client with no or a
-wrong password cannot open a session at all, and an ``access_control`` section (:func:`access_control`),
-generated from :data:`protocol.keys.ROBOT_KEYS` and :data:`protocol.keys.WORLD_KEYS` so that no key is forgotten.
-It denies by default and matches clients by user name:
+The router (the world's session) gets :func:`router_security`. Its dictionary keeps a client with no or a wrong password
+from opening a session at all. Its ``access_control`` section (:func:`access_control`) is generated from
+:data:`protocol.keys.ROBOT_KEYS` and :data:`protocol.keys.WORLD_KEYS`, so no key is forgotten. It denies by default and
+matches clients by user name:
 
-- robot K may put only on its own outgoing keys (actuator, radio tx), declare only its own liveliness token,
-  and subscribe only to its own incoming keys (sensor, radio rx) and to the world's announcements (control, and
-  the world's liveliness token); it hears the router's subscriptions to the outgoing keys of robots (without
-  them Zenoh's write-side filtering would never send a declared publisher's samples);
+- robot K may put only on its own outgoing keys (actuator, radio tx) and declare only its own liveliness token. It may
+  subscribe only to its own incoming keys (sensor, radio rx) and to the world's announcements (control, and the world's
+  liveliness token). It hears the router's subscriptions to the robots' outgoing keys: without them, Zenoh's write-side
+  filtering would never send a declared publisher's samples;
 - the monitor may only subscribe to telemetry and the world's liveliness token;
-- the world may write every key the robots read (sensor, radio rx, control, telemetry, its token) and read
-  every key the robots write. The ACL filters traffic between the router and its *clients*: the world's own
-  session is the router, whose puts and subscriptions are local and never filtered; the world's credentials
-  serve when it runs as a client of a separate router.
+- the relay may speak for any robot; the relay router's own access control holds each of its agents to its keys;
+- the world may write every key the robots read (sensor, radio rx, control, telemetry, its token) and read every key the
+  robots write.
 
-Every client gets :func:`client_security` (its user and password). :func:`tls_security` adds TLS (server
-authentication, optionally mutual) from certificate files the user supplies. Every function returns the
-settings as ``{json5 key: JSON value}`` for ``zenoh.Config.insert_json5``; :func:`apply` inserts them.
-
-Never imports zenoh (the launcher, which must not load Zenoh, creates the files), worldsim or agent.
+The ACL filters traffic between the router and its *clients*. The world's own session is the router, whose puts and
+subscriptions are local and never filtered; the world's credentials serve when it runs as a client of a separate router.
+Every client gets :func:`client_security` (its user and password), and :func:`tls_security` adds TLS (server
+authentication, optionally mutual) from certificate files the user supplies. Every function returns the settings as
+``{json5 key: JSON value}`` for ``zenoh.Config.insert_json5``; :func:`apply` inserts them.
 """
 
 from __future__ import annotations

@@ -1,37 +1,35 @@
-"""Real time: the world's outbox to the agents, one envelope per agent shortly before each of its ticks: its
-battery reading and the radio frames delivered to it since the last one.
+"""Real time: the world's outbox to the agents, one envelope per agent shortly before each of its ticks.
 
-Theory of operation: an agent reads its sensors and its radio only when it ticks, so what the world sends it
-between two of its ticks is not used earlier when it is sent earlier; every envelope it is sent is one more
-wake-up of its process, and with hundreds of agents on a few cores the wake-ups are what costs. So the world
-learns each agent's tick timer and sends it one envelope a tick, just before the tick:
+Each envelope holds the agent's battery reading and the radio frames delivered to it since the last one. The publishers
+are handed in (anything with ``put(bytes)``), so the outbox itself needs no Zenoh (tests/test_import_claims.py).
 
-- **by tick** (the default, once the world has seen :data:`ALIGN_AFTER_TICKS` of the agent's ticks): every
-  actuator envelope carries the agent's tick number and arrives a little after that tick started; the earliest
-  ``arrival - tick * period`` seen (:meth:`RadioBatcher.ticked`) is when the agent's tick 0 was due, plus its
-  fastest reply, so the estimate is never early. ``lead_s`` before each of its ticks the agent gets one sensor
-  envelope with the newest battery reading (:meth:`RadioBatcher.read`, each world step) and every radio frame
-  delivered to it since the last one (:meth:`RadioBatcher.add`, the proxy, the moment each broadcast arrives). A
-  frame delivered after that send but more than ``flush_s`` before the tick goes in a last call, one more sensor
-  envelope (the same reading) ``flush_s`` after it, as by age below, so no frame is heard later than it would be
-  by age; one delivered in the last ``flush_s`` waits for the next tick (by age it would miss this one too). A
-  send that goes out after the tick it was for (an overloaded world) is counted in ``late_sends``: its frames are
-  heard a tick later. (A robot the world has no reading of yet gets its frames in radio rx batches.)
-- **by age** (an agent the world has not seen tick yet, a fresh process, or ``lead_s=None``): the world step
-  publishes the readings itself (:meth:`RadioBatcher.read` says for which robots), and a receiver's frames go out
-  as one radio rx batch ``flush_s`` after the oldest of them arrived, and at once after
-  :meth:`RadioBatcher.flush_now` (each world step).
+Theory of operation. An agent reads its sensors and its radio only when it ticks, so what the world sends it between two
+of its ticks is used no sooner for being sent sooner. Every envelope is one more wake-up of its process, and with
+hundreds of agents on a few cores the wake-ups are what costs. So the world learns each agent's tick timer and sends it
+one envelope a tick, just before the tick:
 
-An agent's tick timer is forgotten (:meth:`forget`) when its liveliness changes, and restarts when its tick
-numbers go back (a new process counts from 0). A robot with no new reading and no frame gets nothing (a paused
-one). The flusher sends everything due within :data:`GROUP_S` of the earliest send in one round (earliest first),
-so it wakes a few times a period however many agents there are. One thread sends, so an agent gets its frames in
-the order the proxy delivered them: by age on its radio rx key, then by tick on its sensor key, and it reads the
-radio rx key first. (Only when an agent goes back from by tick to by age, a fresh process, may a tick's frames
-come out of order.)
+- **by tick** (the default, once the world has seen :data:`ALIGN_AFTER_TICKS` of the agent's ticks): every actuator
+  envelope carries the agent's tick number and arrives a little after that tick started. The earliest ``arrival - tick *
+  period`` seen (:meth:`RadioBatcher.ticked`) is when the agent's tick 0 was due plus its fastest reply, so the estimate
+  is never early. ``lead_s`` before each of its ticks the agent gets one sensor envelope. It holds the newest battery
+  reading (:meth:`RadioBatcher.read`, each world step) and every radio frame delivered to it since the last one
+  (:meth:`RadioBatcher.add`, called by the proxy the moment each broadcast arrives). A frame delivered after that send
+  but more than ``flush_s`` before the tick goes in a last call: one more sensor envelope (the same reading) ``flush_s``
+  after it, as by age below. So no frame is heard later than it would be by age. A frame delivered in the last
+  ``flush_s`` waits for the next tick; by age it would miss this one too. A send that goes out after the tick it was for
+  (an overloaded world) is counted in ``late_sends``, and its frames are heard a tick later. A robot the world has no
+  reading of yet gets its frames in radio rx batches.
+- **by age** (an agent the world has not seen tick yet, a fresh process, or ``lead_s=None``): the world step publishes
+  the readings itself (:meth:`RadioBatcher.read` says for which robots). A receiver's frames go out as one radio rx
+  batch ``flush_s`` after the oldest of them arrived, and at once after :meth:`RadioBatcher.flush_now` (each world
+  step).
 
-Imports the standard library, ``base.hal``, ``protocol.checks`` and ``protocol.envelope``; the publishers are
-handed in (anything with ``put(bytes)``), so the outbox itself needs no Zenoh.
+An agent's tick timer is forgotten (:meth:`RadioBatcher.forget`) when its liveliness changes, and restarts when its tick
+numbers go back (a new process counts from 0). A robot with no new reading and no frame gets nothing (a paused one). The
+flusher sends everything due within :data:`GROUP_S` of the earliest send in one round, earliest first, so it wakes a few
+times a period however many agents there are. One thread sends, so an agent gets its frames in the order the proxy
+delivered them: by age on its radio rx key, then by tick on its sensor key, and it reads the radio rx key first. Only
+when an agent goes back from by tick to by age (a fresh process) may a tick's frames come out of order.
 """
 
 from __future__ import annotations

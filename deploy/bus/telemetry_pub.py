@@ -1,19 +1,16 @@
 """The world's telemetry on the bus: every step's record on ``keys.telemetry`` for monitors, never in a step's way.
 
-Theory of operation: :class:`TelemetryPublisher` is one of the experiment's views
-(:class:`deploy.experiment.records.View`).
-It declares a publisher on the run's telemetry key and listens to its matching status: while no telemetry reader
-is subscribed it wants no records, so the experiment makes none and a run without a monitor costs nothing more.
-While one is, :meth:`TelemetryPublisher.log` hands each step's record to a bounded queue (``QUEUE_RECORDS``) and
-returns at once; a record that finds the queue full is dropped and counted (``dropped``; the next record sent
-carries how many went missing before it). A sender thread encodes the records and puts them with congestion
-control *drop*, so a slow or stuck monitor never holds up the world: publishing never blocks a step. The scene
-record goes out when a reader appears and again every ``SCENE_PERIOD_S`` of wall time while one is there, so a
-monitor attached at any step soon knows what it draws. :meth:`TelemetryPublisher.close` sends what is queued
-(for at most ``CLOSE_TIMEOUT_S``) and stops the thread; :meth:`TelemetryPublisher.stats` goes into the summary
-(``telemetry``).
+:class:`TelemetryPublisher` is one of the experiment's views (:class:`deploy.experiment.records.View`). It declares a
+publisher on the run's telemetry key and listens to its matching status. While no telemetry reader is subscribed it
+wants no records, so the experiment makes none and a run without a monitor costs nothing more.
 
-Imports zenoh, deploy.experiment.records and protocol; never rerun or the firmware.
+Theory of operation. While a reader is subscribed, :meth:`TelemetryPublisher.log` hands each step's record to a bounded
+queue (``QUEUE_RECORDS``) and returns at once. A record that finds the queue full is dropped and counted (``dropped``);
+the next record sent carries how many went missing before it. A sender thread encodes the records and puts them with
+congestion control *drop*, so a slow or stuck monitor never holds up the world: publishing never blocks a step. The
+scene record goes out when a reader appears, and again every ``SCENE_PERIOD_S`` of wall time while one is there, so a
+monitor attached at any step soon knows what it draws. :meth:`TelemetryPublisher.close` sends what is queued (for at
+most ``CLOSE_TIMEOUT_S``) and stops the thread. :meth:`TelemetryPublisher.stats` goes into the summary (``telemetry``).
 """
 
 from __future__ import annotations

@@ -1,20 +1,20 @@
-"""Zenoh session configuration: the JSON5 files in ``deploy/bus/zenoh/`` plus command-line overrides.
+"""Zenoh session configuration (the JSON5 files in ``deploy/bus/zenoh/`` and command-line overrides), and life cycle.
 
-Theory of operation: the world opens a **router** session from ``deploy/bus/zenoh/router.json5`` and every firmware
-process opens a **client** session from ``deploy/bus/zenoh/client.json5``. Both files turn multicast scouting and
-gossip off, so a session only ever talks to the endpoints it is given. A user points processes elsewhere by
-editing a file, passing another file (``--zenoh-config``), or overriding the endpoints (``--listen`` for the world,
-``--connect`` for an agent). :func:`session_config` is the one place that turns those into a ``zenoh.Config``;
-:func:`open_session` opens it and turns Zenoh's failure into one line for the user.
+The world opens a **router** session from ``deploy/bus/zenoh/router.json5``, and every firmware process a **client**
+session from ``deploy/bus/zenoh/client.json5``. Both files turn multicast scouting and gossip off, so a session only
+ever talks to the endpoints it is given. A user points processes elsewhere by editing a file, passing another file
+(``--zenoh-config``), or overriding the endpoints (``--listen`` for the world, ``--connect`` for an agent).
+:func:`session_config` is the one place that turns those into a ``zenoh.Config``, and :func:`open_session` opens it,
+turning Zenoh's failure into one line for the user.
 
-Also here, the life cycle both process kinds share: :data:`RUNTIME_ENV`, the small Zenoh thread budget every
-process runs with (one worker thread, the other runtimes handed over to it), so that hundreds of agent processes
-do not each start a dozen threads, and the world's Zenoh threads do not take turns at its interpreter with its
-step loop and its radio flusher; :class:`StopFlag`, which SIGTERM/SIGINT, the world's stop and failures set;
-and :func:`close_session`, which every process calls in a ``finally`` (an open session hangs the interpreter at
-exit); and :func:`direct_callback`, the subscriber handler of the busy keys, run on the Zenoh thread itself.
+Also here, the life cycle every process shares:
 
-Never imports ``worldsim`` or ``agent``.
+- :data:`RUNTIME_ENV`, the small Zenoh thread budget every process runs with (one worker thread, the other runtimes
+  handed over to it). So hundreds of agent processes do not each start a dozen threads, and the world's Zenoh threads do
+  not take turns at its interpreter with its step loop and its radio flusher;
+- :class:`StopFlag`, which SIGTERM/SIGINT, the world's stop and failures set;
+- :func:`close_session`, which every process calls in a ``finally`` (an open session hangs the interpreter at exit);
+- :func:`direct_callback`, the subscriber handler of the busy keys, run on the Zenoh thread itself.
 """
 
 from __future__ import annotations

@@ -1,34 +1,34 @@
 """``swarmfw agent``: one robot's firmware (or the charging station's) as its own OS process over Zenoh.
 
-Theory of operation: the process builds the same :class:`agent.firmware.Firmware` the in-process runner builds
-(tree and parameters from the scenario file), opens a Zenoh **client** session to the world's router, subscribes to
-its *own* keys only (sensor; radio rx in real time; the world's control and liveliness) and declares its liveliness
-token last, so that the world sees it alive only once its subscriptions are in place.
+The process builds the same :class:`agent.firmware.Firmware` the in-process runner builds (tree and parameters from the
+scenario file), and opens a Zenoh **client** session to the world's router. It subscribes to its *own* keys only
+(sensor; radio rx in real time; the world's control and liveliness). It declares its liveliness token last, so the world
+sees it alive only once its subscriptions are in place. No physics runs in a robot: the process loads neither pymunk nor
+the world (tests/test_import_claims.py).
+
+Theory of operation. Two clocks:
 
 - ``--clock lockstep``: the world is the clock. Each sensor envelope (step k, the inputs of step k, radio frames
-  included) is answered at once, in the subscriber callback on the Zenoh thread that received it
-  (:func:`deploy.bus.zenoh_config.direct_callback`), by ``Firmware.tick`` and one actuator envelope for step k (its
-  radio broadcasts ride inside it). The agent never decides when a tick happens.
-- ``--clock realtime``: the agent is its own clock, as firmware on hardware: a 10 Hz tick timer on
-  ``time.monotonic`` starts with the first sensor envelope (power on), at a phase of its own
-  (:func:`tick_phase_s`). Sensor envelopes and radio rx batches wait in Zenoh ring buffers (no Python callback
-  per sample): once the world has seen the agent tick, it sends one sensor envelope just before each tick with
-  the battery reading and the radio frames since the last one (and now and then one more, of frames that came
-  after it); before that, a reading each world step and radio rx batches of the frames a few milliseconds' worth
-  at a time (:mod:`deploy.bus.radio_batcher`). Each tick drains both (the radio rx batches first: the latest battery
-  reading, every radio frame since the previous tick, oldest first), runs ``Firmware.tick`` and publishes one
-  actuator envelope with its broadcasts inside
-  (dropped rather than queued under congestion, as a radio would; the world stamps the broadcasts the moment the
-  envelope arrives). A tick that starts more than half a period late is counted late; a tick more than a whole
-  period behind is skipped (and counted late), never replayed.
+  included) is answered at once by ``Firmware.tick`` and one actuator envelope for step k, which carries its radio
+  broadcasts. This runs in the subscriber callback, on the Zenoh thread that received the envelope
+  (:func:`deploy.bus.zenoh_config.direct_callback`). The agent never decides when a tick happens.
+- ``--clock realtime``: the agent is its own clock, as firmware on hardware. A 10 Hz tick timer on ``time.monotonic``
+  starts with the first sensor envelope (power on), at a phase of its own (:func:`tick_phase_s`). Sensor envelopes and
+  radio rx batches wait in Zenoh ring buffers, with no Python callback per sample. Once the world has seen the agent
+  tick, it sends one sensor envelope just before each tick: the battery reading and the radio frames since the last one.
+  Now and then one more follows, with frames that came after it. Before that it sends a reading each world step, and
+  radio rx batches of a few milliseconds' worth of frames (:mod:`deploy.bus.radio_batcher`). Each tick drains both, the
+  radio rx batches first: the latest battery reading, and every radio frame since the previous tick, oldest first. It
+  runs ``Firmware.tick`` and publishes one actuator envelope with its broadcasts inside, dropped rather than queued
+  under congestion, as a radio would. The world stamps the broadcasts the moment the envelope arrives. A tick that
+  starts more than half a period late is counted late; a tick more than a whole period behind is skipped (and counted
+  late), never replayed.
 
-The process ends on the world's stop announcement, when the world's liveliness token has been gone for
-``WORLD_GONE_GRACE_S`` (a process frozen past the Zenoh lease sees the token go and come back when it resumes,
-and carries on), or on SIGTERM/SIGINT; it always closes its session (a Zenoh session left open hangs the
-interpreter at exit) and prints one report line, ``swarmfw-agent-report {json}``, on stdout (ticks, late ticks,
-CPU and firmware seconds, envelopes and radio frames rejected by reason) for the launcher.
-
-Imports the firmware and the protocol; never worldsim (no physics in a robot).
+The process ends on the world's stop announcement, on SIGTERM/SIGINT, or when the world's liveliness token has been gone
+for ``WORLD_GONE_GRACE_S``. A process frozen past the Zenoh lease sees the token go and come back when it resumes, and
+carries on. It always closes its session (a Zenoh session left open hangs the interpreter at exit). It prints one report
+line for the launcher on stdout, ``swarmfw-agent-report {json}``: ticks, late ticks, CPU and firmware seconds, and
+envelopes and radio frames rejected by reason.
 """
 
 from __future__ import annotations

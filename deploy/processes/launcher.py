@@ -1,26 +1,24 @@
 """The Zenoh launcher behind ``swarmfw run --transport zenoh``: one world process and one process per robot.
 
-Theory of operation: :func:`run_zenoh` writes the resolved scenario into the output directory (every child loads
-exactly that file), picks a free loopback port and a fresh run id (so two runs on one machine never share a router
-or a key), and starts, each as its own OS process in its own session (``start_new_session``):
+:func:`run_zenoh` writes the resolved scenario into the output directory, so every child loads exactly that file. It
+picks a free loopback port and a fresh run id, so two runs on one machine never share a router or a key. By default it
+writes the run's bus credentials too (:mod:`deploy.bus.bus_auth`). It then starts each process as its own OS process, in
+its own session (``start_new_session``), the last line once for every robot K = 1..N::
 
-    swarmfw world --run RUN --listen tcp/127.0.0.1:PORT --scenario OUT/scenario.toml --out OUT --clock C
-                  [--rerun SPEC --rerun-every N]
-    swarmfw agent --id 0 --station --run RUN --connect tcp/127.0.0.1:PORT --scenario ... --clock C
-    swarmfw agent --id K           --run RUN --connect tcp/127.0.0.1:PORT --scenario ... --clock C   (K = 1..N)
+    swarmfw world --run RUN --listen tcp/127.0.0.1:PORT --exit-with-parent --scenario OUT/scenario.toml --out OUT
+                  --clock C [--credentials FILE] [--rerun SPEC --rerun-every N]
+    swarmfw agent --id 0 --station --run RUN --connect tcp/127.0.0.1:PORT --scenario ... [--credentials FILE] --clock C
+    swarmfw agent --id K           --run RUN --connect tcp/127.0.0.1:PORT --scenario ... [--credentials FILE] --clock C
 
-It then watches them (:class:`Supervisor`): the world's exit ends the run (0: outputs written). An agent that dies
-does not: it is logged, the world stops its robot and goes on, and with ``restart_lost`` (``--restart-lost``) a
-fresh process takes its place. The supervisor also carries out the fault schedule's process faults, which the
-world asks for on its stdout at the step boundary they belong to (SIGKILL, restart, SIGSTOP, SIGCONT, by pid).
-Whatever happens (completion, a crash, Ctrl-C, SIGTERM to the
-launcher), every child still running is sent SIGTERM, then SIGKILL after a grace period, by pid, and reaped, in a
-``finally``: no orphans. Should the launcher itself be killed outright, the world notices that its parent is gone
-and stops, and the agents stop when the world's liveliness token goes away.
-
-The agents' report lines (ticks, late ticks) are read from their stdout and added to the summary.
-
-Never imports ``worldsim``, ``agent.firmware`` or zenoh: the children do the work.
+Theory of operation. A :class:`Supervisor` watches the children. The world's exit ends the run (0: outputs written). An
+agent that dies does not: it is logged, the world stops its robot and goes on, and with ``restart_lost``
+(``--restart-lost``) a fresh process takes its place. The supervisor also carries out the schedule's process faults
+(SIGKILL, restart, SIGSTOP, SIGCONT, by pid), which the world asks for on its stdout at the step boundary they belong
+to. Whatever happens (completion, a crash, Ctrl-C, SIGTERM to the launcher), a ``finally`` sends every child still
+running SIGTERM, then SIGKILL after a grace period, by pid, and reaps it: no orphans. Should the launcher itself be
+killed outright, the world notices that its parent is gone and stops, and the agents stop when the world's liveliness
+token goes away. The agents' report lines (ticks, late ticks) are read from their stdout and added to the summary.
+Importing the launcher loads no Zenoh: the children do the work (tests/test_layers.py).
 """
 
 from __future__ import annotations

@@ -1,20 +1,20 @@
 """``swarmfw router``: a plain Zenoh router, to carry a run's traffic between machines.
 
-Theory of operation: a run's world is itself a router (``swarmfw world``); agents on the world's machine connect to
-it directly. On a second machine, a ``swarmfw router`` listens for that machine's agents and connects to the
-world's router, so the agents there reach the world through one link, whatever their number::
+A run's world is itself a router (``swarmfw world``), and agents on the world's machine connect to it directly. On a
+second machine a ``swarmfw router`` listens for that machine's agents and connects to the world's router, so the agents
+there reach the world through one link, whatever their number::
 
     machine A:  swarmfw world --listen tcp/0.0.0.0:7447 ...
                 swarmfw agent --id 1 --connect tcp/127.0.0.1:7447 ...
     machine B:  swarmfw router --listen tcp/127.0.0.1:7448 --connect tcp/<A>:7447
                 swarmfw agent --id 5 --connect tcp/127.0.0.1:7448 ...
 
-With ``--credentials`` (the run's ``relay`` login, beside the run's ``router.usrpwd``) the router logs in to a
-secured world as the relay, which may speak for any robot, and applies the run's own access control to the agents
-that connect to it, so each of them is held to its own keys as on the world's machine; its link to the world
-(``--upstream-interface``, the network interface it leaves on) carries the world's rights. The router forwards and
-stores nothing; multicast scouting and gossip stay off (``deploy/bus/zenoh/router.json5``).
-It runs until SIGTERM or SIGINT (or ``--seconds``), and always closes its session.
+With ``--credentials`` (the run's ``relay`` login, beside the run's ``router.usrpwd``) the router logs in to a secured
+world as the relay, which may speak for any robot. It applies the run's own access control to the agents that connect to
+it, so each of them is held to its own keys as on the world's machine. Its link to the world (``--upstream-interface``,
+the network interface it leaves on) carries the world's rights. The router stores nothing, and multicast scouting and
+gossip stay off (``deploy/bus/zenoh/router.json5``). It runs until SIGTERM or SIGINT (or ``--seconds``), and always
+closes its session.
 """
 
 from __future__ import annotations

@@ -1,22 +1,18 @@
-"""``swarmfw run``: run a scenario in-process or over Zenoh and write its summary, trace and plots.
+"""``swarmfw run``: run a scenario in process or over Zenoh, and write its summary, trace and plots.
 
-Theory of operation: the scenario comes from ``--scenario FILE`` (or the paper's defaults on pattern c) with the
-command-line flags laid over it. ``--transport inproc`` runs :func:`run_inproc`: one :class:`Experiment` and one
+The scenario comes from ``--scenario FILE`` (or the paper's defaults on pattern c), with the command-line flags laid
+over it. ``--transport inproc`` runs :func:`run_inproc`: one :class:`deploy.experiment.experiment.Experiment` and one
 firmware object per agent in this process, stepped by the one step driver (:class:`deploy.experiment.stepper.StepDriver`
-with :class:`deploy.experiment.stepper.InProcessAgents`; ``--clock realtime`` only paces the loop to one step per
-``world.step_s`` of wall time).
+with :class:`deploy.experiment.stepper.InProcessAgents`). ``--clock realtime`` only paces that loop, to one step per
+``world.step_s`` of wall time. ``--transport zenoh`` hands the scenario to :func:`deploy.processes.launcher.run_zenoh`,
+one process per agent.
 
-``--transport zenoh`` hands the scenario to :func:`deploy.processes.launcher.run_zenoh` (one process per agent). Either
-way the outputs land in ``--out`` (default ``out/<pattern>-<robots>-s<seed>``) and their paths are printed; an
-in-process summary adds up the radio frames the firmwares' codecs rejected, by reason (``codec_rejected``). A
-small progress bar on stderr (at most ~10 redraws a second) shows when stderr is a terminal, unless
-``--no-progress``. ``--rerun SPEC`` also shows the run in Rerun through a :class:`deploy.views.viz.Viz`:
-``save:PATH.rrd``,
-``spawn`` or ``connect[:ADDR]``, drawn every ``--rerun-every`` steps (over Zenoh the world process draws it: the
-launcher passes both flags to ``swarmfw world``). A bad flag or value is a :class:`base.errors.SwarmfwError` of
-one line (exit status 2).
-
-Imports deploy and (lazily) the firmware or the launcher; never pymunk, zenoh or rerun directly.
+Either way the outputs land in ``--out`` (default ``out/<pattern>-<robots>-s<seed>``) and their paths are printed. An
+in-process summary adds up the radio frames the firmwares' codecs rejected, by reason (``codec_rejected``). A progress
+bar shows on stderr when it is a terminal, unless ``--no-progress``. ``--rerun SPEC`` (``save:PATH.rrd``, ``spawn`` or
+``connect[:ADDR]``) also draws the run in Rerun (:class:`deploy.views.viz.Viz`) every ``--rerun-every`` steps. Over
+Zenoh the world process draws it: the launcher passes both flags to ``swarmfw world``. A bad flag or value is a one-line
+:class:`base.errors.SwarmfwError` (exit status 2).
 """
 
 from __future__ import annotations

@@ -1,33 +1,26 @@
-"""``swarmfw world``: the world process — physics, battery, charger, metrics and the radio proxy — over Zenoh.
+"""``swarmfw world``: the world process (physics, battery, charger, metrics and the radio proxy) over Zenoh.
 
-Theory of operation: the process builds one :class:`deploy.experiment.experiment.Experiment` (the very object the
-in-process
-runner drives), opens the Zenoh **router** session every agent connects to, and hands both to a
+The process builds one :class:`deploy.experiment.experiment.Experiment`, the very object the in-process runner drives,
+and opens the Zenoh **router** session every agent connects to. It hands both to a
 :class:`deploy.bus.world_shell.WorldShell`, which waits for the agents and steps the experiment with the one step
-driver, in lockstep or real time (see that module). When the steps are done the world announces stop on
-``keys.control`` and writes summary, trace, events and plots through ``exp.finish``. SIGTERM/SIGINT end the run
-early (exit status 130) with a summary marked ``"complete": false``; a SIGKILL loses at most the last second of
-the trace (it is flushed as the run goes). The session is always closed. The run's fault schedule is applied at
-the step boundaries (:class:`deploy.experiment.injector.FaultInjector`); what it does to agent processes goes to the
-launcher as request lines on stdout (:class:`deploy.bus.world_shell.ZenohControl`). With ``--exit-with-parent`` (the
-launcher passes it) the world also stops if its parent disappears, so that no run outlives the command that
-started it.
+driver, in lockstep or real time. When the steps are done, the world announces stop on ``keys.control`` and writes
+summary, trace, events and plots (``Experiment.finish``). SIGTERM/SIGINT end the run early (exit status 130) with a
+summary marked ``"complete": false``. A SIGKILL loses at most the last second of the trace, which is flushed as the run
+goes. The session is always closed.
 
-While a telemetry reader (``swarmfw monitor``) is subscribed, the world publishes every step's telemetry record
-on ``keys.telemetry`` (:class:`deploy.bus.telemetry_pub.TelemetryPublisher`, one of the experiment's views: off the
-step's path, dropping rather than waiting; ``telemetry`` in the summary counts what it published and dropped).
-With ``--rerun SPEC`` (``--rerun-every N``) the experiment draws the run in Rerun (:class:`deploy.views.viz.Viz`),
-exactly as an in-process run does.
+The run's fault schedule is applied at the step boundaries (:class:`deploy.experiment.injector.FaultInjector`); what it
+does to agent processes goes to the launcher as request lines on stdout (:class:`deploy.bus.world_shell.ZenohControl`).
+With ``--exit-with-parent`` (the launcher passes it) the world also stops if its parent disappears, so no run outlives
+the command that started it. While a telemetry reader (``swarmfw monitor``) is subscribed, the world publishes every
+step's record on ``keys.telemetry`` (:class:`deploy.bus.telemetry_pub.TelemetryPublisher`; its counts are ``telemetry``
+in the summary). With ``--rerun SPEC`` (``--rerun-every N``) the experiment draws the run in Rerun
+(:class:`deploy.views.viz.Viz`), as an in-process run does.
 
-In real time several of the world's threads want the interpreter at once (the step loop, the radio flusher, the
-Zenoh threads running the actuator callbacks), and a short call into Zenoh lets go of the interpreter and takes it
-back. With CPython's default switch interval (5 ms) a thread back from such a call waits for a busy one to give
-the interpreter up: when the step loop itself published every robot's reading, each of those puts took ~250 us
-instead of ~10 at 200 agents, and a 0.2 ms interval was what held 10 Hz. Now that the readings go out with each
-agent's radio frames from the flusher (:mod:`deploy.bus.radio_batcher`), the step loop is mostly physics and a
-0.2 ms interval only makes it hand the interpreter over more often: at 200 spread agents 26 % of the steps were
-late with 0.2 ms and 9 % with 2 ms, at 150 the flusher's late sends went from 10 % to 4.5 %. A real-time world
-switches every :data:`REALTIME_SWITCH_INTERVAL_S`.
+A real-time world switches threads every :data:`REALTIME_SWITCH_INTERVAL_S`. Its step loop, radio flusher and Zenoh
+threads all want the interpreter, and a short call into Zenoh lets go of it and takes it back. With CPython's default
+switch interval (5 ms), a thread back from such a call waits for a busy one to give the interpreter up. A much shorter
+interval makes the step loop, mostly physics, hand the interpreter over too often: at 200 spread agents 26 % of the
+steps were late with 0.2 ms, 9 % with 2 ms.
 """
 
 from __future__ import annotations

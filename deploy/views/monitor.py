@@ -1,23 +1,21 @@
 """``swarmfw monitor``: watch a running swarm in Rerun from outside, over Zenoh, as its telemetry reader.
 
-Theory of operation: the monitor opens a Zenoh **client** session to the world's router (``--connect``), logged
-in as the run's telemetry reader (``--credentials OUT/bus-auth/monitor.credentials.json``; the router lets it
-subscribe to telemetry and watch the world's liveliness token, nothing else), and subscribes to
-``keys.telemetry(run)``. Its subscription is what makes the world publish (deploy/bus/telemetry_pub.py): the world
-sends the scene record, then one record per step. The samples are only queued on the Zenoh thread (a slow viewer
-never holds up delivery); the main thread decodes them and feeds the one drawing code, :class:`deploy.views.viz.Viz`,
-exactly as ``swarmfw run --rerun`` does. Step records that come before the first scene wait for it, so the
-recording has a row for every step from the one the monitor attached at. A bad record is dropped and counted.
-While the world's liveliness token is there the monitor waits for its first record as long as it takes (a world
-started by hand may wait for its agents); without it, ``--attach-timeout-s``.
+The monitor opens a Zenoh **client** session to the world's router (``--connect``), logged in as the run's telemetry
+reader (``--credentials OUT/bus-auth/monitor.credentials.json``), and subscribes to ``keys.telemetry(run)``. The router
+lets it subscribe to telemetry and watch the world's liveliness token, nothing else. Its subscription is what makes the
+world publish (:mod:`deploy.bus.telemetry_pub`): the scene record, then one record per step. The Zenoh thread only
+queues the samples, so a slow viewer never holds up delivery. The main thread decodes them and feeds the one drawing
+code, :class:`deploy.views.viz.Viz`, as ``swarmfw run --rerun`` does. Step records that come before the first scene wait
+for it, so the recording has a row for every step from the one the monitor attached at. A bad record is dropped and
+counted.
 
-It leaves when the run's last step has been drawn, when the world's liveliness token goes away (after the
-records already on their way), or on SIGINT/SIGTERM; it always closes the viewer's recording and its session.
-Attaching and leaving change nothing in the run: the world never waits for a monitor, and several can watch one
-run at once. One line on stderr at the end says which steps were drawn, how many were missing (gaps in the
-steps received) and how many the world dropped; one when it starts drawing says at which step it attached.
-
-Imports zenoh, deploy and protocol; rerun only through deploy.views.viz.
+While the world's liveliness token is there, the monitor waits for its first record as long as it takes (a world started
+by hand may wait for its agents); without it, ``--attach-timeout-s``. It leaves when the run's last step has been drawn,
+when the world's liveliness token goes away (after the records already on their way), or on SIGINT/SIGTERM. It always
+closes the viewer's recording and its session. Attaching and leaving change nothing in the run: the world never waits
+for a monitor, and several can watch one run at once. One line on stderr says at which step it attached, when it starts
+drawing. One at the end says which steps were drawn, how many were missing (gaps in the steps received) and how many the
+world dropped.
 """
 
 from __future__ import annotations

@@ -1,21 +1,14 @@
 """``swarmfw replay RUN_DIR --rerun SPEC``: draw a finished run in Rerun from its files, without running it again.
 
-Theory of operation: a run's output directory holds what the view needs. ``scene.json`` is its scene record
-(written when the run starts, :func:`deploy.experiment.records.write_scene`; a run from before it was written has its
-scene
-made again from its ``scenario.toml`` or its summary); ``trace.csv`` has every robot's pose, state,
-label, SoC and liveness after every step; ``events.csv`` every event with its step; ``summary.json`` the fault
-schedule, from which the partitions and pauses in force at each step follow (:class:`deploy.config.faults.FaultPlan`;
-a run cut short may have no summary, and is drawn without them). The pattern metrics of each step are
-measure
-measured
-again from the trace by :class:`deploy.experiment.metrics.Metrics` with the scene's tolerances. :func:`records` turns
-the
-files into one :class:`~protocol.telemetry.StepRecord` per step, and the one drawing code,
-:class:`deploy.views.viz.Viz`,
-draws them exactly as it draws a live run. Positions are the trace's (0.1 cm, 1 mrad).
-
-Imports deploy and protocol; rerun only through deploy.views.viz.
+A run's output directory holds what the view needs. ``scene.json`` is its scene record, written when the run starts
+(:func:`deploy.experiment.records.write_scene`); a run from before it was written has its scene made again from its
+``scenario.toml`` or its summary. ``trace.csv`` has every robot's pose, state, label, SoC and liveness after every step,
+and ``events.csv`` every event with its step. ``summary.json`` holds the fault schedule, from which the partitions and
+pauses in force at each step follow (:class:`deploy.config.faults.FaultPlan`); a run cut short may have no summary, and
+is drawn without them. The pattern metrics of each step are measured again from the trace, by
+:class:`deploy.experiment.metrics.Metrics` with the scene's tolerances. :func:`records` turns the files into one
+:class:`~protocol.telemetry.StepRecord` per step, and the one drawing code, :class:`deploy.views.viz.Viz`, draws them as
+it draws a live run. Positions are the trace's (0.1 cm, 1 mrad).
 """
 
 from __future__ import annotations

@@ -1,13 +1,16 @@
 """A run in Rerun: the tree's targets, the station, every robot by FSM state, faults, SoC, metrics and events.
 
-Theory of operation: a :class:`Viz` is made from a sink spec (:func:`parse_spec`) -- ``save:PATH.rrd`` writes a
-recording, ``spawn`` starts the native viewer and streams to it, ``connect[:ADDR]`` streams to a viewer that is
-already running (``ADDR`` is ``PORT``, ``HOST:PORT`` or a ``rerun+http://HOST:PORT/proxy`` URL). It is the one
-drawing code of every run, fed telemetry records (protocol/telemetry.py) wherever they come from: the experiment
-in this process (``swarmfw run --rerun``, and the world process), the bus (``swarmfw monitor``) or a finished
-run's files (``swarmfw replay``). :meth:`Viz.start` opens the sink and logs the static scene from a
-:class:`~protocol.telemetry.SceneRecord`, :meth:`Viz.log` takes a :class:`~protocol.telemetry.StepRecord` after
-each step, :meth:`Viz.close` ends it. Entity paths::
+A :class:`Viz` is made from a sink spec (:func:`parse_spec`): ``save:PATH.rrd`` writes a recording, ``spawn`` starts the
+native viewer and streams to it, and ``connect[:ADDR]`` streams to a viewer that is already running (``ADDR`` is
+``PORT``, ``HOST:PORT`` or a ``rerun+http://HOST:PORT/proxy`` URL). It is the one drawing code of every run, fed
+telemetry records (:mod:`protocol.telemetry`) wherever they come from: the experiment in this process (``swarmfw run
+--rerun``, and the world process), the bus (``swarmfw monitor``) or a finished run's files (``swarmfw replay``).
+:meth:`Viz.start` opens the sink and logs the static scene from a :class:`~protocol.telemetry.SceneRecord`,
+:meth:`Viz.log` takes a :class:`~protocol.telemetry.StepRecord` after each step, and :meth:`Viz.close` ends it. It is
+the only module that imports rerun (and numpy), and only when a sink opens, so a run without ``--rerun`` never loads
+them (tests/test_import_claims.py).
+
+Entity paths::
 
     swarm                       static: one annotation class per FSM state, Depleted, Off and Paused; a y-flip
     swarm/station               static: the charging station (label 0), drawn as the charger's spot
@@ -28,21 +31,16 @@ each step, :meth:`Viz.close` ends it. Entity paths::
     events                      TextLog: the run's events (FSM transitions, robots running empty, the pattern
                                 forming, faults, agents lost and back), each at the step it happened
 
-Positions are the world's, in cm, station at the origin; the Transform3D on ``swarm`` flips y so that the 2D view
-(whose y axis points down) shows them with y up. Every row is stamped on two timelines: ``step`` (a sequence)
-and ``sim_time`` (a duration, step * step_s). What never changes (radii, draw order, colours, series names) is
-logged once, as static data. The drawn steps are gathered in :class:`_Frames` and go out as columns, one
-``send_columns`` per entity for all the steps of the last SEND_PERIOD_S of wall time: a viewer still sees the run
-move ten times a second, at a small fraction of the cost of a dozen ``log`` calls a step; the fault marks are
-sent only while there are some (or to clear the last ones), and the SoC entity holds one series per robot. With
-``every`` > 1 only every ``every``-th step is drawn, but the events of every record are logged at once, so no
-event is lost.
-:func:`_blueprint` sets the layout: the swarm left, SoC, pattern metrics and events right, side panels collapsed.
-rerun (and numpy) are imported only when a sink opens: building a spec or importing this module costs nothing,
-and a run without ``--rerun`` never loads them.
+Positions are the world's, in cm, station at the origin; the Transform3D on ``swarm`` flips y, so the 2D view (whose y
+axis points down) shows them with y up. Every row is stamped on two timelines: ``step`` (a sequence) and ``sim_time`` (a
+duration, step * step_s). What never changes (radii, draw order, colours, series names) is logged once, as static data.
+:func:`_blueprint` sets the layout: the swarm left; SoC, pattern metrics and events right; side panels collapsed.
 
-Imports the standard library, ``base.errors``, ``agent.fsm`` (state names), ``protocol.telemetry`` and (lazily)
-rerun and numpy; never the firmware, pymunk or zenoh.
+Theory of operation. The drawn steps are gathered in :class:`_Frames` and go out as columns: one ``send_columns`` per
+entity for all the steps of the last :data:`SEND_PERIOD_S` of wall time. A viewer still sees the run move ten times a
+second, at a small fraction of the cost of a dozen ``log`` calls a step. The fault marks are sent only while there are
+some (or to clear the last ones), and the SoC entity holds one series per robot. With ``every`` > 1 only every
+``every``-th step is drawn, but the events of every record are logged at once, so no event is lost.
 """
 
 from __future__ import annotations

@@ -25,9 +25,14 @@ TICK_PHASES = ("agent.sense", "agent.estimate", "agent.decide", "agent.entry", "
 NEVER: dict[str, tuple[str, ...]] = {
     "deploy.bus.radio_batcher": ("zenoh",),  # the publishers are handed in
     "deploy.bus.bus_auth": ("zenoh",),  # the launcher creates the credentials without loading Zenoh
-    "worldsim.radio": ("pymunk",),  # the medium knows poses, not bodies
 }
 """What a module says it never imports (a module, or a package and everything in it)."""
+
+ONLY: dict[str, tuple[str, ...]] = {
+    "deploy.experiment.stats": (),  # so a tool that needs a percentile does not load the world
+    "worldsim.radio": ("base", "worldsim.params"),  # the medium knows poses and frames, not bodies
+}
+"""What a module says it imports besides the standard library (modules, or packages and everything in them)."""
 
 
 def path_of(module: str) -> Path:
@@ -81,10 +86,20 @@ def test_the_never_checker_finds_a_package_and_its_modules() -> None:
     assert matching(["zenoh", "zenohx", "zenoh.ext", "math"], ("zenoh",)) == ["zenoh", "zenoh.ext"]
 
 
-def test_the_order_statistics_import_only_the_standard_library() -> None:
-    # deploy/experiment/stats.py: so a tool that needs a percentile does not load the world
-    imported = imports_of("deploy.experiment.stats")
-    assert [name for name in imported if name.partition(".")[0] not in sys.stdlib_module_names] == []
+def beyond(imported: list[str], allowed: tuple[str, ...]) -> list[str]:
+    """The names in ``imported`` outside the standard library and outside ``allowed``."""
+    outside = [name for name in imported if name.partition(".")[0] not in sys.stdlib_module_names]
+    return [name for name in outside if not matching([name], allowed)]
+
+
+@pytest.mark.parametrize(("module", "allowed"), sorted(ONLY.items()))
+def test_a_module_imports_only_what_its_docstring_says(module: str, allowed: tuple[str, ...]) -> None:
+    assert beyond(imports_of(module), allowed) == []
+
+
+def test_the_only_checker_finds_an_import_beyond_the_list() -> None:
+    imported = ["math", "base.hal", "worldsim.params", "worldsim.physics", "pymunk"]
+    assert beyond(imported, ("base", "worldsim.params")) == ["worldsim.physics", "pymunk"]
 
 
 def _first_party_modules() -> list[str]:
@@ -95,9 +110,9 @@ def _first_party_modules() -> list[str]:
     return found
 
 
-def test_only_the_drawing_code_imports_rerun() -> None:
+def test_only_the_drawing_code_imports_rerun_and_numpy() -> None:
     # deploy/views/viz.py: the one drawing code; the monitor and the replay draw through it
-    importers = [module for module in _first_party_modules() if matching(imports_of(module), ("rerun",))]
+    importers = [module for module in _first_party_modules() if matching(imports_of(module), ("rerun", "numpy"))]
     assert importers == ["deploy.views.viz"]
 
 

@@ -1,14 +1,11 @@
 """Box plots as standalone SVG text: one box per group of values (a sweep's runs of one scenario and grid point).
 
-Theory of operation: :func:`box_plot_svg` draws, for every group, a box from the first to the third quartile with
-a line at the median and whiskers to the smallest and largest value (each run is also drawn as a dot, so a box
-of two seeds does not pretend to more than it is). Quartiles interpolate linearly between order statistics, as
-the run summaries' percentiles do (:func:`deploy.experiment.metrics.percentile`). The value axis is fixed by the caller
-(a
-share or a SoC runs 0..1), so plots of different sweeps compare at a glance. The text is plain SVG 1.1 with every
-label XML-escaped: any browser, and GitHub's README view, shows it; no plotting library is needed.
-
-Imports the standard library and ``deploy.experiment.metrics``; never matplotlib, the firmware or the world.
+:func:`box_plot_svg` draws, for every group, a box from the first to the third quartile with a line at the median, and
+whiskers to the smallest and largest value. Each run is also drawn as a dot, so a box of two seeds does not pretend to
+more than it is. Quartiles interpolate linearly between order statistics, as the run summaries' percentiles do
+(:func:`deploy.experiment.stats.percentile`). The caller fixes the value axis (a share or a SoC runs 0..1), so plots of
+different sweeps compare at a glance. The text is plain SVG 1.1 with every label XML-escaped, which any browser and
+GitHub's README view show; no plotting library is needed.
 """
 
 from __future__ import annotations

@@ -1,16 +1,13 @@
-"""``python -m deploy.tools.build_native``: compile the firmware with mypyc into ``build/native/`` (``make install``
-runs it).
+"""``python -m deploy.tools.build_native``: compile the firmware with mypyc into ``build/native/``.
 
-Theory of operation: the firmware is ``mypy --strict`` clean, so mypyc can compile it to C extension modules, about
+``make install`` runs it. The firmware is ``mypy --strict`` clean, so mypyc can compile it to C extension modules, about
 1.5 times as fast as the same code interpreted. The sources (``agent/``, ``base/``, ``protocol/``) are copied to a
-temporary directory, mypyc compiles every module of ``agent`` there except the package and its loader (gcc, a few
-tens of seconds), and the extension modules land in ``build/native/`` with ``manifest.json`` (the interpreter they
-are for, the modules) and a copy of every source the build read, so that :mod:`agent.native` can tell, byte for
-byte, whether they are still today's code; it uses them only then (see there). The old build is removed first:
-a build that fails leaves none, the firmware then runs pure Python, and the command says why in one line and exits
-with status 1 (``make install`` goes on: pure Python is always a working firmware).
-
-Imports the standard library and ``agent.native`` (the file layout both sides share); runs mypyc as a subprocess.
+temporary directory, and mypyc compiles every module of ``agent`` there but the package and its loader (gcc, a few tens
+of seconds). The extension modules land in ``build/native/`` with ``manifest.json`` (the interpreter they are for, the
+modules) and a copy of every source the build read. So :mod:`agent.native` can tell, byte for byte, whether they are
+still today's code, and uses them only then. The old build is removed first: a build that fails leaves none, and the
+firmware then runs pure Python. The command says why in one line and exits with status 1, and ``make install`` goes on:
+pure Python is always a working firmware.
 """
 
 from __future__ import annotations

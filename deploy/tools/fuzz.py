@@ -1,24 +1,24 @@
 """``swarmfw fuzz``: feed every decoder on the bus random and mutated bytes; none may fail but in its documented way.
 
-Theory of operation: the targets are everything a process reads from the bus or applies from it: radio frames
-(:func:`protocol.radio.decode`, which may raise only ``RemoteProtocolError``), the envelopes (sensor, actuator,
-radio rx batch, telemetry, radio tx: ``protocol.envelope.decode_*``, only ``EnvelopeError``), the telemetry
-records monitors read (``protocol.telemetry.decode``, likewise) and the world's
-acceptance check of a robot's outputs (:func:`protocol.checks.check_outputs`, which never raises). Each input is
-a mutation of a valid seed, drawn from one ``random.Random(seed)``:
+The targets are everything a process reads from the bus or applies from it. They are radio frames
+(:func:`protocol.radio.decode`, which may raise only ``RemoteProtocolError``), the envelopes (sensor, actuator, radio rx
+batch, telemetry, radio tx: ``protocol.envelope.decode_*``, only ``EnvelopeError``), the telemetry records monitors read
+(``protocol.telemetry.decode``, likewise), and the world's acceptance check of a robot's outputs
+(:func:`protocol.checks.check_outputs`, which never raises). Each input is a mutation of a valid seed, drawn from one
+``random.Random(seed)``:
 
-- bytes: bit flips, a byte set, truncation, extension (random bytes, a copy of the tail, a whole second seed),
-  insertion and deletion, splicing two seeds, or plain random bytes; for radio frames a third of them get a
-  fresh CRC trailer, so that the checks after the CRC (length, beacon state) are reached too;
-- structure (envelopes): the seed unpacked, one element replaced (type swaps, NaN/inf/huge/subnormal floats,
-  ints at and beyond each field's limits, long payloads) or an array grown, shrunk or dropped, then repacked;
+- bytes: bit flips, a byte set, truncation, extension (random bytes, a copy of the tail, a whole second seed), insertion
+  and deletion, splicing two seeds, or plain random bytes. For radio frames a third of them get a fresh CRC trailer, so
+  the checks after the CRC (length, beacon state) are reached too;
+- structure (envelopes): the seed unpacked, one element replaced (type swaps, NaN/inf/huge/subnormal floats, ints at and
+  beyond each field's limits, long payloads) or an array grown, shrunk or dropped, then repacked;
 - outputs: :class:`~base.hal.TickOutputs` of special and ill-typed values against several top speeds.
 
-An input is *accepted* (decoded; then it must re-encode to a fixed point: radio frames to the same bytes, an
-envelope to bytes that decode to themselves bit for bit), *rejected* (the documented error, counted by its
-``reason``) or a *crash* (anything else, or a failed round trip): there must be none. Prints inputs, crashes,
-accepted, rejected by reason and the time, and with ``--out DIR`` writes them to ``DIR/fuzz.json``; the exit
-status is 1 if anything crashed.
+An input is *accepted*, *rejected* or a *crash*. Accepted means decoded, and then it must re-encode to a fixed point: a
+radio frame to the same bytes, an envelope to bytes that decode to themselves bit for bit. Rejected means the documented
+error, counted by its ``reason``. A crash is anything else, or a failed round trip: there must be none. The command
+prints inputs, crashes, accepted, rejected by reason and the time, and with ``--out DIR`` writes them to
+``DIR/fuzz.json``. The exit status is 1 if anything crashed.
 """
 
 from __future__ import annotations

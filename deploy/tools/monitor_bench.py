@@ -1,16 +1,14 @@
 """``swarmfw bench-monitor``: what a monitor costs a running swarm, measured in one run of this command.
 
-Theory of operation: pattern c with 9 robots in lockstep over Zenoh (the world and 10 agent processes, on the
-launcher's authenticated bus), run ``--repeat`` times without a monitor and as often with one ``swarmfw monitor
---rerun save:DIR/monitor-K.rrd`` attached from the start (alternately, so that both see the same machine). The
-monitor is started once the run's processes are (the world's run id and endpoint are read from its command line,
-its login from the run's ``bus-auth/``) and leaves at the run's last step. Prints each run's steps/s (the step
-loop alone, from the summary) and the monitor's CPU time a step (all its threads, start-up included), the means
-and their ratio, and whether every run has the same trajectory hash (it
-must: a monitor changes nothing); writes ``DIR/monitor_bench.json``. A benchmark prints figures; nothing here
+It runs pattern c with 9 robots in lockstep over Zenoh (the world and 10 agent processes, on the launcher's
+authenticated bus) ``--repeat`` times without a monitor, and as often with one ``swarmfw monitor --rerun
+save:DIR/monitor-K.rrd`` attached from the start. The two kinds alternate, so that both see the same machine. The
+monitor is started as its own process once the run's processes are, and stopped by its pid. It reads the world's run id
+and endpoint from the world's command line, and its login from the run's ``bus-auth/``; it leaves at the run's last
+step. The command prints each run's steps/s (the step loop alone, from the summary), the monitor's CPU time a step (all
+its threads, start-up included), the means and their ratio. It also says whether every run has the same trajectory hash,
+as it must: a monitor changes nothing. It writes ``DIR/monitor_bench.json``. A benchmark prints figures; nothing here
 asserts on time.
-
-Imports deploy (the launcher, bus_auth); starts the monitor as its own process, stopped by its pid.
 """
 
 from __future__ import annotations

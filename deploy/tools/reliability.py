@@ -1,14 +1,13 @@
 """``swarmfw reliability``: the fault runs of docs/RELIABILITY.md, run and written by one command.
 
-Theory of operation: a fixed list of fault schedules (:data:`RUNS`) on one scenario (pattern c, 9 robots,
-8000 steps, seed 5 by default), each run through the :class:`deploy.testing.Swarm` API over Zenoh lockstep (or
-in process with ``--transport inproc``), each checked against what it must show (:class:`Check`): no robot
-depleted, the pattern formed or healed by a step, restarted robots Joined again within a number of steps. Over
-Zenoh each single-kill schedule is also run in process, and the two trajectory hashes must be equal. The figures and
-verdicts go into a markdown report (``--out``, default docs/RELIABILITY.md) and every summary into a JSON file
-beside it; the command prints one line per run as it goes and exits 1 if any check failed.
-
-Imports deploy; the runs start their own processes through the launcher.
+It runs a fixed list of fault schedules (:data:`RUNS`) on one scenario (pattern c, 9 robots, 8000 steps, seed 5 by
+default), each through the :class:`deploy.testing.Swarm` API over Zenoh lockstep, or in process with ``--transport
+inproc``. Each run is checked against what it must show (:class:`Check`): no robot depleted, the pattern formed or
+healed by a step, restarted robots Joined again within a number of steps. Over Zenoh each single-kill schedule is also
+run in process, and the two trajectory hashes must be equal. A fuzz section feeds the decoders ``--fuzz`` inputs
+(:mod:`deploy.tools.fuzz`). The figures and verdicts go into a markdown report (``--out``, default docs/RELIABILITY.md),
+and every summary into a JSON file beside it. The command prints one line per run as it goes, and exits 1 if any check
+failed.
 """
 
 from __future__ import annotations

@@ -1,25 +1,21 @@
 """``swarmfw sweep``: scenarios x seeds x a parameter grid, in process on every core, resumable, with a report.
 
-Theory of operation: the sweep file (:mod:`deploy.config.sweep_file`) is read and every run's scenario built first, so a
-bad file is one line and exit status 2 before anything runs. A run whose directory holds a summary.json and the
-same scenario.toml (the run's resolved scenario, written before it starts) is finished and skipped; any other
-run goes to a pool of ``--jobs`` worker processes (default: every core), each run an in-process run of its own
-(:class:`deploy.processes.run.InProcessRun`) writing into its own directory. A worker writes summary.json last and whole
-(:func:`deploy.experiment.outputs.write_summary`), so a run cut short leaves no summary and runs again next time. The
-workers
-ignore Ctrl-C; the sweep stops them and says how many runs are finished, and the same command resumes. The
-progress bar counts the steps of the runs to do, reported by the workers through one shared counter.
+The sweep file (:mod:`deploy.config.sweep_file`) is read and every run's scenario built first, so a bad file is one line
+and exit status 2 before anything runs. A run whose directory holds a summary.json and the same scenario.toml (the run's
+resolved scenario, written before it starts) is finished and skipped. Every other run goes to a pool of ``--jobs``
+worker processes (default: every core), each an in-process run of its own (:class:`deploy.processes.run.InProcessRun`)
+in its own directory. A worker writes summary.json last and whole (:func:`deploy.experiment.outputs.write_summary`), so
+a run cut short leaves no summary and runs again next time. The workers ignore Ctrl-C; the sweep stops them and says how
+many runs are finished, and the same command resumes. The progress bar counts the steps of the runs to do, reported by
+the workers through one shared counter.
 
 Then the report (:mod:`deploy.tools.sweep_report`) is made from the summaries on disk: ``runs.csv``, ``results.md`` (the
-command, the table of medians and worst cases, the box plots) and one SVG box plot per figure in the output
-directory. ``--readme FILE`` also puts the results section between the file's two markers and ``--figures DIR``
-copies the plots there for it. A run that fails is reported on one line (its traceback in its directory's
-error.txt) and the sweep goes on; the exit status is then 1.
-
-By default a run keeps only summary.json (a sweep of hundreds of runs would otherwise write gigabytes of traces
-and spend a second per run plotting); ``--full-outputs`` keeps every run's trace, events and plots.
-
-Imports deploy (and, in the workers, the firmware through deploy.processes.run); never pymunk or zenoh directly.
+command, the table of medians and worst cases, the box plots) and one SVG box plot per figure, in the output directory.
+``--readme FILE`` also puts the results section between the file's two markers, and ``--figures DIR`` copies the plots
+there for it. A run that fails is reported on one line (its traceback in its directory's error.txt) and the sweep goes
+on; the exit status is then 1. By default a run keeps only summary.json: a sweep of hundreds of runs would otherwise
+write gigabytes of traces and spend a second per run plotting. ``--full-outputs`` keeps every run's trace, events and
+plots.
 """
 
 from __future__ import annotations

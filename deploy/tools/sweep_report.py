@@ -1,16 +1,13 @@
-"""What a sweep writes: every run's summary as one CSV, a markdown table of medians and worst cases, box plots, and
-a results section that can replace the text between two markers of a README.
+"""What a sweep writes: runs.csv, a table of medians and worst cases, box plots, and a README results section.
 
-Theory of operation: the report is made from the runs' summary.json files alone, so a resumed sweep writes the
-same report as one that ran everything at once. ``runs.csv`` has one row per finished run: the scenario entry's
-name, one column per grid key, the seed, the run directory, then every summary key flattened with dots
-(``after_formation.joined.median``; lists as JSON). The table has one row per scenario entry and grid point, and
-one column per :data:`COLUMNS` entry: the median over the seeds and, in brackets, the worst seed (the lowest of a
-figure where higher is better, the highest where lower is better). Box plots (:mod:`deploy.tools.boxplot`) show the
-spread over the seeds of the figures in :data:`PLOTS`, one box per scenario entry and grid point.
-:func:`rewrite_between_markers` puts the results section between :data:`BEGIN_MARKER` and :data:`END_MARKER`.
-
-Imports the standard library and deploy; never the firmware, pymunk or zenoh.
+The report is made from the runs' summary.json files alone, so a resumed sweep writes the same report as one that ran
+everything at once. ``runs.csv`` has one row per finished run: the scenario entry's name, one column per grid key, the
+seed and the run directory, then every summary key flattened with dots (``after_formation.joined.median``; lists as
+JSON). The table has one row per scenario entry and grid point, and one column per :data:`COLUMNS` entry. A cell is the
+median over the seeds and, in brackets, the worst seed: the lowest of a figure where higher is better, the highest where
+lower is better. Box plots (:mod:`deploy.tools.boxplot`) show the spread over the seeds of the figures in :data:`PLOTS`,
+one box per scenario entry and grid point. :func:`rewrite_between_markers` puts the results section between
+:data:`BEGIN_MARKER` and :data:`END_MARKER` of a file such as the README.
 """
 
 from __future__ import annotations

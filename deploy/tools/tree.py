@@ -1,8 +1,7 @@
 """``swarmfw tree FILE_OR_NAME [--json]``: build and print the tree model of a pattern (Algorithm 1, Table I).
 
-A bad pattern raises :class:`base.errors.SwarmfwError`, which the ``swarmfw`` dispatcher prints as one line
-on stderr with exit status 2. Imports only the standard library, ``deploy.config.pattern_files`` and
-``deploy.config.patterns``.
+A bad pattern raises :class:`base.errors.SwarmfwError`, which the ``swarmfw`` dispatcher prints as one line on stderr
+with exit status 2.
 """
 
 from __future__ import annotations

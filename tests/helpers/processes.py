@@ -1,8 +1,7 @@
 """OS processes by pid, for the system tests: liveness and children read from /proc, waiting, killing.
 
-Theory of operation: every process a test starts is tracked by its pid and stopped by that pid alone, never by a
-name. Linux /proc only. Shared by tests/system's conftest (its ``reaper`` fixture) and tests; never imports a test
-module, zenoh or the code under test.
+Every process a test starts is tracked by its pid and stopped by that pid alone, never by a name. Linux /proc only.
+Shared by the system tests' conftest (its ``reaper`` fixture) and the tests.
 """
 
 from __future__ import annotations

@@ -1,9 +1,8 @@
 """Recordings read back for the tests: a Rerun .rrd file as columns, and a run's trace.csv as rows per robot.
 
-Theory of operation: :func:`read_rrd` reads every chunk of a recording (saved by ``--rerun save:`` or written by a
-receiver) into entity path -> column -> values, static and temporal apart; :func:`read_trace` reads the trace the
-runner writes; :func:`latest_at` resolves a column at given steps as the viewer does. Shared by tests/deploy
-and tests/system; imports rerun only inside :func:`read_rrd`, and never a test module.
+:func:`read_rrd` reads every chunk of a recording (saved by ``--rerun save:`` or written by a receiver) into entity path
+-> column -> values, static and temporal apart. :func:`read_trace` reads the trace a run writes, and :func:`latest_at`
+resolves a column at given steps as the viewer does. Shared by tests/deploy and tests/system.
 """
 
 from __future__ import annotations

@@ -1,13 +1,10 @@
 """The golden radio frames and the independent reference they are framed with (shared by the radio tests).
 
-Theory of operation: :data:`GOLDEN` is the table ``(message, frame on the wire, decoded message)`` that the
-golden, CRC and error tests check ``protocol.radio`` against. The body literals (type byte and fields) are
-written by hand from the layouts in protocol/SPEC.md, never produced by ``encode``; each frame's CRC-8 trailer is
-appended by :func:`reference_crc8`, a bit-at-a-time implementation of CRC-8/AUTOSAR written here from its
-catalogue parameters, independent of the table-driven code under test.
-
-A helper module, not a test module: it holds no tests, and must never import a test module nor call
-``radio.encode``/``radio.crc8`` to build its table.
+:data:`GOLDEN` is the table ``(message, frame on the wire, decoded message)`` that the golden, CRC and error tests check
+``protocol.radio`` against. The body literals (type byte and fields) are written by hand from the layouts in
+protocol/SPEC.md. Each frame's CRC-8 trailer is appended by :func:`reference_crc8`, a bit-at-a-time CRC-8/AUTOSAR
+written here from its catalogue parameters, independent of the table-driven code under test. Nothing here calls
+``radio.encode`` or ``radio.crc8`` (tests/test_import_claims.py). A helper module: it holds no tests.
 """
 
 from __future__ import annotations

@@ -11,9 +11,14 @@ numerical rules make the result reproducible:
   than :data:`POINT_TOLERANCE_CM` are duplicates (:func:`find_duplicate`);
 - when several visible predecessors are equally near (within :data:`TIE_TOLERANCE_CM`), the lowest label wins.
 
+Grown from several stations at once (:func:`build_forest`, the forest of issue 19), the copies of every
+station come first and the other points follow in order of distance to their nearest station; each still hangs
+on the nearest labelled point it can see, of any tree, and so joins that point's tree (:class:`agent.forest.Forest`);
+by the argument of Theorem 2 every point finds one (the points between it and its nearest station come first).
+
 This module owns the construction and its tolerances; a bad cloud raises :class:`agent.tree.TreeError`. It
-is a pure function of the points: standard library and ``agent.tree`` only; it must never read files, parse
-CSV or import ``deploy`` or anything outside the standard library.
+is a pure function of the points: standard library, ``agent.tree`` and ``agent.forest`` only; it must never read
+files, parse CSV or import ``deploy`` or anything outside the standard library.
 """
 
 from __future__ import annotations
@@ -21,7 +26,8 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 
-from agent.tree import STATION, Point, Tree, TreeError, Vertex
+from agent.forest import Forest
+from agent.tree import Point, Tree, TreeError, Vertex
 
 POINT_TOLERANCE_CM = 1e-6
 """Closer than this to a segment's line counts as on it; closer than this to another point is a duplicate."""
@@ -32,9 +38,22 @@ TIE_TOLERANCE_CM = 1e-9
 
 def build_tree(points: Sequence[Point]) -> Tree:
     """Algorithm 1: the tree model of a point cloud whose first point is the charging station v0."""
-    cloud = [(float(x), float(y)) for x, y in points]
-    if not cloud:
+    if not points:
         raise TreeError("a point cloud needs at least one point: the charging station v0")
+    return build_forest(points, (0,)).tree(0)
+
+
+def build_forest(points: Sequence[Point], stations: Sequence[int]) -> Forest:
+    """Algorithm 1 grown from every station at once: ``points`` is the cloud G, ``stations`` the indices of its
+    charging stations, in the order that numbers them (station k gets label k)."""
+    cloud = [(float(x), float(y)) for x, y in points]
+    if not stations:
+        raise TreeError("a forest needs at least one charging station")
+    for station in stations:
+        if not 0 <= station < len(cloud):
+            raise TreeError(f"station index {station} is not a point of the cloud (points 0..{len(cloud) - 1})")
+    if len(set(stations)) != len(stations):
+        raise TreeError(f"station indices {list(stations)} name a point twice")
     for index, (x, y) in enumerate(cloud):
         if not (math.isfinite(x) and math.isfinite(y)):
             raise TreeError(f"point {index} ({x}, {y}) is not finite")
@@ -42,19 +61,27 @@ def build_tree(points: Sequence[Point]) -> Tree:
     if duplicate is not None:
         first, second = duplicate
         raise TreeError(f"points {first} and {second} coincide at ({cloud[second][0]:g}, {cloud[second][1]:g})")
-    station = cloud[0]
-    # Line 3: the copy of v0 (distance 0) comes first; the sort is stable, so ties keep the input order.
-    unlabelled = sorted([station, *cloud[1:]], key=lambda point: math.dist(point, station))
-    labelled = [station]
-    vertices = [STATION]
+    roots = [cloud[station] for station in stations]
+    n_stations = len(roots)
+    taken = set(stations)
+    # Line 3: the copies of the stations (distance 0) come first, then the points by distance to their nearest
+    # station; the sort is stable, so ties keep the input order.
+    unlabelled = sorted(
+        (point for index, point in enumerate(cloud) if index not in taken),
+        key=lambda point: min(math.dist(point, root) for root in roots),
+    )
+    labelled = [*roots, *roots]
+    vertices = [Vertex(k, -1, -1.0, -1.0) for k in range(n_stations)]
+    vertices += [_record(n_stations + k, k, root, root) for k, root in enumerate(roots)]
     for candidate in unlabelled:
         label = len(labelled)
-        pred = _nearest_visible(candidate, labelled, cloud, station_allowed=label == 1)
+        pred = _nearest_visible(candidate, labelled, cloud, first=n_stations)
         if pred is None:  # impossible by Theorem 2; kept so a numerical surprise is an error, not a bad tree
             raise TreeError(f"point ({candidate[0]:g}, {candidate[1]:g}) sees no labelled point")
         vertices.append(_record(label, pred, labelled[pred], candidate))
         labelled.append(candidate)
-    return Tree(vertices)
+    x0, y0 = roots[0]
+    return Forest([(x - x0, y - y0) for x, y in roots], vertices)
 
 
 def find_duplicate(cloud: Sequence[Point]) -> tuple[int, int] | None:
@@ -66,13 +93,12 @@ def find_duplicate(cloud: Sequence[Point]) -> tuple[int, int] | None:
     return None
 
 
-def _nearest_visible(
-    candidate: Point, labelled: Sequence[Point], cloud: Sequence[Point], station_allowed: bool
-) -> int | None:
-    """Lines 7-8: the label of the nearest labelled point that sees ``candidate``; ties go to the lowest."""
+def _nearest_visible(candidate: Point, labelled: Sequence[Point], cloud: Sequence[Point], first: int) -> int | None:
+    """Lines 7-8: the label of the nearest labelled point that sees ``candidate``; ties go to the lowest. Labels
+    below ``first`` are the stations, which take no successor but their charging spot (Section II-B)."""
     best: int | None = None
     best_dist_cm = math.inf
-    for label in range(0 if station_allowed else 1, len(labelled)):
+    for label in range(first, len(labelled)):
         dist_cm = math.dist(labelled[label], candidate)
         if dist_cm < best_dist_cm - TIE_TOLERANCE_CM and _visible(labelled[label], candidate, cloud):
             best, best_dist_cm = label, dist_cm

@@ -10,9 +10,7 @@ from hypothesis import strategies as st
 
 from agent.algorithm1 import build_tree
 from agent.tree import TreeError
-
-IntPoint = tuple[int, int]
-
+from tests.agent.exact_geometry import IntPoint, dist2, sees
 
 # --- bad clouds and the tolerances --------------------------------------------------------------------------
 
@@ -40,20 +38,6 @@ def test_a_point_within_tolerance_of_a_segment_hides_its_far_end(offset_cm: floa
 # --- Algorithm 1 properties (exact integer geometry in the checks) ------------------------------------------
 
 
-def _sees(a: IntPoint, b: IntPoint, cloud: list[IntPoint]) -> bool:
-    """No cloud point strictly inside the segment ab, decided exactly on integers."""
-    abx, aby = b[0] - a[0], b[1] - a[1]
-    for q in cloud:
-        aqx, aqy = q[0] - a[0], q[1] - a[1]
-        if abx * aqy - aby * aqx == 0 and 0 < abx * aqx + aby * aqy < abx * abx + aby * aby:
-            return False
-    return True
-
-
-def _dist2(a: IntPoint, b: IntPoint) -> int:
-    return (a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2
-
-
 def _check_algorithm_1(cloud: list[IntPoint]) -> None:
     tree = build_tree(cloud)
     station = cloud[0]
@@ -74,15 +58,15 @@ def _check_algorithm_1(cloud: list[IntPoint]) -> None:
             node, steps = tree.pred(node), steps + 1
             assert steps <= n, "Theorem 3: every label reaches the root"
     assert tree.children(0) == (1,), "only label 1 hangs on the station"
-    distances = [_dist2(at[label], station) for label in range(1, n + 1)]
+    distances = [dist2(at[label], station) for label in range(1, n + 1)]
     assert distances == sorted(distances), "labels are given in order of distance to v0"
     for label in range(2, n + 1):
         pred = tree.pred(label)
         assert 1 <= pred < label
-        assert _sees(at[pred], at[label], cloud), f"label {label} cannot see its predecessor {pred}"
-        visible = [p for p in range(1, label) if _sees(at[p], at[label], cloud)]
-        best = min(_dist2(at[p], at[label]) for p in visible)
-        assert pred == min(p for p in visible if _dist2(at[p], at[label]) == best), "nearest, lowest label"
+        assert sees(at[pred], at[label], cloud), f"label {label} cannot see its predecessor {pred}"
+        visible = [p for p in range(1, label) if sees(at[p], at[label], cloud)]
+        best = min(dist2(at[p], at[label]) for p in visible)
+        assert pred == min(p for p in visible if dist2(at[p], at[label]) == best), "nearest, lowest label"
 
 
 coordinates = st.integers(min_value=-6, max_value=6)

@@ -8,9 +8,16 @@ name. Every bad input raises :class:`agent.tree.TreeError` (a :class:`base.error
 line naming the file and the line. On the way out, :func:`format_table` prints a tree as Table I and
 :func:`tree_to_json` as a JSON list, both with values rounded to 1e-6.
 
+A point cloud may have a third column ``station`` (1: a charging station, 0 or empty: a position); without it
+the first row is the one station, as before. Stations are numbered in file order, and a cloud of several
+becomes a forest (:func:`agent.algorithm1.build_forest`, read by :func:`parse_forest_csv`), in which every
+station must own a position besides its charging spot. :func:`format_forest`, :func:`forest_to_json` and
+:func:`forest_to_points_csv` write a forest out (the last as a cloud that reads back to the same forest); the
+one-tree readers refuse a cloud of several stations.
+
 This module owns file I/O, CSV parsing and output formatting, so the firmware package never has to. It
-imports only the standard library, ``agent.tree`` and ``agent.algorithm1``; it must never import worldsim,
-protocol transports, zenoh or the rest of ``deploy``.
+imports only the standard library, ``agent.tree``, ``agent.forest`` and ``agent.algorithm1``; it must never import
+worldsim, protocol transports, zenoh or the rest of ``deploy``.
 """
 
 from __future__ import annotations
@@ -19,13 +26,18 @@ import csv
 import io
 import json
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
-from agent.algorithm1 import build_tree, find_duplicate
-from agent.tree import Tree, TreeError, Vertex, first_problem
+from agent.algorithm1 import build_forest, find_duplicate
+from agent.forest import Forest
+from agent.tree import Row, Tree, TreeError, Vertex, first_problem
 
 TREE_COLUMNS = ("label", "pred", "dist_cm", "bearing_deg")
 POINT_COLUMNS = ("x_cm", "y_cm")
+STATION_COLUMN = "station"
+"""Optional third column of a point cloud: 1 marks a charging station, 0 or empty a position of the pattern."""
+_STATION_VALUES = {"1": True, "0": False, "": False}
 
 
 # --- CSV input ----------------------------------------------------------------------------------------------
@@ -92,23 +104,60 @@ def _integer(values: dict[str, str], column: str, where: str) -> int:
     return int(value)
 
 
-def _points_tree(table: _Csv) -> Tree:
-    lines, points = [], []
+def _points_forest(table: _Csv) -> Forest:
+    lines: list[int] = []
+    points: list[tuple[float, float]] = []
+    stations: list[int] = []
+    marked = STATION_COLUMN in table.header
     for line, values in _records(table, POINT_COLUMNS):
         where = f"{table.source}: line {line}"
+        if marked:
+            mark = values[STATION_COLUMN]
+            if mark not in _STATION_VALUES:
+                raise TreeError(
+                    f"{where}: {STATION_COLUMN} must be 1 (a charging station) or 0 or empty (a position), got {mark!r}"
+                )
+            if _STATION_VALUES[mark]:
+                stations.append(len(points))
         lines.append(line)
         points.append((_number(values, "x_cm", where), _number(values, "y_cm", where)))
+    if not marked:
+        stations = [0]
+    if not stations:
+        raise TreeError(
+            f"{table.source}: line {table.header_line}: no charging station (mark one row or more {STATION_COLUMN}=1, "
+            f"or drop the {STATION_COLUMN} column: then the first row is the station)"
+        )
     duplicate = find_duplicate(points)
     if duplicate is not None:
         first, second = duplicate
+        what = "two charging stations on one spot" if {first, second} <= set(stations) else "duplicate point"
         raise TreeError(
-            f"{table.source}: line {lines[second]}: duplicate point "
+            f"{table.source}: line {lines[second]}: {what} "
             f"({points[second][0]:g}, {points[second][1]:g}), same as line {lines[first]}"
         )
     try:
-        return build_tree(points)
+        forest = build_forest(points, stations)
     except TreeError as err:
         raise TreeError(f"{table.source}: {err}") from None
+    if forest.n_stations > 1:
+        for k, index in enumerate(stations):
+            if forest.tree(k).n_labels == 1:
+                raise TreeError(
+                    f"{table.source}: line {lines[index]}: station {k} at ({points[index][0]:g}, "
+                    f"{points[index][1]:g}) has no position besides its charging spot: every point is nearer to "
+                    "another station's tree"
+                )
+    return forest
+
+
+def _one_tree(forest: Forest, source: str) -> Tree:
+    if forest.n_stations > 1:
+        raise TreeError(
+            f"{source}: a forest of {forest.n_stations} charging stations, where one tree is needed "
+            "(runs take one station so far; swarmfw tree shows a forest)"
+        )
+    return forest.tree(0)
 
 
 def _table_tree(table: _Csv) -> Tree:
@@ -140,7 +189,7 @@ def _table_tree(table: _Csv) -> Tree:
 
 def parse_points_csv(text: str, source: str) -> Tree:
     """The tree of a point cloud in CSV (header ``x_cm,y_cm``; the first row is the charging station v0)."""
-    return _points_tree(_read_csv(text, source))
+    return _one_tree(_points_forest(_read_csv(text, source)), source)
 
 
 def parse_tree_csv(text: str, source: str) -> Tree:
@@ -149,28 +198,43 @@ def parse_tree_csv(text: str, source: str) -> Tree:
 
 
 def parse_pattern_csv(text: str, source: str) -> Tree:
-    """A tree table or a point cloud, told apart by the header."""
+    """A tree table or a point cloud of one station, told apart by the header."""
     table = _read_csv(text, source)
+    return _table_tree(table) if _is_tree_table(table) else _one_tree(_points_forest(table), source)
+
+
+def parse_forest_csv(text: str, source: str) -> Forest:
+    """A point cloud of any number of stations, or a tree table (a forest of one tree), told apart by the header."""
+    table = _read_csv(text, source)
+    return Forest.of_tree(_table_tree(table)) if _is_tree_table(table) else _points_forest(table)
+
+
+def _is_tree_table(table: _Csv) -> bool:
     if set(table.header) & set(TREE_COLUMNS):
-        return _table_tree(table)
+        return True
     if set(table.header) & set(POINT_COLUMNS):
-        return _points_tree(table)
+        return False
     raise TreeError(
-        f"{source}: line {table.header_line}: unknown header {','.join(table.header)!r} "
-        f"(expected {','.join(POINT_COLUMNS)} for a point cloud or {','.join(TREE_COLUMNS)} for a tree table)"
+        f"{table.source}: line {table.header_line}: unknown header {','.join(table.header)!r} "
+        f"(expected {','.join(POINT_COLUMNS)}[,{STATION_COLUMN}] for a point cloud "
+        f"or {','.join(TREE_COLUMNS)} for a tree table)"
     )
 
 
-def load_tree_file(path: str) -> Tree:
-    """A tree table or point cloud from a CSV file, told apart by its header (not its name)."""
+def read_pattern_file(path: str) -> str:
+    """The text of a pattern file; an unreadable file is one TreeError line."""
     try:
         with open(path, encoding="utf-8-sig") as file:
-            text = file.read()
+            return file.read()
     except OSError as err:
         raise TreeError(f"{path}: cannot read file: {err.strerror or err}") from None
     except UnicodeDecodeError:
         raise TreeError(f"{path}: not a UTF-8 text file") from None
-    return parse_pattern_csv(text, path)
+
+
+def load_tree_file(path: str) -> Tree:
+    """A tree table or point cloud of one station from a CSV file, told apart by its header (not its name)."""
+    return parse_pattern_csv(read_pattern_file(path), path)
 
 
 # --- output -------------------------------------------------------------------------------------------------
@@ -187,18 +251,52 @@ def _cell(value: float) -> str:
     return str(shown) if isinstance(shown, int) else f"{shown:.6f}".rstrip("0")
 
 
-def format_table(tree: Tree) -> str:
-    """The tree as the paper's Table I: columns Lab, Pred, Dis/(cm), Bearing/(°), right-aligned."""
+def _table(rows: Iterable[Row]) -> str:
     cells = [("Lab", "Pred", "Dis/(cm)", "Bearing/(°)")]
-    cells += [(str(label), str(pred), _cell(d), _cell(b)) for label, pred, d, b in tree.to_rows()]
+    cells += [(str(label), str(pred), _cell(d), _cell(b)) for label, pred, d, b in rows]
     widths = [max(len(row[column]) for row in cells) for column in range(4)]
     return "\n".join("  ".join(cell.rjust(width) for cell, width in zip(row, widths, strict=True)) for row in cells)
 
 
+def format_table(tree: Tree) -> str:
+    """The tree as the paper's Table I: columns Lab, Pred, Dis/(cm), Bearing/(°), right-aligned."""
+    return _table(tree.to_rows())
+
+
+def format_forest(forest: Forest) -> str:
+    """One Table I per tree, in forest labels, each under a line naming its station and its positions."""
+    rows = forest.to_rows()
+    blocks = []
+    for k in range(forest.n_stations):
+        labels = forest.labels(k)
+        x, y = forest.stations_cm[k]
+        title = f"tree {k}: station {k} at ({_cell(x)}, {_cell(y)}) cm, {forest.tree(k).n_labels} positions"
+        blocks.append(title + "\n" + _table(rows[label] for label in labels))
+    return "\n\n".join(blocks)
+
+
+def _json_row(row: Row) -> dict[str, int | float]:
+    label, pred, d, b = row
+    return {"label": label, "pred": pred, "dist_cm": _display(d), "bearing_deg": _display(b)}
+
+
 def tree_to_json(tree: Tree) -> str:
     """The tree as a JSON list of {label, pred, dist_cm, bearing_deg} objects."""
-    rows = [
-        {"label": label, "pred": pred, "dist_cm": _display(d), "bearing_deg": _display(b)}
-        for label, pred, d, b in tree.to_rows()
-    ]
+    return json.dumps([_json_row(row) for row in tree.to_rows()], indent=2)
+
+
+def forest_to_json(forest: Forest) -> str:
+    """The forest as a JSON list of {label, pred, dist_cm, bearing_deg, tree} objects (tree: its station)."""
+    rows = [{**_json_row(row), "tree": forest.tree_of(row[0])} for row in forest.to_rows()]
     return json.dumps(rows, indent=2)
+
+
+def forest_to_points_csv(forest: Forest) -> str:
+    """The forest as a point cloud (``x_cm,y_cm,station``, relative to station 0, rounded to 1e-6): the stations
+    first, then the other positions in label order, so it reads back to the same forest."""
+    lines = [",".join((*POINT_COLUMNS, STATION_COLUMN))]
+    lines += [f"{_cell(x)},{_cell(y)},1" for x, y in forest.stations_cm]
+    for label in range(2 * forest.n_stations, forest.n_labels + 1):
+        x, y = forest.position_cm(label)
+        lines.append(f"{_cell(x)},{_cell(y)},0")
+    return "\n".join(lines) + "\n"

@@ -3,7 +3,8 @@
 Theory of operation: a pattern spec is either a built-in name (the four evaluation patterns a..d of the
 paper's Fig. 4 as tree tables, and fig2, the point cloud of Fig. 2 turned into a tree by Algorithm 1) or a
 path to a CSV file holding a tree table or a point cloud. The built-in files ship as package data in
-``deploy/config/patterns/``.
+``deploy/config/patterns/``. The built-in forests (:data:`BUILTIN_FORESTS`, point clouds of several charging
+stations) and forest files are read by :func:`resolve_forest`; :func:`resolve_pattern` takes one station only.
 
 Imports only the standard library, ``agent`` and ``deploy.config.pattern_files``; never worldsim, protocol transports or
 zenoh.
@@ -14,9 +15,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from agent.forest import Forest
 from agent.tree import Tree
 from base.errors import SwarmfwError
-from deploy.config.pattern_files import load_tree_file, parse_pattern_csv
+from deploy.config.pattern_files import load_tree_file, parse_forest_csv, parse_pattern_csv, read_pattern_file
 
 _BUILTIN_FILES = {
     "a": "a.tree.csv",
@@ -26,15 +28,37 @@ _BUILTIN_FILES = {
     "fig2": "fig2.points.csv",
 }
 
+_BUILTIN_FOREST_FILES = {
+    "forest25": "forest25.points.csv",
+    "forest120": "forest120.points.csv",
+}
+
 BUILTIN_PATTERNS: tuple[str, ...] = tuple(_BUILTIN_FILES)
+"""The built-in patterns of one station (what a run takes)."""
+BUILTIN_FORESTS: tuple[str, ...] = tuple(_BUILTIN_FOREST_FILES)
+"""The built-in forests: 25 positions on 7 stations, 120 positions on 20 (the follow-up paper's ratios)."""
 _BUILTIN_DIR = Path(__file__).resolve().parent / "patterns"
+_ALL_FILES = {**_BUILTIN_FILES, **_BUILTIN_FOREST_FILES}
 
 
 def resolve_pattern(spec: str) -> Tree:
-    """The tree of a built-in pattern name or of a CSV file (tree table or point cloud)."""
-    if spec in _BUILTIN_FILES:
-        text = (_BUILTIN_DIR / _BUILTIN_FILES[spec]).read_text(encoding="utf-8")
-        return parse_pattern_csv(text, f"built-in pattern {spec}")
+    """The tree of a built-in pattern name or of a CSV file (tree table or point cloud) of one station."""
+    if spec in _ALL_FILES:
+        return parse_pattern_csv(_builtin_text(spec), f"built-in pattern {spec}")
     if os.path.exists(spec):
         return load_tree_file(spec)
     raise SwarmfwError(f"{spec!r} is neither a built-in pattern ({', '.join(BUILTIN_PATTERNS)}) nor an existing file")
+
+
+def resolve_forest(spec: str) -> Forest:
+    """The forest of a built-in name or of a CSV file, of any number of stations (a tree table: one tree)."""
+    if spec in _ALL_FILES:
+        return parse_forest_csv(_builtin_text(spec), f"built-in pattern {spec}")
+    if os.path.exists(spec):
+        return parse_forest_csv(read_pattern_file(spec), spec)
+    names = ", ".join((*BUILTIN_PATTERNS, *BUILTIN_FORESTS))
+    raise SwarmfwError(f"{spec!r} is neither a built-in pattern ({names}) nor an existing file")
+
+
+def _builtin_text(name: str) -> str:
+    return (_BUILTIN_DIR / _ALL_FILES[name]).read_text(encoding="utf-8")

@@ -22,6 +22,7 @@ from deploy.config.pattern_files import (
     parse_points_csv,
 )
 from deploy.config.patterns import BUILTIN_FORESTS, BUILTIN_PATTERNS, resolve_forest, resolve_pattern
+from protocol import radio
 
 TWO_STATIONS = "x_cm,y_cm,station\n100,0,0\n0,0,1\n400,0,1\n300,0,\n0,100,0\n"
 
@@ -179,3 +180,15 @@ def test_built_in_forests(name: str) -> None:
     for label in range(2 * stations, forest.n_labels + 1):
         assert forest.vertices[label].dist_cm == pytest.approx(100.0), "a 100 cm grid: every position 1 m on"
     assert max(tree.depth(label) for tree in forest.trees for label in range(tree.n_labels + 1)) <= 2
+
+
+def test_a_forest_label_is_one_radio_label_field() -> None:
+    # A frame carries one u16 label (0..LABEL_MAX = 65534): forest120's 140 labels, stations included, fit in
+    # every frame type as they are, the longest (guidance) still 10 bytes.
+    forest = resolve_forest("forest120")
+    top = forest.n_labels
+    assert top == 139 < radio.LABEL_MAX
+    assert len(radio.encode(radio.Guidance(top, 1.0, 100.0, 0.5))) == radio.MTU_BYTES
+    assert radio.decode(radio.encode(radio.LabelConfirm(top, top + 1))) == radio.LabelConfirm(top, top + 1)
+    with pytest.raises(radio.LocalProtocolError):
+        radio.encode(radio.LabelApply(radio.LABEL_MAX + 1))

@@ -54,7 +54,7 @@ class RadioParams:
 
     Faults are all off by default and all drawn from the medium's seeded rng; they hold for the whole run (a
     step driver may change them between steps through :meth:`worldsim.radio.RadioMedium.set_faults`, which
-    takes a :class:`worldsim.radio.RadioFaults`). ``partitions`` lists groups of robot ids: a frame crosses no
+    takes a :class:`worldsim.radio_faults.RadioFaults`). ``partitions`` lists groups of robot ids: a frame crosses no
     group boundary, and every id listed in no group belongs to one more, implicit group (so ``[[1, 2, 3]]`` cuts
     robots 1-3 off from the station and the other robots). Burst loss is a Gilbert-Elliott chain per directed
     link: ``burst_probability`` is the long-run share of the link's frames lost in bursts, ``burst_length`` the

@@ -35,9 +35,10 @@ from typing import NamedTuple
 from base.errors import SwarmfwError
 from base.hal import IDLE_OUTPUTS, OFF_TELEMETRY, RadioFrame, Telemetry, TickInputs, TickOutputs
 from worldsim.battery import Battery
+from worldsim.links import Pose, Poses
 from worldsim.params import WorldParams
 from worldsim.physics import Physics, spawn
-from worldsim.radio import Delivery, Pose, Poses, RadioMedium
+from worldsim.radio import Delivery, RadioMedium
 
 STATION_ID = 0
 STATION_POSE: Pose = (0.0, 0.0, 0.0)

@@ -29,7 +29,7 @@ one, no event inside one of its pause windows, nothing after ``dead``. The stati
 nothing else. A battery that runs flat by itself during the run is the step driver's business, not the plan's.
 
 Pure: no I/O, no clock, no randomness (the medium draws the radio faults from its own seeded stream). Imports
-``base.errors`` and ``worldsim.radio`` only; never the firmware (``agent``).
+``base.errors`` and ``worldsim.radio_faults`` only; never the firmware (``agent``).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING, ClassVar, Literal, cast
 from base.errors import SwarmfwError
 
 if TYPE_CHECKING:  # the world's radio: imported where used, so that an agent process never loads it
-    from worldsim.radio import RadioFaults
+    from worldsim.radio_faults import RadioFaults
 
 ChanceName = Literal["loss", "dup", "corrupt"]
 RobotEventName = Literal["kill", "restart", "dead"]
@@ -195,7 +195,7 @@ class FaultPlan:
 
         Whole-run items override ``base``, windowed ones override both; partitions add to ``base``'s.
         """
-        from worldsim.radio import RadioFaults
+        from worldsim.radio_faults import RadioFaults
 
         faults = RadioFaults() if base is None else base
         cuts = list(faults.partitions)

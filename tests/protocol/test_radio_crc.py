@@ -1,6 +1,6 @@
 """The CRC-8 trailer of every radio frame: the catalogue parameters, and that corrupted frames are dropped.
 
-The radio channel's fault (worldsim/radio.py) flips bits of one byte of a frame. Every such frame must be a
+The radio channel's fault (worldsim/radio_faults.py) flips bits of one byte of a frame. Every such frame must be a
 RemoteProtocolError, and one naming the checksum whenever the type byte and the length still look right: shown
 exhaustively (every golden frame, every byte, every xor mask), and for every 1-, 2- and 3-bit error and every burst
 of up to 8 bits in one frame of each type.

@@ -12,8 +12,9 @@ from base.errors import SwarmfwError
 from base.hal import IDLE_OUTPUTS, RadioFrame, TickOutputs
 from deploy.config.scenario import apply_overrides, default_scenario
 from deploy.processes.run import InProcessRun
+from worldsim.links import Poses
 from worldsim.params import RadioParams, WorldParams
-from worldsim.radio import Poses, RadioMedium
+from worldsim.radio import RadioMedium
 from worldsim.world import World
 
 CHATTY = TickOutputs(0.0, 0.0, (b"a", b"bb", b"ccc"), False, IDLE_OUTPUTS.telemetry)  # 3 frames from each, each step

@@ -12,8 +12,9 @@ from hypothesis import strategies as st
 from base.hal import RadioFrame
 from protocol.radio import MTU_BYTES
 from tests.helpers.stand_ins import Scripted
+from worldsim.links import Poses
 from worldsim.params import RadioParams, WorldParams
-from worldsim.radio import Poses, RadioMedium, make_frame, wrap_pi
+from worldsim.radio import RadioMedium, make_frame, wrap_pi
 from worldsim.world import World
 
 PI = math.pi

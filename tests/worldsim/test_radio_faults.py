@@ -13,8 +13,10 @@ import pytest
 from base.errors import SwarmfwError
 from base.hal import RadioFrame
 from tests.helpers.stand_ins import Scripted
+from worldsim.links import Poses
 from worldsim.params import RadioParams, WorldParams
-from worldsim.radio import Delivery, Poses, RadioFaults, RadioMedium
+from worldsim.radio import Delivery, RadioMedium
+from worldsim.radio_faults import BurstChains, RadioFaults, cut_masks
 from worldsim.world import World
 
 # Digests of the deliveries of stream_digest() computed with worldsim/radio.py as it was before burst loss,
@@ -298,6 +300,26 @@ def test_burst_chain_probabilities() -> None:
     assert enter / (enter + leave) == pytest.approx(0.2)  # the stationary bad share
     assert RadioFaults().burst_enter_probability == 0.0
     assert RadioFaults(burst_probability=0.5, burst_length=1.0).burst_enter_probability == pytest.approx(1.0)
+
+
+def test_a_burst_chain_draws_once_a_frame_and_keeps_its_link_bad_until_it_heals() -> None:
+    rng, reference = random.Random(9), random.Random(9)
+    chains = BurstChains(rng)
+    chains.set_faults(RadioFaults(burst_probability=0.5, burst_length=2.0))  # enter 1/2, exit 1/2
+    lost = [chains.lost((1, 2)) for _ in range(200)]
+    draws = [reference.random() for _ in range(200)]
+    assert rng.getstate() == reference.getstate()  # one draw a frame
+    bad = False
+    for was_lost, draw in zip(lost, draws, strict=True):  # the chain, replayed from the same draws
+        bad = draw >= 0.5 if bad else draw < 0.5
+        assert was_lost == bad
+    chains.set_faults(RadioFaults())  # off: every link heals, and a link that is good stays good with p = 0
+    assert not any(chains.lost((1, 2)) for _ in range(50))
+
+
+def test_cut_masks_mark_each_id_with_the_cuts_it_is_in() -> None:
+    assert cut_masks((frozenset({1, 2}), frozenset({2, 3}))) == {1: 0b01, 2: 0b11, 3: 0b10}
+    assert cut_masks(()) == {}
 
 
 def test_the_world_s_medium_can_be_partitioned_between_steps() -> None:

@@ -22,7 +22,7 @@ from deploy.config.faults import (
     fault_spec,
     parse_faults,
 )
-from worldsim.radio import RadioFaults
+from worldsim.radio_faults import RadioFaults
 
 ROBOTS, STEPS = 9, 8000
 

@@ -1,6 +1,6 @@
-"""The radio's links, through the grid and over all pairs, against a plain sender-by-sender scan: on random layouts
-all three give the same deliveries in the same order, bit for bit (range and bearing compared as floats, not
-approximately)."""
+"""The radio's links (worldsim/links.py), through the grid and over all pairs, against a plain sender-by-sender scan:
+on random layouts all three give the same links in the same order, bit for bit (range and bearing compared as floats,
+not approximately); and the links reused from the step before are those computed from scratch."""
 
 from __future__ import annotations
 
@@ -10,8 +10,7 @@ import random
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from worldsim.params import RadioParams
-from worldsim.radio import GRID_MIN_AGENTS, Pose, Poses, RadioMedium
+from worldsim.links import GRID_MIN_AGENTS, Pose, Poses
 
 coordinate = st.floats(min_value=-2000.0, max_value=2000.0, allow_nan=False)
 heading = st.floats(min_value=-math.pi, max_value=math.pi, allow_nan=False)
@@ -20,23 +19,22 @@ layouts = st.dictionaries(
 )
 
 
-Frame = tuple[int, int, float, float, bytes]  # sender, receiver, range, bearing, payload
+Heard = tuple[int, int, float, float]  # sender, receiver, range, bearing
 
 
-def deliveries(poses: dict[int, Pose], grid: bool, range_cm: float) -> list[Frame]:
-    """Every agent broadcasts once, in id order: every frame delivered."""
-    medium = RadioMedium(RadioParams(range_cm=range_cm), random.Random(1))
+def found(poses: dict[int, Pose], grid: bool, range_cm: float) -> list[Heard]:
+    """Every sender's links, senders in id order."""
     indexed = Poses(poses, grid=grid)
     return [
-        (sender, receiver, frame.range_cm, frame.bearing_rad, frame.payload)
+        (sender, receiver, dist_cm, bearing)
         for sender in sorted(poses)
-        for receiver, frame in medium.deliver(sender, bytes([sender % 256]), indexed)
+        for receiver, dist_cm, bearing in indexed.links(sender, range_cm)
     ]
 
 
-def scanned(poses: dict[int, Pose], range_cm: float) -> list[Frame]:
+def scanned(poses: dict[int, Pose], range_cm: float) -> list[Heard]:
     """The reference: for each sender, every other agent in id order, range and bearing computed from scratch."""
-    frames = []
+    heard = []
     for sender in sorted(poses):
         sx, sy, _ = poses[sender]
         for receiver in sorted(poses):
@@ -49,16 +47,16 @@ def scanned(poses: dict[int, Pose], range_cm: float) -> list[Frame]:
             bearing = math.atan2(c * dy - s * dx, c * dx + s * dy)
             if bearing >= math.pi:
                 bearing -= 2.0 * math.pi
-            frames.append((sender, receiver, math.sqrt(dist2), bearing, bytes([sender % 256])))
-    return frames
+            heard.append((sender, receiver, math.sqrt(dist2), bearing))
+    return heard
 
 
 @settings(max_examples=150, deadline=None)
 @given(layouts, st.sampled_from([300.0, 120.0, 37.5, 1.0]))
-def test_grid_and_all_pairs_deliver_what_a_plain_scan_delivers(poses: dict[int, Pose], range_cm: float) -> None:
+def test_grid_and_all_pairs_find_what_a_plain_scan_finds(poses: dict[int, Pose], range_cm: float) -> None:
     expected = scanned(poses, range_cm)
-    assert deliveries(poses, True, range_cm) == expected
-    assert deliveries(poses, False, range_cm) == expected
+    assert found(poses, True, range_cm) == expected
+    assert found(poses, False, range_cm) == expected
 
 
 @settings(max_examples=60, deadline=None)
@@ -71,7 +69,7 @@ def test_neighbours_on_cell_borders_are_found(seed: int, cells: int) -> None:
     for agent_id in range(12):
         x, y = rng.randint(-cells, cells) * range_cm, rng.randint(-cells, cells) * range_cm
         poses[agent_id] = (x + rng.choice((0.0, 1e-9, -1e-9)), y, rng.uniform(-math.pi, math.pi))
-    assert deliveries(poses, True, range_cm) == deliveries(poses, False, range_cm) == scanned(poses, range_cm)
+    assert found(poses, True, range_cm) == found(poses, False, range_cm) == scanned(poses, range_cm)
 
 
 def test_large_swarms_use_the_grid_and_small_ones_the_scan() -> None:

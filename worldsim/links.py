@@ -1,0 +1,188 @@
+"""Who is within radio range of whom, and the range and bearing of each link: the radio's geometry.
+
+:class:`Poses` holds every live agent's pose at one step and answers, for a sender and a range, the receivers in
+range (ascending id) with the sender's range and bearing in each *receiver's* frame (bearing = atan2 of the
+sender's position in the receiver's body frame, wrapped to [-pi, pi); 0 = the receiver's forward axis,
+counter-clockwise positive). The sender is never its own receiver. It owns the spatial grid and the links it
+reuses from the step before; it knows no payloads, frames or faults (:mod:`worldsim.radio` does).
+
+Theory of operation: the cos/sin of each heading are computed once, and at the first question of the step the
+links of every sender at once, each pair of agents once for both directions (the distance is the same both ways);
+later questions only look them up. Plain ``math`` is used rather than numpy: for ten agents a numpy all-pairs
+matrix costs about the same (measured: 21 us against 26 us for all 90 ordered pairs, about 0.3 us a pair), and
+the per-sender lists would still have to be built in Python.
+
+The pairs in range are found by scanning every pair while there are few agents (under :data:`GRID_MIN_AGENTS`)
+and through a uniform grid of square cells ``range_cm`` wide (0.1 % more) otherwise: an agent within range of
+another lies in the same cell or one of the eight around it, so a swarm costs the pairs of nearby robots, not all
+pairs. Both compute range and bearing with the same operations as a sender-by-sender scan and list the receivers
+in ascending id, so they give the same links, bit for bit (``tests/worldsim/test_links.py`` checks both against
+that scan on random layouts).
+
+Most robots stand still most of the time, and the link between two agents depends on their two poses only. So
+the world hands each step's :class:`Poses` the one before (``previous``): an agent whose pose is the same as then
+keeps its cos/sin, two such agents keep the link they had (the same range and bearing), and only the pairs with an
+agent that moved, came or went are computed again (``tests/worldsim/test_links.py`` checks that this gives the
+links computed from scratch, step after step).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+Pose = tuple[float, float, float]  # x_cm, y_cm, heading_rad in the world frame
+Link = tuple[int, float, float]  # receiver id, range_cm, bearing_rad of the sender in the receiver's frame
+Geometry = tuple[float, float, float, float]  # x_cm, y_cm, cos(heading), sin(heading)
+
+TWO_PI = 2.0 * math.pi
+
+GRID_MIN_AGENTS = 40  # from this many live agents on, receivers are found through the grid (faster from ~30)
+GRID_CELL_SLACK = 1.001  # cells a little wider than the range: rounding at a cell's border never hides a receiver
+
+
+class Poses:
+    """Every live agent's pose at one step, with what the radio needs precomputed."""
+
+    __slots__ = ("_before", "_geometry", "_links", "_poses", "_still", "_use_grid")
+
+    def __init__(self, poses: Mapping[int, Pose], *, grid: bool | None = None, previous: Poses | None = None) -> None:
+        """``grid``: find receivers through the grid (True), by scanning every pair (False), or by the number of
+        agents (None, the default); all three give the same links. ``previous``: the poses of the step before,
+        whose links those of the agents that have not moved since are taken from (the same links, found faster)."""
+        self._poses: dict[int, Pose] = dict(sorted(poses.items()))
+        self._before = None if previous is None else previous._reusable()
+        old_poses, old_geometry = (self._before[0], self._before[1]) if self._before is not None else ({}, {})
+        cos, sin = math.cos, math.sin
+        self._geometry: dict[int, Geometry] = {}
+        self._still: set[int] = set()  # the agents at the pose they had in self._before
+        for agent_id, pose in self._poses.items():
+            if old_poses.get(agent_id) == pose:
+                self._geometry[agent_id] = old_geometry[agent_id]
+                self._still.add(agent_id)
+            else:
+                x, y, heading = pose
+                self._geometry[agent_id] = (x, y, cos(heading), sin(heading))
+        self._links: dict[float, dict[int, list[Link]]] = {}  # range_cm -> sender -> its links
+        self._use_grid = len(self._geometry) >= GRID_MIN_AGENTS if grid is None else grid
+
+    def __contains__(self, agent_id: object) -> bool:
+        return agent_id in self._geometry
+
+    def __len__(self) -> int:
+        return len(self._geometry)
+
+    @property
+    def ids(self) -> tuple[int, ...]:
+        """The live agents, ascending."""
+        return tuple(self._geometry)
+
+    def links(self, sender: int, range_cm: float) -> list[Link]:
+        """The receivers within ``range_cm`` of ``sender`` (ascending id) with range and bearing. The first call
+        for a range finds the links of every sender at once (each pair of agents once), later ones look them up."""
+        every = self._links.get(range_cm)
+        if every is None:
+            every = self._links[range_cm] = self._link_all(range_cm)
+        return every[sender]
+
+    def _reusable(self) -> tuple[dict[int, Pose], dict[int, Geometry], dict[float, dict[int, list[Link]]]] | None:
+        """What the next step's poses may reuse: these poses and their links, or, while none have been asked for,
+        what these could reuse themselves (poses rebuilt between two steps by a fault lose nothing)."""
+        return (self._poses, self._geometry, self._links) if self._links else self._before
+
+    def _link_all(self, range_cm: float) -> dict[int, list[Link]]:
+        before, self._before = self._before, None  # asked for once: the poses before are no longer needed
+        old_links = None if before is None else before[2].get(range_cm)
+        if old_links is not None and self._still:
+            return self._relink(range_cm, old_links)
+        links: dict[int, list[Link]] = {agent_id: [] for agent_id in self._geometry}
+        range2 = range_cm * range_cm
+        members = list(self._geometry.items())
+        if not self._use_grid:  # pairs (i, j > i) in id order: every sender's receivers come out ascending
+            for index, agent in enumerate(members):
+                _link_pairs((agent,), members[index + 1 :], range2, links)
+            return links
+        grid = self._grid(range_cm)
+        for (cx, cy), cell in grid.items():  # each pair of agents in one cell, or in two neighbouring cells, once
+            for index, agent in enumerate(cell):
+                _link_pairs((agent,), cell[index + 1 :], range2, links)
+            for neighbour in ((cx + 1, cy - 1), (cx + 1, cy), (cx + 1, cy + 1), (cx, cy + 1)):
+                other = grid.get(neighbour)
+                if other is not None:
+                    _link_pairs(cell, other, range2, links)
+        for sender_links in links.values():
+            sender_links.sort()  # ascending receiver id (ids are unique: the floats are never compared)
+        return links
+
+    def _relink(self, range_cm: float, old_links: dict[int, list[Link]]) -> dict[int, list[Link]]:
+        """The links, from those of the step before: two agents that have not moved keep theirs; every pair with
+        an agent that moved (or came) is computed, once."""
+        still = self._still
+        if len(still) == len(old_links) == len(self._geometry):  # nobody moved, came or went
+            return old_links  # never changed once made: shared
+        links = {
+            agent_id: [link for link in old_links[agent_id] if link[0] in still] if agent_id in still else []
+            for agent_id in self._geometry
+        }
+        range2 = range_cm * range_cm
+        members = list(self._geometry.items())
+        grid = self._grid(range_cm) if self._use_grid else None
+        for mover in members:
+            mover_id = mover[0]
+            if mover_id in still:
+                continue
+            near = members if grid is None else _around(grid, mover[1], range_cm)
+            # each pair once: with an agent that has not moved, or with a later mover (never with itself)
+            _link_pairs((mover,), [m for m in near if m[0] in still or m[0] > mover_id], range2, links)
+        for sender_links in links.values():
+            sender_links.sort()  # ascending receiver id (ids are unique: the floats are never compared)
+        return links
+
+    def _grid(self, range_cm: float) -> dict[tuple[int, int], list[tuple[int, Geometry]]]:
+        """The agents by square cell a little wider than ``range_cm``, each cell's in ascending id."""
+        cell_cm = range_cm * GRID_CELL_SLACK
+        grid: dict[tuple[int, int], list[tuple[int, Geometry]]] = {}
+        for member in self._geometry.items():
+            grid.setdefault((math.floor(member[1][0] / cell_cm), math.floor(member[1][1] / cell_cm)), []).append(member)
+        return grid
+
+
+def _around(
+    grid: dict[tuple[int, int], list[tuple[int, Geometry]]], geometry: Geometry, range_cm: float
+) -> list[tuple[int, Geometry]]:
+    """The agents of :meth:`Poses._grid` in the 3 x 3 cells around the one ``geometry`` is in: every agent within
+    ``range_cm`` of it, and others."""
+    cell_cm, empty = range_cm * GRID_CELL_SLACK, ()
+    cx, cy = math.floor(geometry[0] / cell_cm), math.floor(geometry[1] / cell_cm)
+    return [member for x in (cx - 1, cx, cx + 1) for y in (cy - 1, cy, cy + 1) for member in grid.get((x, y), empty)]
+
+
+def _link_pairs(
+    first: Sequence[tuple[int, Geometry]],
+    second: Sequence[tuple[int, Geometry]],
+    range2: float,
+    links: dict[int, list[Link]],
+) -> None:
+    """Append to ``links`` both directions of every pair (one agent of ``first``, one of ``second``) in range.
+
+    Range and bearing are those a sender-by-sender scan computes: the sender's position minus the receiver's,
+    turned into the receiver's frame; the distance is computed once, as the square of a difference does not
+    depend on its sign (IEEE subtraction is antisymmetric, but for the sign of a zero)."""
+    atan2, sqrt, pi = math.atan2, math.sqrt, math.pi
+    for i, (xi, yi, ci, si) in first:
+        links_i = links[i]
+        for j, (xj, yj, cj, sj) in second:
+            dx, dy = xi - xj, yi - yj  # i sends, j receives
+            dist2 = dx * dx + dy * dy
+            if dist2 > range2:
+                continue
+            dist = sqrt(dist2)
+            bearing = atan2(cj * dy - sj * dx, cj * dx + sj * dy)
+            if bearing >= pi:  # atan2 returns +pi straight behind; the interval is [-pi, pi)
+                bearing -= TWO_PI
+            links_i.append((j, dist, bearing))
+            dx, dy = xj - xi, yj - yi  # j sends, i receives (not -dx: a zero difference must stay +0.0)
+            bearing = atan2(ci * dy - si * dx, ci * dx + si * dy)
+            if bearing >= pi:
+                bearing -= TWO_PI
+            links[j].append((i, dist, bearing))

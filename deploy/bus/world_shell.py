@@ -1,71 +1,46 @@
-"""The Zenoh side of the world process: the agents' keys, their liveliness, and the two kinds of agents it steps.
+"""The world process's side of the bus, whatever its clock: the agents' keys, their liveliness, what arrives.
 
-Theory of operation: :class:`WorldShell` owns no physics. It declares the world's liveliness token, subscribes to
-every robot's actuator (and, in real time, radio tx) keys and to every robot's liveliness (with history), waits
-until the station and every robot have been alive once, then steps the experiment with the one step driver
-(:class:`deploy.experiment.stepper.StepDriver`) and one of two :class:`deploy.experiment.stepper.StepAgents`:
+:class:`WorldShell` owns no physics and no clock: it declares the world's liveliness token and the sensor
+publishers, subscribes to every robot's actuator key and liveliness (with history), checks every envelope that
+arrives, keeps who is live, and steps the experiment with the one step driver
+(:class:`deploy.experiment.stepper.StepDriver`). Its two clocks are its subclasses: lockstep
+(:class:`deploy.bus.lockstep.LockstepShell`) and real time (:class:`deploy.bus.realtime.RealtimeShell`).
 
-- **lockstep** (:class:`LockstepAgents`, the world is the clock master): for step k it publishes each live agent
-  its sensor envelope and waits (:class:`deploy.bus.barrier.LockstepBarrier`) until every live agent's actuator
-  envelope for step k has arrived or ``deadline_s`` has passed. A robot that missed the deadline is counted
-  (``lagging_ticks``) and idles for that step; a robot whose liveliness token goes away is dropped from the
-  barrier. The broadcasts of step k ride inside the actuator envelopes and reach their receivers in the sensor
-  envelopes of step k+1, exactly as in process, so the trajectory hash equals the in-process run's. Actuator
-  envelopes are decoded and counted in on the Zenoh threads that receive them
-  (:func:`deploy.bus.zenoh_config.direct_callback`).
-- **real time** (:class:`RealtimeAgents`): a world step every ``period_s`` (:class:`deploy.experiment.pacing.Pacer`; a
-step
-  more than half a period late is counted in ``late_ticks``), applying each agent's latest actuator envelope. The
-  radio proxy routes each broadcast the moment it arrives (inside its agent's actuator envelope, one message per
-  tick; or as a raw frame on the robot's radio tx key, the way in for a radio bridge): the medium
-  (``exp.deliver``) decides who hears it, stamped in the receiver's frame, and the frame joins its receiver's
-  batch in the outbox (:class:`deploy.bus.radio_batcher.RadioBatcher`). Once the world has seen an agent tick (its
-  actuator envelopes carry its tick numbers), the outbox sends it one sensor envelope ``radio_lead_s`` before each
-  of its ticks, with the newest reading and the frames since the last; otherwise (or with ``radio_lead_s=None``)
-  the step publishes the reading and the frames go as radio rx batches within ``radio_flush_s`` and at once
-  after every world step. One lock keeps the proxy (Zenoh threads) and the step off the world at once.
-
-The world trusts nothing it decodes: every actuator and radio tx envelope is checked (types, lengths, finite
-values, wheel speeds within the robot's limit, the sender known by its key) and a bad one is dropped and counted
-by kind and reason (``rejected`` in the summary), never acted on: in lockstep the step goes on waiting for the
-robot's good answer (or its deadline), so a bad envelope can neither move a robot nor end its step early.
-(The step's telemetry for monitors goes out through one of the experiment's views,
-:class:`deploy.bus.telemetry_pub.TelemetryPublisher`, off the step's path.) Lost agents are logged on stderr as
-``agent K lost at T=<time.monotonic()>``.
+Theory of operation: the shell waits until the station and every robot have been alive once, then steps. A robot
+whose liveliness token goes away unscheduled is lost (logged on stderr as ``agent K lost at
+T=<time.monotonic()>``): at the next step boundary its body stops and its radio falls silent; when its process
+comes back it boots anew at the boundary after. The world trusts nothing it decodes: every actuator envelope is
+checked (types, lengths, finite values, wheel speeds within the robot's limit, the sender known by its key) and a
+bad one is dropped and counted by kind and reason (``rejected`` in the summary), never acted on. (The step's
+telemetry for monitors goes out through one of the experiment's views,
+:class:`deploy.bus.telemetry_pub.TelemetryPublisher`, off the step's path.)
 """
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 import math
 import sys
 import threading
 import time
-from collections.abc import Mapping
-from typing import Any, Protocol
+from collections.abc import Callable, Mapping
+from typing import Any, ClassVar, Protocol
 
 import zenoh
 
 from base.errors import SwarmfwError
 from base.hal import RadioFrame, TickInputs, TickOutputs
-from deploy.bus.barrier import LockstepBarrier
-from deploy.bus.radio_batcher import RadioBatcher, sensor_envelope
 from deploy.bus.zenoh_config import StopFlag, direct_callback
-from deploy.experiment.pacing import Pacer
 from deploy.experiment.progress import Progress
 from deploy.experiment.stepper import BoundaryHook, StepDriver
 from protocol import keys
 from protocol.checks import check_outputs
-from protocol.contract import PERIOD_S, STOP_PAYLOAD, fault_request_line
-from protocol.envelope import EnvelopeError, decode_actuator, decode_radio_tx, encode_sensor
+from protocol.contract import STOP_PAYLOAD
+from protocol.envelope import EnvelopeError, decode_actuator
 
-DEFAULT_DEADLINE_S = 2.0
-DEFAULT_RADIO_FLUSH_S = 0.005
-"""Real time, by age: a frame waits at most this long in the proxy before its receiver's batch is sent."""
-DEFAULT_RADIO_LEAD_S = 0.010
-"""Real time, by tick: a robot's reading and frames go out this long before its next tick."""
-RESTART_TIMEOUT_S = 60.0
-"""Lockstep: how long the world waits at a restart's boundary for the fresh agent process to come alive."""
+Subscription = tuple[str, Callable[[zenoh.Sample], None]]
+"""A key expression and the callback that handles its samples (on a Zenoh thread)."""
 
 
 class ExperimentLike(Protocol):
@@ -115,8 +90,14 @@ def log(message: str) -> None:
     print(f"swarmfw world: {message}", file=sys.stderr, flush=True)
 
 
-class WorldShell:
-    """The Zenoh side of the world: keys, liveliness, and the step loop over the agents (module docstring)."""
+class WorldShell(abc.ABC):
+    """The Zenoh side of the world: keys, liveliness, checked envelopes and the step loop (module docstring).
+
+    A subclass is one clock: it handles the actuator envelopes (:meth:`_on_actuator`), drives the steps
+    (:meth:`_drive`) and says what a coming or going agent process means to it."""
+
+    CLOCK: ClassVar[str]
+    """The clock's name in the summary (``clock``)."""
 
     def __init__(
         self,
@@ -124,29 +105,22 @@ class WorldShell:
         run: str,
         exp: ExperimentLike,
         robot_ids: frozenset[int],
-        clock: str,
         stop: StopFlag,
         *,
-        deadline_s: float = DEFAULT_DEADLINE_S,
-        period_s: float = PERIOD_S,
-        radio_flush_s: float = DEFAULT_RADIO_FLUSH_S,
-        radio_lead_s: float | None = DEFAULT_RADIO_LEAD_S,
+        congestion: zenoh.CongestionControl,
         progress: bool = False,
         max_speed_cm_s: float = math.inf,
     ) -> None:
+        """``congestion``: what the sensor publishers do on a slow link (wait, or drop a reading)."""
         self._session = session
         self._max_speed_cm_s = max_speed_cm_s
         self._run = run
         self._exp = exp
         self._robot_ids = robot_ids
-        self._clock = clock
-        self.clock = clock
         self._stop = stop
-        self._deadline_s = deadline_s
-        self._period_s = period_s
         self._progress = progress
-        self.stats = WorldStats(clock=clock)
-        self.lock = threading.RLock()  # guards the liveness sets, the barrier and, in real time, the experiment
+        self.stats = WorldStats(clock=self.CLOCK)
+        self.lock = threading.RLock()  # guards the liveness sets and what each clock adds to them
         self.live: set[int] = set()
         self._ever_live: set[int] = set()
         self._all_alive = threading.Event()
@@ -158,32 +132,22 @@ class WorldShell:
         self._lost: list[int] = []  # unscheduled losses, applied to the world at the next boundary
         self._back: list[int] = []  # lost robots whose process came back, likewise
         self._gone: set[int] = set()  # robots lost and not back
-        self.barrier: LockstepBarrier | None = None  # lockstep: the step waiting for its actuator envelopes
-        self.latest: dict[int, tuple[int, TickOutputs]] = {}  # real time: the latest command of each agent
-        # lockstep waits for a slow link rather than lose a step; real time drops (a stale reading is useless)
-        congestion = zenoh.CongestionControl.BLOCK if clock == "lockstep" else zenoh.CongestionControl.DROP
         self.sensor_pubs = {
             rid: session.declare_publisher(keys.sensor(run, rid), congestion_control=congestion) for rid in robot_ids
         }
-        self.radio: RadioBatcher | None = None
-        if clock == "realtime":
-            radio_pubs = {rid: session.declare_publisher(keys.radio_rx(run, rid)) for rid in robot_ids}
-            self.radio = RadioBatcher(
-                radio_pubs, radio_flush_s, sensor_publishers=self.sensor_pubs, lead_s=radio_lead_s, period_s=period_s
-            )
         self._declared: list[Any] = []
 
     def declare(self) -> None:
         """Token first (agents watch it), then the subscriptions."""
         liveliness = self._session.liveliness()
         self._declared.append(liveliness.declare_token(keys.world_alive(self._run)))
-        on_actuator = self._on_actuator_lockstep if self._clock == "lockstep" else self._on_actuator_realtime
-        session = self._session
-        self._declared.append(session.declare_subscriber(keys.all_actuators(self._run), direct_callback(on_actuator)))
-        if self._clock == "realtime":
-            radio_tx = keys.all_radio_tx(self._run)
-            self._declared.append(session.declare_subscriber(radio_tx, direct_callback(self._on_radio_tx)))
+        for key, callback in self._subscriptions():
+            self._declared.append(self._session.declare_subscriber(key, direct_callback(callback)))
         self._declared.append(liveliness.declare_subscriber(keys.all_alive(self._run), self._on_alive, history=True))
+
+    def _subscriptions(self) -> list[Subscription]:
+        """The keys this clock listens to besides liveliness."""
+        return [(keys.all_actuators(self._run), self._on_actuator)]
 
     # --- liveliness ----------------------------------------------------------------------------------------------
 
@@ -203,15 +167,12 @@ class WorldShell:
             return
         now = time.monotonic()
         with self.lock:
-            self.latest.pop(rid, None)  # real time: a lost or fresh process's commands count from its own first
-            if self.radio is not None:
-                self.radio.forget(rid)  # and its tick timer is its own
+            self._token_changed(rid)
             if sample.kind == zenoh.SampleKind.DELETE:
                 if rid not in self.live:
                     return
                 self.live.discard(rid)
-                if self.barrier is not None:
-                    self.barrier.drop(rid)
+                self._agent_left(rid)
                 if rid in self.expected_exit:  # killed on purpose: the fault injector has dealt with the body
                     self.expected_exit.discard(rid)
                 elif not (self._stopping or self._stop.is_set()):  # agents leaving at the end are not news
@@ -228,22 +189,22 @@ class WorldShell:
                     self._back.append(rid)
                     log(f"agent {rid} back at T={now:.6f}")
 
+    @abc.abstractmethod
+    def _token_changed(self, rid: int) -> None:
+        """(Under the lock.) Robot ``rid``'s token came or went: what this clock keeps of its process is stale."""
+
+    @abc.abstractmethod
+    def _agent_left(self, rid: int) -> None:
+        """(Under the lock.) Live robot ``rid``'s token went away: this clock stops waiting for it."""
+
     def incarnation(self, rid: int) -> int:
         """How many times robot ``rid``'s liveliness token has appeared (each new process declares it anew)."""
         with self.lock:
             return self._incarnations.get(rid, 0)
 
-    def wait_alive(self, rid: int, after: int, timeout_s: float) -> bool:
-        """Block until robot ``rid`` is alive in an incarnation later than ``after`` (or ``timeout_s`` passes)."""
-        deadline = time.monotonic() + timeout_s
-        while not self._stop.is_set():
-            with self.lock:
-                if rid in self.live and self._incarnations.get(rid, 0) > after:
-                    return True
-            if time.monotonic() >= deadline:
-                return False
-            self._stop.wait(0.005)
-        return False
+    @abc.abstractmethod
+    def await_restart(self, rid: int, before: int) -> None:
+        """Robot ``rid``'s process was asked to restart (its incarnation was ``before``): wait for it, or go on."""
 
     def _liveness_hook(self, step: int) -> None:
         """At a boundary: an agent lost since the last one stops and falls silent; one that came back boots anew."""
@@ -278,7 +239,7 @@ class WorldShell:
         if self._progress:
             log(f"{len(self._robot_ids)} agents alive after {self.stats.start_wait_s:.1f} s")
 
-    # --- the actuator and radio keys -----------------------------------------------------------------------------
+    # --- the actuator key -----------------------------------------------------------------------------------------
 
     def _reject(self, kind: str, reason: str) -> None:
         """Count an envelope that was dropped, never acted on (call under the lock)."""
@@ -304,210 +265,28 @@ class WorldShell:
             return None
         return rid, step, outputs
 
-    def _on_actuator_lockstep(self, sample: zenoh.Sample) -> None:
-        decoded = self._decoded_actuator(sample)
-        if decoded is not None:
-            with self.lock:
-                if self.barrier is not None:
-                    self.barrier.answer(*decoded)
-
-    def _on_actuator_realtime(self, sample: zenoh.Sample) -> None:
-        """Keep the newest command of each agent; its broadcasts go on the air now, stamped as they arrive."""
-        decoded = self._decoded_actuator(sample)
-        if decoded is None:
-            return
-        rid, tick, outputs = decoded
-        broadcasts = outputs.broadcasts
-        with self.lock:
-            previous = self.latest.get(rid)
-            if previous is None or tick > previous[0]:
-                self.latest[rid] = (tick, dataclasses.replace(outputs, broadcasts=()) if broadcasts else outputs)
-                assert self.radio is not None
-                self.radio.ticked(rid, tick)
-            deliveries = self._heard(rid, broadcasts)
-        if deliveries:
-            assert self.radio is not None
-            self.radio.add(deliveries)
-
-    def _on_radio_tx(self, sample: zenoh.Sample) -> None:
-        """A raw frame on a robot's radio tx key (a radio bridge's way in): on the air now, like a broadcast."""
-        sender = self._robot_id(str(sample.key_expr))
-        if sender is None or self.radio is None:
-            return
-        try:
-            payload = decode_radio_tx(sample.payload.to_bytes())
-        except EnvelopeError as err:
-            with self.lock:
-                self._reject("radio_tx", err.reason)
-            return
-        with self.lock:
-            deliveries = self._heard(sender, (payload,))
-        if deliveries:
-            self.radio.add(deliveries)
-
-    def _heard(self, sender: int, payloads: tuple[bytes, ...]) -> list[tuple[int, RadioFrame]]:
-        """(Under the lock.) Who among the live robots hears each of ``sender``'s broadcasts, stamped in their frames
-        at the world's current poses; nothing from a robot that is not live."""
-        live = self.live
-        if not payloads or sender not in live:
-            return []
-        deliver = self._exp.deliver
-        return [(rid, frame) for payload in payloads for rid, frame in deliver(sender, payload) if rid in live]
+    @abc.abstractmethod
+    def _on_actuator(self, sample: zenoh.Sample) -> None:
+        """An actuator envelope arrived (on a Zenoh thread)."""
 
     # --- stepping -------------------------------------------------------------------------------------------------
 
     def run(self, steps: int, hooks: list[BoundaryHook] | None = None) -> StepDriver:
         """Step the experiment ``steps`` times (or until stopped) with this shell's clock; return the driver.
 
-        ``hooks`` run at every step boundary after the liveness changes (lost and returning agents) are applied.
-        In real time they run under the shell's lock (the radio proxy shares the world)."""
-        hooks = [self._liveness_hook, *(hooks or [])]
-        if self._clock == "realtime":
-            hooks = [self._locked(hook) for hook in hooks]
+        ``hooks`` run at every step boundary after the liveness changes (lost and returning agents) are applied."""
         bar = Progress(steps, sys.stderr, enabled=self._progress, style="lines", prefix="swarmfw world: ")
-        if self._clock == "lockstep":
-            driver = StepDriver(
-                self._exp, LockstepAgents(self), hooks=hooks, stop=self._stop.is_set, progress=bar.update
-            )
-            driver.run(steps)
-        else:
-            radio = self.radio
-            assert radio is not None
-            pacer = Pacer(self._period_s, wait=self._stop.wait)
-            driver = StepDriver(
-                self._exp,
-                RealtimeAgents(self),
-                pacer=pacer,
-                hooks=hooks,
-                lock=self.lock,
-                stop=self._stop.is_set,
-                progress=bar.update,
-            )
-            radio.start()
-            try:
-                driver.run(steps)
-            finally:
-                radio.close()
-                self.stats.radio_rx_sent = radio.frames_sent
-                self.stats.radio_rx_batches = radio.batches_sent
-                self.stats.radio_rx_wait_max_ms = round(radio.max_wait_s * 1000.0, 2)
-                self.stats.radio_rx_by_tick = radio.readings_sent
-                self.stats.radio_rx_late = radio.late_sends
-                self.stats.late_ticks = pacer.late_ticks
-                self.stats.late_steps = list(pacer.late_list)
+        driver = self._drive(steps, [self._liveness_hook, *(hooks or [])], bar.update)
         self.stats.steps_done = driver.steps_done
         self.stats.phase_s = {name: round(seconds, 3) for name, seconds in driver.phase_s.items()}
         return driver
 
-    def _locked(self, hook: BoundaryHook) -> BoundaryHook:
-        def locked(step: int) -> None:
-            with self.lock:
-                hook(step)
-
-        return locked
+    @abc.abstractmethod
+    def _drive(self, steps: int, hooks: list[BoundaryHook], progress: Callable[[int], None]) -> StepDriver:
+        """Build this clock's step driver with ``hooks`` and run it ``steps`` steps."""
 
     # --- end -----------------------------------------------------------------------------------------------------
 
     def announce_stop(self) -> None:
         self._stopping = True
         self._session.put(keys.control(self._run), STOP_PAYLOAD)
-
-
-class LockstepAgents:
-    """Agent processes behind a barrier: publish each live agent its sensor envelope, wait for its answer."""
-
-    def __init__(self, shell: WorldShell) -> None:
-        self._shell = shell
-
-    def answer(self, step: int, inputs: Mapping[int, TickInputs]) -> dict[int, TickOutputs]:
-        shell = self._shell
-        with shell.lock:
-            live = shell.live
-            paused = shell.paused
-            barrier = shell.barrier = LockstepBarrier(
-                step, [rid for rid in inputs if rid in live and rid not in paused]
-            )
-        publishers = shell.sensor_pubs
-        for rid in barrier.waiting:
-            publishers[rid].put(encode_sensor(step, inputs[rid]))
-        barrier.wait(shell._deadline_s)
-        with shell.lock:
-            shell.barrier = None
-            shell.stats.lagging_ticks += len(barrier.pending)
-        return barrier.outputs
-
-    def after(self, step: int, inputs: Mapping[int, TickInputs]) -> None:
-        return None
-
-
-class RealtimeAgents:
-    """Free-running agent processes: apply each one's latest command; then hand out readings and radio frames."""
-
-    def __init__(self, shell: WorldShell) -> None:
-        self._shell = shell
-
-    def answer(self, step: int, inputs: Mapping[int, TickInputs]) -> dict[int, TickOutputs]:
-        """Runs under the shell's lock (the driver holds it around sense, answer and advance)."""
-        shell = self._shell
-        latest, live = shell.latest, shell.live
-        return {rid: latest[rid][1] for rid in inputs if rid in live and rid in latest}  # broadcasts went on arrival
-
-    def after(self, step: int, inputs: Mapping[int, TickInputs]) -> None:
-        shell = self._shell
-        radio = shell.radio
-        assert radio is not None
-        publishers = shell.sensor_pubs
-        for rid in radio.read(step, inputs):  # the readings of agents sent by their tick timer go with their frames
-            publisher = publishers.get(rid)
-            if publisher is not None:
-                publisher.put(sensor_envelope(step, inputs[rid], []))
-        # frames the medium held back (fault model), released this step; then every batch by age goes out
-        radio.add([(rid, frame) for rid, reading in inputs.items() for frame in reading.frames])
-        radio.flush_now()
-
-
-class ZenohControl:
-    """Faults on agent processes: the launcher sends the real signals; the world keeps its barrier in step.
-
-    Each action is one request line on the world's stdout (:func:`protocol.contract.fault_request_line`), which the
-    launcher reads and carries out: SIGKILL, a fresh process, SIGSTOP, SIGCONT. The world does not wait for a kill
-    (the body is already stopped and out of the barrier) nor for a pause or resume; in lockstep it waits at a
-    restart's boundary until the fresh process is alive, so that its first step is the same as in process. A
-    world started by hand (no launcher reading its stdout) still applies every effect on the world's side.
-    """
-
-    def __init__(self, shell: WorldShell, restart_timeout_s: float = RESTART_TIMEOUT_S) -> None:
-        self._shell = shell
-        self._timeout_s = restart_timeout_s
-
-    def _request(self, action: str, robot_id: int) -> None:
-        print(fault_request_line(action, robot_id), flush=True)
-
-    def kill(self, robot_id: int) -> None:
-        shell = self._shell
-        with shell.lock:
-            shell.paused.discard(robot_id)
-            if robot_id in shell.live:
-                shell.expected_exit.add(robot_id)
-        self._request("kill", robot_id)
-
-    def restart(self, robot_id: int) -> None:
-        shell = self._shell
-        before = shell.incarnation(robot_id)
-        with shell.lock:
-            shell.paused.discard(robot_id)
-            if robot_id in shell.live:
-                shell.expected_exit.add(robot_id)
-        self._request("restart", robot_id)
-        if shell.clock == "lockstep" and not shell.wait_alive(robot_id, before, self._timeout_s):
-            log(f"agent {robot_id} did not come back within {self._timeout_s:g} s of its restart")
-
-    def pause(self, robot_id: int) -> None:
-        with self._shell.lock:
-            self._shell.paused.add(robot_id)
-        self._request("pause", robot_id)
-
-    def resume(self, robot_id: int) -> None:
-        self._request("resume", robot_id)
-        with self._shell.lock:
-            self._shell.paused.discard(robot_id)

@@ -16,9 +16,10 @@ follows a step (telemetry of the last step, say) also runs after the last one. E
 however often :meth:`StepDriver.run` is called to go on stepping.
 
 Who the agents are is a :class:`StepAgents`: firmware objects in this process (:class:`InProcessAgents`), agent
-processes behind a lockstep barrier, or the latest commands of free-running agent processes in real time (both in
-:mod:`deploy.bus.world_shell`). ``lock`` guards the experiment against other threads (the real-time radio proxy);
-``stop`` ends the loop before the next step. ``phase_s`` adds up the loop's wall time per phase.
+processes behind a lockstep barrier (:mod:`deploy.bus.lockstep`), or the latest commands of free-running agent
+processes in real time (:mod:`deploy.bus.realtime`). ``lock`` guards the experiment against other threads (the
+real-time radio proxy); ``stop`` ends the loop before the next step. ``phase_s`` adds up the loop's wall time per
+phase.
 
 Imports the standard library, ``base.hal`` and deploy; never zenoh or the firmware itself.
 """

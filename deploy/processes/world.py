@@ -1,17 +1,16 @@
 """``swarmfw world``: the world process — physics, battery, charger, metrics and the radio proxy — over Zenoh.
 
 Theory of operation: the process builds one :class:`deploy.experiment.experiment.Experiment` (the very object the
-in-process
-runner drives), opens the Zenoh **router** session every agent connects to, and hands both to a
-:class:`deploy.bus.world_shell.WorldShell`, which waits for the agents and steps the experiment with the one step
-driver, in lockstep or real time (see that module). When the steps are done the world announces stop on
-``keys.control`` and writes summary, trace, events and plots through ``exp.finish``. SIGTERM/SIGINT end the run
-early (exit status 130) with a summary marked ``"complete": false``; a SIGKILL loses at most the last second of
-the trace (it is flushed as the run goes). The session is always closed. The run's fault schedule is applied at
-the step boundaries (:class:`deploy.experiment.injector.FaultInjector`); what it does to agent processes goes to the
-launcher as request lines on stdout (:class:`deploy.bus.world_shell.ZenohControl`). With ``--exit-with-parent`` (the
-launcher passes it) the world also stops if its parent disappears, so that no run outlives the command that
-started it.
+in-process runner drives), opens the Zenoh **router** session every agent connects to, and hands both to the
+shell of the run's clock, :class:`deploy.bus.lockstep.LockstepShell` or :class:`deploy.bus.realtime.RealtimeShell`
+(see those modules), which waits for the agents and steps the experiment with the one step driver. When the steps
+are done the world announces stop on ``keys.control`` and writes summary, trace, events and plots through
+``exp.finish``. SIGTERM/SIGINT end the run early (exit status 130) with a summary marked ``"complete": false``; a
+SIGKILL loses at most the last second of the trace (it is flushed as the run goes). The session is always closed.
+The run's fault schedule is applied at the step boundaries (:class:`deploy.experiment.injector.FaultInjector`);
+what it does to agent processes goes to the launcher as request lines on stdout
+(:class:`deploy.bus.agent_control.ZenohControl`). With ``--exit-with-parent`` (the launcher passes it) the world
+also stops if its parent disappears, so that no run outlives the command that started it.
 
 While a telemetry reader (``swarmfw monitor``) is subscribed, the world publishes every step's telemetry record
 on ``keys.telemetry`` (:class:`deploy.bus.telemetry_pub.TelemetryPublisher`, one of the experiment's views: off the
@@ -44,15 +43,11 @@ from pathlib import Path
 
 from base.errors import SwarmfwError
 from deploy.bus import bus_auth
+from deploy.bus.agent_control import ZenohControl
+from deploy.bus.lockstep import DEFAULT_DEADLINE_S, LockstepShell
+from deploy.bus.realtime import DEFAULT_RADIO_FLUSH_S, DEFAULT_RADIO_LEAD_S, RealtimeShell
 from deploy.bus.telemetry_pub import TelemetryPublisher
-from deploy.bus.world_shell import (
-    DEFAULT_DEADLINE_S,
-    DEFAULT_RADIO_FLUSH_S,
-    DEFAULT_RADIO_LEAD_S,
-    WorldShell,
-    ZenohControl,
-    log,
-)
+from deploy.bus.world_shell import WorldShell, log
 from deploy.bus.zenoh_config import StopFlag, close_session, open_session, session_config, use_small_runtime
 from deploy.config.scenario import CLOCKS, fault_plan, load_scenario
 from deploy.experiment.experiment import Experiment
@@ -165,20 +160,32 @@ def main(argv: list[str]) -> int:
     use_small_runtime()
     session = open_session(config, "world router")
     try:
-        shell = WorldShell(
-            session,
-            run,
-            exp,
-            robot_ids,
-            clock,
-            stop,
-            deadline_s=args.deadline_s,
-            period_s=scenario.world.step_s,
-            radio_flush_s=args.radio_flush_ms / 1000.0,
-            radio_lead_s=None if args.radio_by_age else args.radio_lead_ms / 1000.0,
-            progress=args.progress,
-            max_speed_cm_s=scenario.world.max_wheel_speed_cm_s,
-        )
+        shell: WorldShell
+        max_speed_cm_s = scenario.world.max_wheel_speed_cm_s
+        if clock == "lockstep":
+            shell = LockstepShell(
+                session,
+                run,
+                exp,
+                robot_ids,
+                stop,
+                deadline_s=args.deadline_s,
+                progress=args.progress,
+                max_speed_cm_s=max_speed_cm_s,
+            )
+        else:
+            shell = RealtimeShell(
+                session,
+                run,
+                exp,
+                robot_ids,
+                stop,
+                period_s=scenario.world.step_s,
+                radio_flush_s=args.radio_flush_ms / 1000.0,
+                radio_lead_s=None if args.radio_by_age else args.radio_lead_ms / 1000.0,
+                progress=args.progress,
+                max_speed_cm_s=max_speed_cm_s,
+            )
         injector = FaultInjector(fault_plan(scenario), exp, ZenohControl(shell))
         telemetry = TelemetryPublisher(session, run)
         exp.add_view(telemetry)

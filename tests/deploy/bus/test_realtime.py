@@ -3,89 +3,48 @@ on the air when they arrive, stamped in each receiver's frame; the command kept 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
 
 import pytest
 import zenoh
 
 from base.hal import Telemetry, TickOutputs
-from deploy.bus.world_shell import WorldShell
+from deploy.bus.realtime import RealtimeShell
 from deploy.bus.zenoh_config import StopFlag
 from deploy.config.scenario import apply_overrides, default_scenario
 from deploy.experiment.experiment import Experiment
 from protocol import keys, radio
 from protocol.envelope import decode_radio_rx_batch, encode_actuator
+from tests.deploy.bus.fakes import Recorder, Session, arriving
 from tests.helpers.processes import wait_until
 
 RUN = "proxy-test"
 BEACON = radio.encode(radio.Beacon(3, 1, 1.0))
 
 
-class Recorder:
-    """A publisher that keeps every payload it is handed."""
-
-    def __init__(self) -> None:
-        self.sent: list[bytes] = []
-
-    def put(self, payload: bytes) -> None:
-        self.sent.append(payload)
-
-
-class Session:
-    """What the shell's constructor asks of a Zenoh session: publishers, one recorder per key."""
-
-    def __init__(self) -> None:
-        self.publishers: dict[str, Recorder] = {}
-
-    def declare_publisher(self, key: str, **_options: Any) -> Recorder:
-        return self.publishers.setdefault(key, Recorder())
-
-
-@dataclass
-class Payload:
-    data: bytes
-
-    def to_bytes(self) -> bytes:
-        return self.data
-
-
-@dataclass
-class Sample:
-    key_expr: str
-    payload: Payload
-
-
 @pytest.fixture
-def shell(tmp_path: Path) -> WorldShell:
+def shell(tmp_path: Path) -> RealtimeShell:
     scenario = apply_overrides(default_scenario("c"), robots=3, steps=10, seed=1, transport="zenoh")
     exp = Experiment(scenario, tmp_path / "out")
     ids = frozenset(exp.world.ids)
-    shell = WorldShell(Session(), RUN, exp, ids, "realtime", StopFlag(), radio_flush_s=60.0)  # type: ignore[arg-type]
+    shell = RealtimeShell(Session(), RUN, exp, ids, StopFlag(), radio_flush_s=60.0)  # type: ignore[arg-type]
     shell.live = set(ids)
     return shell
 
 
-def heard(shell: WorldShell, rid: int) -> list[tuple[int, bytes]]:
+def heard(shell: RealtimeShell, rid: int) -> list[tuple[int, bytes]]:
     """Every frame robot ``rid`` was sent so far, as (sender, payload)."""
     recorder: Recorder = shell._session.publishers[keys.radio_rx(RUN, rid)]  # type: ignore[attr-defined]
     return [(frame.sender, frame.payload) for batch in recorder.sent for frame in decode_radio_rx_batch(batch)]
 
 
-def flushed(shell: WorldShell, receivers: tuple[int, ...]) -> None:
-    assert shell.radio is not None
+def flushed(shell: RealtimeShell, receivers: tuple[int, ...]) -> None:
     shell.radio.start()
     try:
         shell.radio.flush_now()
         wait_until(lambda: all(heard(shell, rid) for rid in receivers), 10.0, poll_s=0.01)
     finally:
         shell.radio.close()
-
-
-def arriving(key: str, data: bytes) -> zenoh.Sample:
-    """What a Zenoh subscriber callback is handed (only the key and the payload are read)."""
-    return cast(zenoh.Sample, Sample(key, Payload(data)))
 
 
 def actuator(tick: int, broadcasts: tuple[bytes, ...], left_cm_s: float = 1.0) -> zenoh.Sample:
@@ -98,9 +57,9 @@ def raw_frame(rid: int) -> zenoh.Sample:
 
 
 def test_broadcasts_inside_an_actuator_envelope_reach_every_robot_in_range_and_leave_the_command(
-    shell: WorldShell,
+    shell: RealtimeShell,
 ) -> None:
-    shell._on_actuator_realtime(actuator(5, (BEACON,)))
+    shell._on_actuator(actuator(5, (BEACON,)))
     flushed(shell, (0, 2, 3))  # the start cluster: every robot hears every other
     for rid in (0, 2, 3):
         assert heard(shell, rid) == [(1, BEACON)]
@@ -109,15 +68,15 @@ def test_broadcasts_inside_an_actuator_envelope_reach_every_robot_in_range_and_l
     assert (tick, command.broadcasts, command.wheel_left_cm_s) == (5, (), 1.0)
 
 
-def test_an_older_command_is_not_kept_but_its_broadcasts_still_go_out(shell: WorldShell) -> None:
-    shell._on_actuator_realtime(actuator(7, (), left_cm_s=2.0))
-    shell._on_actuator_realtime(actuator(6, (BEACON,), left_cm_s=3.0))  # arrived late: sent before tick 7's
+def test_an_older_command_is_not_kept_but_its_broadcasts_still_go_out(shell: RealtimeShell) -> None:
+    shell._on_actuator(actuator(7, (), left_cm_s=2.0))
+    shell._on_actuator(actuator(6, (BEACON,), left_cm_s=3.0))  # arrived late: sent before tick 7's
     flushed(shell, (2,))
     assert heard(shell, 2) == [(1, BEACON)]
     assert shell.latest[1][0] == 7 and shell.latest[1][1].wheel_left_cm_s == 2.0
 
 
-def test_a_raw_frame_on_a_radio_tx_key_goes_on_the_air_like_a_broadcast(shell: WorldShell) -> None:
+def test_a_raw_frame_on_a_radio_tx_key_goes_on_the_air_like_a_broadcast(shell: RealtimeShell) -> None:
     shell._on_radio_tx(raw_frame(2))
     flushed(shell, (0, 1, 3))
     for rid in (0, 1, 3):
@@ -125,11 +84,18 @@ def test_a_raw_frame_on_a_radio_tx_key_goes_on_the_air_like_a_broadcast(shell: W
     assert 2 not in shell.latest  # a raw frame is no command
 
 
-def test_nothing_goes_on_the_air_from_a_robot_that_is_not_live(shell: WorldShell) -> None:
+def test_nothing_goes_on_the_air_from_a_robot_that_is_not_live(shell: RealtimeShell) -> None:
     shell.live.discard(1)
-    shell._on_actuator_realtime(actuator(5, (BEACON,)))
+    shell._on_actuator(actuator(5, (BEACON,)))
     shell._on_radio_tx(raw_frame(1))
     shell._on_radio_tx(raw_frame(2))  # a live one, to know the flush went out
     flushed(shell, (0, 3))
     assert heard(shell, 0) == heard(shell, 3) == [(2, BEACON)]
     assert heard(shell, 1) == []  # nor is a robot that is not live sent anything
+
+
+def test_a_fresh_process_s_commands_count_from_its_own_first(shell: RealtimeShell) -> None:
+    shell._on_actuator(actuator(7, (), left_cm_s=2.0))
+    shell._on_alive(arriving(keys.alive(RUN, 1)))  # a restarted process declares its token anew
+    shell._on_actuator(actuator(0, (), left_cm_s=3.0))  # it counts its ticks from 0
+    assert shell.latest[1][0] == 0 and shell.latest[1][1].wheel_left_cm_s == 3.0

@@ -1,0 +1,193 @@
+"""Real time over Zenoh: free-running agents, a world step every period, and the radio proxy with its outbox.
+
+:class:`RealtimeShell` is the world's shell with the real-time clock: it keeps each agent's latest command
+(:class:`RealtimeAgents` applies them at every step), routes every broadcast through the medium the moment it
+arrives, and owns the outbox (:class:`deploy.bus.radio_batcher.RadioBatcher`) that takes readings and frames to
+the agents.
+
+Theory of operation: a world step every ``period_s`` (:class:`deploy.experiment.pacing.Pacer`; a step more than
+half a period late is counted in ``late_ticks``), applying each agent's latest actuator envelope. The radio proxy
+routes each broadcast the moment it arrives (inside its agent's actuator envelope, one message per tick; or as a
+raw frame on the robot's radio tx key, the way in for a radio bridge): the medium (``exp.deliver``) decides who
+hears it, stamped in the receiver's frame, and the frame joins its receiver's batch in the outbox. Once the world
+has seen an agent tick (its actuator envelopes carry its tick numbers), the outbox sends it one sensor envelope
+``radio_lead_s`` before each of its ticks, with the newest reading and the frames since the last; otherwise (or
+with ``radio_lead_s=None``) the step publishes the reading and the frames go as radio rx batches within
+``radio_flush_s`` and at once after every world step. One lock keeps the proxy (Zenoh threads) and the step off
+the world at once. A raw frame is checked like an actuator envelope, and a bad one dropped and counted.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+
+import zenoh
+
+from base.hal import RadioFrame, TickInputs, TickOutputs
+from deploy.bus.radio_batcher import RadioBatcher, sensor_envelope
+from deploy.bus.world_shell import ExperimentLike, Subscription, WorldShell
+from deploy.bus.zenoh_config import StopFlag
+from deploy.experiment.pacing import Pacer
+from deploy.experiment.stepper import BoundaryHook, StepDriver
+from protocol import keys
+from protocol.contract import PERIOD_S
+from protocol.envelope import EnvelopeError, decode_radio_tx
+
+DEFAULT_RADIO_FLUSH_S = 0.005
+"""By age: a frame waits at most this long in the proxy before its receiver's batch is sent."""
+DEFAULT_RADIO_LEAD_S = 0.010
+"""By tick: a robot's reading and frames go out this long before its next tick."""
+
+
+class RealtimeShell(WorldShell):
+    """The world's shell in real time (module docstring)."""
+
+    CLOCK = "realtime"
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        run: str,
+        exp: ExperimentLike,
+        robot_ids: frozenset[int],
+        stop: StopFlag,
+        *,
+        period_s: float = PERIOD_S,
+        radio_flush_s: float = DEFAULT_RADIO_FLUSH_S,
+        radio_lead_s: float | None = DEFAULT_RADIO_LEAD_S,
+        progress: bool = False,
+        max_speed_cm_s: float = math.inf,
+    ) -> None:
+        # a stale reading is useless: drop it rather than wait for a slow link
+        super().__init__(
+            session,
+            run,
+            exp,
+            robot_ids,
+            stop,
+            congestion=zenoh.CongestionControl.DROP,
+            progress=progress,
+            max_speed_cm_s=max_speed_cm_s,
+        )
+        self._period_s = period_s
+        self.latest: dict[int, tuple[int, TickOutputs]] = {}  # the latest command of each agent, by its tick
+        radio_pubs = {rid: session.declare_publisher(keys.radio_rx(run, rid)) for rid in robot_ids}
+        self.radio = RadioBatcher(
+            radio_pubs, radio_flush_s, sensor_publishers=self.sensor_pubs, lead_s=radio_lead_s, period_s=period_s
+        )
+
+    def _subscriptions(self) -> list[Subscription]:
+        return [*super()._subscriptions(), (keys.all_radio_tx(self._run), self._on_radio_tx)]
+
+    def _token_changed(self, rid: int) -> None:
+        self.latest.pop(rid, None)  # a lost or fresh process's commands count from its own first
+        self.radio.forget(rid)  # and its tick timer is its own
+
+    def _agent_left(self, rid: int) -> None:
+        return None  # no step waits for an agent
+
+    def await_restart(self, rid: int, before: int) -> None:
+        return None  # the world does not wait: the fresh process joins when it is alive
+
+    def _on_actuator(self, sample: zenoh.Sample) -> None:
+        """Keep the newest command of each agent; its broadcasts go on the air now, stamped as they arrive."""
+        decoded = self._decoded_actuator(sample)
+        if decoded is None:
+            return
+        rid, tick, outputs = decoded
+        broadcasts = outputs.broadcasts
+        with self.lock:
+            previous = self.latest.get(rid)
+            if previous is None or tick > previous[0]:
+                self.latest[rid] = (tick, dataclasses.replace(outputs, broadcasts=()) if broadcasts else outputs)
+                self.radio.ticked(rid, tick)
+            deliveries = self._heard(rid, broadcasts)
+        if deliveries:
+            self.radio.add(deliveries)
+
+    def _on_radio_tx(self, sample: zenoh.Sample) -> None:
+        """A raw frame on a robot's radio tx key (a radio bridge's way in): on the air now, like a broadcast."""
+        sender = self._robot_id(str(sample.key_expr))
+        if sender is None:
+            return
+        try:
+            payload = decode_radio_tx(sample.payload.to_bytes())
+        except EnvelopeError as err:
+            with self.lock:
+                self._reject("radio_tx", err.reason)
+            return
+        with self.lock:
+            deliveries = self._heard(sender, (payload,))
+        if deliveries:
+            self.radio.add(deliveries)
+
+    def _heard(self, sender: int, payloads: tuple[bytes, ...]) -> list[tuple[int, RadioFrame]]:
+        """(Under the lock.) Who among the live robots hears each of ``sender``'s broadcasts, stamped in their frames
+        at the world's current poses; nothing from a robot that is not live."""
+        live = self.live
+        if not payloads or sender not in live:
+            return []
+        deliver = self._exp.deliver
+        return [(rid, frame) for payload in payloads for rid, frame in deliver(sender, payload) if rid in live]
+
+    def _drive(self, steps: int, hooks: list[BoundaryHook], progress: Callable[[int], None]) -> StepDriver:
+        """The hooks run under the shell's lock (the radio proxy shares the world)."""
+        radio = self.radio
+        pacer = Pacer(self._period_s, wait=self._stop.wait)
+        driver = StepDriver(
+            self._exp,
+            RealtimeAgents(self),
+            pacer=pacer,
+            hooks=[self._locked(hook) for hook in hooks],
+            lock=self.lock,
+            stop=self._stop.is_set,
+            progress=progress,
+        )
+        radio.start()
+        try:
+            driver.run(steps)
+        finally:
+            radio.close()
+            stats = self.stats
+            stats.radio_rx_sent = radio.frames_sent
+            stats.radio_rx_batches = radio.batches_sent
+            stats.radio_rx_wait_max_ms = round(radio.max_wait_s * 1000.0, 2)
+            stats.radio_rx_by_tick = radio.readings_sent
+            stats.radio_rx_late = radio.late_sends
+            stats.late_ticks = pacer.late_ticks
+            stats.late_steps = list(pacer.late_list)
+        return driver
+
+    def _locked(self, hook: BoundaryHook) -> BoundaryHook:
+        def locked(step: int) -> None:
+            with self.lock:
+                hook(step)
+
+        return locked
+
+
+class RealtimeAgents:
+    """Free-running agent processes: apply each one's latest command; then hand out readings and radio frames."""
+
+    def __init__(self, shell: RealtimeShell) -> None:
+        self._shell = shell
+
+    def answer(self, step: int, inputs: Mapping[int, TickInputs]) -> dict[int, TickOutputs]:
+        """Runs under the shell's lock (the driver holds it around sense, answer and advance)."""
+        shell = self._shell
+        latest, live = shell.latest, shell.live
+        return {rid: latest[rid][1] for rid in inputs if rid in live and rid in latest}  # broadcasts went on arrival
+
+    def after(self, step: int, inputs: Mapping[int, TickInputs]) -> None:
+        shell = self._shell
+        radio = shell.radio
+        publishers = shell.sensor_pubs
+        for rid in radio.read(step, inputs):  # the readings of agents sent by their tick timer go with their frames
+            publisher = publishers.get(rid)
+            if publisher is not None:
+                publisher.put(sensor_envelope(step, inputs[rid], []))
+        # frames the medium held back (fault model), released this step; then every batch by age goes out
+        radio.add([(rid, frame) for rid, reading in inputs.items() for frame in reading.frames])
+        radio.flush_now()

@@ -30,7 +30,7 @@ NEVER: dict[str, tuple[str, ...]] = {
 
 ONLY: dict[str, tuple[str, ...]] = {
     "deploy.experiment.stats": (),  # so a tool that needs a percentile does not load the world
-    "worldsim.radio": ("base", "worldsim.params"),  # the medium knows poses and frames, not bodies
+    "worldsim.radio": ("base", "worldsim.params", "worldsim.links", "worldsim.radio_faults"),  # no bodies, no pymunk
 }
 """What a module says it imports besides the standard library (modules, or packages and everything in them)."""
 

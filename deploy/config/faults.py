@@ -45,7 +45,7 @@ from typing import TYPE_CHECKING, ClassVar, Literal, cast
 from base.errors import SwarmfwError
 
 if TYPE_CHECKING:  # the world's radio: imported where used, so that an agent process never loads it
-    from worldsim.radio import RadioFaults
+    from worldsim.radio_faults import RadioFaults
 
 ChanceName = Literal["loss", "dup", "corrupt"]
 RobotEventName = Literal["kill", "restart", "dead"]
@@ -196,7 +196,7 @@ class FaultPlan:
 
         Whole-run items override ``base``, windowed ones override both; partitions add to ``base``'s.
         """
-        from worldsim.radio import RadioFaults
+        from worldsim.radio_faults import RadioFaults
 
         faults = RadioFaults() if base is None else base
         cuts = list(faults.partitions)

@@ -16,8 +16,11 @@ Theory of operation. :meth:`StepDriver.run` does, for step k = 0, 1, ...::
 
 When the loop ends (all steps done, or stopped) it calls the boundary hooks of the next step, so work that follows a
 step (the telemetry of the last step, say) also runs after the last one. Each boundary's hooks run once, however often
-:meth:`StepDriver.run` is called to go on stepping. ``lock`` guards the experiment against other threads (the real-time
-radio proxy), and ``stop`` ends the loop before the next step. ``phase_s`` adds up the loop's wall time per phase.
+:meth:`StepDriver.run` is called to go on stepping. Who the agents are is a :class:`StepAgents`: firmware objects in
+this process (:class:`InProcessAgents`), agent processes behind a lockstep barrier (:mod:`deploy.bus.lockstep`), or
+the latest commands of free-running agent processes in real time (:mod:`deploy.bus.realtime`). ``lock`` guards the
+experiment against other threads (the real-time radio proxy), and ``stop`` ends the loop before the next step.
+``phase_s`` adds up the loop's wall time per phase.
 """
 
 from __future__ import annotations

@@ -33,6 +33,7 @@ from base.errors import SwarmfwError
 from deploy.config.scenario import Scenario, apply_overrides, default_scenario, fault_plan, load_scenario, scenario_tree
 from deploy.experiment import run_files
 from deploy.experiment.metrics import pattern_labels
+from deploy.experiment.summary import RunSummary
 
 if TYPE_CHECKING:
     from deploy.processes.run import InProcessRun
@@ -88,7 +89,7 @@ class Swarm:
             restart_lost=restart_lost or None,
         )
         self.out_dir = Path(out_dir)
-        self.summary: dict[str, Any] = {}
+        self._summary: RunSummary | None = None
         self._run: InProcessRun | None = None
         self._done = False
 
@@ -104,7 +105,7 @@ class Swarm:
         """Close what the swarm holds (in process: finish its outputs). Safe to call twice."""
         if self._run is not None and not self._done:
             self._run.close()
-            self.summary = self._run.finish()
+            self._summary = self._run.finish()
             self._done = True
 
     # --- driving ----------------------------------------------------------------------------------------------------
@@ -114,11 +115,11 @@ class Swarm:
         """Steps done so far."""
         if self._run is not None:
             return self._run.step
-        return int(self.summary.get("steps", 0))
+        return 0 if self._summary is None else self._summary["steps"]
 
     def inject(self, *specs: str) -> None:
         """Add faults to the schedule (their steps must not have run yet)."""
-        if self._done or (self.scenario.transport == "zenoh" and self.summary):
+        if self._done or (self.scenario.transport == "zenoh" and self._summary is not None):
             raise SwarmfwError("the run is over: inject faults before it")
         for spec in specs:
             for item in spec.split(","):
@@ -132,13 +133,13 @@ class Swarm:
     def run_to(self, step: int) -> None:
         """Run until ``step`` steps are done. Over Zenoh this runs the whole swarm once, to ``step``."""
         if self.scenario.transport == "zenoh":
-            if self.summary:
+            if self._summary is not None:
                 raise SwarmfwError("over Zenoh a swarm runs once: schedule every fault before run_to")
             from deploy.processes.launcher import run_zenoh
 
             scenario = dataclasses.replace(self.scenario, steps=step)
             self.scenario = scenario
-            self.summary = run_zenoh(scenario, self.out_dir)
+            self._summary = run_zenoh(scenario, self.out_dir)
             self._done = True
             return
         if self._run is None:
@@ -147,7 +148,7 @@ class Swarm:
             self._run = InProcessRun(self.scenario, self.out_dir)
         self._run.run_to(step)
 
-    def finish(self) -> dict[str, Any]:
+    def finish(self) -> RunSummary:
         """Run to the scenario's last step (if not there yet), write the outputs and return the summary."""
         if not self._done:
             if self.scenario.transport == "zenoh" or self._run is None:
@@ -156,6 +157,13 @@ class Swarm:
                 self._run.run_to(self.scenario.steps)
             self.close()
         return self.summary
+
+    @property
+    def summary(self) -> RunSummary:
+        """The summary of the finished run (a :class:`SwarmfwError` before it finished)."""
+        if self._summary is None:
+            raise SwarmfwError("the swarm has not finished: call finish() first")
+        return self._summary
 
     # --- reading ----------------------------------------------------------------------------------------------------
 

@@ -24,6 +24,7 @@ import time
 
 import zenoh
 
+from deploy.experiment.summary import TelemetryCounts
 from protocol import keys
 from protocol.telemetry import SceneRecord, StepRecord, encode_scene, encode_step
 
@@ -93,7 +94,7 @@ class TelemetryPublisher:
         self._listener.undeclare()  # type: ignore[no-untyped-call]
         self._pub.undeclare()  # type: ignore[no-untyped-call]
 
-    def stats(self) -> dict[str, int]:
+    def stats(self) -> TelemetryCounts:
         """The summary's ``telemetry``: records published and dropped."""
         with self._lock:
             return {"published": self.published, "dropped": self.dropped}

@@ -26,6 +26,7 @@ from __future__ import annotations
 import csv
 from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import cast
 
 from agent.exchange import policy_parameters
 from base.errors import SwarmfwError
@@ -36,33 +37,9 @@ from deploy.experiment.events import WARN, Event, EventLog
 from deploy.experiment.metrics import Metrics
 from deploy.experiment.records import View, scene_of, step_record, write_scene
 from deploy.experiment.run_files import SCENE_FILE
+from deploy.experiment.summary import ExperimentSummary, RadioCounts, RunSummary
 from protocol.telemetry import LoggedEvent, StepRecord
 from worldsim.world import World
-
-SUMMARY_KEYS = (
-    "pattern",
-    "robots",
-    "steps",
-    "seed",
-    "transport",
-    "clock",
-    "exchange_policy",
-    "exchange_policy_parameters",
-    "min_soc",
-    "depleted",
-    "formed_step",
-    "exchanges",
-    "exchanges_per_1000_steps",
-    "after_formation",
-    "after_step_2000",
-    "radio_max_frame_bytes",
-    "radio_frames",
-    "radio_oversize",
-    "wall_s",
-    "steps_per_s",
-    "trajectory_sha256",
-)
-"""Keys every summary has (extra ones may follow)."""
 
 
 class Experiment:
@@ -90,7 +67,6 @@ class Experiment:
             except OSError as err:
                 self.close()
                 raise SwarmfwError(f"cannot write outputs to {self.out_dir}: {err.strerror or err}") from None
-        self.summary: dict[str, object] | None = None
 
     # --- the step ---------------------------------------------------------------------------------------------
 
@@ -171,15 +147,16 @@ class Experiment:
         for view in views:
             view.close()
 
-    def finish(self, extra: Mapping[str, object], stepping_s: float) -> dict[str, object]:
-        """Write summary.json, events.csv, trace.csv and the plots (with an output directory); return the summary.
+    def finish(self, stepping_s: float) -> ExperimentSummary:
+        """Close the trace and the views, write events.csv and the plots (with an output directory); return the
+        experiment's part of the summary, which the runner completes and hands to :meth:`write_summary`.
 
         ``stepping_s`` is the wall time of the step loop alone (set-up, plotting and imports excluded).
         """
         self.close()
         scenario, world = self.scenario, self.world
         stats = world.medium.stats
-        summary: dict[str, object] = {
+        summary: ExperimentSummary = {
             "pattern": scenario.pattern,
             "robots": scenario.robots,
             "steps": world.step,
@@ -192,18 +169,20 @@ class Experiment:
             "radio_max_frame_bytes": stats.max_frame_bytes,
             "radio_frames": stats.sent,
             "radio_oversize": stats.oversize,
-            "radio": stats.as_dict(),
+            "radio": cast(RadioCounts, stats.as_dict()),  # RadioStats' fields, as tests/deploy/experiment checks
             "events": len(self.events.events),
             "wall_s": round(stepping_s, 3),
             "steps_per_s": round(world.step / stepping_s, 1) if stepping_s > 0 else None,
         }
-        summary.update(extra)
         if self.out_dir is not None:
-            outputs.write_summary(self.out_dir / run_files.SUMMARY_FILE, summary)
             self._write_events(self.out_dir / run_files.EVENTS_FILE)
             self._plot(self.out_dir)
-        self.summary = summary
         return summary
+
+    def write_summary(self, summary: RunSummary) -> None:
+        """Write summary.json (with an output directory): the run's whole summary, written last."""
+        if self.out_dir is not None:
+            outputs.write_summary(self.out_dir / run_files.SUMMARY_FILE, summary)
 
     def _write_events(self, path: Path) -> None:
         with path.open("w", encoding="utf-8", newline="") as file:

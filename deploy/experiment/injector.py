@@ -23,12 +23,20 @@ Imports deploy and ``base``; never zenoh or the firmware itself.
 
 from __future__ import annotations
 
-from collections import Counter
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Protocol, cast
 
 from agent.fsm import State
 from deploy.config.faults import FaultPlan, Pause, RobotEvent, fault_spec
 from deploy.experiment.stepper import ControllerFactory, InProcessAgents
+from deploy.experiment.summary import (
+    FAULT_OUTCOMES,
+    AppliedFault,
+    FaultCounts,
+    FaultFrames,
+    FaultPlanRecord,
+    FaultRobots,
+    FaultsSummary,
+)
 
 if TYPE_CHECKING:
     from deploy.experiment.experiment import Experiment
@@ -78,10 +86,8 @@ class FaultInjector:
         self._exp = exp
         self._control = control
         self._base = exp.world.medium.faults  # the scenario's own radio faults, under every scheduled one
-        self.applied: list[dict[str, object]] = []
-        self.robots: dict[str, dict[int, list[int]]] = {
-            name: {} for name in ("killed", "restarted", "paused", "resumed", "dead", "rejoined")
-        }
+        self.applied: list[AppliedFault] = []
+        self.robots: dict[str, dict[int, list[int]]] = {name: {} for name in FAULT_OUTCOMES}
         self._watching: dict[int, int] = {}  # robot -> boundary it came back at, until it is Joined again
 
     @property
@@ -167,17 +173,23 @@ class FaultInjector:
     def _record(self, what: str, robot_id: int, step: int) -> None:
         self.robots[what].setdefault(robot_id, []).append(step)
 
-    def summary(self) -> dict[str, object]:
+    def summary(self) -> FaultsSummary:
         """The ``faults`` object of summary.json."""
-        stats = self._exp.world.medium.stats.as_dict()
-        frames = {
-            name: stats.get(name, 0)
-            for name in ("lost", "burst_lost", "duplicated", "corrupted", "delayed", "partitioned")
-        }
+        stats = self._exp.world.medium.stats
+        frames = FaultFrames(
+            lost=stats.lost,
+            burst_lost=stats.burst_lost,
+            duplicated=stats.duplicated,
+            corrupted=stats.corrupted,
+            delayed=stats.delayed,
+            partitioned=stats.partitioned,
+        )
+        robots = {what: {str(k): v for k, v in sorted(by.items())} for what, by in self.robots.items()}
+        counts = {what: sum(len(v) for v in by.values()) for what, by in self.robots.items()}
         return {
-            **self.plan.as_dict(),
+            **cast(FaultPlanRecord, self.plan.as_dict()),  # the config's plain data, in this shape (tests validate it)
             "applied": self.applied,
             "frames": frames,
-            "robots": {what: {str(k): v for k, v in sorted(by.items())} for what, by in self.robots.items()},
-            "counts": dict(Counter({what: sum(len(v) for v in by.values()) for what, by in self.robots.items()})),
+            "robots": cast(FaultRobots, robots),  # keyed by FAULT_OUTCOMES, as both types are
+            "counts": cast(FaultCounts, counts),
         }

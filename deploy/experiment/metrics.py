@@ -56,6 +56,7 @@ from typing import Protocol
 
 from agent.fsm import State
 from deploy.experiment.stats import DIGITS, spread
+from deploy.experiment.summary import MetricsSummary, Window
 from worldsim.params import WorldParams
 from worldsim.world import RobotColumns
 
@@ -82,9 +83,7 @@ def pattern_labels(tree: PatternTree, robots: int) -> range:
 class Metrics:
     """Per-step measurements of one run and their summary."""
 
-    def __init__(
-        self, tree: PatternTree, params: WorldParams, robots: int, settled_from_step: int = SETTLED_FROM_STEP
-    ) -> None:
+    def __init__(self, tree: PatternTree, params: WorldParams, robots: int) -> None:
         labels = pattern_labels(tree, robots)
         self.labels = labels
         self.label_positions = {label: tree.position_cm(label) for label in labels}
@@ -94,7 +93,6 @@ class Metrics:
         self._network2 = params.network_tolerance_cm**2
         self._pack = struct.Struct(f"<{3 * robots}i").pack
         self._digest = hashlib.sha256()
-        self.settled_from_step = settled_from_step
         self.steps = 0
         self.soc: list[array[float]] = [array("d") for _ in range(robots)]  # per robot, per step
         self.robots_at_position: array[float] = array("d")  # per step, Fig. 6: share of robots at their position
@@ -221,7 +219,7 @@ class Metrics:
         shares = self.joined_live_fraction[from_step:]
         return sum(shares) / len(shares) if shares else None
 
-    def window(self, from_step: int | None) -> dict[str, object] | None:
+    def window(self, from_step: int | None) -> Window | None:
         """The pattern measures over the steps from ``from_step`` on; the whole run if that leaves no step (or
         ``from_step`` is None); None for a run without steps."""
         if from_step is None or from_step >= self.steps:
@@ -241,7 +239,7 @@ class Metrics:
             "exchanges_per_1000_steps": round(1000.0 * exchanges / steps, 3),
         }
 
-    def summary(self) -> dict[str, object]:
+    def summary(self) -> MetricsSummary:
         """The run's figures (see the module's docstring for each one's meaning)."""
         return {
             "disrupted_step": self.disrupted_step,
@@ -252,6 +250,6 @@ class Metrics:
             "exchanges": self.exchanges,
             "exchanges_per_1000_steps": round(1000.0 * self.exchanges / self.steps, 3) if self.steps else 0.0,
             "after_formation": self.window(self.formed_step),
-            f"after_step_{self.settled_from_step}": self.window(self.settled_from_step),
+            "after_step_2000": self.window(SETTLED_FROM_STEP),
             "trajectory_sha256": self.trajectory_sha256,
         }

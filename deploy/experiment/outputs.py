@@ -22,6 +22,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TextIO
 
+from deploy.experiment.summary import RunSummary
+
 TRACE_HEADER = "step,robot,x_cm,y_cm,heading_rad,state,label,soc,alive\n"
 TRACE_ROW = "%d,%d,%.1f,%.1f,%.3f,%d,%d,%.5f,%d\n"
 TRACE_BUFFER_BYTES = 1 << 20
@@ -79,7 +81,7 @@ class TraceWriter:
         self._file.close()
 
 
-def write_summary(path: Path, summary: Mapping[str, object]) -> None:
+def write_summary(path: Path, summary: RunSummary) -> None:
     """Sorted, indented JSON, written whole or not at all (a sweep takes an existing summary for a finished run)."""
     partial = path.with_name(path.name + ".partial")
     partial.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n", encoding="utf-8")

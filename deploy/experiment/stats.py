@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from deploy.experiment.summary import Spread
+
 DIGITS = 6
 """Decimal places of the figures in a summary."""
 
@@ -22,7 +24,7 @@ def percentile(ordered: Sequence[float], q: float) -> float:
     return ordered[low] + (ordered[high] - ordered[low]) * (position - low)
 
 
-def spread(values: Sequence[float]) -> dict[str, float]:
+def spread(values: Sequence[float]) -> Spread:
     """Mean, p10, median and p90 of per-step values (at least one)."""
     ordered = sorted(values)
     return {

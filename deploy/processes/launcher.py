@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import json
 import os
 import resource
 import secrets
@@ -44,12 +43,13 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import IO, Any
+from typing import IO
 
 from base.errors import SwarmfwError
 from deploy.bus.bus_auth import RunCredentials, create_credentials
 from deploy.config.scenario import Scenario, dump_scenario
 from deploy.experiment import outputs, run_files
+from deploy.experiment.summary import AgentExit, AgentReports, LauncherCounts, ZenohSummary, read_summary
 from protocol.contract import AgentReport, loopback_endpoint, parse_fault_request, parse_report
 
 GRACE_S = 3.0
@@ -368,7 +368,7 @@ class Supervisor:
         self.agents: dict[int, Child] = {}
         self._expected: set[int] = set()  # pids killed on purpose
         self._noticed: set[int] = set()  # pids whose exit was already dealt with
-        self.exited: list[dict[str, int]] = []  # unscheduled exits: robot, exit status
+        self.exited: list[AgentExit] = []  # unscheduled exits: robot, exit status
         self.restarted_lost = 0
         self.requests: Counter[str] = Counter()
 
@@ -419,7 +419,7 @@ class Supervisor:
                     self.spawn_agent(robot_id)
                     self.restarted_lost += 1
 
-    def summary(self) -> dict[str, object]:
+    def summary(self) -> LauncherCounts:
         return {
             "agents_exited": self.exited,
             "agents_restarted_lost": self.restarted_lost,
@@ -446,26 +446,26 @@ def write_scenario(scenario: Scenario, path: Path) -> None:
     path.write_text(dump_scenario(scenario), encoding="utf-8")
 
 
-def merge_reports(summary: dict[str, Any], reports: Sequence[AgentReport]) -> dict[str, Any]:
-    """Add the agents' own counts (ticks, late ticks, CPU and firmware seconds, all agents together) to the summary."""
+def agent_reports(reports: Sequence[AgentReport]) -> AgentReports:
+    """The agents' own counts (ticks, late ticks, CPU and firmware seconds, all agents together), for the summary."""
     ticks = sum(report.ticks for report in reports)
     late = sum(report.late_ticks for report in reports)
-    summary["agent_reports"] = len(reports)
-    summary["agent_ticks"] = ticks
-    summary["agent_late_ticks"] = late
-    summary["agent_late_fraction"] = late / ticks if ticks else 0.0
-    summary["agent_cpu_s"] = round(sum(report.cpu_s for report in reports), 3)
-    summary["agent_firmware_s"] = round(sum(report.firmware_s for report in reports), 3)
-    summary["agent_stop_reasons"] = dict(sorted(Counter(report.stop_reason for report in reports).items()))
     rejected: Counter[str] = Counter()
-    for report in reports:
-        rejected.update(report.rejected)
-    summary["agent_rejected"] = dict(sorted(rejected.items()))
     radio: Counter[str] = Counter()
     for report in reports:
+        rejected.update(report.rejected)
         radio.update(report.radio_rejected)
-    summary["codec_rejected"] = dict(sorted(radio.items()))  # radio frames the firmwares dropped, by reason
-    return summary
+    return {
+        "agent_reports": len(reports),
+        "agent_ticks": ticks,
+        "agent_late_ticks": late,
+        "agent_late_fraction": late / ticks if ticks else 0.0,
+        "agent_cpu_s": round(sum(report.cpu_s for report in reports), 3),
+        "agent_firmware_s": round(sum(report.firmware_s for report in reports), 3),
+        "agent_stop_reasons": dict(sorted(Counter(report.stop_reason for report in reports).items())),
+        "agent_rejected": dict(sorted(rejected.items())),
+        "codec_rejected": dict(sorted(radio.items())),  # radio frames the firmwares dropped, by reason
+    }
 
 
 def run_zenoh(
@@ -480,7 +480,7 @@ def run_zenoh(
     rerun_every: int = 1,
     agent_extra: Mapping[int, Sequence[str]] | None = None,
     secure: bool = True,
-) -> dict[str, Any]:
+) -> ZenohSummary:
     """Run ``scenario`` with every robot its own process over Zenoh; return the summary (also in summary.json).
 
     ``secure`` (the default) gives the run fresh per-process credentials and the router's access control
@@ -529,9 +529,14 @@ def run_zenoh(
         group.wait_all(GRACE_S)  # agents leave on the world's stop; give them time to report
     if not summary_path.exists():
         raise SwarmfwError(f"the world process wrote no {summary_path}")
-    summary: dict[str, Any] = json.loads(summary_path.read_text(encoding="utf-8"))
-    summary = merge_reports(summary, group.reports())
-    summary["launcher"] = supervisor.summary()
-    summary["bus_auth"] = secure
+    world_summary = read_summary(summary_path)
+    if "telemetry" not in world_summary or "launcher" in world_summary:
+        raise SwarmfwError(f"{summary_path} is not a summary of the world process")
+    summary: ZenohSummary = {
+        **world_summary,
+        **agent_reports(group.reports()),
+        "launcher": supervisor.summary(),
+        "bus_auth": secure,
+    }
     outputs.write_summary(summary_path, summary)
     return summary

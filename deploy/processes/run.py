@@ -46,6 +46,7 @@ from deploy.experiment.injector import FaultInjector, InProcessControl
 from deploy.experiment.pacing import Pacer
 from deploy.experiment.progress import Progress
 from deploy.experiment.stepper import ControllerFactory, InProcessAgents, StepDriver
+from deploy.experiment.summary import InProcessSummary, RunSummary
 from deploy.views.viz import SPEC_HELP, Viz, VizSpec, parse_spec
 from protocol.contract import radio_rejected
 
@@ -118,16 +119,19 @@ class InProcessRun:
     def close(self) -> None:
         self.exp.close()
 
-    def finish(self) -> dict[str, object]:
+    def finish(self) -> InProcessSummary:
+        """Write the outputs (summary.json last) and return the summary."""
         rejected: Counter[str] = Counter()
         for controller in self.agents.controllers.values():  # the firmwares running now (a killed one is gone)
             rejected.update(radio_rejected(controller))
-        extra = {
+        summary: InProcessSummary = {
+            **self.exp.finish(self.driver.stepping_s),
             "transport": "inproc",
             "faults": self.injector.summary(),
             "codec_rejected": dict(sorted(rejected.items())),  # radio frames the firmwares dropped, by reason
         }
-        return self.exp.finish(extra, self.driver.stepping_s)
+        self.exp.write_summary(summary)
+        return summary
 
 
 def run_inproc(
@@ -138,7 +142,7 @@ def run_inproc(
     *,
     rerun: str | VizSpec | None = None,
     rerun_every: int = 1,
-) -> dict[str, object]:
+) -> InProcessSummary:
     """Run every agent's firmware in this process, in lock-step with the world; return the summary.
 
     ``rerun`` (a --rerun SPEC or a parsed one) also shows the run in Rerun, every ``rerun_every`` steps.
@@ -176,7 +180,7 @@ def main(argv: list[str]) -> int:
     if scenario.transport == "zenoh":
         from deploy.processes.launcher import run_zenoh
 
-        summary = run_zenoh(scenario, out_dir, progress, rerun=args.rerun, rerun_every=args.rerun_every)
+        summary: RunSummary = run_zenoh(scenario, out_dir, progress, rerun=args.rerun, rerun_every=args.rerun_every)
     else:
         summary = run_inproc(scenario, out_dir, progress, rerun=rerun, rerun_every=args.rerun_every)
     _report(summary, out_dir)
@@ -185,7 +189,7 @@ def main(argv: list[str]) -> int:
     return 0
 
 
-def _report(summary: dict[str, object], out_dir: Path) -> None:
+def _report(summary: RunSummary, out_dir: Path) -> None:
     print(
         f"pattern {summary['pattern']}, {summary['robots']} robots, {summary['steps']} steps: "
         f"formed at step {summary['formed_step']}, min SoC {summary['min_soc']}, depleted {summary['depleted']}, "

@@ -41,6 +41,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import cast
 
 from base.errors import SwarmfwError
 from deploy.bus import bus_auth
@@ -50,6 +51,7 @@ from deploy.bus.world_shell import (
     DEFAULT_RADIO_FLUSH_S,
     DEFAULT_RADIO_LEAD_S,
     WorldShell,
+    WorldStats,
     ZenohControl,
     log,
 )
@@ -57,6 +59,7 @@ from deploy.bus.zenoh_config import StopFlag, close_session, open_session, sessi
 from deploy.config.scenario import CLOCKS, fault_plan, load_scenario
 from deploy.experiment.experiment import Experiment
 from deploy.experiment.injector import FaultInjector
+from deploy.experiment.summary import WorldCounts, WorldEnd, ZenohWorldSummary
 from deploy.views.viz import SPEC_HELP, Viz, parse_spec
 from protocol import keys
 
@@ -134,6 +137,13 @@ def _watch_parent(stop: StopFlag) -> None:
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
+def world_counts(stats: WorldStats) -> WorldCounts:
+    """The world's counters for the summary: every field but the transport and the clock (the experiment's)."""
+    counts = dataclasses.asdict(stats)
+    del counts["transport"], counts["clock"]
+    return cast(WorldCounts, counts)  # WorldStats' fields, as tests/deploy/experiment checks
+
+
 def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     if args.deadline_s <= 0 or args.start_timeout_s <= 0:
@@ -195,18 +205,24 @@ def main(argv: list[str]) -> int:
         shell.stats.loop_cpu_s = round(time.process_time() - cpu_start_s, 3)
         telemetry.close()  # the last records reach the monitors before the world says stop
         shell.announce_stop()
-        extra = {**dataclasses.asdict(shell.stats), "faults": injector.summary(), "telemetry": telemetry.stats()}
-        if stop.is_set():  # cut short: what was recorded is kept, and the summary says it is incomplete
-            extra |= {"complete": False, "stop_reason": stop.reason}
-            exp.finish(extra, driver.stepping_s)
+        stopped = stop.is_set()  # cut short: what was recorded is kept, and the summary says it is incomplete
+        end: WorldEnd = {"complete": False, "stop_reason": stop.reason} if stopped else {"complete": True}
+        summary: ZenohWorldSummary = {
+            **exp.finish(driver.stepping_s),
+            **world_counts(shell.stats),
+            "faults": injector.summary(),
+            "telemetry": telemetry.stats(),
+            **end,
+        }
+        exp.write_summary(summary)
+        if stopped:
             log(f"stopped early ({stop.reason}) after {shell.stats.steps_done} steps; summary marked incomplete")
             return 130
-        summary = exp.finish({**extra, "complete": True}, driver.stepping_s)
     finally:
         close_session(session)
         exp.close()  # idempotent: finish closed it already unless the run was cut short
     if args.progress:
-        log(f"outputs in {args.out} (formed_step={summary.get('formed_step')})")
+        log(f"outputs in {args.out} (formed_step={summary['formed_step']})")
     return 0
 
 

@@ -49,6 +49,7 @@ from typing import Any
 from agent.native import running_compiled
 from base.errors import SwarmfwError
 from deploy.config.scenario import Scenario, apply_overrides, default_scenario
+from deploy.experiment.summary import ZenohSummary
 from deploy.processes.launcher import run_zenoh
 from deploy.processes.run import run_inproc
 from worldsim.world import World
@@ -138,7 +139,7 @@ def _say(text: str) -> None:
 
 def bench_lockstep(out: Path, steps: int, profile: bool) -> dict[str, Any]:
     scenario = _c9(steps)
-    inproc: dict[str, Any] = run_inproc(scenario, out / "inproc", progress=False)
+    inproc = run_inproc(scenario, out / "inproc", progress=False)
     _say(f"lockstep in process:  c-9, {steps} steps: {inproc['steps_per_s']} steps/s")
     monitor = ProcessMonitor()
     try:
@@ -152,7 +153,7 @@ def bench_lockstep(out: Path, steps: int, profile: bool) -> dict[str, Any]:
         monitor.stop()
     pids = monitor.pids
     world_mib = monitor.mib(pids[:1])
-    ratio = float(zenoh["steps_per_s"]) / float(inproc["steps_per_s"])
+    ratio = float(zenoh["steps_per_s"] or 0.0) / float(inproc["steps_per_s"] or 0.0)
     same = zenoh["trajectory_sha256"] == inproc["trajectory_sha256"]
     _say(
         f"lockstep over Zenoh:  c-9, {steps} steps, 10 agent processes: {zenoh['steps_per_s']} steps/s "
@@ -181,7 +182,7 @@ def bench_lockstep(out: Path, steps: int, profile: bool) -> dict[str, Any]:
         f"(world resident {memory['world_rss_mib']} MiB)"
     )
     open_bus = run_zenoh(dataclasses.replace(scenario, transport="zenoh"), out / "zenoh-open", secure=False)
-    auth_cost = float(zenoh["steps_per_s"]) / float(open_bus["steps_per_s"])
+    auth_cost = float(zenoh["steps_per_s"] or 0.0) / float(open_bus["steps_per_s"] or 0.0)
     _say(
         f"the same on an open bus (no authentication, no access control): {open_bus['steps_per_s']} steps/s; "
         f"authenticated / open = {auth_cost:.3f} (same trajectory: "
@@ -223,7 +224,7 @@ def bench_lockstep(out: Path, steps: int, profile: bool) -> dict[str, Any]:
     return result
 
 
-def _lockstep_costs(summary: dict[str, Any]) -> dict[str, Any]:
+def _lockstep_costs(summary: ZenohSummary) -> dict[str, Any]:
     """Where a lockstep step goes: the world's phases (wall), its CPU, and an agent's CPU and firmware per tick."""
     steps = max(int(summary["steps"]), 1)
     ticks = max(int(summary["agent_ticks"]), 1)
@@ -280,7 +281,7 @@ def bench_scale(quick: bool) -> dict[str, Any]:
         for robots in SCALE_ROBOTS:
             steps = scale_steps(start, robots, quick)
             scenario = with_start(apply_overrides(default_scenario("c"), robots=robots, steps=steps, seed=1), start)
-            summary: dict[str, Any] = run_inproc(scenario, None, progress=False)
+            summary = run_inproc(scenario, None, progress=False)
             wall_s = float(summary["wall_s"])
             frames = summary["radio"]["delivered"]
             level: dict[str, Any] = {

@@ -30,6 +30,7 @@ from base.errors import SwarmfwError
 from deploy.bus.bus_auth import CREDENTIALS_SUFFIX, MONITOR_USER
 from deploy.config.scenario import apply_overrides, default_scenario
 from deploy.experiment.run_files import AUTH_DIR
+from deploy.experiment.summary import ZenohSummary
 from deploy.processes.launcher import run_zenoh, swarmfw_command
 
 MONITOR_EXIT_TIMEOUT_S = 60.0
@@ -41,8 +42,9 @@ def _world_flag(world_pid: int, flag: str) -> str:
     return argv[argv.index(flag) + 1]
 
 
-def _run(out: Path, steps: int, rrd: Path | None) -> dict[str, Any]:
-    """One c-9 lockstep run over Zenoh, with a monitor saving to ``rrd`` attached (or none); its summary."""
+def _run(out: Path, steps: int, rrd: Path | None) -> tuple[ZenohSummary, float | None]:
+    """One c-9 lockstep run over Zenoh, with a monitor saving to ``rrd`` attached (or none); its summary and the
+    monitor's CPU seconds (None without a monitor)."""
     scenario = dataclasses.replace(apply_overrides(default_scenario("c"), robots=9, steps=steps), transport="zenoh")
     monitors: list[subprocess.Popen[bytes]] = []
     reapers: list[threading.Thread] = []
@@ -74,11 +76,11 @@ def _run(out: Path, steps: int, rrd: Path | None) -> dict[str, Any]:
             if reaper.is_alive():
                 monitor.kill()  # by its pid; the reaper then collects it
                 reaper.join()
-    if monitors:
-        if monitors[0].returncode != 0:
-            raise SwarmfwError(f"the monitor of {out} exited with status {monitors[0].returncode}")
-        summary["monitor_cpu_s"] = round(cpu_s[0], 3)
-    return summary
+    if not monitors:
+        return summary, None
+    if monitors[0].returncode != 0:
+        raise SwarmfwError(f"the monitor of {out} exited with status {monitors[0].returncode}")
+    return summary, round(cpu_s[0], 3)
 
 
 def _mean(values: Sequence[float]) -> float:
@@ -104,12 +106,11 @@ def main(argv: list[str]) -> int:
     for k in range(args.repeat):
         for monitored in (False, True):
             name = f"{'monitored' if monitored else 'bare'}-{k}"
-            summary = _run(out / name, args.steps, out / f"monitor-{k}.rrd" if monitored else None)
-            rate = float(summary["steps_per_s"])
+            summary, cpu = _run(out / name, args.steps, out / f"monitor-{k}.rrd" if monitored else None)
+            rate = summary["steps_per_s"] or 0.0
             (watched if monitored else bare).append(rate)
-            hashes.add(str(summary["trajectory_sha256"]))
-            telemetry = summary.get("telemetry", {})
-            cpu = summary.get("monitor_cpu_s")
+            hashes.add(summary["trajectory_sha256"])
+            telemetry = summary["telemetry"]
             runs.append({"run": name, "steps_per_s": rate, "telemetry": telemetry, "monitor_cpu_s": cpu})
             per_step = "" if cpu is None else f", the monitor's CPU {cpu / args.steps * 1e6:.0f} us a step"
             print(

@@ -19,13 +19,13 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from base.errors import SwarmfwError
+from deploy.experiment.summary import RunSummary
 from deploy.testing import Swarm
 from deploy.tools.fuzz import FuzzReport, fuzz
 
-Summary = dict[str, Any]
+Summary = RunSummary
 
 
 @dataclass(frozen=True)
@@ -37,7 +37,7 @@ class Check:
 
 
 def _depleted_none(summary: Summary, _: Swarm) -> bool:
-    return int(summary["depleted"]) == 0
+    return summary["depleted"] == 0
 
 
 def _formed(summary: Summary, _: Swarm) -> bool:
@@ -76,6 +76,16 @@ class Run:
     faults: str
     meaning: str
     checks: tuple[Check, ...]
+
+
+@dataclass(frozen=True)
+class _Done:
+    """A run that ran: its summary, its checks' verdicts and the swarm (for its trace)."""
+
+    run: Run
+    summary: Summary
+    verdicts: list[tuple[str, bool]]
+    swarm: Swarm
 
 
 RUNS: tuple[Run, ...] = (
@@ -148,7 +158,7 @@ def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     if args.steps < 3000:
         raise SwarmfwError(f"--steps {args.steps}: the schedules act up to step 3000; give at least 3000 steps")
-    rows: list[dict[str, Any]] = []
+    rows: list[_Done] = []
     chosen = [(i, run) for i, run in enumerate(RUNS, 1) if not args.only or i in args.only]
     for index, run in chosen:
         started = time.monotonic()
@@ -163,9 +173,7 @@ def main(argv: list[str]) -> int:
             twin = Swarm(args.pattern, out_dir=work / "inproc", steps=args.steps, seed=args.seed, faults=faults)
             same = twin.finish()["trajectory_sha256"] == summary["trajectory_sha256"]
             verdicts.append(("same trajectory in process", same))
-        rows.append(
-            {"run": run, "summary": summary, "verdicts": verdicts, "swarm": swarm, "wall_s": time.monotonic() - started}
-        )
+        rows.append(_Done(run, summary, verdicts, swarm))
         marks = ", ".join(f"{name}: {'met' if ok else 'NOT met'}" for name, ok in verdicts)
         print(f"{run.faults or 'none'}: {marks} ({time.monotonic() - started:.0f} s)", flush=True)
     fuzz_report = None
@@ -176,13 +184,12 @@ def main(argv: list[str]) -> int:
     sections = [_report(rows, args), _fuzz_section(fuzz_report), ROGUE_SECTION]
     args.out.write_text("\n".join(section for section in sections if section), encoding="utf-8")
     args.out.with_suffix(".json").write_text(
-        json.dumps([{"faults": r["run"].faults, "summary": r["summary"]} for r in rows], indent=1, sort_keys=True)
-        + "\n",
+        json.dumps([{"faults": r.run.faults, "summary": r.summary} for r in rows], indent=1, sort_keys=True) + "\n",
         encoding="utf-8",
     )
     print(f"  {args.out}")
     crashed = fuzz_report is not None and fuzz_report.crashes > 0
-    return 0 if all(ok for row in rows for _, ok in row["verdicts"]) and not crashed else 1
+    return 0 if all(ok for row in rows for _, ok in row.verdicts) and not crashed else 1
 
 
 def _fuzz_section(report: FuzzReport | None) -> str:
@@ -223,7 +230,7 @@ link to the world carries the world's rights on the relay's side (it listens for
 """
 
 
-def _report(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
+def _report(rows: list[_Done], args: argparse.Namespace) -> str:
     lines = [
         "# Reliability: the swarm under faults",
         "",
@@ -239,10 +246,10 @@ def _report(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
-        run, summary, swarm = row["run"], row["summary"], row["swarm"]
+        run, summary, swarm = row.run, row.summary, row.swarm
         frames = summary["faults"]["frames"]
         dropped = frames["lost"] + frames["burst_lost"] + frames["partitioned"]
-        checks = "; ".join(f"{name}: {'met' if ok else '**not met**'}" for name, ok in row["verdicts"])
+        checks = "; ".join(f"{name}: {'met' if ok else '**not met**'}" for name, ok in row.verdicts)
         lines.append(
             f"| `{run.faults or 'none'}` | {run.meaning} | {summary['min_soc']} | {summary['depleted']} "
             f"| {summary['formed_step']} | {summary['healed_step']} | {swarm.joined_share(4000):.2f} "

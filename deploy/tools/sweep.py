@@ -25,7 +25,6 @@ Imports deploy (and, in the workers, the firmware through deploy.processes.run);
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing
 import os
 import shlex
@@ -45,6 +44,7 @@ from deploy.config.scenario import Scenario, dump_scenario
 from deploy.config.sweep_file import Run, Sweep, grid_from_options, load_sweep, parse_seeds, plan, point_label
 from deploy.experiment import outputs, run_files
 from deploy.experiment.progress import Progress
+from deploy.experiment.summary import RunSummary, read_summary
 from deploy.tools import sweep_report
 
 COUNT_EVERY_STEPS = 100
@@ -273,10 +273,10 @@ def _run_one(index: int) -> str | None:
 
 def report(sweep: Sweep, runs: Sequence[Run], args: argparse.Namespace) -> None:
     """runs.csv, the box plots, results.md (and the README section): from the summaries on disk."""
-    summaries: dict[Path, dict[str, Any]] = {}
+    summaries: dict[Path, RunSummary] = {}
     for run in runs:
         if finished(run):
-            summaries[run.run_dir] = json.loads((run.run_dir / run_files.SUMMARY_FILE).read_text(encoding="utf-8"))
+            summaries[run.run_dir] = read_summary(run.run_dir / run_files.SUMMARY_FILE)
     out = sweep.out
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / sweep_report.RUNS_CSV

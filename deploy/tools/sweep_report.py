@@ -19,59 +19,77 @@ import csv
 import json
 import statistics
 import textwrap
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Literal
 
 from base.errors import SwarmfwError
 from deploy.config.sweep_file import GridPoint, Run, format_value, point_label, short_key
 from deploy.experiment.metrics import SETTLED_FROM_STEP
+from deploy.experiment.summary import RunSummary
 from deploy.tools.boxplot import box_plot_svg
 
 RUNS_CSV = "runs.csv"
 RESULTS_MD = "results.md"
 BEGIN_MARKER = "<!-- begin: written by swarmfw sweep (edits between these markers are overwritten) -->"
 END_MARKER = "<!-- end: written by swarmfw sweep -->"
-SETTLED = f"after_step_{SETTLED_FROM_STEP}"
 PROSE_WIDTH = 116
 """The results section's text is wrapped to this width (its table and figure line are not)."""
 
 
+Figure = Callable[[RunSummary], float | None]
+"""One number of a run's summary (None: the run has none, e.g. ``formed_step`` of a pattern that never formed)."""
+
+SettledMeasure = Literal["joined", "robots_at_position", "labels_covered"]
+
+
+def settled_mean(measure: SettledMeasure) -> Figure:
+    """The mean of a pattern measure over the steps from :data:`SETTLED_FROM_STEP` on."""
+
+    def figure(summary: RunSummary) -> float | None:
+        window = summary["after_step_2000"]
+        return None if window is None else window[measure]["mean"]
+
+    return figure
+
+
+def occupied_after_formation(summary: RunSummary) -> float | None:
+    """The share of the steps after formation with every pattern label occupied."""
+    window = summary["after_formation"]
+    return None if window is None else window["all_labels_occupied"]
+
+
 @dataclass(frozen=True, slots=True)
 class Column:
-    """One figure of the table: a flattened summary key, which way is better, and how many decimals it shows."""
+    """One figure of the table: its header, which way is better, and how many decimals it shows."""
 
     header: str
-    key: str
+    figure: Figure
     higher_is_better: bool
     digits: int
 
 
 COLUMNS = (
-    Column("formed at step", "formed_step", False, 0),
-    Column("depleted", "depleted", False, 0),
-    Column("min SoC", "min_soc", True, 3),
-    Column("Joined", f"{SETTLED}.joined.mean", True, 2),
-    Column("robots at position", f"{SETTLED}.robots_at_position.mean", True, 2),
-    Column("labels covered", f"{SETTLED}.labels_covered.mean", True, 2),
-    Column("all labels occupied", "after_formation.all_labels_occupied", True, 2),
-    Column("exchanges / 1000 steps", "exchanges_per_1000_steps", False, 1),
+    Column("formed at step", lambda summary: summary["formed_step"], False, 0),
+    Column("depleted", lambda summary: summary["depleted"], False, 0),
+    Column("min SoC", lambda summary: summary["min_soc"], True, 3),
+    Column("Joined", settled_mean("joined"), True, 2),
+    Column("robots at position", settled_mean("robots_at_position"), True, 2),
+    Column("labels covered", settled_mean("labels_covered"), True, 2),
+    Column("all labels occupied", occupied_after_formation, True, 2),
+    Column("exchanges / 1000 steps", lambda summary: summary["exchanges_per_1000_steps"], False, 1),
 )
 """The table's figures; Joined, robots at position and labels covered are means over steps 2000 on, all labels
 occupied the share of the steps after formation with every position occupied."""
 
-PLOTS = (
-    ("min_soc", "lowest SoC of any robot", "min_soc"),
-    ("joined", f"share of robots in Joined (mean, steps {SETTLED_FROM_STEP} on)", f"{SETTLED}.joined.mean"),
-    ("labels_covered", f"labels covered (mean, steps {SETTLED_FROM_STEP} on)", f"{SETTLED}.labels_covered.mean"),
-    (
-        "all_labels_occupied",
-        "share of steps with all labels occupied (after formation)",
-        "after_formation.all_labels_occupied",
-    ),
+PLOTS: tuple[tuple[str, str, Figure], ...] = (
+    ("min_soc", "lowest SoC of any robot", lambda summary: summary["min_soc"]),
+    ("joined", f"share of robots in Joined (mean, steps {SETTLED_FROM_STEP} on)", settled_mean("joined")),
+    ("labels_covered", f"labels covered (mean, steps {SETTLED_FROM_STEP} on)", settled_mean("labels_covered")),
+    ("all_labels_occupied", "share of steps with all labels occupied (after formation)", occupied_after_formation),
 )
-"""The box plots: file stem, title, flattened summary key (every one a share or a SoC: the axis runs 0..1)."""
+"""The box plots: file stem, title, figure (every one a share or a SoC: the axis runs 0..1)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,16 +98,20 @@ class Group:
 
     entry: str
     point: GridPoint
-    rows: tuple[Mapping[str, Any], ...]  # flattened summaries, in seed order
+    summaries: tuple[RunSummary, ...]  # in seed order
 
     @property
     def label(self) -> str:
         return self.entry if not self.point else f"{self.entry} {point_label(self.point)}"
 
+    def figures(self, figure: Figure) -> list[float | None]:
+        """One figure of every run, in seed order."""
+        return [figure(summary) for summary in self.summaries]
 
-def flatten(summary: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+
+def flatten(summary: Mapping[str, object], prefix: str = "") -> dict[str, object]:
     """Nested summary tables as dotted keys; lists and tuples as JSON text."""
-    flat: dict[str, Any] = {}
+    flat: dict[str, object] = {}
     for key, value in summary.items():
         if isinstance(value, Mapping):
             flat.update(flatten(value, f"{prefix}{key}."))
@@ -100,27 +122,32 @@ def flatten(summary: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
-def groups(runs: Sequence[Run], summaries: Mapping[Path, Mapping[str, Any]]) -> list[Group]:
+def groups(runs: Sequence[Run], summaries: Mapping[Path, RunSummary]) -> list[Group]:
     """The finished runs, by scenario entry and grid point, in the sweep's order."""
-    ordered: dict[tuple[str, GridPoint], list[Mapping[str, Any]]] = {}
+    ordered: dict[tuple[str, GridPoint], list[RunSummary]] = {}
     for run in runs:
-        rows = ordered.setdefault((run.entry, run.point), [])
+        found = ordered.setdefault((run.entry, run.point), [])
         if run.run_dir in summaries:
-            rows.append(flatten(summaries[run.run_dir]))
-    return [Group(entry, point, tuple(rows)) for (entry, point), rows in ordered.items()]
+            found.append(summaries[run.run_dir])
+    return [Group(entry, point, tuple(found)) for (entry, point), found in ordered.items()]
 
 
 # --- runs.csv ---------------------------------------------------------------------------------------------------
 
 
-def write_csv(path: Path, runs: Sequence[Run], summaries: Mapping[Path, Mapping[str, Any]]) -> int:
+def write_csv(path: Path, runs: Sequence[Run], summaries: Mapping[Path, RunSummary]) -> int:
     """One row per finished run; returns the number of rows."""
     grid_keys = list(dict.fromkeys(key for run in runs for key, _ in run.point))
-    rows: list[dict[str, Any]] = []
+    rows: list[dict[str, object]] = []
     for run in runs:
         if run.run_dir not in summaries:
             continue
-        row: dict[str, Any] = {"scenario": run.entry, **dict(run.point), "seed": run.seed, "run_dir": str(run.run_dir)}
+        row: dict[str, object] = {
+            "scenario": run.entry,
+            **dict(run.point),
+            "seed": run.seed,
+            "run_dir": str(run.run_dir),
+        }
         for key, value in flatten(summaries[run.run_dir]).items():
             row.setdefault(key, value)
         rows.append(row)
@@ -134,7 +161,7 @@ def write_csv(path: Path, runs: Sequence[Run], summaries: Mapping[Path, Mapping[
     return len(rows)
 
 
-def _csv_value(value: Any) -> Any:
+def _csv_value(value: object) -> object:
     if value is None:
         return ""
     if isinstance(value, bool):
@@ -153,16 +180,16 @@ def markdown_table(found: Sequence[Group]) -> str:
     for group in found:
         values = dict(group.point)
         cells = [group.entry, *(format_value(values[key]) if key in values else "" for key in grid_keys)]
-        cells.append(str(len(group.rows)))
-        cells += [cell(column, [row.get(column.key) for row in group.rows]) for column in COLUMNS]
+        cells.append(str(len(group.summaries)))
+        cells += [cell(column, group.figures(column.figure)) for column in COLUMNS]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def cell(column: Column, values: Sequence[Any]) -> str:
+def cell(column: Column, values: Sequence[float | None]) -> str:
     """``median (worst)`` of one figure over the seeds; a run without the figure (a pattern that never formed, for
     ``formed_step``) is the worst case, ``never``."""
-    numbers = [float(v) for v in values if isinstance(v, int | float) and not isinstance(v, bool)]
+    numbers = [float(v) for v in values if v is not None]
     if not values:
         return "-"
     missing = len(values) - len(numbers)
@@ -186,16 +213,12 @@ def _number(value: float, digits: int) -> str:
 def write_plots(out_dir: Path, found: Sequence[Group]) -> list[Path]:
     """One SVG per :data:`PLOTS` entry; returns the files."""
     paths = []
-    for stem, title, key in PLOTS:
-        boxes = [(group.label, [float(row[key]) for row in group.rows if _is_number(row.get(key))]) for group in found]
+    for stem, title, figure in PLOTS:
+        boxes = [(group.label, [v for v in group.figures(figure) if v is not None]) for group in found]
         path = out_dir / f"{stem}.svg"
         path.write_text(box_plot_svg(title, boxes, y_label=title.split(" (")[0]), encoding="utf-8")
         paths.append(path)
     return paths
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 # --- the results section ----------------------------------------------------------------------------------------
@@ -208,7 +231,7 @@ def results_section(
     seeds = sorted({run.seed for run in runs})
     steps = sorted({run.scenario.steps for run in runs})
     steps_text = f"{steps[0]} steps of 0.1 s" if len(steps) == 1 else "each scenario's steps"
-    done = sum(len(group.rows) for group in found)
+    done = sum(len(group.summaries) for group in found)
     late = f"means over the steps from {SETTLED_FROM_STEP} on"
     if steps[0] <= SETTLED_FROM_STEP:
         late += f" (over the whole run for a run that ends by step {SETTLED_FROM_STEP})"

@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
-import json
 import sys
 from collections import defaultdict
 from collections.abc import Iterator
@@ -37,6 +36,7 @@ from deploy.experiment import outputs, run_files
 from deploy.experiment.metrics import Metrics
 from deploy.experiment.records import read_scene, scene_of, step_record
 from deploy.experiment.run_files import SCENARIO_FILE, SCENE_FILE
+from deploy.experiment.summary import read_summary
 from deploy.views.viz import SPEC_HELP, Viz, parse_spec
 from protocol.telemetry import LoggedEvent, SceneRecord, StepRecord
 from worldsim.params import WorldParams
@@ -142,8 +142,8 @@ def _fault_plan(path: Path, robots: int, steps: int) -> FaultPlan | None:
     """The run's fault schedule from its summary (None without a summary)."""
     if not path.exists():
         return None
-    summary = json.loads(path.read_text(encoding="utf-8"))
-    spec = summary.get("faults", {}).get("spec", "")
+    faults = read_summary(path).get("faults")
+    spec = "" if faults is None else faults["spec"]
     return parse_faults([spec] if spec else [], robots, steps)
 
 
@@ -155,12 +155,15 @@ def _scene(run_dir: Path) -> SceneRecord:
     if (run_dir / SCENARIO_FILE).exists():
         return scene_of(load_scenario(run_dir / SCENARIO_FILE))
     if (run_dir / run_files.SUMMARY_FILE).exists():
-        summary = json.loads((run_dir / run_files.SUMMARY_FILE).read_text(encoding="utf-8"))
-        try:
-            fields = {name: summary[name] for name in ("pattern", "robots", "steps", "seed")}
-        except KeyError:
-            raise SwarmfwError(f"{run_dir / run_files.SUMMARY_FILE} is not a swarmfw summary") from None
-        return scene_of(apply_overrides(default_scenario(), **fields))
+        summary = read_summary(run_dir / run_files.SUMMARY_FILE)
+        scenario = apply_overrides(
+            default_scenario(),
+            pattern=summary["pattern"],
+            robots=summary["robots"],
+            steps=summary["steps"],
+            seed=summary["seed"],
+        )
+        return scene_of(scenario)
     raise SwarmfwError(f"{run_dir} holds no {SCENE_FILE} nor summary: not the output directory of a swarmfw run")
 
 

@@ -43,7 +43,8 @@ def test_frames_lost_at_random_the_pattern_forms_and_nobody_runs_empty(swarm: Sw
 def test_frames_lost_in_bursts_nobody_runs_empty(swarm: SwarmMaker) -> None:
     summary = finished(swarm, "burst=0.2:10").summary
     assert summary["depleted"] == 0
-    assert summary["min_soc"] >= 0.1  # 0.0035 before healing: duplicates left robots stranded
+    min_soc = summary["min_soc"]
+    assert min_soc is not None and min_soc >= 0.1  # 0.0035 before healing: duplicates left robots stranded
 
 
 @pytest.mark.slow

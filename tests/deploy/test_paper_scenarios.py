@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any
 
 import pytest
 
@@ -28,13 +27,14 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "deploy" / "config" / "scenari
 def test_paper_pattern_is_stable_and_kept_for_8000_steps(name: str) -> None:
     scenario = load_scenario(SCENARIOS / f"{name}.toml")
     assert scenario.steps == 8000 and scenario.firmware.exchange_policy == "need"
-    summary: dict[str, Any] = run_inproc(scenario, None, progress=False)
+    summary = run_inproc(scenario, None, progress=False)
     assert summary["depleted"] == 0
-    assert summary["min_soc"] >= 0.5
+    assert summary["min_soc"] is not None and summary["min_soc"] >= 0.5
     assert summary["formed_step"] is not None
     assert summary["exchanges"] > 0  # robots really went to recharge
     assert summary["radio_oversize"] == 0 and summary["radio_max_frame_bytes"] <= 10
     late, formed = summary["after_step_2000"], summary["after_formation"]
+    assert late is not None and formed is not None
     assert late["labels_covered"]["mean"] >= 0.9
     assert late["joined"]["mean"] >= 0.8
     assert formed["all_labels_occupied"] >= 0.5
@@ -44,10 +44,11 @@ def test_paper_pattern_is_stable_and_kept_for_8000_steps(name: str) -> None:
 def test_the_papers_rule_as_written_runs_robots_empty_on_pattern_a() -> None:
     scenario = load_scenario(SCENARIOS / "a6.toml")
     scenario = dataclasses.replace(scenario, firmware=dataclasses.replace(scenario.firmware, exchange_policy="paper"))
-    summary: dict[str, Any] = run_inproc(scenario, None, progress=False)
+    summary = run_inproc(scenario, None, progress=False)
+    late = summary["after_step_2000"]
     assert summary["exchange_policy"] == "paper"
     assert summary["depleted"] > 0
-    assert summary["after_step_2000"]["joined"]["mean"] < 0.5
+    assert late is not None and late["joined"]["mean"] < 0.5
 
 
 @pytest.mark.parametrize("policy", POLICIES)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from deploy.experiment.summary import zenoh_run
 from deploy.processes.launcher import swarmfw_command
 from deploy.testing import Swarm
 from tests.helpers.processes import children_of, wait_until
@@ -30,11 +31,12 @@ def test_a_scheduled_kill_restart_and_pause_over_zenoh_equal_the_same_run_in_pro
         over_zenoh.run_to(320)
     with Swarm(tiny_pattern, out_dir=tmp_path / "inproc", robots=3, steps=320, seed=3, faults=faults) as inproc:
         inproc.finish()
-    assert over_zenoh.summary["trajectory_sha256"] == inproc.summary["trajectory_sha256"]
-    assert over_zenoh.summary["faults"]["robots"] == inproc.summary["faults"]["robots"]
-    assert over_zenoh.summary["launcher"]["fault_requests"] == {"kill": 1, "pause": 1, "restart": 1, "resume": 1}
-    assert over_zenoh.summary["launcher"]["agents_exited"] == []  # a scheduled kill is no loss
-    assert over_zenoh.summary["agents_lost"] == 0
+    zenoh = zenoh_run(over_zenoh.summary)
+    assert zenoh["trajectory_sha256"] == inproc.summary["trajectory_sha256"]
+    assert zenoh["faults"]["robots"] == inproc.summary["faults"]["robots"]
+    assert zenoh["launcher"]["fault_requests"] == {"kill": 1, "pause": 1, "restart": 1, "resume": 1}
+    assert zenoh["launcher"]["agents_exited"] == []  # a scheduled kill is no loss
+    assert zenoh["agents_lost"] == 0
     assert (tmp_path / "zenoh" / "trace.csv").read_bytes() == (tmp_path / "inproc" / "trace.csv").read_bytes()
 
 

@@ -85,7 +85,7 @@ def test_a_run_with_channel_capacity_is_reproducible_and_differs_from_one_withou
         run = InProcessRun(scenario, None)
         run.run_to(300)
         summary = run.finish()
-        hashes.append((summary["trajectory_sha256"], summary["radio"]["collided"]))  # type: ignore[index]
+        hashes.append((summary["trajectory_sha256"], summary["radio"]["collided"]))
     assert hashes[0] == hashes[1]
     assert hashes[0][1] > 0 and hashes[2][1] == 0
     assert hashes[0][0] != hashes[2][0]

@@ -71,5 +71,5 @@ GOLDEN: dict[str, tuple[str, int]] = {  # name -> (trajectory_sha256, frames del
 
 @pytest.mark.parametrize("name", sorted(GOLDEN))
 def test_the_trajectory_is_the_golden_one(name: str) -> None:
-    summary: dict[str, Any] = run_inproc(case(name), None, progress=False)
+    summary = run_inproc(case(name), None, progress=False)
     assert (summary["trajectory_sha256"], summary["radio"]["delivered"]) == GOLDEN[name]

@@ -29,9 +29,9 @@ class Scene:
 
     LineTree puts label k at (100 * (k - 1), 0) cm."""
 
-    def __init__(self, robots: int, labels: int = 3, settled_from_step: int = 2000) -> None:
+    def __init__(self, robots: int, labels: int = 3) -> None:
         self.world = World(WorldParams(), robots=robots, seed=1)
-        self.metrics = Metrics(LineTree(n_labels=labels), WorldParams(), robots, settled_from_step)
+        self.metrics = Metrics(LineTree(n_labels=labels), WorldParams(), robots)
         self.robots = {i: Scripted() for i in self.world.ids}
         self._driver = StepDriver(self.world, InProcessAgents(dict(self.robots)))
         self.removed: frozenset[int] = frozenset()
@@ -131,7 +131,7 @@ def test_percentiles_interpolate_between_order_statistics() -> None:
 
 
 def test_the_windows_start_at_formation_and_after_the_settling_steps() -> None:
-    scene = Scene(robots=2, labels=2, settled_from_step=4)
+    scene = Scene(robots=2, labels=2)
     scene.put(1, 0.0, 0.0, JOINED, 1)
     scene.put(2, 100.0, 0.0, JOINING, 2)
     scene.step()
@@ -146,8 +146,9 @@ def test_the_windows_start_at_formation_and_after_the_settling_steps() -> None:
     summary = metrics.summary()
     assert summary["formed_step"] == 2
     assert summary["exchanges"] == 1 and summary["exchanges_per_1000_steps"] == 125.0
-    formed, settled = summary["after_formation"], summary["after_step_4"]
-    assert isinstance(formed, dict) and isinstance(settled, dict)
+    formed, settled = summary["after_formation"], metrics.window(4)  # the steps from 4 on
+    assert formed is not None and settled is not None
+    assert summary["after_step_2000"] == metrics.window(0)  # a run of 8 steps: the late window is the whole run
     assert (formed["from_step"], formed["steps"], settled["from_step"], settled["steps"]) == (2, 6, 4, 4)
     assert formed["joined"] == {"mean": pytest.approx(11 / 12), "p10": 0.75, "median": 1.0, "p90": 1.0}
     assert settled["exchanges_per_1000_steps"] == 250.0
@@ -155,7 +156,7 @@ def test_the_windows_start_at_formation_and_after_the_settling_steps() -> None:
 
 
 def test_a_run_that_never_forms_has_every_metric_over_the_whole_run() -> None:
-    scene = Scene(robots=2, settled_from_step=20)
+    scene = Scene(robots=2)
     scene.put(1, 0.0, 0.0, JOINED, 1)  # label 1 in place, label 2 never: the pattern never forms
     for _ in range(10):
         metrics = scene.step()
@@ -171,7 +172,8 @@ def test_a_run_that_never_forms_has_every_metric_over_the_whole_run() -> None:
         "exchanges_per_1000_steps": 0.0,
     }
     assert summary["after_formation"] == whole_run  # both windows are empty, so both are the whole run
-    assert summary["after_step_20"] == whole_run
+    assert summary["after_step_2000"] == whole_run
+    assert metrics.window(20) == whole_run
     assert summary["exchanges_per_1000_steps"] == 0.0
     assert summary["min_soc"] == pytest.approx(1.0 - 10 * 0.2 * 0.1 / 720.0, abs=1e-4)
     assert summary["depleted"] == 0

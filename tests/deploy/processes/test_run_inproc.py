@@ -17,7 +17,7 @@ from base.errors import SwarmfwError
 from base.hal import Controller, RadioFrame, TickInputs
 from deploy.config.patterns import resolve_pattern
 from deploy.config.scenario import Scenario, default_scenario
-from deploy.experiment.experiment import SUMMARY_KEYS, Experiment
+from deploy.experiment.experiment import Experiment
 from deploy.experiment.outputs import TRACE_HEADER
 from deploy.experiment.progress import Progress
 from deploy.processes import run
@@ -38,7 +38,6 @@ def small(steps: int = 40, robots: int = 4) -> Scenario:
 def test_outputs_of_a_run(tmp_path: Path) -> None:
     scenario = small()
     summary = run.run_inproc(scenario, tmp_path, progress=False, controllers=circlers)
-    assert set(SUMMARY_KEYS) <= set(summary)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
     assert on_disk == json.loads(json.dumps(summary))
     assert (summary["pattern"], summary["robots"], summary["steps"], summary["seed"]) == ("d", 4, 40, 1)
@@ -70,11 +69,12 @@ def test_the_trace_follows_the_world(tmp_path: Path) -> None:
         exp.sense()
         exp.advance({})
     x, y, heading = exp.world.pose(2)
-    exp.finish({"note": "extra keys land in the summary"}, 1.0)
+    figures = exp.finish(1.0)
     last = (tmp_path / "trace.csv").read_text().splitlines()[-1].split(",")
     assert last[:2] == ["2", "2"]
     assert (float(last[2]), float(last[3]), float(last[4])) == pytest.approx((x, y, heading), abs=0.05)
-    assert json.loads((tmp_path / "summary.json").read_text())["note"] == "extra keys land in the summary"
+    assert figures["steps"] == 3 and (tmp_path / "events.csv").exists()
+    assert not (tmp_path / "summary.json").exists()  # the runner completes the summary and writes it
 
 
 def test_without_an_output_directory_nothing_is_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

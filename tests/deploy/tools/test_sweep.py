@@ -243,8 +243,8 @@ def test_bad_options_are_one_line_and_run_nothing(
 
 
 def test_a_cell_is_the_median_and_the_worst_seed() -> None:
-    min_soc = next(column for column in COLUMNS if column.key == "min_soc")
-    formed = next(column for column in COLUMNS if column.key == "formed_step")
+    min_soc = next(column for column in COLUMNS if column.header == "min SoC")
+    formed = next(column for column in COLUMNS if column.header == "formed at step")
     assert cell(min_soc, [0.61, 0.58, 0.6]) == "0.600 (0.580)"  # higher is better: the worst is the lowest
     assert cell(formed, [300, 500, 420]) == "420 (500)"  # lower is better: the worst is the highest
     assert cell(formed, [300, None, 420]) == "360 (never in 1)"

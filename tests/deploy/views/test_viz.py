@@ -252,7 +252,7 @@ def test_a_robot_that_runs_empty_is_drawn_depleted_and_logged(tmp_path: Path) ->
         exp.sense()
         exp.advance({})
     assert exp.metrics.depleted == 2
-    exp.finish({}, 1.0)
+    exp.finish(1.0)
     _, temporal = read_rrd(rrd)
     classes = temporal["/swarm/robots"]["Points2D:class_ids"]
     assert classes[0] == [int(State.FREE)] * 2 and classes[-1] == [DEPLETED_CLASS] * 2
@@ -274,7 +274,7 @@ def test_the_pattern_forming_is_an_event(tmp_path: Path) -> None:
     for _ in range(3):
         exp.advance({1: joined.tick(exp.sense()[1])})
     assert exp.metrics.formed_step == 0
-    exp.finish({}, 1.0)
+    exp.finish(1.0)
     events = read_rrd(rrd)[1]["/events"]
     assert list(zip(events["step"], mono(events["TextLog:text"]), strict=True)) == [
         (0, event_line(0, "R1 Free -> Joined, L1")),

@@ -15,14 +15,13 @@ Imports the standard library (and matplotlib, lazily); never the firmware, pymun
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TextIO
 
-from deploy.experiment.summary import RunSummary
+from deploy.experiment.summary import RunSummary, dump_summary
 
 TRACE_HEADER = "step,robot,x_cm,y_cm,heading_rad,state,label,soc,alive\n"
 TRACE_ROW = "%d,%d,%.1f,%.1f,%.3f,%d,%d,%.5f,%d\n"
@@ -84,7 +83,7 @@ class TraceWriter:
 def write_summary(path: Path, summary: RunSummary) -> None:
     """Sorted, indented JSON, written whole or not at all (a sweep takes an existing summary for a finished run)."""
     partial = path.with_name(path.name + ".partial")
-    partial.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    partial.write_text(dump_summary(summary), encoding="utf-8")
     os.replace(partial, path)
 
 

@@ -292,6 +292,11 @@ def zenoh_run(summary: RunSummary) -> ZenohSummary:
     return summary
 
 
+def dump_summary(summary: RunSummary) -> str:
+    """The text of summary.json: sorted, indented JSON (the one form swarmfw writes it in)."""
+    return json.dumps(summary, indent=2, sort_keys=True) + "\n"
+
+
 def read_summary(path: Path) -> RunSummary:
     """A run's summary.json; a one-line :class:`SwarmfwError` when it is missing or not a swarmfw summary.
 

@@ -285,10 +285,18 @@ RunSummary = InProcessSummary | ZenohWorldSummary | ZenohSummary
 """What a summary.json holds."""
 
 
+def zenoh_world(summary: RunSummary) -> ZenohWorldSummary:
+    """``summary`` as a Zenoh world's (a launched run's has the world's part too); a one-line :class:`SwarmfwError`
+    for an in-process run's."""
+    if "telemetry" not in summary:
+        raise SwarmfwError(f"not a Zenoh world's summary (transport {summary['transport']!r})")
+    return summary
+
+
 def zenoh_run(summary: RunSummary) -> ZenohSummary:
     """``summary`` as a launched Zenoh run's; a one-line :class:`SwarmfwError` if it is another kind."""
     if "launcher" not in summary:
-        raise SwarmfwError(f"a summary of a {summary['transport']} run, not of a run launched over Zenoh")
+        raise SwarmfwError(f"not the summary of a run launched over Zenoh (transport {summary['transport']!r})")
     return summary
 
 

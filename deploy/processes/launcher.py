@@ -49,7 +49,7 @@ from base.errors import SwarmfwError
 from deploy.bus.bus_auth import RunCredentials, create_credentials
 from deploy.config.scenario import Scenario, dump_scenario
 from deploy.experiment import outputs, run_files
-from deploy.experiment.summary import AgentExit, AgentReports, LauncherCounts, ZenohSummary, read_summary
+from deploy.experiment.summary import AgentExit, AgentReports, LauncherCounts, ZenohSummary, read_summary, zenoh_world
 from protocol.contract import AgentReport, loopback_endpoint, parse_fault_request, parse_report
 
 GRACE_S = 3.0
@@ -529,11 +529,8 @@ def run_zenoh(
         group.wait_all(GRACE_S)  # agents leave on the world's stop; give them time to report
     if not summary_path.exists():
         raise SwarmfwError(f"the world process wrote no {summary_path}")
-    world_summary = read_summary(summary_path)
-    if "telemetry" not in world_summary or "launcher" in world_summary:
-        raise SwarmfwError(f"{summary_path} is not a summary of the world process")
     summary: ZenohSummary = {
-        **world_summary,
+        **zenoh_world(read_summary(summary_path)),
         **agent_reports(group.reports()),
         "launcher": supervisor.summary(),
         "bus_auth": secure,

@@ -6,7 +6,6 @@ Every process is started through the launcher (or the test's own ``reaper``) and
 from __future__ import annotations
 
 import csv
-import json
 import os
 import signal
 import subprocess
@@ -15,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from deploy.experiment.summary import zenoh_run
+from deploy.experiment.run_files import SUMMARY_FILE
+from deploy.experiment.summary import read_summary, zenoh_run
 from deploy.processes.launcher import swarmfw_command
 from deploy.testing import Swarm
 from tests.helpers.processes import children_of, wait_until
@@ -91,7 +91,7 @@ def test_an_agent_killed_by_hand_does_not_end_the_run(
     os.kill(victim, signal.SIGKILL)
     _, stderr = launcher.communicate(timeout=120.0)
     assert launcher.returncode == 0, stderr.decode(errors="replace")
-    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    summary = zenoh_run(read_summary(tmp_path / "out" / SUMMARY_FILE))
     assert summary["steps"] == steps and summary["complete"] is True
     assert summary["agents_lost"] == 1 and summary["agents_lost_steps"][0][0] == 2
     assert summary["launcher"]["agents_exited"] == [{"robot": 2, "status": -signal.SIGKILL}]
@@ -112,7 +112,7 @@ def test_restart_lost_brings_a_dead_agent_back(tiny_pattern: Path, tmp_path: Pat
     reaper.extend(children_of(launcher.pid))
     _, stderr = launcher.communicate(timeout=120.0)
     assert launcher.returncode == 0, stderr.decode(errors="replace")
-    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    summary = zenoh_run(read_summary(tmp_path / "out" / SUMMARY_FILE))
     assert summary["launcher"]["agents_restarted_lost"] == 1
     assert [robot for robot, _ in summary["agents_rejoined_steps"]] == [3]
 
@@ -129,7 +129,7 @@ def test_an_agent_frozen_past_the_lease_rejoins(tiny_pattern: Path, tmp_path: Pa
         os.kill(frozen, signal.SIGCONT)
     _, stderr = launcher.communicate(timeout=120.0)
     assert launcher.returncode == 0, stderr.decode(errors="replace")
-    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    summary = zenoh_run(read_summary(tmp_path / "out" / SUMMARY_FILE))
     assert summary["agents_lost"] == 1
     assert [robot for robot, _ in summary["agents_rejoined_steps"]] == [1]
     reasons = summary["agent_stop_reasons"]

@@ -7,7 +7,6 @@ Every process is started by the test and stopped by its pid.
 
 from __future__ import annotations
 
-import json
 import os
 import shlex
 import signal
@@ -19,6 +18,8 @@ from typing import Any
 import pytest
 
 from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.experiment.run_files import SUMMARY_FILE
+from deploy.experiment.summary import read_summary, zenoh_run
 from deploy.processes.launcher import (
     ProcessGroup,
     RunLayout,
@@ -110,7 +111,7 @@ def test_monitors_attached_to_a_running_swarm_draw_it_and_leave_it_unchanged(
     assert launcher.wait(timeout=180.0) == 0, run_err.text()
     assert first.wait(timeout=60.0) == 0, first_err.text()
 
-    summary = json.loads((out / "summary.json").read_text())
+    summary = zenoh_run(read_summary(out / SUMMARY_FILE))
     assert summary["complete"] is True and summary["telemetry"]["dropped"] == 0
     static, temporal = read_rrd(first_rrd)
     robots = temporal["/swarm/robots"]

@@ -9,7 +9,6 @@ lost, and the world counts what it dropped on robot 2's own key by reason.
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 from pathlib import Path
@@ -22,6 +21,8 @@ from base.hal import Telemetry, TickOutputs
 from deploy.bus import bus_auth
 from deploy.bus.zenoh_config import close_session, open_session, session_config
 from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.experiment.run_files import SUMMARY_FILE
+from deploy.experiment.summary import read_summary, zenoh_world
 from deploy.processes.launcher import ProcessGroup, RunLayout, free_port, new_run_id, start_run, write_scenario
 from deploy.processes.run import run_inproc
 from protocol import keys, radio
@@ -115,12 +116,12 @@ def test_rogue_clients_change_nothing_in_a_secured_lockstep_run(
         assert "open_without_credentials" in tried  # anyone may join an open bus ...
         if world_code != 0:  # ... and hurt: a forged stop before the agents came alive ends the run at its start
             return
-        summary = json.loads((out / "summary.json").read_text())
+        summary = zenoh_world(read_summary(out / SUMMARY_FILE))
         inproc = run_inproc(apply_overrides(scenario, transport="inproc"), None, progress=False)
         assert summary["trajectory_sha256"] != inproc["trajectory_sha256"] or summary["agents_lost"] > 0  # ... or here
         return
     assert world_code == 0
-    summary = json.loads((out / "summary.json").read_text())
+    summary = zenoh_world(read_summary(out / SUMMARY_FILE))
     inproc = run_inproc(apply_overrides(scenario, transport="inproc"), None, progress=False)
     assert tried.get("refused_without_credentials") == 1 and "open_without_credentials" not in tried
     assert tried["puts"] > 0 and tried["attack_started_at"] < world_done_at  # the attack ran during the run

@@ -8,7 +8,6 @@ with the reason where network namespaces cannot be made (not root, no ``ip``).
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import shutil
 import subprocess
@@ -19,6 +18,8 @@ import pytest
 
 from deploy.bus import bus_auth
 from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.experiment.run_files import SUMMARY_FILE
+from deploy.experiment.summary import read_summary, zenoh_world
 from deploy.processes.launcher import new_run_id, swarmfw_command, write_scenario
 from deploy.processes.run import run_inproc
 from tests.helpers.processes import kill_all, wait_gone
@@ -124,7 +125,7 @@ def test_a_lockstep_run_across_two_hosts_equals_the_in_process_run(
         kill_all(left)
         for proc in started:
             proc.wait()
-    summary = json.loads((out / "summary.json").read_text())
+    summary = zenoh_world(read_summary(out / SUMMARY_FILE))
     inproc = run_inproc(apply_overrides(scenario, transport="inproc"), None, progress=False)
     assert summary["steps"] == 300
     assert summary["trajectory_sha256"] == inproc["trajectory_sha256"]

@@ -28,6 +28,7 @@ from deploy.experiment.summary import (
     schema_text,
     summary_schema,
     zenoh_run,
+    zenoh_world,
 )
 from deploy.processes.run import run_inproc
 from tests.helpers.summaries import problems_under, schema_problem, written_by_swarmfw
@@ -170,6 +171,8 @@ def test_a_summary_reads_back_and_a_bad_one_is_one_line(faulted: InProcessSummar
     assert ExperimentSummary.__required_keys__ <= faulted.keys()
 
 
-def test_an_inproc_summary_is_not_a_launched_runs(faulted: InProcessSummary) -> None:
-    with pytest.raises(SwarmfwError, match="inproc run"):
+def test_an_inproc_summary_is_neither_a_zenoh_worlds_nor_a_launched_runs(faulted: InProcessSummary) -> None:
+    with pytest.raises(SwarmfwError, match="not a Zenoh world's summary \\(transport 'inproc'\\)"):
+        zenoh_world(faulted)
+    with pytest.raises(SwarmfwError, match="not the summary of a run launched over Zenoh"):
         zenoh_run(faulted)

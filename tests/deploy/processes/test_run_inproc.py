@@ -20,6 +20,8 @@ from deploy.config.scenario import Scenario, default_scenario
 from deploy.experiment.experiment import Experiment
 from deploy.experiment.outputs import TRACE_HEADER
 from deploy.experiment.progress import Progress
+from deploy.experiment.run_files import SUMMARY_FILE
+from deploy.experiment.summary import read_summary
 from deploy.processes import run
 from protocol.contract import AgentReport, parse_report, radio_rejected
 from tests.helpers.stand_ins import Circler
@@ -38,8 +40,7 @@ def small(steps: int = 40, robots: int = 4) -> Scenario:
 def test_outputs_of_a_run(tmp_path: Path) -> None:
     scenario = small()
     summary = run.run_inproc(scenario, tmp_path, progress=False, controllers=circlers)
-    on_disk = json.loads((tmp_path / "summary.json").read_text())
-    assert on_disk == json.loads(json.dumps(summary))
+    assert read_summary(tmp_path / SUMMARY_FILE) == json.loads(json.dumps(summary))
     assert (summary["pattern"], summary["robots"], summary["steps"], summary["seed"]) == ("d", 4, 40, 1)
     assert (summary["transport"], summary["clock"]) == ("inproc", "lockstep")
     params = scenario.firmware
@@ -122,7 +123,7 @@ def test_cli_runs_the_real_firmware_and_prints_where_outputs_are(
     assert code == 0
     printed = capsys.readouterr().out
     assert str(out / "summary.json") in printed and str(out / "trace.csv") in printed
-    summary = json.loads((out / "summary.json").read_text())
+    summary = read_summary(out / SUMMARY_FILE)
     assert (summary["pattern"], summary["robots"], summary["steps"], summary["seed"]) == ("b", 3, 30, 4)
     assert summary["radio_oversize"] == 0
     assert summary["radio_max_frame_bytes"] <= 10
@@ -133,7 +134,7 @@ def test_cli_scenario_file_and_flags(tmp_path: Path) -> None:
     scenario.write_text('[run]\npattern = "d"\nrobots = 2\nsteps = 5000\n')
     out = tmp_path / "o"
     assert run.main(["--scenario", str(scenario), "--steps", "10", "--out", str(out), "--no-progress"]) == 0
-    assert json.loads((out / "summary.json").read_text())["steps"] == 10
+    assert read_summary(out / SUMMARY_FILE)["steps"] == 10
 
 
 @pytest.mark.parametrize(

@@ -4,7 +4,6 @@ bad sweep files as one line with exit status 2."""
 from __future__ import annotations
 
 import csv
-import json
 import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -13,7 +12,8 @@ import pytest
 
 from deploy import cli
 from deploy.config.sweep_file import load_sweep, plan
-from deploy.experiment.run_files import SCENARIO_FILE
+from deploy.experiment.run_files import SCENARIO_FILE, SUMMARY_FILE
+from deploy.experiment.summary import read_summary
 from deploy.tools.sweep import finished
 from deploy.tools.sweep_report import BEGIN_MARKER, COLUMNS, END_MARKER, cell
 
@@ -82,7 +82,7 @@ def test_a_tiny_sweep_writes_every_run_resumes_and_rewrites_the_readme(
     ]
     assert {r["steps"] for r in rows} == {"150"} and {r["robots"] for r in rows} == {"3", "2"}
     assert all(r["transport"] == "inproc" and r["after_formation.joined.median"] != "" for r in rows)
-    d3 = json.loads((out / "d-3" / "exchange_margin_soc=0.04" / "s2" / "summary.json").read_text(encoding="utf-8"))
+    d3 = read_summary(out / "d-3" / "exchange_margin_soc=0.04" / "s2" / SUMMARY_FILE)
     assert d3["seed"] == 2 and d3["pattern"] == "d"
     b2 = (out / "b-2" / "exchange_margin_soc=0.08" / "s1" / SCENARIO_FILE).read_text(encoding="utf-8")
     assert "battery_curve = true" in b2 and "exchange_margin_soc = 0.08" in b2  # the file, the entry, the grid

@@ -18,7 +18,9 @@ from deploy.config.scenario import default_scenario
 from deploy.experiment import outputs
 from deploy.experiment.metrics import SETTLED_FROM_STEP
 from deploy.experiment.summary import (
+    FAULT_OUTCOMES,
     ExperimentSummary,
+    FaultCounts,
     InProcessSummary,
     MetricsSummary,
     RadioCounts,
@@ -133,6 +135,7 @@ def test_the_copied_parts_have_their_dataclasses_fields() -> None:
     world = get_type_hints(WorldStats)
     assert world.pop("transport") is world.pop("clock") is str  # the experiment's own keys
     assert get_type_hints(WorldCounts) == world
+    assert tuple(get_type_hints(FaultCounts)) == FAULT_OUTCOMES  # what the injector counts, as it records them
 
 
 def test_the_late_window_is_named_for_its_first_step() -> None:

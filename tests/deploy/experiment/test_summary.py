@@ -3,7 +3,6 @@ the parts copied from dataclasses keep their fields, and a summary file reads ba
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
 from pathlib import Path
@@ -43,20 +42,16 @@ SCHEMA_FILE = REPO / "docs" / "summary.schema.json"
 @pytest.fixture(scope="module")
 def faulted() -> InProcessSummary:
     """A short in-process run with a fault of every kind the summary records."""
-    scenario = dataclasses.replace(
-        default_scenario("d"),
-        robots=4,
-        steps=60,
-        faults=("loss=0.1@5-50", "burst=0.1:3", "delay=1:1@10-20", "partition=20-30:1+2", "pause=3@8-15"),
-    )
-    scenario = dataclasses.replace(scenario, faults=(*scenario.faults, "kill=1@30", "restart=1@40", "dead=2@45"))
+    radio = ("loss=0.1@5-50", "burst=0.1:3", "delay=1:1@10-20", "partition=20-30:1+2")
+    robots = ("pause=3@8-15", "kill=1@30", "restart=1@40", "dead=2@45")
+    scenario = dataclasses.replace(default_scenario("d"), robots=4, steps=60, faults=(*radio, *robots))
     return run_inproc(scenario, None, progress=False)
 
 
 def plain(summary: InProcessSummary) -> dict[str, Any]:
-    """The summary as summary.json holds it (a deep copy to break)."""
+    """The summary as summary.json holds it (a copy to break)."""
     loaded: dict[str, Any] = json.loads(json.dumps(summary))
-    return copy.deepcopy(loaded)
+    return loaded
 
 
 def test_the_committed_schema_is_the_generated_one() -> None:

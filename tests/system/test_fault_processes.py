@@ -6,7 +6,6 @@ Every process is started through the launcher (or the test's own ``reaper``) and
 from __future__ import annotations
 
 import csv
-import json
 import os
 import signal
 import subprocess
@@ -15,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from deploy.experiment.run_files import SUMMARY_FILE
+from deploy.experiment.summary import read_summary, zenoh_run
 from deploy.processes.launcher import swarmfw_command
 from deploy.testing import Swarm
 from tests.helpers.processes import children_of, wait_until
@@ -30,11 +31,12 @@ def test_a_scheduled_kill_restart_and_pause_over_zenoh_equal_the_same_run_in_pro
         over_zenoh.run_to(320)
     with Swarm(tiny_pattern, out_dir=tmp_path / "inproc", robots=3, steps=320, seed=3, faults=faults) as inproc:
         inproc.finish()
-    assert over_zenoh.summary["trajectory_sha256"] == inproc.summary["trajectory_sha256"]
-    assert over_zenoh.summary["faults"]["robots"] == inproc.summary["faults"]["robots"]
-    assert over_zenoh.summary["launcher"]["fault_requests"] == {"kill": 1, "pause": 1, "restart": 1, "resume": 1}
-    assert over_zenoh.summary["launcher"]["agents_exited"] == []  # a scheduled kill is no loss
-    assert over_zenoh.summary["agents_lost"] == 0
+    zenoh = zenoh_run(over_zenoh.summary)
+    assert zenoh["trajectory_sha256"] == inproc.summary["trajectory_sha256"]
+    assert zenoh["faults"]["robots"] == inproc.summary["faults"]["robots"]
+    assert zenoh["launcher"]["fault_requests"] == {"kill": 1, "pause": 1, "restart": 1, "resume": 1}
+    assert zenoh["launcher"]["agents_exited"] == []  # a scheduled kill is no loss
+    assert zenoh["agents_lost"] == 0
     assert (tmp_path / "zenoh" / "trace.csv").read_bytes() == (tmp_path / "inproc" / "trace.csv").read_bytes()
 
 
@@ -89,7 +91,7 @@ def test_an_agent_killed_by_hand_does_not_end_the_run(
     os.kill(victim, signal.SIGKILL)
     _, stderr = launcher.communicate(timeout=120.0)
     assert launcher.returncode == 0, stderr.decode(errors="replace")
-    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    summary = zenoh_run(read_summary(tmp_path / "out" / SUMMARY_FILE))
     assert summary["steps"] == steps and summary["complete"] is True
     assert summary["agents_lost"] == 1 and summary["agents_lost_steps"][0][0] == 2
     assert summary["launcher"]["agents_exited"] == [{"robot": 2, "status": -signal.SIGKILL}]
@@ -110,7 +112,7 @@ def test_restart_lost_brings_a_dead_agent_back(tiny_pattern: Path, tmp_path: Pat
     reaper.extend(children_of(launcher.pid))
     _, stderr = launcher.communicate(timeout=120.0)
     assert launcher.returncode == 0, stderr.decode(errors="replace")
-    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    summary = zenoh_run(read_summary(tmp_path / "out" / SUMMARY_FILE))
     assert summary["launcher"]["agents_restarted_lost"] == 1
     assert [robot for robot, _ in summary["agents_rejoined_steps"]] == [3]
 
@@ -127,7 +129,7 @@ def test_an_agent_frozen_past_the_lease_rejoins(tiny_pattern: Path, tmp_path: Pa
         os.kill(frozen, signal.SIGCONT)
     _, stderr = launcher.communicate(timeout=120.0)
     assert launcher.returncode == 0, stderr.decode(errors="replace")
-    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    summary = zenoh_run(read_summary(tmp_path / "out" / SUMMARY_FILE))
     assert summary["agents_lost"] == 1
     assert [robot for robot, _ in summary["agents_rejoined_steps"]] == [1]
     reasons = summary["agent_stop_reasons"]

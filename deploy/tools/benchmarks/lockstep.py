@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from deploy.config.scenario import Scenario, apply_overrides, default_scenario
+from deploy.experiment.summary import ZenohSummary
 from deploy.processes.launcher import run_zenoh
 from deploy.processes.run import run_inproc
 from deploy.tools.benchmarks.common import cpu_share, say
@@ -33,7 +34,7 @@ def _c9(steps: int) -> Scenario:
 
 def bench_lockstep(out: Path, steps: int, profile: bool) -> dict[str, Any]:
     scenario = _c9(steps)
-    inproc: dict[str, Any] = run_inproc(scenario, out / "inproc", progress=False)
+    inproc = run_inproc(scenario, out / "inproc", progress=False)
     say(f"lockstep in process:  c-9, {steps} steps: {inproc['steps_per_s']} steps/s")
     monitor = MemorySampler()
     try:
@@ -45,7 +46,7 @@ def bench_lockstep(out: Path, steps: int, profile: bool) -> dict[str, Any]:
         )
     finally:
         monitor.stop()
-    ratio = float(zenoh["steps_per_s"]) / float(inproc["steps_per_s"])
+    ratio = float(zenoh["steps_per_s"] or 0.0) / float(inproc["steps_per_s"] or 0.0)
     same = zenoh["trajectory_sha256"] == inproc["trajectory_sha256"]
     say(
         f"lockstep over Zenoh:  c-9, {steps} steps, 10 agent processes: {zenoh['steps_per_s']} steps/s "
@@ -60,7 +61,7 @@ def bench_lockstep(out: Path, steps: int, profile: bool) -> dict[str, Any]:
     )
     memory = _memory(monitor)
     open_bus = run_zenoh(dataclasses.replace(scenario, transport="zenoh"), out / "zenoh-open", secure=False)
-    auth_cost = float(zenoh["steps_per_s"]) / float(open_bus["steps_per_s"])
+    auth_cost = float(zenoh["steps_per_s"] or 0.0) / float(open_bus["steps_per_s"] or 0.0)
     say(
         f"the same on an open bus (no authentication, no access control): {open_bus['steps_per_s']} steps/s; "
         f"authenticated / open = {auth_cost:.3f} (same trajectory: "
@@ -130,7 +131,7 @@ def _profiled(scenario: Scenario, out: Path) -> dict[str, Any]:
     return result
 
 
-def _lockstep_costs(summary: dict[str, Any]) -> dict[str, Any]:
+def _lockstep_costs(summary: ZenohSummary) -> dict[str, Any]:
     """Where a lockstep step goes: the world's phases (wall), its CPU, and an agent's CPU and firmware per tick."""
     steps = max(int(summary["steps"]), 1)
     ticks = max(int(summary["agent_ticks"]), 1)

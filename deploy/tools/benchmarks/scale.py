@@ -31,7 +31,7 @@ def bench_scale(quick: bool) -> dict[str, Any]:
         for robots in SCALE_ROBOTS:
             steps = scale_steps(start, robots, quick)
             scenario = with_start(apply_overrides(default_scenario("c"), robots=robots, steps=steps, seed=1), start)
-            summary: dict[str, Any] = run_inproc(scenario, None, progress=False)
+            summary = run_inproc(scenario, None, progress=False)
             wall_s = float(summary["wall_s"])
             frames = summary["radio"]["delivered"]
             level: dict[str, Any] = {

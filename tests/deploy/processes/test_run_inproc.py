@@ -17,9 +17,11 @@ from base.errors import SwarmfwError
 from base.hal import Controller, RadioFrame, TickInputs
 from deploy.config.patterns import resolve_pattern
 from deploy.config.scenario import Scenario, default_scenario
-from deploy.experiment.experiment import SUMMARY_KEYS, Experiment
+from deploy.experiment.experiment import Experiment
 from deploy.experiment.outputs import TRACE_HEADER
 from deploy.experiment.progress import Progress
+from deploy.experiment.run_files import SUMMARY_FILE
+from deploy.experiment.summary import read_summary
 from deploy.processes import run
 from protocol.contract import AgentReport, parse_report, radio_rejected
 from tests.helpers.stand_ins import Circler
@@ -38,9 +40,7 @@ def small(steps: int = 40, robots: int = 4) -> Scenario:
 def test_outputs_of_a_run(tmp_path: Path) -> None:
     scenario = small()
     summary = run.run_inproc(scenario, tmp_path, progress=False, controllers=circlers)
-    assert set(SUMMARY_KEYS) <= set(summary)
-    on_disk = json.loads((tmp_path / "summary.json").read_text())
-    assert on_disk == json.loads(json.dumps(summary))
+    assert read_summary(tmp_path / SUMMARY_FILE) == json.loads(json.dumps(summary))
     assert (summary["pattern"], summary["robots"], summary["steps"], summary["seed"]) == ("d", 4, 40, 1)
     assert (summary["transport"], summary["clock"]) == ("inproc", "lockstep")
     params = scenario.firmware
@@ -70,11 +70,12 @@ def test_the_trace_follows_the_world(tmp_path: Path) -> None:
         exp.sense()
         exp.advance({})
     x, y, heading = exp.world.pose(2)
-    exp.finish({"note": "extra keys land in the summary"}, 1.0)
+    figures = exp.finish(1.0)
     last = (tmp_path / "trace.csv").read_text().splitlines()[-1].split(",")
     assert last[:2] == ["2", "2"]
     assert (float(last[2]), float(last[3]), float(last[4])) == pytest.approx((x, y, heading), abs=0.05)
-    assert json.loads((tmp_path / "summary.json").read_text())["note"] == "extra keys land in the summary"
+    assert figures["steps"] == 3 and (tmp_path / "events.csv").exists()
+    assert not (tmp_path / "summary.json").exists()  # the runner completes the summary and writes it
 
 
 def test_without_an_output_directory_nothing_is_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -122,7 +123,7 @@ def test_cli_runs_the_real_firmware_and_prints_where_outputs_are(
     assert code == 0
     printed = capsys.readouterr().out
     assert str(out / "summary.json") in printed and str(out / "trace.csv") in printed
-    summary = json.loads((out / "summary.json").read_text())
+    summary = read_summary(out / SUMMARY_FILE)
     assert (summary["pattern"], summary["robots"], summary["steps"], summary["seed"]) == ("b", 3, 30, 4)
     assert summary["radio_oversize"] == 0
     assert summary["radio_max_frame_bytes"] <= 10
@@ -133,7 +134,7 @@ def test_cli_scenario_file_and_flags(tmp_path: Path) -> None:
     scenario.write_text('[run]\npattern = "d"\nrobots = 2\nsteps = 5000\n')
     out = tmp_path / "o"
     assert run.main(["--scenario", str(scenario), "--steps", "10", "--out", str(out), "--no-progress"]) == 0
-    assert json.loads((out / "summary.json").read_text())["steps"] == 10
+    assert read_summary(out / SUMMARY_FILE)["steps"] == 10
 
 
 @pytest.mark.parametrize(

@@ -29,7 +29,7 @@ NEVER: dict[str, tuple[str, ...]] = {
 """What a module says it never imports (a module, or a package and everything in it)."""
 
 ONLY: dict[str, tuple[str, ...]] = {
-    "deploy.experiment.stats": (),  # so a tool that needs a percentile does not load the world
+    "deploy.experiment.stats": ("deploy.experiment.summary", "base"),  # a percentile loads no world
     "worldsim.radio": ("base", "worldsim.params", "worldsim.links", "worldsim.radio_faults"),  # no bodies, no pymunk
 }
 """What a module says it imports besides the standard library (modules, or packages and everything in them)."""

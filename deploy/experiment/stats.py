@@ -1,7 +1,7 @@
 """Order statistics of a run's per-step values: the percentiles of summaries, box plots and sweep tables.
 
-It imports only the standard library, so a tool that needs a percentile does not load the world
-(tests/test_import_claims.py).
+It imports only the standard library and the summary's types (standard library too), so a tool that needs a
+percentile does not load the world (tests/test_import_claims.py).
 """
 
 from __future__ import annotations

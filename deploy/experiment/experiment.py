@@ -9,10 +9,11 @@ agents drives it through the one step driver (:mod:`deploy.experiment.stepper`),
 :meth:`Experiment.deliver` routes one broadcast for a real-time radio proxy.
 
 scene.json (the run's scene record, for ``swarmfw replay``) is written at the start. :meth:`Experiment.finish` closes
-the trace, writes summary.json, events.csv and the two plots, and returns the summary. Faults that hit a robot's body
-(:meth:`Experiment.kill`, :meth:`Experiment.empty_battery`) go through here, so the metrics tell a robot removed on
-purpose from one that ran empty (``depleted`` counts only the latter). With ``out_dir=None`` nothing is written. Errors
-writing outputs are one-line :class:`base.errors.SwarmfwError`.
+the trace, writes events.csv and the two plots, and returns the experiment's part of the summary
+(:mod:`deploy.experiment.summary`); the runner completes it and :meth:`Experiment.write_summary` writes summary.json.
+Faults that hit a robot's body (:meth:`Experiment.kill`, :meth:`Experiment.empty_battery`) go through here, so the
+metrics tell a robot removed on purpose from one that ran empty (``depleted`` counts only the latter). With
+``out_dir=None`` nothing is written. Errors writing outputs are one-line :class:`base.errors.SwarmfwError`.
 """
 
 from __future__ import annotations

@@ -6,8 +6,9 @@ stdout when it stops, which the launcher merges into the summary. The report's `
 rejected radio frames by reason (:func:`radio_rejected`); an in-process run adds them up into the summary's
 ``codec_rejected``. Also here are the default wall-clock length of a real-time tick and the loopback endpoint a launched
 run listens on. So are the request lines the world prints for the launcher to carry out a fault on an agent process
-(kill, restart, pause, resume). The launcher takes these from here, never from the process modules, so importing it
-loads no Zenoh (tests/test_layers.py).
+(kill, restart, pause, resume), and the lines the launcher writes on the world's stdin when an agent process it started
+has exited by itself (robot, pid, exit status): only then is a robot whose liveliness went away gone. The launcher takes
+these from here, never from the process modules, so importing it loads no Zenoh (tests/test_layers.py).
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ FAULT_REQUEST_PREFIX = "swarmfw-fault-request "
 """A line on the world's stdout asking the launcher to act on an agent process: kill, restart, pause, resume."""
 
 FAULT_ACTIONS = ("kill", "restart", "pause", "resume")
+
+AGENT_EXIT_PREFIX = "swarmfw-agent-exit "
+"""A line on the world's stdin: an agent process the launcher started has exited (robot, pid, exit status)."""
 
 REPORT_PREFIX = "swarmfw-agent-report "
 """An agent's last stdout line starts with this, followed by its :class:`AgentReport` as JSON."""
@@ -77,6 +81,33 @@ def parse_fault_request(line: str) -> tuple[str, int] | None:
     if action not in FAULT_ACTIONS or not isinstance(robot, int) or isinstance(robot, bool):
         return None
     return action, robot
+
+
+@dataclass(frozen=True)
+class ProcessExit:
+    """An agent process that exited unscheduled: its robot, its pid, its exit status (negative: the signal)."""
+
+    robot: int
+    pid: int
+    status: int
+
+    def line(self) -> str:
+        """``swarmfw-agent-exit {"pid": 4242, "robot": 3, "status": -9}``."""
+        return AGENT_EXIT_PREFIX + json.dumps(dataclasses.asdict(self), sort_keys=True)
+
+
+def parse_agent_exit(line: str) -> ProcessExit | None:
+    """The agent exit in a line of the world's stdin, or None if the line is not one."""
+    if not line.startswith(AGENT_EXIT_PREFIX):
+        return None
+    try:
+        fields = json.loads(line[len(AGENT_EXIT_PREFIX) :])
+        values = fields["robot"], fields["pid"], fields["status"]
+    except (ValueError, TypeError, KeyError):
+        return None
+    if not all(isinstance(value, int) and not isinstance(value, bool) for value in values):
+        return None
+    return ProcessExit(*values)
 
 
 def loopback_endpoint(port: int) -> str:

@@ -10,7 +10,8 @@ from the world over Zenoh (``keys.telemetry``), or from a finished run's files. 
 - a :class:`StepRecord` is the swarm after one step. It holds every robot's true pose, reported state and label, SoC and
   liveness (as columns, robot ids in order), the robots whose firmware is frozen (a pause fault), the radio partitions
   in force and the step's pattern metrics. It also holds the events logged since the last record (each with its own
-  step), and how many records the sender dropped since the last one it sent.
+  step), how many records the sender dropped since the last one it sent, and the robots whose agent process the world
+  has not heard from (silent: no liveliness, the body still there).
 
 On the wire each record is one msgpack array whose first element names its kind (``"scene"`` or ``"step"``), with the
 conventions of :mod:`protocol.envelope` (floats as float64, positions not names). protocol/SPEC.md lists both arrays.
@@ -94,6 +95,7 @@ class StepRecord(NamedTuple):
     all_labels_occupied: bool
     events: tuple[LoggedEvent, ...]
     dropped: int = 0  # records the sender dropped just before this one
+    silent: tuple[int, ...] = ()  # robots whose agent process the world has not heard (no liveliness), body alive
 
 
 # --- encoding ---------------------------------------------------------------------------------------------------
@@ -135,6 +137,7 @@ def encode_step(record: StepRecord) -> bytes:
         bool(record.all_labels_occupied),
         [[e.step, e.kind, e.robot, e.level, e.text] for e in record.events],
         record.dropped,
+        list(record.silent),
     ]
     return pack(obj, f"telemetry {STEP}")
 
@@ -230,7 +233,7 @@ def _scene(obj: tuple[Any, ...]) -> SceneRecord:
 
 
 def _step(obj: tuple[Any, ...]) -> StepRecord:
-    _length(obj, 16, STEP)
+    _length(obj, 17, STEP)
     (
         _,
         step,
@@ -248,6 +251,7 @@ def _step(obj: tuple[Any, ...]) -> StepRecord:
         network,
         events,
         dropped,
+        silent,
     ) = obj
     robot_id = _ids(ids, "robot id")
     n = len(robot_id)
@@ -287,4 +291,5 @@ def _step(obj: tuple[Any, ...]) -> StepRecord:
         network,
         tuple(logged),
         _int(dropped, 0, STEP_MAX, "dropped"),
+        _ids(silent, "silent robot"),
     )

@@ -15,10 +15,11 @@ class ZenohControl:
     """Faults on agent processes: the launcher sends the real signals; the world keeps its barrier in step.
 
     Each action is one request line on the world's stdout (:func:`protocol.contract.fault_request_line`), which the
-    launcher reads and carries out: SIGKILL, a fresh process, SIGSTOP, SIGCONT. The world does not wait for a kill
-    (the body is already stopped and out of the barrier) nor for a pause or resume; in lockstep it waits at a
-    restart's boundary until the fresh process is alive (:meth:`deploy.bus.lockstep.LockstepShell.await_restart`). A
-    world started by hand (no launcher reading its stdout) still applies every effect on the world's side.
+    launcher reads and carries out: SIGKILL, a fresh process, SIGSTOP, SIGCONT. The world does not wait for a kill (the
+    body is already stopped and out of the barrier) nor for a pause or resume; in lockstep it waits at a restart's
+    boundary until the fresh process is alive (:meth:`deploy.bus.lockstep.LockstepShell.await_restart`). A kill or a
+    restart ends whatever silence the robot was in (:meth:`deploy.bus.world_shell.WorldShell.settle`). A world started
+    by hand (no launcher reading its stdout) still applies every effect on the world's side.
     """
 
     def __init__(self, shell: WorldShell) -> None:
@@ -30,6 +31,7 @@ class ZenohControl:
     def kill(self, robot_id: int) -> None:
         shell = self._shell
         with shell.lock:
+            shell.settle(robot_id)
             shell.paused.discard(robot_id)
             if robot_id in shell.live:
                 shell.expected_exit.add(robot_id)
@@ -39,6 +41,7 @@ class ZenohControl:
         shell = self._shell
         before = shell.incarnation(robot_id)
         with shell.lock:
+            shell.settle(robot_id)
             shell.paused.discard(robot_id)
             if robot_id in shell.live:
                 shell.expected_exit.add(robot_id)

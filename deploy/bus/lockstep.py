@@ -51,6 +51,7 @@ class LockstepShell(WorldShell):
         restart_timeout_s: float = RESTART_TIMEOUT_S,
         progress: bool = False,
         max_speed_cm_s: float = math.inf,
+        gone_after_s: float | None = None,
     ) -> None:
         # a step waits for a slow link rather than lose a reading
         super().__init__(
@@ -62,6 +63,7 @@ class LockstepShell(WorldShell):
             congestion=zenoh.CongestionControl.BLOCK,
             progress=progress,
             max_speed_cm_s=max_speed_cm_s,
+            gone_after_s=gone_after_s,
         )
         self.deadline_s = deadline_s
         self._restart_timeout_s = restart_timeout_s

@@ -59,6 +59,7 @@ class RealtimeShell(WorldShell):
         radio_lead_s: float | None = DEFAULT_RADIO_LEAD_S,
         progress: bool = False,
         max_speed_cm_s: float = math.inf,
+        gone_after_s: float | None = None,
     ) -> None:
         # a stale reading is useless: drop it rather than wait for a slow link
         super().__init__(
@@ -70,6 +71,7 @@ class RealtimeShell(WorldShell):
             congestion=zenoh.CongestionControl.DROP,
             progress=progress,
             max_speed_cm_s=max_speed_cm_s,
+            gone_after_s=gone_after_s,
         )
         self._period_s = period_s
         self.latest: dict[int, tuple[int, TickOutputs]] = {}  # the latest command of each agent, by its tick

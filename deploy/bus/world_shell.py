@@ -7,9 +7,14 @@ arrives, keeps who is live, and steps the experiment with the one step driver
 (:class:`deploy.bus.lockstep.LockstepShell`) and real time (:class:`deploy.bus.realtime.RealtimeShell`).
 
 Theory of operation: the shell waits until the station and every robot have been alive once, then steps. A robot
-whose liveliness token goes away unscheduled is lost (logged on stderr as ``agent K lost at
-T=<time.monotonic()>``): at the next step boundary its body stops and its radio falls silent; when its process
-comes back it boots anew at the boundary after. The world trusts nothing it decodes: every actuator envelope is
+whose liveliness token goes away unscheduled is **silent** (logged on stderr as ``agent K silent at
+T=<time.monotonic()>``): from the next step boundary it gets no readings and sends no commands, so its motors stop and
+its radio says nothing, but its body stays and its battery keeps draining. It is **gone** (``lost``) only once its
+process is known to have exited: the launcher says so on the world's stdin (:meth:`WorldShell.agent_exited`), or, for
+agents no launcher of this run watches (a world started by hand, agents behind a ``swarmfw router`` on another
+host), once it has been silent ``gone_after_s``. At the next boundary a gone robot's body stops for good. A silent
+robot whose token comes back carries on where it is, whichever incarnation of its process that is; a gone robot's
+process that comes back boots anew on a revived body. The world trusts nothing it decodes: every actuator envelope is
 checked (types, lengths, finite values, wheel speeds within the robot's limit, the sender known by its key) and a
 bad one is dropped and counted by kind and reason (``rejected`` in the summary), never acted on. (The step's
 telemetry for monitors goes out through one of the experiment's views,
@@ -58,6 +63,8 @@ class ExperimentLike(Protocol):
 
     def note(self, robot_id: int, kind: str, text: str, level: str = "INFO") -> None: ...
 
+    silent: frozenset[int]
+
 
 @dataclasses.dataclass
 class WorldStats:
@@ -67,9 +74,11 @@ class WorldStats:
     clock: str = "lockstep"
     steps_done: int = 0
     lagging_ticks: int = 0
-    agents_lost: int = 0  # agent processes that went away unscheduled
+    agents_lost: int = 0  # agent processes that exited unscheduled (gone)
     agents_lost_steps: list[list[int]] = dataclasses.field(default_factory=list)  # [robot, step] of each loss
     agents_rejoined_steps: list[list[int]] = dataclasses.field(default_factory=list)  # [robot, step] back again
+    agents_silent_steps: list[list[int]] = dataclasses.field(default_factory=list)  # [robot, step] token gone
+    agents_heard_steps: list[list[int]] = dataclasses.field(default_factory=list)  # [robot, step] silent, back
     late_ticks: int = 0
     late_steps: list[int] = dataclasses.field(default_factory=list)  # real time: the first late steps
     decode_errors: int = 0  # envelopes rejected, all kinds and reasons together
@@ -108,9 +117,12 @@ class WorldShell(abc.ABC):
         congestion: zenoh.CongestionControl,
         progress: bool = False,
         max_speed_cm_s: float = math.inf,
+        gone_after_s: float | None = None,
     ) -> None:
-        """``congestion``: what the sensor publishers do on a slow link (wait, or drop a reading)."""
+        """``congestion``: what the sensor publishers do on a slow link (wait, or drop a reading);
+        ``gone_after_s``: how long a robot may be silent before it counts as gone (None: until its exit is told)."""
         self._session = session
+        self._gone_after_s = gone_after_s
         self._max_speed_cm_s = max_speed_cm_s
         self._run = run
         self._exp = exp
@@ -127,9 +139,11 @@ class WorldShell(abc.ABC):
         self._incarnations: dict[int, int] = {}  # liveliness PUTs seen per robot: a restarted process is a new one
         self.expected_exit: set[int] = set()  # robots whose process is being killed on purpose (a fault)
         self.paused: set[int] = set()  # robots whose firmware is frozen (a fault): no sensor, no command
-        self._lost: list[int] = []  # unscheduled losses, applied to the world at the next boundary
-        self._back: list[int] = []  # lost robots whose process came back, likewise
+        self._silent: dict[int, float] = {}  # robots whose token went unscheduled -> since when (monotonic)
+        self._exited: set[int] = set()  # robots whose process exited while their token still stood
+        self._changes: list[tuple[str, int]] = []  # silent / gone / back, applied to the world at the next boundary
         self._gone: set[int] = set()  # robots lost and not back
+        self.silent: set[int] = set()  # robots the world treats as silent (applied at a boundary), for the records
         self.sensor_pubs = {
             rid: session.declare_publisher(keys.sensor(run, rid), congestion_control=congestion) for rid in robot_ids
         }
@@ -173,19 +187,64 @@ class WorldShell(abc.ABC):
                 self._agent_left(rid)
                 if rid in self.expected_exit:  # killed on purpose: the fault injector has dealt with the body
                     self.expected_exit.discard(rid)
-                elif not (self._stopping or self._stop.is_set()):  # agents leaving at the end are not news
-                    self.stats.agents_lost += 1
-                    self._lost.append(rid)
-                    log(f"agent {rid} lost at T={now:.6f}")
+                    self._exited.discard(rid)
+                elif self._stopping or self._stop.is_set():  # agents leaving at the end are not news
+                    return
+                elif rid in self._exited:  # its process is known to have exited already
+                    self._exited.discard(rid)
+                    self._go(rid, now)
+                else:
+                    self._silent[rid] = now
+                    self._changes.append(("silent", rid))
+                    log(f"agent {rid} silent at T={now:.6f}")
             else:
                 self.live.add(rid)
                 self._incarnations[rid] = self._incarnations.get(rid, 0) + 1
                 self._ever_live.add(rid)
                 if self._ever_live >= self._robot_ids:
                     self._all_alive.set()
-                if rid in self._gone:
-                    self._back.append(rid)
+                if self._silent.pop(rid, None) is not None or rid in self._gone or ("gone", rid) in self._changes:
+                    self._changes.append(("back", rid))
                     log(f"agent {rid} back at T={now:.6f}")
+
+    def agent_exited(self, rid: int, pid: int, status: int) -> None:
+        """The launcher says robot ``rid``'s process ``pid`` has exited (``status``; negative: the signal): a silent
+        robot is gone now, a live one as soon as its token goes."""
+        if rid not in self._robot_ids:
+            return
+        with self.lock:
+            if rid in self.expected_exit or self._stopping or self._stop.is_set():
+                return
+            if rid in self._silent:
+                del self._silent[rid]
+                self._go(rid, time.monotonic(), f" (pid {pid}, exit status {status})")
+            elif rid in self.live:
+                self._exited.add(rid)
+
+    def settle(self, rid: int) -> None:
+        """(Under the lock.) A fault acts on robot ``rid``'s process now (a kill, a restart): its silence is over."""
+        self._silent.pop(rid, None)
+        self._exited.discard(rid)
+        if rid in self.silent:
+            self.silent.discard(rid)
+            self._exp.silent = frozenset(self.silent)
+
+    def _go(self, rid: int, now: float, why: str = "") -> None:
+        """(Under the lock.) Robot ``rid``'s process is gone: it is lost at the next boundary."""
+        self.stats.agents_lost += 1
+        self._changes.append(("gone", rid))
+        log(f"agent {rid} lost at T={now:.6f}{why}")
+
+    def _silent_too_long(self) -> None:
+        """(Under the lock.) Robots silent past ``gone_after_s`` (no launcher tells their exit) count as gone."""
+        bound = self._gone_after_s
+        if bound is None or not self._silent:
+            return
+        now = time.monotonic()
+        for rid, since in list(self._silent.items()):
+            if now - since >= bound:
+                del self._silent[rid]
+                self._go(rid, now, f" (silent {now - since:.1f} s)")
 
     @abc.abstractmethod
     def _token_changed(self, rid: int) -> None:
@@ -205,22 +264,40 @@ class WorldShell(abc.ABC):
         """Robot ``rid``'s process was asked to restart (its incarnation was ``before``): wait for it, or go on."""
 
     def _liveness_hook(self, step: int) -> None:
-        """At a boundary: an agent lost since the last one stops and falls silent; one that came back boots anew."""
+        """At a boundary: a robot silent since the last one stops and falls silent; a gone one stops for good; one
+        that was silent and is heard again carries on; a gone one whose process came back boots anew."""
         with self.lock:
-            lost, self._lost = self._lost, []
-            back, self._back = self._back, []
-        exp = self._exp
-        for rid in lost:
-            if rid == 0:  # the station has no body to stop; its guidance simply falls silent
-                continue
-            exp.kill(rid, "lost: its agent process is gone")
-            self._gone.add(rid)
-            self.stats.agents_lost_steps.append([rid, step])
-        for rid in back:
-            self._gone.discard(rid)
-            if rid == 0 or exp.revive(rid):
-                exp.note(rid, "rejoined", f"R{rid} back: a fresh agent process boots Free")
-                self.stats.agents_rejoined_steps.append([rid, step])
+            self._silent_too_long()
+            changes, self._changes = self._changes, []
+        if changes:
+            self._apply(changes, step)
+
+    def _apply(self, changes: list[tuple[str, int]], step: int) -> None:
+        exp, stats = self._exp, self.stats
+        for index, (what, rid) in enumerate(changes):
+            if what == "silent":
+                if ("gone", rid) in changes[index:]:  # its exit came within the same step: simply gone
+                    continue
+                self.silent.add(rid)
+                stats.agents_silent_steps.append([rid, step])
+                exp.note(rid, "silent", f"R{rid} silent: no liveliness, no commands; its motors stop", "WARN")
+            elif what == "gone":
+                self.silent.discard(rid)
+                if rid == 0:  # the station has no body to stop; its guidance simply falls silent
+                    continue
+                exp.kill(rid, "lost: its agent process is gone")
+                self._gone.add(rid)
+                stats.agents_lost_steps.append([rid, step])
+            elif rid in self._gone:
+                self._gone.discard(rid)
+                if rid == 0 or exp.revive(rid):
+                    exp.note(rid, "rejoined", f"R{rid} back: a fresh agent process boots Free")
+                    stats.agents_rejoined_steps.append([rid, step])
+            elif rid in self.silent:
+                self.silent.discard(rid)
+                stats.agents_heard_steps.append([rid, step])
+                exp.note(rid, "heard", f"R{rid} heard again: its agent process carries on")
+        exp.silent = frozenset(self.silent)  # the records show who is silent
 
     def wait_for_agents(self, timeout_s: float) -> None:
         """Block until the station and every robot have been alive once (or raise after ``timeout_s``)."""

@@ -48,6 +48,7 @@ class Experiment:
         self.events = EventLog(self.world.robot_ids, columns.state, columns.alive)
         self.removed: frozenset[int] = frozenset()  # robots killed or emptied by a fault (replaced, never mutated)
         self.paused: frozenset[int] = frozenset()  # robots whose firmware a fault froze (likewise replaced)
+        self.silent: frozenset[int] = frozenset()  # robots whose agent process the world has not heard (over Zenoh)
         self._views: list[View] = []
         if viz is not None:  # first: a viewer that is not there leaves no outputs behind
             self.add_view(viz)
@@ -90,8 +91,8 @@ class Experiment:
             LoggedEvent(event.step, event.kind, event.robot, event.level, event.text) for event in self.events.since()
         )
         partitions = tuple(tuple(sorted(group)) for group in self.world.medium.faults.partitions)
-        paused = tuple(sorted(self.paused))
-        return step_record(step, self.world.columns(), self.metrics, paused, partitions, events)
+        paused, silent = tuple(sorted(self.paused)), tuple(sorted(self.silent))
+        return step_record(step, self.world.columns(), self.metrics, paused, partitions, events, silent=silent)
 
     def add_view(self, view: View) -> None:
         """Feed ``view`` this run's records from the next step on (it starts with the scene now)."""

@@ -8,8 +8,9 @@ Zenoh. At boundary k it:
   (:meth:`FaultPlan.radio_at` over the scenario's own ``[world.radio]``), and logs it (``radio partition=... starts``);
 - applies the robot events of boundary k. ``kill``: the body stops for good, falls silent and stays as an obstacle, and
   the robot's firmware is stopped. ``restart``: the body comes back if its battery allows, and a fresh firmware boots
-  Free. ``pause`` and its end: the firmware is frozen and the motors stop, then it resumes where it was. ``dead``: the
-  battery is emptied;
+  Free. ``pause`` and its end: the firmware is frozen and the motors stop, then it resumes where it was (at the end as
+  scheduled, whatever happened to its process's lease meanwhile, unless a kill, a restart or ``dead`` ended the pause
+  first). ``dead``: the battery is emptied;
 - watches every restarted or resumed robot until it is Joined again (``rejoined``).
 
 What happens to the firmware is a :class:`RobotControl`'s business. :class:`InProcessControl` swaps firmware objects in
@@ -142,14 +143,14 @@ class FaultInjector:
 
     def _pause(self, robot_id: int, step: int, *, starting: bool) -> None:
         exp = self._exp
-        if not exp.world.alive(robot_id):
-            return
         if starting:
+            if not exp.world.alive(robot_id):
+                return
             self._control.pause(robot_id)
             exp.paused = exp.paused | {robot_id}
             exp.note(robot_id, "fault", f"R{robot_id} paused: its firmware is frozen, its motors stop", "WARN")
             self._record("paused", robot_id, step)
-        else:
+        elif robot_id in exp.paused:  # as scheduled, whatever the robot's lease did meanwhile; a kill ends it sooner
             self._control.resume(robot_id)
             exp.paused = exp.paused - {robot_id}
             exp.note(robot_id, "fault", f"R{robot_id} resumed")

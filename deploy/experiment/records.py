@@ -62,6 +62,7 @@ def step_record(
     partitions: tuple[tuple[int, ...], ...],
     events: tuple[LoggedEvent, ...],
     dropped: int = 0,
+    silent: tuple[int, ...] = (),
 ) -> StepRecord:
     """A step's record from the world's columns and the metrics just recorded for it (live, or from a trace)."""
     return StepRecord(
@@ -80,6 +81,7 @@ def step_record(
         all_labels_occupied=bool(metrics.all_labels_occupied[-1]),
         events=events,
         dropped=dropped,
+        silent=silent,
     )
 
 

@@ -189,9 +189,11 @@ class WorldCounts(TypedDict):
 
     steps_done: int
     lagging_ticks: int
-    agents_lost: int
-    agents_lost_steps: list[list[int]]  # [robot, step]
-    agents_rejoined_steps: list[list[int]]  # [robot, step]
+    agents_lost: int  # gone: agent processes that exited unscheduled
+    agents_lost_steps: list[list[int]]  # [robot, step]: its body stopped for good
+    agents_rejoined_steps: list[list[int]]  # [robot, step]: a fresh process on a revived body
+    agents_silent_steps: list[list[int]]  # [robot, step]: liveliness lost, process not known to be gone
+    agents_heard_steps: list[list[int]]  # [robot, step]: silent, then heard again (it carries on)
     late_ticks: int
     late_steps: list[int]
     decode_errors: int

@@ -5,8 +5,8 @@ picks a free loopback port and a fresh run id, so two runs on one machine never 
 writes the run's bus credentials too (:mod:`deploy.bus.bus_auth`). It then starts each process as its own OS process, in
 its own session (``start_new_session``), the last line once for every robot K = 1..N::
 
-    swarmfw world --run RUN --listen tcp/127.0.0.1:PORT --exit-with-parent --scenario OUT/scenario.toml --out OUT
-                  --clock C [--credentials FILE] [--rerun SPEC --rerun-every N]
+    swarmfw world --run RUN --listen tcp/127.0.0.1:PORT --exit-with-parent --agent-exits-on-stdin
+                  --scenario OUT/scenario.toml --out OUT --clock C [--credentials FILE] [--rerun SPEC --rerun-every N]
     swarmfw agent --id 0 --station --run RUN --connect tcp/127.0.0.1:PORT --scenario ... [--credentials FILE] --clock C
     swarmfw agent --id K           --run RUN --connect tcp/127.0.0.1:PORT --scenario ... [--credentials FILE] --clock C
 
@@ -14,11 +14,13 @@ Theory of operation. A :class:`Supervisor` watches the children. The world's exi
 agent that dies does not: it is logged, the world stops its robot and goes on, and with ``restart_lost``
 (``--restart-lost``) a fresh process takes its place. The supervisor also carries out the schedule's process faults
 (SIGKILL, restart, SIGSTOP, SIGCONT, by pid), which the world asks for on its stdout at the step boundary they belong
-to. Whatever happens (completion, a crash, Ctrl-C, SIGTERM to the launcher), a ``finally`` sends every child still
-running SIGTERM, then SIGKILL after a grace period, by pid, and reaps it: no orphans. Should the launcher itself be
-killed outright, the world notices that its parent is gone and stops, and the agents stop when the world's liveliness
-token goes away. The agents' report lines (ticks, late ticks) are read from their stdout and added to the summary.
-Importing the launcher loads no Zenoh: the children do the work (tests/test_layers.py).
+to. It tells the world on its stdin when an agent process exits unscheduled (:class:`protocol.contract.ProcessExit`
+lines): a robot whose liveliness goes away is only silent to the world until then, and lost once its process is gone.
+Whatever happens (completion, a crash, Ctrl-C, SIGTERM to the launcher), a ``finally`` sends every child still running
+SIGTERM, then SIGKILL after a grace period, by pid, and reaps it: no orphans. Should the launcher itself be killed
+outright, the world notices that its parent is gone and stops, and the agents stop when the world's liveliness token
+goes away. The agents' report lines (ticks, late ticks) are read from their stdout and added to the summary. Importing
+the launcher loads no Zenoh: the children do the work (tests/test_layers.py).
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ from deploy.bus.bus_auth import RunCredentials, create_credentials
 from deploy.config.scenario import Scenario, dump_scenario
 from deploy.experiment import outputs, run_files
 from deploy.experiment.summary import AgentExit, AgentReports, LauncherCounts, ZenohSummary, read_summary, zenoh_world
-from protocol.contract import AgentReport, loopback_endpoint, parse_fault_request, parse_report
+from protocol.contract import AgentReport, ProcessExit, loopback_endpoint, parse_fault_request, parse_report
 
 GRACE_S = 3.0
 """How long a child has between SIGTERM and SIGKILL."""
@@ -134,6 +136,7 @@ class RunLayout:
 
     def world_argv(self, *, progress: bool = False, extra: Sequence[str] = ()) -> list[str]:
         argv = [*swarmfw_command(), "world", "--run", self.run, "--listen", self.endpoint, "--exit-with-parent"]
+        argv.append("--agent-exits-on-stdin")
         argv += ["--scenario", str(self.scenario_path), "--out", str(self.out_dir), "--clock", self.clock]
         if progress:
             argv.append("--progress")
@@ -169,6 +172,15 @@ class Child:
     def pid(self) -> int:
         return self.popen.pid
 
+    def tell(self, line: str) -> None:
+        """Write one line on the child's stdin (a pipe); a child that has gone or closed it is not told."""
+        stdin = self.popen.stdin
+        if stdin is None:
+            return
+        with contextlib.suppress(OSError, ValueError):
+            stdin.write(line.encode("utf-8") + b"\n")
+            stdin.flush()
+
 
 class ProcessGroup:
     """The processes of one run. :meth:`stop_all` (also on leaving the ``with``) leaves none of them running."""
@@ -196,12 +208,13 @@ class ProcessGroup:
         stderr: IO[bytes] | int | None = None,
         env: dict[str, str] | None = None,
         on_line: Callable[[str], None] | None = None,
+        pipe_stdin: bool = False,
     ) -> Child:
         """Start ``argv`` in its own session; with ``capture_stdout`` its stdout lines are kept in memory (and
-        handed to ``on_line`` as they come)."""
+        handed to ``on_line`` as they come); with ``pipe_stdin`` its stdin is a pipe (:meth:`Child.tell`)."""
         popen = subprocess.Popen(
             list(argv),
-            stdin=subprocess.DEVNULL,
+            stdin=subprocess.PIPE if pipe_stdin else subprocess.DEVNULL,
             stdout=subprocess.PIPE if capture_stdout else subprocess.DEVNULL,
             stderr=stderr,
             start_new_session=True,
@@ -249,6 +262,9 @@ class ProcessGroup:
                 _signal(child.pid, signal.SIGKILL)
         for child in self.children:
             child.popen.wait()
+            if child.popen.stdin is not None:
+                with contextlib.suppress(OSError):
+                    child.popen.stdin.close()
             if child.reader is not None:
                 child.reader.join(timeout=1.0)
             if child.popen.stdout is not None:
@@ -322,7 +338,9 @@ def start_run(
         stderr=world_stderr,
         capture_stdout=True,
         on_line=supervisor.on_world_line,
+        pipe_stdin=True,
     )
+    supervisor.world = world
     wait_listening(world, layout.port)
     extra = agent_extra or {}
     agents = [supervisor.spawn_agent(rid, extra.get(rid, ())) for rid in range(robots + 1)]
@@ -349,10 +367,11 @@ class Supervisor:
     """Keeps a run going whatever happens to its agent processes.
 
     It carries out the world's fault requests (:func:`protocol.contract.parse_fault_request` lines on the world's
-    stdout): SIGKILL, a fresh process with the same command line, SIGSTOP, SIGCONT, each by pid. An agent that
-    exits unscheduled is logged and the run goes on (the world stops its robot); with ``restart_lost`` it is
-    started again, as a supervisor would. Every process it starts joins the run's :class:`ProcessGroup`, so the
-    teardown stops it by pid like the others.
+    stdout): SIGKILL, a fresh process with the same command line, SIGSTOP, SIGCONT, each by pid. An agent that exits
+    unscheduled is logged and the run goes on (the world stops its robot); with ``restart_lost`` it is started again, as
+    a supervisor would. Either way the world hears of the exit on its stdin first
+    (:class:`protocol.contract.ProcessExit`), so that it counts the robot lost. Every process it starts joins the run's
+    :class:`ProcessGroup`, so the teardown stops it by pid like the others.
     """
 
     def __init__(
@@ -364,6 +383,7 @@ class Supervisor:
         self._restart_lost = restart_lost
         self._lock = threading.Lock()
         self.agents: dict[int, Child] = {}
+        self.world: Child | None = None  # told of every unscheduled agent exit on its stdin
         self._expected: set[int] = set()  # pids killed on purpose
         self._noticed: set[int] = set()  # pids whose exit was already dealt with
         self.exited: list[AgentExit] = []  # unscheduled exits: robot, exit status
@@ -408,6 +428,8 @@ class Supervisor:
                 if code is None or child.pid in self._noticed or child.pid in self._expected:
                     continue
                 self._noticed.add(child.pid)
+                if self.world is not None:  # the world counts a robot lost only once its process is gone
+                    self.world.tell(ProcessExit(robot_id, child.pid, code).line())
                 if code == 0:  # told to stop (the world is done): not news
                     continue
                 self.exited.append({"robot": robot_id, "status": code})

@@ -11,11 +11,14 @@ run goes. The session is always closed.
 The run's fault schedule is applied at the step boundaries (:class:`deploy.experiment.injector.FaultInjector`); what it
 does to agent processes goes to the launcher as request lines on stdout
 (:class:`deploy.bus.agent_control.ZenohControl`). With ``--exit-with-parent`` (the launcher passes it) the world also
-stops if its parent disappears, so no run outlives the command that started it. While a telemetry reader (``swarmfw
-monitor``) is subscribed, the world publishes every step's record on ``keys.telemetry``
-(:class:`deploy.bus.telemetry_pub.TelemetryPublisher`; its counts are ``telemetry`` in the summary). With ``--rerun
-SPEC`` (``--rerun-every N``) the experiment draws the run in Rerun (:class:`deploy.views.viz.Viz`), as an in-process run
-does.
+stops if its parent disappears, so no run outlives the command that started it. With ``--agent-exits-on-stdin`` (the
+launcher passes it too) the world reads the launcher's agent exit lines on stdin
+(:class:`protocol.contract.ProcessExit`): a robot whose liveliness goes away is silent until its process is known to be
+gone. Without it (a world started by hand, agents on other hosts) a robot silent for ``--gone-after-s`` counts as gone.
+While a telemetry reader (``swarmfw monitor``) is subscribed, the world publishes every step's record on
+``keys.telemetry`` (:class:`deploy.bus.telemetry_pub.TelemetryPublisher`; its counts are ``telemetry`` in the summary).
+With ``--rerun SPEC`` (``--rerun-every N``) the experiment draws the run in Rerun (:class:`deploy.views.viz.Viz`), as an
+in-process run does.
 
 A real-time world switches threads every :data:`REALTIME_SWITCH_INTERVAL_S`. Its step loop, radio flusher and Zenoh
 threads all want the interpreter, and a short call into Zenoh lets go of it and takes it back. With CPython's default
@@ -30,6 +33,7 @@ import argparse
 import cProfile
 import dataclasses
 import gc
+import math
 import os
 import sys
 import threading
@@ -51,8 +55,11 @@ from deploy.experiment.injector import FaultInjector
 from deploy.experiment.summary import WorldCounts, WorldEnd, ZenohWorldSummary
 from deploy.views.viz import SPEC_HELP, Viz, parse_spec
 from protocol import keys
+from protocol.contract import parse_agent_exit
 
 DEFAULT_START_TIMEOUT_S = 60.0
+DEFAULT_GONE_AFTER_S = 60.0
+"""With no launcher telling the world of agent exits, a robot silent this long counts as gone."""
 
 REALTIME_SWITCH_INTERVAL_S = 0.002
 """The interpreter's switch interval in a real-time world (``sys.setswitchinterval``; CPython's default: 5 ms)."""
@@ -111,6 +118,17 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--exit-with-parent", action="store_true", help="stop when the process that started this one goes away"
     )
+    parser.add_argument(
+        "--agent-exits-on-stdin",
+        action="store_true",
+        help="read the launcher's agent exit lines on stdin: a robot is lost only once its process has exited",
+    )
+    parser.add_argument(
+        "--gone-after-s",
+        type=float,
+        metavar="S",
+        help="a robot silent this long counts as gone (default: 60 s; never with --agent-exits-on-stdin; 0: never)",
+    )
     return parser
 
 
@@ -126,6 +144,27 @@ def _watch_parent(stop: StopFlag) -> None:
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
+def _read_exits(shell: WorldShell) -> None:
+    """Hand every agent exit line on stdin to the shell, on a thread of its own, until stdin closes."""
+
+    def read() -> None:
+        for line in sys.stdin:
+            notice = parse_agent_exit(line.rstrip("\n"))
+            if notice is not None:
+                shell.agent_exited(notice.robot, notice.pid, notice.status)
+
+    threading.Thread(target=read, name="agent-exits", daemon=True).start()
+
+
+def gone_after_s(given: float | None, exits_on_stdin: bool) -> float | None:
+    """How long a robot may be silent before it counts as gone (None: never, its exit is told or it is not gone)."""
+    if given is None:
+        return None if exits_on_stdin else DEFAULT_GONE_AFTER_S
+    if not (math.isfinite(given) and given >= 0):
+        raise SwarmfwError(f"--gone-after-s {given:g}: expected a number of seconds, 0 or more")
+    return None if given == 0 else given
+
+
 def world_counts(stats: WorldStats) -> WorldCounts:
     """The world's counters for the summary: every field but the transport and the clock (the experiment's)."""
     counts = dataclasses.asdict(stats)
@@ -139,6 +178,7 @@ def main(argv: list[str]) -> int:
         raise SwarmfwError("--deadline-s and --start-timeout-s must be positive")
     if not 0.0 <= args.radio_flush_ms <= 1000.0:
         raise SwarmfwError(f"--radio-flush-ms {args.radio_flush_ms:g}: expected 0 to 1000 ms")
+    gone_after = gone_after_s(args.gone_after_s, args.agent_exits_on_stdin)
     run = keys.validate_run_id(args.run)
     scenario = load_scenario(args.scenario)
     tick_ms = scenario.world.step_s * 1000.0
@@ -176,6 +216,7 @@ def main(argv: list[str]) -> int:
                 deadline_s=args.deadline_s,
                 progress=args.progress,
                 max_speed_cm_s=max_speed_cm_s,
+                gone_after_s=gone_after,
             )
         else:
             shell = RealtimeShell(
@@ -189,11 +230,14 @@ def main(argv: list[str]) -> int:
                 radio_lead_s=None if args.radio_by_age else args.radio_lead_ms / 1000.0,
                 progress=args.progress,
                 max_speed_cm_s=max_speed_cm_s,
+                gone_after_s=gone_after,
             )
         injector = FaultInjector(fault_plan(scenario), exp, ZenohControl(shell))
         telemetry = TelemetryPublisher(session, run)
         exp.add_view(telemetry)
         shell.declare()
+        if args.agent_exits_on_stdin:
+            _read_exits(shell)
         shell.wait_for_agents(args.start_timeout_s)
         gc.freeze()  # the start-up heap (modules, physics, scenario) is never walked by a collection again
         cpu_start_s = time.process_time()

@@ -56,6 +56,7 @@ def step_records(draw: st.DrawFn) -> StepRecord:
         all_labels_occupied=draw(st.booleans()),
         events=tuple(draw(st.lists(events, max_size=4))),
         dropped=draw(steps),
+        silent=tuple(draw(st.lists(ids, max_size=4))),
     )
 
 
@@ -101,9 +102,9 @@ def test_golden_bytes() -> None:
         "00 cb 00 00 00 00 00 00 00 00"
     )
     assert encode_step(STEP).hex(" ") == (
-        "dc 00 10 a4 73 74 65 70 07 91 01 91 cb 3f f8 00 00 00 00 00 00 91 cb c0 00 00 00 00 00 00 00 91 cb 00 00 "
+        "dc 00 11 a4 73 74 65 70 07 91 01 91 cb 3f f8 00 00 00 00 00 00 91 cb c0 00 00 00 00 00 00 00 91 cb 00 00 "
         "00 00 00 00 00 00 91 03 91 01 91 cb 3f e0 00 00 00 00 00 00 91 c3 90 91 92 00 01 cb 3f f0 00 00 00 00 00 "
-        "00 c2 91 95 07 a5 66 61 75 6c 74 01 a4 57 41 52 4e a9 52 31 20 70 61 75 73 65 64 02"
+        "00 c2 91 95 07 a5 66 61 75 6c 74 01 a4 57 41 52 4e a9 52 31 20 70 61 75 73 65 64 02 90"
     )
 
 

@@ -117,23 +117,64 @@ def test_restart_lost_brings_a_dead_agent_back(tiny_pattern: Path, tmp_path: Pat
     assert [robot for robot, _ in summary["agents_rejoined_steps"]] == [3]
 
 
+def _robot_rows(trace: Path, robot: int) -> list[dict[str, str]]:
+    with trace.open(encoding="ascii") as file:
+        return [row for row in csv.DictReader(file) if row["robot"] == str(robot)]
+
+
+def test_an_agent_that_exits_by_itself_is_lost(tiny_pattern: Path, tmp_path: Path, reaper: list[int]) -> None:
+    launcher, trace = _stepping(tmp_path, tiny_pattern, 150, "realtime", reaper)
+    leaving = _agent_pid(launcher, 2)
+    assert leaving is not None
+    os.kill(leaving, signal.SIGTERM)  # it closes its session and exits 0 on its own: its process is gone
+    _, stderr = launcher.communicate(timeout=120.0)
+    assert launcher.returncode == 0, stderr.decode(errors="replace")
+    summary = zenoh_run(read_summary(tmp_path / "out" / SUMMARY_FILE))
+    assert summary["agents_lost"] == 1 and [robot for robot, _ in summary["agents_lost_steps"]] == [2]
+    lost_at = summary["agents_lost_steps"][0][1]
+    assert all(row["alive"] == "0" for row in _robot_rows(trace, 2) if int(row["step"]) >= lost_at)
+    assert summary["depleted"] == 0
+
+
 @pytest.mark.slow
-def test_an_agent_frozen_past_the_lease_rejoins(tiny_pattern: Path, tmp_path: Path, reaper: list[int]) -> None:
-    launcher, _ = _stepping(tmp_path, tiny_pattern, 400, "realtime", reaper)
+def test_an_agent_frozen_past_the_lease_is_silent_and_carries_on(
+    tiny_pattern: Path, tmp_path: Path, reaper: list[int]
+) -> None:
+    launcher, trace = _stepping(tmp_path, tiny_pattern, 400, "realtime", reaper)
     frozen = _agent_pid(launcher, 1)
     assert frozen is not None
     os.kill(frozen, signal.SIGSTOP)
     try:
-        time.sleep(14.0)  # past the Zenoh lease (10 s): the world sees the agent go
+        time.sleep(14.0)  # past the Zenoh lease (10 s): the world sees its token go, its process still there
     finally:
         os.kill(frozen, signal.SIGCONT)
     _, stderr = launcher.communicate(timeout=120.0)
     assert launcher.returncode == 0, stderr.decode(errors="replace")
     summary = zenoh_run(read_summary(tmp_path / "out" / SUMMARY_FILE))
-    assert summary["agents_lost"] == 1
-    assert [robot for robot, _ in summary["agents_rejoined_steps"]] == [1]
+    assert summary["agents_lost"] == 0 and summary["agents_rejoined_steps"] == []
+    assert [robot for robot, _ in summary["agents_silent_steps"]] == [1]
+    assert [robot for robot, _ in summary["agents_heard_steps"]] == [1]
+    assert all(row["alive"] == "1" for row in _robot_rows(trace, 1))  # its body stayed, its battery drained
+    assert summary["depleted"] == 0
     reasons = summary["agent_stop_reasons"]
     assert reasons == {"world stop": 4}, reasons  # robot 1 did not give up on the world
+
+
+@pytest.mark.slow
+def test_a_scheduled_pause_past_the_lease_resumes_as_scheduled(
+    tiny_pattern: Path, tmp_path: Path, reaper: list[int]
+) -> None:
+    launcher, trace = _stepping(tmp_path, tiny_pattern, 360, "realtime", reaper, ("--faults", "pause=1@40-190"))
+    _, stderr = launcher.communicate(timeout=180.0)
+    assert launcher.returncode == 0, stderr.decode(errors="replace")
+    summary = zenoh_run(read_summary(tmp_path / "out" / SUMMARY_FILE))
+    robots = summary["faults"]["robots"]
+    assert robots["paused"] == {"1": [40]} and robots["resumed"] == {"1": [190]}
+    assert list(robots["rejoined"]) == ["1"]
+    assert summary["launcher"]["fault_requests"] == {"pause": 1, "resume": 1}
+    assert summary["agents_lost"] == 0 and [robot for robot, _ in summary["agents_silent_steps"]] == [1]
+    assert all(row["alive"] == "1" for row in _robot_rows(trace, 1))
+    assert summary["depleted"] == 0
 
 
 def test_a_world_killed_outright_leaves_its_trace_up_to_the_last_second(

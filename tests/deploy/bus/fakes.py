@@ -23,13 +23,16 @@ class Recorder:
 
 
 class Session:
-    """What a shell's constructor asks of a Zenoh session: publishers, one recorder per key."""
+    """What a shell asks of a Zenoh session: publishers, one recorder per key (a ``put`` goes to the key's too)."""
 
     def __init__(self) -> None:
         self.publishers: dict[str, Recorder] = {}
 
     def declare_publisher(self, key: str, **_options: Any) -> Recorder:
         return self.publishers.setdefault(key, Recorder())
+
+    def put(self, key: str, payload: bytes) -> None:
+        self.declare_publisher(key).put(payload)
 
 
 @dataclass

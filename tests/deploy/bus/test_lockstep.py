@@ -95,4 +95,4 @@ def test_an_agent_whose_token_goes_is_not_waited_for(shell: LockstepShell) -> No
     shell._session.publishers[keys.sensor(RUN, 2)].on_put = gone  # type: ignore[attr-defined]
     assert sorted(step(shell)) == [0, 1, 3]
     assert shell.stats.lagging_ticks == 0  # dropped from the barrier, not lagging
-    assert shell.stats.agents_lost == 1 and 2 not in shell.live
+    assert shell.stats.agents_lost == 0 and 2 not in shell.live  # silent, not lost: its process may be there

@@ -5,8 +5,11 @@ default), each through the :class:`deploy.testing.Swarm` API over Zenoh lockstep
 inproc``. Each run is checked against what it must show (:class:`Check`): no robot depleted, the pattern formed or
 healed by a step, restarted robots Joined again within a number of steps. Over Zenoh each single-kill schedule is also
 run in process, and the two trajectory hashes must be equal. A fuzz section feeds the decoders ``--fuzz`` inputs
-(:mod:`deploy.tools.fuzz`). The figures and verdicts go into a markdown report (``--out``, default docs/RELIABILITY.md),
-and every summary into a JSON file beside it. The command prints one line per run as it goes, and exits 1 if any check
+(:mod:`deploy.tools.fuzz`). A real-time section runs :data:`REALTIME_RUNS` over Zenoh in real time (pattern c, 9
+robots, ``--realtime-steps``, seed 17): pauses past the Zenoh lease must resume as scheduled, and no robot whose process
+lives may be lost; ``--realtime-only`` runs just these and replaces that section of the report. The figures and
+verdicts go into a markdown report (``--out``, default docs/RELIABILITY.md), and every summary into a JSON file beside
+it. The command prints one line per run as it goes, and exits 1 if any check
 failed.
 """
 
@@ -20,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from base.errors import SwarmfwError
-from deploy.experiment.summary import RunSummary
+from deploy.experiment.summary import RunSummary, zenoh_world
 from deploy.testing import Swarm
 from deploy.tools.fuzz import FuzzReport, fuzz
 
@@ -68,6 +71,17 @@ def _formed_again_within(since: int, within: int) -> Check:
         return formed is not None and formed <= since + within
 
     return Check(f"formed again within {within} steps of the heal", holds)
+
+
+def _none_lost(summary: Summary, _: Swarm) -> bool:
+    return zenoh_world(summary)["agents_lost"] == 0
+
+
+def _resumed_at(robot: int, step: int) -> Check:
+    return Check(
+        f"robot {robot} resumed at {step}",
+        lambda s, _: step in s["faults"]["robots"]["resumed"].get(str(robot), []),
+    )
 
 
 @dataclass(frozen=True)
@@ -138,6 +152,31 @@ RUNS: tuple[Run, ...] = (
 )
 
 
+REALTIME_SEED = 17
+REALTIME_STEPS = 900
+REALTIME_RUNS: tuple[Run, ...] = (
+    Run(
+        "kill=3@300,restart=3@500,pause=5@400-600,loss=0.1@200-700",
+        "issue 21's schedule: robot 3 killed and restarted, robot 5 frozen for 200 steps (20 s, past the 10 s Zenoh "
+        "lease), 10 % frame loss meanwhile",
+        (
+            Check("0 depleted", _depleted_none),
+            Check("0 lost", _none_lost),
+            _resumed_at(5, 600),
+            _rejoined_within((3,), 500, 300),
+            _rejoined_within((5,), 600, 300),
+        ),
+    ),
+    Run(
+        "pause=5@300-450",
+        "robot 5 frozen for 150 steps (15 s, past the lease): silent, not gone",
+        (Check("0 depleted", _depleted_none), Check("0 lost", _none_lost), _resumed_at(5, 450)),
+    ),
+)
+"""The real-time runs (the last step any of them acts at is 700)."""
+REALTIME_HEADING = "## Real time: a robot is lost only when its process is"
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="swarmfw reliability", description=__doc__.splitlines()[0])
     parser.add_argument("--transport", choices=("zenoh", "inproc"), default="zenoh")
@@ -150,13 +189,104 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--fuzz", metavar="N", type=int, default=1_000_000, help="inputs for the decoders' fuzz section (0: none)"
     )
+    parser.add_argument(
+        "--realtime-steps", metavar="N", type=int, default=REALTIME_STEPS, help="steps of each real-time run (0: none)"
+    )
+    parser.add_argument(
+        "--realtime-only", action="store_true", help="run only the real-time runs and replace their section in --out"
+    )
     return parser
+
+
+def _run_realtime(args: argparse.Namespace) -> list[_Done]:
+    """The real-time runs, one line printed per run."""
+    rows = []
+    for index, run in enumerate(REALTIME_RUNS, 1):
+        started = time.monotonic()
+        swarm = Swarm(
+            args.pattern,
+            out_dir=args.work / f"realtime{index}",
+            transport="zenoh",
+            clock="realtime",
+            robots=9,
+            steps=args.realtime_steps,
+            seed=REALTIME_SEED,
+            faults=[run.faults],
+        )
+        summary = swarm.finish()
+        verdicts = [(check.name, check.holds(summary, swarm)) for check in run.checks]
+        rows.append(_Done(run, summary, verdicts, swarm))
+        marks = ", ".join(f"{name}: {'met' if ok else 'NOT met'}" for name, ok in verdicts)
+        print(f"realtime {run.faults}: {marks} ({time.monotonic() - started:.0f} s)", flush=True)
+    return rows
+
+
+def _realtime_section(rows: list[_Done], args: argparse.Namespace) -> str:
+    if not rows:
+        return ""
+    lines = [
+        REALTIME_HEADING,
+        "",
+        f"Pattern {args.pattern}, 9 robots, {args.realtime_steps} steps, seed {REALTIME_SEED}, one process per robot "
+        "over Zenoh in real time (10 steps a second). A robot whose liveliness goes away (a process frozen past the "
+        "10 s Zenoh lease) is *silent*: its motors stop, its body stays and its battery drains; it is *lost* only "
+        "once the launcher has seen its process exit. Regenerate with:",
+        "",
+        "```sh",
+        f".venv/bin/swarmfw reliability --realtime-only --realtime-steps {args.realtime_steps}",
+        "```",
+        "",
+        "| faults | what it means | depleted | lost | silent (robot@step) | heard again | resumed | rejoined "
+        "| checks |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        world = zenoh_world(row.summary)
+        robots = world["faults"]["robots"]
+        checks = "; ".join(f"{name}: {'met' if ok else '**not met**'}" for name, ok in row.verdicts)
+        lines.append(
+            f"| `{row.run.faults}` | {row.run.meaning} | {world['depleted']} | {world['agents_lost']} "
+            f"| {_pairs(world['agents_silent_steps'])} | {_pairs(world['agents_heard_steps'])} "
+            f"| {_by_robot(robots['resumed'])} | {_by_robot(robots['rejoined'])} | {checks} |"
+        )
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _pairs(pairs: list[list[int]]) -> str:
+    return ", ".join(f"R{robot}@{step}" for robot, step in pairs) or "none"
+
+
+def _by_robot(steps: dict[str, list[int]]) -> str:
+    return ", ".join(f"R{robot}@{'/'.join(map(str, at))}" for robot, at in steps.items()) or "none"
+
+
+def _replace_section(text: str, section: str) -> str:
+    """``text`` with its real-time section replaced by ``section`` (added before the fuzz section if it has none)."""
+    start = text.find(REALTIME_HEADING)
+    if start < 0:
+        start = end = text.find("\n## Hostile input") + 1 if "\n## Hostile input" in text else len(text)
+    else:
+        following = text.find("\n## ", start + 1)
+        end = len(text) if following < 0 else following + 1
+    return text[:start] + section + text[end:]
 
 
 def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     if args.steps < 3000:
         raise SwarmfwError(f"--steps {args.steps}: the schedules act up to step 3000; give at least 3000 steps")
+    if args.realtime_steps != 0 and args.realtime_steps < 700:
+        raise SwarmfwError(f"--realtime-steps {args.realtime_steps}: the real-time schedules act up to step 700")
+    if args.realtime_only:
+        if args.realtime_steps == 0:
+            raise SwarmfwError("--realtime-only with --realtime-steps 0: nothing to run")
+        realtime = _run_realtime(args)
+        old = args.out.read_text(encoding="utf-8") if args.out.exists() else ""
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(_replace_section(old, _realtime_section(realtime, args)), encoding="utf-8")
+        print(f"  {args.out}")
+        return 0 if all(ok for row in realtime for _, ok in row.verdicts) else 1
     rows: list[_Done] = []
     chosen = [(i, run) for i, run in enumerate(RUNS, 1) if not args.only or i in args.only]
     for index, run in chosen:
@@ -175,20 +305,26 @@ def main(argv: list[str]) -> int:
         rows.append(_Done(run, summary, verdicts, swarm))
         marks = ", ".join(f"{name}: {'met' if ok else 'NOT met'}" for name, ok in verdicts)
         print(f"{run.faults or 'none'}: {marks} ({time.monotonic() - started:.0f} s)", flush=True)
+    realtime = _run_realtime(args) if args.realtime_steps else []
     fuzz_report = None
     if args.fuzz > 0:
         fuzz_report = fuzz(seed=1, inputs=args.fuzz)
         print(f"fuzz: {fuzz_report.inputs:,} inputs, {fuzz_report.crashes} crashes ({fuzz_report.seconds:.0f} s)")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    sections = [_report(rows, args), _fuzz_section(fuzz_report), ROGUE_SECTION]
+    sections = [_report(rows, args), _realtime_section(realtime, args), _fuzz_section(fuzz_report), ROGUE_SECTION]
     args.out.write_text("\n".join(section for section in sections if section), encoding="utf-8")
     args.out.with_suffix(".json").write_text(
-        json.dumps([{"faults": r.run.faults, "summary": r.summary} for r in rows], indent=1, sort_keys=True) + "\n",
+        json.dumps(
+            [{"faults": r.run.faults, "clock": r.summary["clock"], "summary": r.summary} for r in rows + realtime],
+            indent=1,
+            sort_keys=True,
+        )
+        + "\n",
         encoding="utf-8",
     )
     print(f"  {args.out}")
     crashed = fuzz_report is not None and fuzz_report.crashes > 0
-    return 0 if all(ok for row in rows for _, ok in row.verdicts) and not crashed else 1
+    return 0 if all(ok for row in rows + realtime for _, ok in row.verdicts) and not crashed else 1
 
 
 def _fuzz_section(report: FuzzReport | None) -> str:

@@ -73,6 +73,7 @@ VIEWER_TIMEOUT_S = 10.0  # how long start() and close() wait for a viewer to tak
 DEPLETED_CLASS = len(State)  # a robot whose battery ran empty (it stays where it stopped)
 OFF_CLASS = len(State) + 1  # no firmware runs on the robot: killed, lost, or its battery emptied by a fault
 PAUSED_CLASS = len(State) + 2  # its firmware is frozen (a pause fault): it stands still, silent
+SILENT_CLASS = len(State) + 3  # the world has not heard its agent process (no liveliness): its motors stop, body stays
 DEAD_CLASSES = frozenset({DEPLETED_CLASS, OFF_CLASS})  # drawn with a cross
 STATE_COLORS: dict[int, tuple[int, int, int]] = {
     State.FREE: (170, 170, 170),
@@ -85,13 +86,15 @@ STATE_COLORS: dict[int, tuple[int, int, int]] = {
     DEPLETED_CLASS: (190, 70, 70),
     OFF_CLASS: (125, 125, 125),
     PAUSED_CLASS: (240, 240, 255),
+    SILENT_CLASS: (120, 90, 160),
 }
-"""The colour of every annotation class: the FSM states, then Depleted, Off and Paused."""
+"""The colour of every annotation class: the FSM states, then Depleted, Off, Paused and Silent."""
 CLASS_NAMES: dict[int, str] = {
     **{int(state): name for state, name in STATE_NAMES.items()},
     DEPLETED_CLASS: "Depleted",
     OFF_CLASS: "Off",
     PAUSED_CLASS: "Paused",
+    SILENT_CLASS: "Silent",
 }
 ROBOT_COLORS: tuple[tuple[int, int, int], ...] = (
     (70, 140, 255),
@@ -445,9 +448,9 @@ class _Frames:
         self.due_s = 0.0
 
     def append(self, record: StepRecord) -> None:
-        paused = set(record.paused)
+        paused, silent = set(record.paused), set(record.silent)
         classes = [
-            robot_class(state, alive, robot_id in paused)
+            robot_class(state, alive, robot_id in paused, robot_id in silent)
             for robot_id, state, alive in zip(record.robot_id, record.state, record.alive, strict=True)
         ]
         self.steps.append(record.step)
@@ -553,12 +556,15 @@ class _Frames:
             column.clear()
 
 
-def robot_class(state: int, alive: bool, paused: bool) -> int:
-    """The annotation class a robot is drawn in: Depleted or Off when its body is dead, Paused, else its state."""
+def robot_class(state: int, alive: bool, paused: bool, silent: bool = False) -> int:
+    """The annotation class a robot is drawn in: Depleted or Off when its body is dead, Silent (its process not
+    heard, whether paused or not), Paused, else its state."""
     if not alive:
         return OFF_CLASS if state < 0 else DEPLETED_CLASS
     if state < 0:
         return OFF_CLASS
+    if silent:
+        return SILENT_CLASS
     return PAUSED_CLASS if paused else state
 
 

@@ -25,10 +25,12 @@ from deploy.views.viz import (
     HEADING_LENGTH,
     OFF_CLASS,
     PAUSED_CLASS,
+    SILENT_CLASS,
     Viz,
     VizSpec,
     event_line,
     parse_spec,
+    robot_class,
 )
 from protocol.telemetry import SceneRecord, StepRecord, Target
 from tests.helpers.recordings import read_rrd, read_trace
@@ -157,7 +159,13 @@ def test_a_saved_run_holds_the_scene_every_step_and_every_transition(tmp_path: P
 
     # the static scene: colours per state, the y-flip, the station, every target and every tree edge
     context = static["/swarm"]["AnnotationContext:context"][0][0]
-    assert [entry["class_id"] for entry in context] == [*range(len(State)), DEPLETED_CLASS, OFF_CLASS, PAUSED_CLASS]
+    assert [entry["class_id"] for entry in context] == [
+        *range(len(State)),
+        DEPLETED_CLASS,
+        OFF_CLASS,
+        PAUSED_CLASS,
+        SILENT_CLASS,
+    ]
     assert [entry["class_description"]["info"]["label"] for entry in context][:7] == list(STATE_NAMES.values())
     assert static["/swarm"]["Transform3D:scale"] == [[[1.0, -1.0, 1.0]]]
     assert static["/swarm/station"]["Points2D:positions"] == [[[0.0, 0.0]]]
@@ -356,3 +364,18 @@ def test_an_exchange_in_flight_is_a_line_between_the_two_partners_and_ends_with_
     assert exchanges["step"] == [0, 1]
     assert exchanges["LineStrips2D:strips"][0] == [[[10.0, 5.0], [40.0, 0.0]]]
     assert exchanges["LineStrips2D:strips"][1] == []  # done: the line goes
+
+
+@pytest.mark.parametrize(
+    ("state", "alive", "paused", "silent", "drawn"),
+    [
+        (int(State.JOINED), True, False, False, int(State.JOINED)),
+        (int(State.JOINED), True, True, False, PAUSED_CLASS),
+        (int(State.JOINED), True, True, True, SILENT_CLASS),  # paused past its lease: the world hears nothing
+        (int(State.FREE), True, False, True, SILENT_CLASS),
+        (-1, False, False, False, OFF_CLASS),  # gone, killed
+        (int(State.JOINED), False, False, False, DEPLETED_CLASS),
+    ],
+)
+def test_each_robot_state_has_its_own_class(state: int, alive: bool, paused: bool, silent: bool, drawn: int) -> None:
+    assert robot_class(state, alive, paused, silent) == drawn

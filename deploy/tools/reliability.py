@@ -269,7 +269,7 @@ def _replace_section(text: str, section: str) -> str:
     else:
         following = text.find("\n## ", start + 1)
         end = len(text) if following < 0 else following + 1
-    return text[:start] + section + text[end:]
+    return text[:start] + section.rstrip("\n") + "\n\n" + text[end:]
 
 
 def main(argv: list[str]) -> int:

@@ -15,7 +15,7 @@ def test_the_section_goes_before_the_fuzz_section_then_replaces_itself() -> None
     assert once.index(REALTIME_HEADING) < once.index("## Hostile input") and "first" in once
     twice = _replace_section(once, f"{REALTIME_HEADING}\n\nsecond\n")
     assert "first" not in twice and twice.count(REALTIME_HEADING) == 1
-    assert twice.replace(f"{REALTIME_HEADING}\n\nsecond\n", "") == REPORT
+    assert twice.replace(f"{REALTIME_HEADING}\n\nsecond\n\n", "") == REPORT
 
 
 @pytest.mark.parametrize("argv", [["--realtime-steps", "500"], ["--realtime-only", "--realtime-steps", "0"]])

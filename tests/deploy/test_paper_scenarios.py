@@ -6,6 +6,10 @@ battery (the voltage curve, currents jittered per robot) and the default exchang
 the pattern up: most labels covered, every label occupied at once for half the time after formation. The paper's
 rule (8) as written ("paper") is run too: at once on any lead, the two robots at the top swap back and forth, and
 robots run empty.
+
+Each of the four runs is pinned too: its ``trajectory_sha256`` (:data:`PAPER_SHA256`) and its trajectory step by
+step (tests/golden/data, written by ``python -m tests.golden.make``), so that a run that moves names the first step
+and robot that did.
 """
 
 from __future__ import annotations
@@ -19,16 +23,25 @@ import pytest
 from agent.exchange import POLICIES
 from deploy.config.scenario import load_scenario
 from deploy.processes.run import run_inproc
+from tests.golden.cases import PAPER, case, reference, run_recorded
+from tests.golden.trajectory import first_difference, trajectory_sha256
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "deploy" / "config" / "scenarios"
 
+PAPER_SHA256 = {
+    "a6": "5cd776323303307f9053a8cfca9bce4833ca3980ec74ac3f17228c9d735e8eac",
+    "b7": "910b0641704a957644d7616fe3b2066f58a86667e37cc22bb4f157fd30df1600",
+    "c9": "ec16a8a05cd1153362a5561bf2d087ac7fff433dc292a545d4dae00c31e25839",
+    "d9": "94a1a0894ca15505497edc3530c119d19908a0905b0f82fa108442ac6fbdd777",
+}
+
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["c9", "a6", "b7", "d9"])
+@pytest.mark.parametrize("name", PAPER)
 def test_paper_pattern_is_stable_and_kept_for_8000_steps(name: str) -> None:
-    scenario = load_scenario(SCENARIOS / f"{name}.toml")
+    scenario = case(f"paper_{name}")
     assert scenario.steps == 8000 and scenario.firmware.exchange_policy == "need"
-    summary: dict[str, Any] = run_inproc(scenario, None, progress=False)
+    summary, trajectory = run_recorded(scenario)
     assert summary["depleted"] == 0
     assert summary["min_soc"] >= 0.5
     assert summary["formed_step"] is not None
@@ -38,6 +51,9 @@ def test_paper_pattern_is_stable_and_kept_for_8000_steps(name: str) -> None:
     assert late["labels_covered"]["mean"] >= 0.9
     assert late["joined"]["mean"] >= 0.8
     assert formed["all_labels_occupied"] >= 0.5
+    moved = first_difference(reference(f"paper_{name}"), trajectory)
+    assert moved is None, f"{name}: {moved}"
+    assert trajectory_sha256(trajectory) == summary["trajectory_sha256"] == PAPER_SHA256[name]
 
 
 @pytest.mark.slow

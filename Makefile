@@ -7,7 +7,7 @@ OUT    ?= out/run-c9
 
 export RERUN_ANALYTICS := 0
 
-.PHONY: install run test test-fast lint typecheck pytest bench clean
+.PHONY: install run test test-fast test-deep lint typecheck pytest bench clean
 
 NATIVE := build/native/manifest.json
 FIRMWARE_SOURCES := $(wildcard agent/*.py base/*.py protocol/*.py)
@@ -43,6 +43,11 @@ test: lint typecheck pytest
 # the edit loop: lint, types and every test that starts no process and runs no long scenario
 test-fast: lint typecheck
 	$(BIN)/pytest -m "not slow and not system"
+
+# the property tests with fresh random examples, ten times as many (tests/helpers/examples.py), and the slow runs;
+# not the system tests (no property test starts a process)
+test-deep: lint typecheck
+	$(BIN)/pytest -m "not system" --hypothesis-profile=deep
 
 bench: install
 	$(BIN)/swarmfw bench --out out/bench

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.helpers.examples import examples
 from worldsim.params import WorldParams
 from worldsim.physics import Physics, spawn_cluster, wrap_pi
 
@@ -94,7 +95,7 @@ def test_two_robots_driven_into_each_other_off_centre_glance_off_without_overlap
 
 
 @given(st.integers(0, 1000), st.sampled_from([3, 9]), st.booleans())
-@settings(max_examples=25)
+@settings(max_examples=examples(25))
 def test_a_crowd_driving_into_itself_never_overlaps(seed: int, count: int, one_dead: bool) -> None:
     rng = random.Random(seed)
     starts = [(x, y, math.atan2(-y, -x) + rng.uniform(-0.3, 0.3)) for x, y, _ in spawn_cluster(PARAMS, count, rng)]

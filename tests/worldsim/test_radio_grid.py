@@ -10,6 +10,7 @@ import random
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tests.helpers.examples import examples
 from worldsim.params import RadioParams
 from worldsim.radio import GRID_MIN_AGENTS, Pose, Poses, RadioMedium
 
@@ -53,7 +54,7 @@ def scanned(poses: dict[int, Pose], range_cm: float) -> list[Frame]:
     return frames
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(layouts, st.sampled_from([300.0, 120.0, 37.5, 1.0]))
 def test_grid_and_all_pairs_deliver_what_a_plain_scan_delivers(poses: dict[int, Pose], range_cm: float) -> None:
     expected = scanned(poses, range_cm)
@@ -61,7 +62,7 @@ def test_grid_and_all_pairs_deliver_what_a_plain_scan_delivers(poses: dict[int, 
     assert deliveries(poses, False, range_cm) == expected
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(st.integers(min_value=0, max_value=10_000), st.integers(min_value=1, max_value=4))
 def test_neighbours_on_cell_borders_are_found(seed: int, cells: int) -> None:
     """Agents on lattice points exactly one range apart (the cell borders, and pairs exactly at the range)."""
@@ -89,7 +90,7 @@ def every_link(poses: Poses, ids: list[int], range_cm: float) -> list[tuple[int,
     return [(sender, poses.links(sender, range_cm)) for sender in ids]
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=examples(80), deadline=None)
 @given(
     st.integers(min_value=0, max_value=10_000),
     st.integers(min_value=2, max_value=60),

@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from base.errors import SwarmfwError
+from tests.helpers.examples import examples
 from worldsim.params import WorldParams
 from worldsim.physics import SEPARATION_PASSES, Physics, spawn, spawn_cluster, spawn_spread
 from worldsim.world import World
@@ -20,7 +21,7 @@ GAP_CM = 2 * PARAMS.robot_radius_cm + PARAMS.spawn_clearance_cm
 
 
 @given(st.integers(0, 10_000), st.integers(1, 300), st.sampled_from([0.05, 0.25, 2.0]))
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=examples(40), deadline=None)
 def test_spread_is_seeded_non_overlapping_and_at_its_density(seed: int, count: int, density: float) -> None:
     params = WorldParams(start="spread", spread_density_per_m2=density)
     poses = spawn_spread(params, count, random.Random(seed))
@@ -93,7 +94,7 @@ crowd = st.lists(st.tuples(st.floats(-60.0, 60.0), st.floats(-60.0, 60.0), st.bo
 )  # rounded: some coincide
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(crowd)
 def test_the_separation_grid_pushes_as_the_scan_of_all_pairs(robots: list[tuple[float, float, bool]]) -> None:
     physics = Physics(PARAMS, [(x, y, 0.0) for x, y, _ in robots])

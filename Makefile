@@ -4,6 +4,9 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= out/run-c9
+# pytest-xdist workers for the tests that start no process (JOBS=0: all in pytest's own process); the system tests,
+# which start real-time processes, always run one at a time
+JOBS   ?= 2
 
 export RERUN_ANALYTICS := 0
 
@@ -36,18 +39,19 @@ typecheck: install
 	$(BIN)/mypy
 
 pytest: install
-	$(BIN)/pytest
+	$(BIN)/pytest -m "not system" -n $(JOBS)
+	$(BIN)/pytest -m system
 
 test: lint typecheck pytest
 
 # the edit loop: lint, types and every test that starts no process and runs no long scenario
 test-fast: lint typecheck
-	$(BIN)/pytest -m "not slow and not system"
+	$(BIN)/pytest -m "not slow and not system" -n $(JOBS)
 
 # the property tests with fresh random examples, ten times as many (tests/helpers/examples.py), and the slow runs;
 # not the system tests (no property test starts a process)
 test-deep: lint typecheck
-	$(BIN)/pytest -m "not system" --hypothesis-profile=deep
+	$(BIN)/pytest -m "not system" -n $(JOBS) --hypothesis-profile=deep
 
 bench: install
 	$(BIN)/swarmfw bench --out out/bench

@@ -5,6 +5,8 @@ from __future__ import annotations
 import inspect
 from pathlib import Path
 
+import pytest
+
 from deploy.testing import SwarmFactory
 
 
@@ -17,6 +19,11 @@ def test_a_killed_robot_is_replaced_and_nobody_runs_empty(swarm: SwarmFactory) -
     assert summary["depleted"] == 0  # the killed robot does not count as depleted
     assert summary["faults"]["robots"]["killed"] == {"3": [2500]}
     assert any(row.robot == 3 and row.state == -1 for row in s.trace())  # shown as off, never as Joined
+
+
+# 4000 steps: make test runs it, make test-fast does not (marked here, not by a decorator: the README shows the
+# function's source as it is)
+pytest.mark.slow(test_a_killed_robot_is_replaced_and_nobody_runs_empty)
 
 
 def test_the_readme_shows_the_example_as_it_runs() -> None:

@@ -321,7 +321,7 @@ def outputs_of(left: Any = 0.0, right: Any = 0.0, broadcasts: Any = (), load: An
         (outputs_of(broadcasts=(b"",) * (MAX_BROADCASTS + 1)), "too_many_frames"),
         (outputs_of(state=7), "out_of_range"),
         (TickOutputs(0.0, 0.0, (), False, Telemetry(0, 0x10000)), "out_of_range"),
-        (object(), "bad_type"),
+        pytest.param(object(), "bad_type", id="object()"),  # an id that is the same in every process (pytest-xdist)
     ],
     ids=repr,
 )

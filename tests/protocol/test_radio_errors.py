@@ -61,7 +61,7 @@ BAD_MESSAGES: list[Any] = [
     Beacon("3", 0, 0.5),  # type: ignore[arg-type]
     ExchangeRequest(0, "full"),  # type: ignore[arg-type]
     Guidance(0, "north", 1.0, 0.0),  # type: ignore[arg-type]
-    object(),
+    pytest.param(object(), id="object()"),  # an id that is the same in every process (pytest-xdist)
     b"\x01\x00\x00\x00\x00",
 ]
 

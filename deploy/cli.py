@@ -29,6 +29,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "deploy.tools.reliability",
         "the fault runs of docs/RELIABILITY.md: run them, check them, write it",
     ),
+    "chaos": ("deploy.tools.chaos", "random fault schedules against a scenario, each run checked; reproducers"),
     "fuzz": ("deploy.tools.fuzz", "feed every bus decoder random and mutated inputs; count crashes (must be 0)"),
 }
 

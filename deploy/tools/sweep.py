@@ -32,7 +32,7 @@ import shlex
 import signal
 import sys
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, replace
@@ -157,7 +157,7 @@ def finished(run: Run) -> bool:
 
 
 @dataclass(frozen=True, slots=True)
-class _Job:
+class Job:
     """What a worker needs of one run."""
 
     scenario: Scenario
@@ -165,22 +165,41 @@ class _Job:
     full_outputs: bool
 
 
-def execute(todo: Sequence[Run], jobs: int, progress: bool, full_outputs: bool) -> list[tuple[Run, str]]:
-    """Run ``todo`` on ``jobs`` worker processes; the runs that failed, with a one-line reason.
+Runner = Callable[[Job, Callable[[int], None]], Mapping[str, object]]
+"""Runs one job in a worker, reporting its steps done to the callback, and returns its summary."""
+
+
+def run_in_process(job: Job, progress: Callable[[int], None]) -> Mapping[str, object]:
+    """The sweep's runner: an in-process run of the job's scenario (its outputs only with ``full_outputs``)."""
+    from deploy.processes.run import InProcessRun
+
+    run = InProcessRun(job.scenario, job.run_dir if job.full_outputs else None, progress=progress)
+    try:
+        run.run_to(job.scenario.steps)
+    finally:
+        run.close()
+    return run.finish()
+
+
+def execute(
+    todo: Sequence[Run], jobs: int, progress: bool, full_outputs: bool, runner: Runner = run_in_process
+) -> list[tuple[Run, str]]:
+    """Run ``todo`` on ``jobs`` worker processes, each run by ``runner``; the runs that failed, with a one-line reason.
 
     The workers are forked after the jobs are set in :data:`_jobs`, so a worker finds its job by index and
     nothing of a scenario is pickled (the compiled firmware's frozen parameter classes cannot be). A worker
     that dies (a crash in native code, the OOM killer) breaks the pool: the runs it left undone are reported
     as failed, never waited for.
     """
-    global _jobs
+    global _jobs, _runner
     if not todo:
         return []
     context = multiprocessing.get_context("fork")  # a worker starts at once, with everything already imported
     counter = context.Value("q", 0)
     bar = Progress(sum(run.scenario.steps for run in todo), sys.stderr, enabled=progress)
     failed: list[tuple[Run, str]] = []
-    _jobs = tuple(_Job(run.scenario, run.run_dir, full_outputs) for run in todo)
+    _jobs = tuple(Job(run.scenario, run.run_dir, full_outputs) for run in todo)
+    _runner = runner
     try:
         with ProcessPoolExecutor(
             min(jobs, len(todo)), mp_context=context, initializer=_start_worker, initargs=(counter,)
@@ -209,8 +228,11 @@ def execute(todo: Sequence[Run], jobs: int, progress: bool, full_outputs: bool) 
     return failed
 
 
-_jobs: tuple[_Job, ...] = ()
+_jobs: tuple[Job, ...] = ()
 """The runs of the sweep under way, set before the workers are forked (they inherit it)."""
+
+_runner: Runner = run_in_process
+"""What runs each of them (likewise)."""
 
 
 _counter: Synchronized[int] | None = None
@@ -239,8 +261,6 @@ class _StepCounter:
 
 def _run_one(index: int) -> str | None:
     """Run ``_jobs[index]`` in this worker: its scenario.toml first, its summary.json last; None, or why it failed."""
-    from deploy.processes.run import InProcessRun
-
     job = _jobs[index]
     run_dir = job.run_dir
     try:
@@ -248,14 +268,7 @@ def _run_one(index: int) -> str | None:
         (run_dir / run_files.SUMMARY_FILE).unlink(missing_ok=True)
         (run_dir / run_files.ERROR_FILE).unlink(missing_ok=True)
         (run_dir / run_files.SCENARIO_FILE).write_text(dump_scenario(job.scenario), encoding="utf-8")
-        run = InProcessRun(
-            job.scenario, run_dir if job.full_outputs else None, progress=_StepCounter(job.scenario.steps)
-        )
-        try:
-            run.run_to(job.scenario.steps)
-        finally:
-            run.close()
-        summary = run.finish()
+        summary = _runner(job, _StepCounter(job.scenario.steps))
         if not job.full_outputs:
             outputs.write_summary(run_dir / run_files.SUMMARY_FILE, summary)
     except SwarmfwError as err:

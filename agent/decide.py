@@ -81,8 +81,10 @@ def decide(setup: Setup, s: FirmwareState, heard: Heard, t: int, soc: float) -> 
     if s.state is State.FREE:
         candidate = candidate_label(setup, s, t)
         holds = Condition.GOT_PROPER_LABEL if candidate != NO_LABEL else None
+    elif healing.duplicated(setup, s, soc):  # condition (17), whatever state claims the label: we give it up
+        candidate, holds = NO_LABEL, Condition.DUPLICATE_LABEL
     elif s.state is State.JOINED and (move := healing.move(setup, s, t, heard.vacancy_notices)) is not None:
-        holds, candidate = move  # conditions (14), (15), (17), (18): healing goes before any exchange
+        holds, candidate = move  # conditions (14), (15), (18): healing goes before any exchange
     else:
         candidate, holds = NO_LABEL, condition(setup, s, heard, t, soc)
     notices: tuple[radio.Message, ...] = ()

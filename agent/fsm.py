@@ -96,7 +96,7 @@ class Condition(IntEnum):
     PREDECESSOR_VACANT = 14  # healing: move up into a vacant label above us
     LOWER_LABEL_VACANT = 15  # healing: a leaf fills a lower vacant label
     MOVE_REFUSED = 16  # healing: our application to move was rejected or unanswered; we keep our label
-    DUPLICATE_LABEL = 17  # healing: a robot with a lower id is Joined at our label too; we give it up
+    DUPLICATE_LABEL = 17  # healing: another robot claims our label too and keeps it; we give it up
     VACANCY_NOTICED = 18  # healing: a leaf hears of a lower label vacant beyond its earshot; it gives its own up
 
 
@@ -135,6 +135,10 @@ TRANSITIONS: tuple[tuple[State, Condition, State], ...] = (
     (State.ASKING, Condition.MOVE_REFUSED, State.JOINED),
     (State.JOINED, Condition.DUPLICATE_LABEL, State.FREE),
     (State.JOINED, Condition.VACANCY_NOTICED, State.FREE),
+    # healing: two robots that claim one label, whatever their states, leave it to one (agent.healing.keeps_label)
+    (State.JOINING, Condition.DUPLICATE_LABEL, State.FREE),
+    (State.UP_ASKING, Condition.DUPLICATE_LABEL, State.FREE),
+    (State.GO_UP, Condition.DUPLICATE_LABEL, State.FREE),
 )
 """Rows in priority order: for a state, the first row whose condition holds is taken."""
 

@@ -96,11 +96,9 @@ def heard_joined(s: FirmwareState, label: int) -> bool:
 def move(
     setup: Setup, s: FirmwareState, t: int, notices: Sequence[tuple[int, int]] = ()
 ) -> tuple[Condition, int] | None:
-    """A Joined robot's healing move, if one is due: (condition 17, NO_LABEL) when it gives its label up to a
-    duplicate, (condition 14 or 15, the label to apply for) when it fills a vacant one, (condition 18, NO_LABEL)
-    when ``notices`` (heard this tick: (label, hops left)) tell it, a leaf, of a lower label vacant; else None."""
-    if duplicated(setup, s):
-        return Condition.DUPLICATE_LABEL, NO_LABEL
+    """A Joined robot's healing move, if one is due: (condition 14 or 15, the label to apply for) when it fills a
+    vacant one, (condition 18, NO_LABEL) when ``notices`` (heard this tick: (label, hops left)) tell it, a leaf, of
+    a lower label vacant; else None. A duplicate label (17) goes first, in any state (:func:`duplicated`)."""
     if s.label < 2 or t < s.retry_after_tick:  # label 1 has nowhere to go up to
         return None
     up = label_to_move_up_to(setup, s, t)
@@ -184,10 +182,38 @@ def notices_due(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int, int
     }
 
 
-def duplicated(setup: Setup, s: FirmwareState) -> bool:
-    """A robot with a lower id than ours is heard Joined at our label: one of us must go, and it is us."""
-    me, label = setup.robot_id, s.label
-    return any(n.label == label and n.state == JOINED and n.robot_id < me for n in s.neighbours.by_id.values())
+CLAIMING = frozenset({State.JOINING, State.JOINED, State.UP_ASKING, State.GO_UP})
+"""The states whose beacon claims the announced label as the robot's own (Asking and GoDown apply for theirs)."""
+_CLAIMING = frozenset(int(state) for state in CLAIMING)
+_IN_PLACE = frozenset({JOINED, int(State.UP_ASKING)})
+
+
+def duplicated(setup: Setup, s: FirmwareState, soc: float) -> bool:
+    """Another robot claims our label too (:data:`CLAIMING`, whatever state either is in) and keeps it
+    (:func:`keeps_label`): one of us must go, and it is us."""
+    label = s.label
+    if label < 1 or s.state not in CLAIMING:
+        return False
+    me = (int(s.state) in _IN_PLACE, soc, setup.robot_id)
+    margin = setup.params.duplicate_margin_soc
+    return any(
+        n.label == label
+        and n.state in _CLAIMING
+        and n.robot_id != me[2]
+        and keeps_label(label, (n.state in _IN_PLACE, n.soc, n.robot_id), me, margin)
+        for n in s.neighbours.by_id.values()
+    )
+
+
+def keeps_label(label: int, a: tuple[bool, float, int], b: tuple[bool, float, int], margin_soc: float) -> bool:
+    """Of two robots claiming ``label``, each (in place: Joined or UpAsking, SoC, id), whether ``a`` keeps it: a
+    robot in place before one on its way; at label 1, the charger's, the one with less energy, by more than
+    ``margin_soc``; else the lower id. Both robots judge alike from what they hear of each other."""
+    if a[0] != b[0]:
+        return a[0]
+    if label == 1 and abs(a[1] - b[1]) > margin_soc:
+        return a[1] < b[1]
+    return a[2] < b[2]
 
 
 # ---------------------------------------------------------------------------------------- blocked short of the target

@@ -63,7 +63,10 @@ HEALING_ROWS = {
     (State.JOINED, Condition.PREDECESSOR_VACANT, State.ASKING),  # move up into a vacant label
     (State.JOINED, Condition.LOWER_LABEL_VACANT, State.ASKING),  # a leaf fills a lower vacant label
     (State.ASKING, Condition.MOVE_REFUSED, State.JOINED),  # refused: keep the label we hold
-    (State.JOINED, Condition.DUPLICATE_LABEL, State.FREE),  # a lower id holds our label too: give it up
+    (State.JOINED, Condition.DUPLICATE_LABEL, State.FREE),  # another robot keeps our label: give it up
+    (State.JOINING, Condition.DUPLICATE_LABEL, State.FREE),  # ... in any state that claims a label
+    (State.UP_ASKING, Condition.DUPLICATE_LABEL, State.FREE),
+    (State.GO_UP, Condition.DUPLICATE_LABEL, State.FREE),
     (State.JOINED, Condition.VACANCY_NOTICED, State.FREE),  # a leaf hears of a lower label vacant far off
 }
 

@@ -1,0 +1,54 @@
+"""The fault schedules ``swarmfw chaos`` found to break the swarm (issue 22), as scenario runs that must now hold.
+
+``partition=2921-3039:0+9`` on c-9, seed 8210, cut robot 9 off together with the station: the station confirmed
+robot 9 label 1 while robot 4 went up to label 1 outside. After the heal the two stood on either side of the
+charger, neither arriving nor yielding, and the charger served nobody: 5 robots ran empty. Now the one with more
+energy gives label 1 up (:func:`agent.healing.keeps_label`) and the charger serves the other at once.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from deploy.config.scenario import load_scenario
+from deploy.testing import SwarmFactory
+
+LIVELOCK = "partition=2921-3039:0+9"
+HEAL = 3039
+JOINED, GO_UP, JOINING, UP_ASKING = 3, 5, 2, 4
+CLAIMING = {JOINING, JOINED, UP_ASKING, GO_UP}
+
+
+def test_after_the_partition_one_robot_claims_label_1_and_the_charger_serves_it(swarm: SwarmFactory) -> None:
+    s = swarm(load_scenario("c9"), seed=8210, steps=HEAL + 150, faults=[LIVELOCK])
+    s.run_to(HEAL + 150)
+    pad = s.run.exp.metrics.label_positions[1]
+    tolerance_cm = s.scenario.world.in_place_tolerance_cm
+    rows = [row for row in s.trace() if row.step >= HEAL]
+    claims: dict[int, set[int]] = {}
+    served: list[int] = []
+    for row in rows:
+        if row.label == 1 and row.state in CLAIMING:
+            claims.setdefault(row.step, set()).add(row.robot)
+        if row.label == 1 and row.state == JOINED and math.dist((row.x_cm, row.y_cm), pad) <= tolerance_cm:
+            served.append(row.step)
+    assert claims[HEAL] == {4, 9}  # the partition left two claimants of label 1 ...
+    assert max(len(robots) for step, robots in claims.items() if step >= HEAL + 10) == 1  # ... at once only one
+    assert served and served[0] <= HEAL + 100  # and a robot is charging on the pad soon after
+
+
+CHAOS_FOUND = [
+    (8210, LIVELOCK),
+    (71542, "kill=8@3862,restart=8@4171,pause=7@4335-4435,pause=5@3166-3615,corrupt=0.1@1643-2152,delay=2:2@4306-4663"),
+    (79091, "dead=8@3379,dead=1@4101,pause=4@2170-2732,delay=4:2@2268-2689,corrupt=0.05@4018-4738"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("seed", "faults"), CHAOS_FOUND, ids=[str(seed) for seed, _ in CHAOS_FOUND])
+def test_the_schedules_of_issue_22_deplete_nobody(swarm: SwarmFactory, seed: int, faults: str) -> None:
+    summary = swarm(load_scenario("c9"), seed=seed, faults=[faults]).finish()
+    assert summary["depleted"] == 0
+    assert summary["min_soc"] >= 0.3

@@ -40,6 +40,8 @@ for a free label); Joined + ``VACANCY_NOTICED`` (18) -> Free (a leaf hears a vac
 its own, out of its earshot: it gives its label up, and as a Free robot finds the lowest free label). Condition
 (5)/(11), "arrived", also holds for a robot blocked short of its target (a dead robot's body stands on it, see
 :mod:`agent.healing`).
+Condition (17) also takes a Joining, UpAsking or GoUp robot to Free: of two robots that claim one label, in any
+state, one keeps it (:func:`agent.healing.keeps_label`).
 
 Standard library only.
 """

@@ -25,6 +25,10 @@ a lower label), and every survivor can still reach the station through exchanges
   label up and goes Free (it finds a free label as any Free robot does). Two holders of a label arise when a
   robot that was thought lost comes back (a pause, a partition, a burst of lost frames): the pattern has been
   healed around it meanwhile.
+- **claimed twice, in any state** (condition 17 too): two robots that claim one label (:data:`CLAIMING`: Joining,
+  Joined, UpAsking, GoUp) leave it to one (:func:`keeps_label`): a robot in place before one on its way, at label
+  1 the one with less energy, else the lower id; the other goes Free. A partition can leave two robots on their
+  way to the charger, each blocking the other's arrival (issue 22).
 - **blocked**: a robot that has not got ``progress_cm`` closer to its target for ``blocked_wait`` ticks is
   blocked (a dead robot's body may stand on the target). A Joining or GoUp robot blocked within
   ``blocked_arrive_cm`` of its target has arrived (conditions 5 and 11): it is as close as it will get, and as a

@@ -342,6 +342,7 @@ class ChaosRun:
     scenario: Scenario
     run_dir: Path
     command: str
+    window: tuple[int, int]  # where its faults were drawn
 
 
 def plan_runs(args: argparse.Namespace) -> list[ChaosRun]:
@@ -374,7 +375,8 @@ def plan_runs(args: argparse.Namespace) -> list[ChaosRun]:
                 words += ["--faults", plan.describe()]
             if args.transport != "inproc":
                 words += ["--transport", args.transport, "--clock", args.clock]
-            runs.append(ChaosRun(name, index, scenario, args.out / f"{name}-{index:04d}", shlex.join(words)))
+            run_dir = args.out / f"{name}-{index:04d}"
+            runs.append(ChaosRun(name, index, scenario, run_dir, shlex.join(words), window))
     return runs
 
 
@@ -387,33 +389,39 @@ def _sweep_run(run: ChaosRun) -> Run:
     return Run(run.name, (), run.scenario.seed, run.scenario, run.run_dir)
 
 
-def main(argv: list[str]) -> int:
-    args = _parser().parse_args(argv)
-    jobs = args.jobs if args.jobs is not None else (1 if args.transport == "zenoh" else os.cpu_count() or 1)
-    if jobs < 1:
-        raise SwarmfwError(f"--jobs {jobs}: must be at least 1")
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    """The command line of a batch (also how ``swarmfw reliability`` asks for one)."""
+    args = _parser().parse_args(list(argv))
+    if args.jobs is None:
+        args.jobs = 1 if args.transport == "zenoh" else os.cpu_count() or 1
+    if args.jobs < 1:
+        raise SwarmfwError(f"--jobs {args.jobs}: must be at least 1")
+    return args
+
+
+def run_batch(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Run the batch's unfinished runs, write OUT/chaos.json and return every run's result (see :func:`result`)."""
     limits = Limits(args.min_soc, args.heal_within)
     runs = plan_runs(args)
     todo = [run for run in runs if not finished(run)]
     print(f"swarmfw chaos: {len(runs)} runs, {len(runs) - len(todo)} finished before, {len(todo)} to run", flush=True)
     progress = not args.no_progress and sys.stderr.isatty()
     try:
-        failed = dict(
-            (run.run_dir, message)
-            for run, message in sweep.execute(
-                [_sweep_run(run) for run in todo], jobs, progress, args.transport == "zenoh", run_watched
-            )
-        )
+        jobs = [_sweep_run(run) for run in todo]
+        failed = {run.run_dir: why for run, why in sweep.execute(jobs, args.jobs, progress, False, run_watched)}
     except KeyboardInterrupt:
         done = sum(finished(run) for run in runs)
-        print(
-            f"swarmfw chaos: interrupted: {done} of {len(runs)} runs finished; the same command resumes",
-            file=sys.stderr,
-        )
-        return 130
+        print(f"swarmfw chaos: {done} of {len(runs)} runs finished; the same command resumes", file=sys.stderr)
+        raise
     results = [result(run, failed.get(run.run_dir), limits) for run in runs]
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / RESULTS_FILE).write_text(json.dumps(results, indent=1) + "\n", encoding="utf-8")
+    return results
+
+
+def main(argv: list[str]) -> int:
+    args = parse_args(argv)
+    results = run_batch(args)
     print(table(results), end="")
     print(f"  {args.out / RESULTS_FILE}")
     return 1 if any(r["broken"] for r in results) else 0
@@ -429,6 +437,8 @@ def result(run: ChaosRun, error: str | None, limits: Limits) -> dict[str, Any]:
         "index": run.index,
         "seed": run.scenario.seed,
         "faults": fault_plan(run.scenario).describe(),
+        "steps": run.scenario.steps,
+        "window": f"{run.window[0]}-{run.window[1]}",
         "run_dir": str(run.run_dir),
         "command": run.command,
         "depleted": None if summary is None else summary.get("depleted"),

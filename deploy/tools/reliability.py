@@ -6,7 +6,9 @@ in process with ``--transport inproc``), each checked against what it must show 
 depleted, the pattern formed or healed by a step, restarted robots Joined again within a number of steps. Over
 Zenoh each single-kill schedule is also run in process, and the two trajectory hashes must be equal. The figures and
 verdicts go into a markdown report (``--out``, default docs/RELIABILITY.md) and every summary into a JSON file
-beside it; the command prints one line per run as it goes and exits 1 if any check failed.
+beside it; the command prints one line per run as it goes and exits 1 if any check failed. A chaos batch
+(:mod:`deploy.tools.chaos`: ``--chaos`` random schedules, in process on every core) adds its count of violations,
+its worst run and the schedules chaos found and the firmware now survives (:data:`CHAOS_FOUND`).
 
 Imports deploy; the runs start their own processes through the launcher.
 """
@@ -23,6 +25,7 @@ from typing import Any
 
 from base.errors import SwarmfwError
 from deploy.testing import Swarm
+from deploy.tools import chaos
 from deploy.tools.fuzz import FuzzReport, fuzz
 
 Summary = dict[str, Any]
@@ -141,6 +144,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--fuzz", metavar="N", type=int, default=1_000_000, help="inputs for the decoders' fuzz section (0: none)"
     )
+    parser.add_argument(
+        "--chaos", metavar="N", type=int, default=100, help="random fault schedules on c9 in process (0: none)"
+    )
+    parser.add_argument("--chaos-seed", type=int, default=1, help="the chaos batch's seed (default 1)")
     return parser
 
 
@@ -172,8 +179,16 @@ def main(argv: list[str]) -> int:
     if args.fuzz > 0:
         fuzz_report = fuzz(seed=1, inputs=args.fuzz)
         print(f"fuzz: {fuzz_report.inputs:,} inputs, {fuzz_report.crashes} crashes ({fuzz_report.seconds:.0f} s)")
+    chaos_args = chaos_results = None
+    if args.chaos > 0:
+        batch = ["--schedules", str(args.chaos), "--seed", str(args.chaos_seed), "--steps", str(args.steps)]
+        chaos_args = chaos.parse_args([*batch, "--out", str(args.work / "chaos"), "--no-progress"])
+        chaos_results = chaos.run_batch(chaos_args)
+        broken = sum(bool(r["broken"]) for r in chaos_results)
+        print(f"chaos: {len(chaos_results)} random schedules, {broken} broke an invariant", flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    sections = [_report(rows, args), _fuzz_section(fuzz_report), ROGUE_SECTION]
+    sections = [_report(rows, args), _chaos_section(chaos_args, chaos_results), _fuzz_section(fuzz_report)]
+    sections.append(ROGUE_SECTION)
     args.out.write_text("\n".join(section for section in sections if section), encoding="utf-8")
     args.out.with_suffix(".json").write_text(
         json.dumps([{"faults": r["run"].faults, "summary": r["summary"]} for r in rows], indent=1, sort_keys=True)
@@ -182,7 +197,63 @@ def main(argv: list[str]) -> int:
     )
     print(f"  {args.out}")
     crashed = fuzz_report is not None and fuzz_report.crashes > 0
-    return 0 if all(ok for row in rows for _, ok in row["verdicts"]) and not crashed else 1
+    chaos_broken = chaos_results is not None and any(r["broken"] for r in chaos_results)
+    return 0 if all(ok for row in rows for _, ok in row["verdicts"]) and not crashed and not chaos_broken else 1
+
+
+CHAOS_FOUND: tuple[tuple[str, str, str, str], ...] = (
+    (
+        "swarmfw run --scenario c9 --steps 8000 --seed 8210 --faults partition=2921-3039:0+9",
+        "5 depleted: the station, cut off with robot 9, confirmed it label 1 while robot 4 went up to label 1 "
+        "outside; after the heal the two stood either side of the charger, neither arriving nor yielding",
+        "two robots that claim one label, in any state, leave it to one: in place before on its way, at label 1 "
+        "the one with less energy, else the lower id (agent/healing.py)",
+        "tests/agent/test_claims.py, tests/deploy/test_chaos_schedules.py",
+    ),
+    (
+        "swarmfw run --scenario c9 --steps 8000 --seed 71542 --faults kill=8@3862,restart=8@4171,"
+        "pause=7@4335-4435,pause=5@3166-3615,corrupt=0.1@1643-2152,delay=2:2@4306-4663",
+        "1 depleted: robots paused in place (5 at label 2, 7 on the charger) came back to find a robot on its way "
+        "to their label; neither gave way (at label 1 from step 4444 to 5504, three robots in turn)",
+        "the same: the robot in place keeps its label",
+        "tests/deploy/test_chaos_schedules.py",
+    ),
+    (
+        "swarmfw run --scenario c9 --steps 8000 --seed 79091 --faults dead=8@3379,dead=1@4101,"
+        "pause=4@2170-2732,delay=4:2@2268-2689,corrupt=0.05@4018-4738",
+        "min SoC 0.13: robot 4, paused on the charger, came back beside robots on their way to label 1 (5, "
+        "then 3); label 1 claimed twice for 470 steps",
+        "the same",
+        "tests/deploy/test_chaos_schedules.py",
+    ),
+)
+"""Schedules ``swarmfw chaos`` found that broke the swarm, what broke, the fix and its tests (issue 22)."""
+
+
+def _chaos_section(args: argparse.Namespace | None, results: list[dict[str, Any]] | None) -> str:
+    lines = ["## Chaos: random fault schedules", ""]
+    if args is not None and results is not None:
+        broken = sum(bool(r["broken"]) for r in results)
+        kinds = args.kinds.replace(",", ", ")
+        lines += [
+            f"`swarmfw chaos --schedules {args.schedules} --seed {args.seed} --steps {results[0]['steps']}` drew "
+            f"{len(results)} random schedules on c-9 ({args.faults} faults each of {kinds}; every step of them in "
+            f"{results[0]['window']}; at most {args.removed} robots removed for good) and ran them in process. Each "
+            f"run must show: it ran, a complete summary, 0 depleted, the survivors' min SoC >= {args.min_soc}, every "
+            "robot not removed for good Joined again after the last fault, and the tree's prefix held again within "
+            f"{args.heal_within} steps of it. **{broken} of {len(results)} runs broke an invariant.**",
+            "",
+            chaos.table(results),
+        ]
+    lines += [
+        "Found by chaos, and fixed (each schedule is a test; `swarmfw run` reproduces it):",
+        "",
+        "| schedule | what broke | the fix | tests |",
+        "|---|---|---|---|",
+        *(f"| `{command}` | {broke} | {fix} | {tests} |" for command, broke, fix, tests in CHAOS_FOUND),
+        "",
+    ]
+    return "\n".join(lines)
 
 
 def _fuzz_section(report: FuzzReport | None) -> str:

@@ -1,0 +1,40 @@
+"""The chaos section of ``swarmfw reliability``: the batch's count of violations, its worst run, what chaos found."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from deploy.tools import chaos, reliability
+
+
+def result(index: int, min_soc: float, broken: list[str]) -> dict[str, Any]:
+    return {
+        "scenario": "c9",
+        "index": index,
+        "seed": 10 + index,
+        "faults": "pause=2@2000-2100",
+        "steps": 8000,
+        "window": "1500-5000",
+        "command": f"swarmfw run --scenario c9 --steps 8000 --seed {10 + index} --faults pause=2@2000-2100",
+        "depleted": 0,
+        "min_soc": min_soc,
+        "healed_after": 100,
+        "broken": broken,
+    }
+
+
+def test_the_section_counts_the_violations_names_the_worst_run_and_lists_what_chaos_found() -> None:
+    args = chaos.parse_args(["--schedules", "3"])
+    section = reliability._chaos_section(args, [result(0, 0.5, []), result(1, 0.2, ["min SoC >= 0.25: 0.2"])])
+    assert "**1 of 2 runs broke an invariant.**" in section
+    assert "| min SoC >= 0.25 | 1 |" in section
+    assert "worst run: c9 #1, min SoC 0.2" in section
+    assert "swarmfw run --scenario c9 --steps 8000 --seed 11 --faults pause=2@2000-2100" in section
+    for command, *_ in reliability.CHAOS_FOUND:
+        assert f"| `{command}` |" in section
+
+
+def test_without_a_batch_the_section_still_lists_what_chaos_found() -> None:
+    section = reliability._chaos_section(None, None)
+    assert "broke an invariant" not in section
+    assert section.count("| `swarmfw run --scenario c9") == len(reliability.CHAOS_FOUND)

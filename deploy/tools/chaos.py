@@ -8,8 +8,8 @@ so far, so that every schedule is valid and prints as the grammar. Each run goes
 the last fault's step (the *quiet* step) on, when each robot was Joined, and when the swarm first held the tree's
 prefix again (:attr:`deploy.experiment.metrics.Metrics.prefix_held`). In process the watch is a boundary hook of
 the run; over Zenoh it replays the run's trace through the same metrics, and a lockstep run is also run in process
-(its twin) to compare the trajectories. A run directory keeps scenario.toml, chaos.json (the watch) and
-summary.json (written last); a run with all three for the same scenario is finished and skipped next time.
+(its twin) to compare the trajectories. A run directory keeps scenario.toml, watch.json and summary.json
+(written last); a run with all three for the same scenario is finished and skipped next time.
 
 Then every run is checked (:func:`check`) and the command prints a table: the count of runs that broke each
 invariant, the worst run, and for every violation the ``swarmfw run`` command that reproduces it. ``chaos.json``
@@ -29,6 +29,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NoReturn
 
+from agent.fsm import State
 from base.errors import SwarmfwError
 from deploy.config.faults import (
     FORMS,
@@ -58,11 +59,11 @@ from deploy.experiment.metrics import Metrics
 from deploy.tools import sweep
 from worldsim.world import RobotColumns
 
-WATCH_FILE = "chaos.json"
+WATCH_FILE = "watch.json"
 """In a chaos run's directory: what :class:`Watch` saw."""
 RESULTS_FILE = "chaos.json"
 """In the output directory: every run, its figures and its verdicts."""
-JOINED = 3  # agent.fsm.State.JOINED, as telemetry and the trace carry it
+JOINED = int(State.JOINED)
 KINDS = tuple(FORMS)
 
 
@@ -145,12 +146,11 @@ def _draw(rng: random.Random, kind: str, robots: int, window: tuple[int, int]) -
 
 @dataclass(slots=True)
 class Watch:
-    """What a run did from its quiet step on: each robot's first and last step in Joined, and the first step the
-    swarm held the tree's prefix again (labels 1..live robots, each Joined within the coverage tolerance)."""
+    """What a run did from its quiet step on: each robot's first step in Joined, and the first step the swarm held
+    the tree's prefix again (labels 1..live robots, each Joined within the coverage tolerance)."""
 
     quiet_step: int
     first_joined: dict[int, int] = field(default_factory=dict)
-    last_joined: dict[int, int] = field(default_factory=dict)
     healed_step: int | None = None
 
     def observe(self, step: int, robots: RobotColumns, prefix_held: bool) -> None:
@@ -160,7 +160,6 @@ class Watch:
         for robot_id, state, alive in zip(robots.robot_id, robots.state, robots.alive, strict=True):
             if alive and state == JOINED:
                 self.first_joined.setdefault(robot_id, step)
-                self.last_joined[robot_id] = step
         if prefix_held and self.healed_step is None:
             self.healed_step = step
 
@@ -169,12 +168,11 @@ class Watch:
             "quiet_step": self.quiet_step,
             "healed_step": self.healed_step,
             "first_joined": {str(k): v for k, v in sorted(self.first_joined.items())},
-            "last_joined": {str(k): v for k, v in sorted(self.last_joined.items())},
         }
 
 
 def run_watched(job: sweep.Job, progress: Callable[[int], None]) -> Mapping[str, object]:
-    """The chaos runner: run the job's scenario, write its watch (and a lockstep Zenoh run's twin) to chaos.json."""
+    """The chaos runner: run the job's scenario, write its watch (and a lockstep Zenoh run's twin) to watch.json."""
     scenario = job.scenario
     watch = Watch(quiet_step(fault_plan(scenario)))
     extra: dict[str, object] = {}
@@ -359,8 +357,8 @@ def plan_runs(args: argparse.Namespace) -> list[ChaosRun]:
         if base.steps < 2:
             raise SwarmfwError(f"--steps {base.steps}: must be at least 2")
         window = _pair(args.window, "--window") if args.window else (base.steps * 3 // 16, base.steps * 5 // 8)
-        if window[1] > base.steps or window[1] - window[0] < 100:
-            raise SwarmfwError(f"--window {window[0]}-{window[1]}: needs 100 steps or more within the {base.steps}")
+        if window[1] > base.steps or window[1] - window[0] < 200:
+            raise SwarmfwError(f"--window {window[0]}-{window[1]}: needs 200 steps or more within the {base.steps}")
         if not 0 <= args.removed < base.robots:
             raise SwarmfwError(f"--removed {args.removed}: between 0 and {base.robots - 1} robots")
         nemesis = Nemesis(kinds, _pair(args.faults, "--faults"), window, args.removed)

@@ -137,7 +137,7 @@ def test_a_small_batch_passes_resumes_and_every_violation_reproduces(
     [
         (["--kinds", "kill,meteor"], "--kinds 'kill,meteor': expected some of"),
         (["--window", "500-400"], "--window '500-400': expected 0 <= MIN <= MAX"),
-        (["--window", "100-9000"], "--window 100-9000: needs 100 steps or more within the 8000"),
+        (["--window", "100-9000"], "--window 100-9000: needs 200 steps or more within the 8000"),
         (["--faults", "two"], "--faults 'two': expected MIN-MAX"),
         (["--schedules", "0"], "--schedules 0: must be at least 1"),
         (["--removed", "9"], "--removed 9: between 0 and 8 robots"),

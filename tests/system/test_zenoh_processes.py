@@ -26,12 +26,14 @@ from deploy.processes.launcher import (
     write_scenario,
 )
 from protocol import keys
+from protocol.contract import ProcessExit
 from protocol.telemetry import SceneRecord, StepRecord, decode
 from tests.helpers.processes import children_of, wait_gone, wait_until
 
 pytestmark = pytest.mark.system
 
 LOST = re.compile(r"agent (\d+) lost at T=([0-9.]+)")
+SILENT = re.compile(r"agent (\d+) silent at T=([0-9.]+)")
 
 
 def _start_launcher(tmp_path: Path, reaper: list[int]) -> tuple[subprocess.Popen[bytes], list[int]]:
@@ -105,6 +107,11 @@ def test_a_killed_agent_is_noticed_through_liveliness(tmp_path: Path, reaper: li
         victim = agents[2]  # robot 2
         killed_at = time.monotonic()
         os.kill(victim.pid, signal.SIGKILL)
+        assert wait_until(lambda: any(SILENT.search(line) for _, line in lines), 30.0), "".join(
+            text for _, text in lines
+        )
+        victim.popen.wait(timeout=10.0)  # what the launcher's supervisor does: it sees the exit and tells the world
+        world.tell(ProcessExit(2, victim.pid, victim.popen.returncode).line())
 
         def lost() -> re.Match[str] | None:
             for _, line in lines:

@@ -67,7 +67,7 @@ def _enter_free(setup: Setup, s: FirmwareState, old: State, decision: Decision, 
     if old is State.ASKING:  # refused: a robot we cannot hear may hold it; try other labels first
         refused_until = {**refused_until, s.target_label: t + p.refused_label_wait}
     elif Condition.VACANCY_NOTICED in decision.conditions.holding:  # a lower label needs us: leave ours alone a while
-        refused_until = {**refused_until, s.label: t + p.refused_label_wait}
+        refused_until = {**refused_until, s.label: t + p.noticed_leave_wait}
     retry = t + p.label_search_wait + setup.robot_id % p.retry_jitter_modulus
     return replace(
         s, label=NO_LABEL, target_label=NO_LABEL, fix=None, retry_after_tick=retry, refused_until=refused_until

@@ -45,6 +45,9 @@ class FirmwareParams:
     vacancy_notice_after: int = 200
     vacancy_notice_period: int = 20
     vacancy_notice_hops: int = 3
+    # ... and leaves its label alone this long: time to orbit into earshot of the vacant label's predecessor (with
+    # refused_label_wait it took its label back again and again, and the hole stayed open for 1500 steps and more)
+    noticed_leave_wait: int = 600
     duplicate_margin_soc: float = 0.05  # two robots claim label 1: the one with less energy by this much keeps it
     blocked_wait: int = 100  # ticks without getting closer to the target that count as blocked
     blocked_arrive_cm: float = 25.0  # Joining / GoUp: blocked this near the target counts as arrived

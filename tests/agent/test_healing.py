@@ -312,7 +312,7 @@ def test_a_leaf_hearing_a_notice_for_a_lower_label_gives_its_own_up_and_leaves_i
     assert d.conditions == Conditions.of(Condition.VACANCY_NOTICED)
     free = enter(setup(), s, State.FREE, d, T)
     assert free.state is State.FREE and free.label == NO_LABEL
-    assert free.refused_until == {9: T + PARAMS.refused_label_wait}  # a Free robot looks for the lower label first
+    assert free.refused_until == {9: T + PARAMS.noticed_leave_wait}  # a Free robot looks for the lower label first
 
 
 def test_a_notice_moves_no_robot_with_a_successor_held_a_lower_label_or_one_that_hears_the_label_held() -> None:

@@ -34,6 +34,8 @@ a lower label), and every survivor can still reach the station through exchanges
   ``blocked_arrive_cm`` of its target has arrived (conditions 5 and 11): it is as close as it will get, and as a
   Joined robot it closes in again only when pushed farther than where it came to rest (driving costs energy).
   Not at label 1, which must be on the charger.
+  Only a push of more than ``pushed_away_cm`` beyond the closest it got is a new attempt: a robot jostled a few
+  cm to and fro against a body on its target is blocked all the same.
 - **vacancy notice** (condition 18): knowledge of a vacancy is carried beyond earshot. A Joined robot that has
   held its label for more than ``vacancy_notice_after`` ticks and has not heard one of its successor labels held
   for that long (local healing had its chance, and a burst of lost frames that long is rare; the predecessor is
@@ -46,6 +48,8 @@ a lower label), and every survivor can still reach the station through exchanges
   ``refused_label_wait`` ticks): a Free robot finds the lowest free label, and a leaf's going leaves the swarm a
   prefix still (pattern c: a hole at label 8 is filled by label 9's holder, 400 cm away). The wait at its own
   label is there because what a robot heard held before it came there was heard from elsewhere.
+  The leaf leaves its old label alone for ``noticed_leave_wait`` ticks, long enough for its orbit to bring it
+  within earshot of the vacant label's predecessor (taking it back sooner, it kept the hole open).
 
 Lost predecessors while moving are handled by the recovery rows already (Joining/GoUp + (4) -> Asking -> Free, a
 Free robot then finds the lowest free label), and a restarted robot boots Free and does the same. None of these
@@ -200,10 +204,12 @@ def duplicated(setup: Setup, s: FirmwareState, soc: float) -> bool:
         return False
     me = (int(s.state) in _IN_PLACE, soc, setup.robot_id)
     margin = setup.params.duplicate_margin_soc
+    partner = s.partner_id if s.state is State.GO_UP else -1  # it held our label: its beacon may be stale
     return any(
         n.label == label
         and n.state in _CLAIMING
         and n.robot_id != me[2]
+        and n.robot_id != partner
         and keeps_label(label, (n.state in _IN_PLACE, n.soc, n.robot_id), me, margin)
         for n in s.neighbours.by_id.values()
     )
@@ -223,12 +229,12 @@ def keeps_label(label: int, a: tuple[bool, float, int], b: tuple[bool, float, in
 # ---------------------------------------------------------------------------------------- blocked short of the target
 def progress(params: FirmwareParams, s: FirmwareState, target: tuple[float, float], t: int) -> tuple[float, int]:
     """The new (``progress_cm``, ``progress_tick``) once the target is ``target`` away: reset when we got
-    ``progress_cm`` closer, or were pushed ``progress_cm`` farther away and out of the settle tolerance (a new
-    attempt); else unchanged."""
+    ``progress_cm`` closer, or were pushed ``pushed_away_cm`` farther away and out of the settle tolerance (a new
+    attempt; a robot jostled against a body on its target, a few cm to and fro, is blocked all the same); else
+    unchanged."""
     dist_cm = math.hypot(target[0], target[1])
-    step_cm = params.progress_cm
-    if dist_cm < s.progress_cm - step_cm or (
-        dist_cm > s.progress_cm + step_cm and dist_cm > params.settle_tolerance_cm
+    if dist_cm < s.progress_cm - params.progress_cm or (
+        dist_cm > s.progress_cm + params.pushed_away_cm and dist_cm > params.settle_tolerance_cm
     ):
         return dist_cm, t
     return s.progress_cm, s.progress_tick

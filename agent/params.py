@@ -52,6 +52,7 @@ class FirmwareParams:
     blocked_wait: int = 100  # ticks without getting closer to the target that count as blocked
     blocked_arrive_cm: float = 25.0  # Joining / GoUp: blocked this near the target counts as arrived
     progress_cm: float = 1.0  # getting this much closer to the target counts as progress
+    pushed_away_cm: float = 10.0  # pushed this much farther from the target than the closest yet: a new attempt
     tick_s: float = 0.1  # the control tick period in seconds (turns distances at full speed into ticks)
     # --- motion (foot-bot-like differential drive) ---
     max_speed_cm_s: float = 25.0

@@ -8,6 +8,8 @@ label 1) and robot 4 (GoUp label 1) stood on either side of the charger for the 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -100,3 +102,10 @@ def test_the_firmware_that_yields_goes_free_and_stops_answering_for_the_label() 
     fw = firmware(claiming(State.JOINING, 1), robot_id=9)
     out = tick(fw, T + 1, beacon(4, State.GO_UP, 1, soc=0.5), soc=0.95)
     assert state_of(fw) is State.FREE and out.telemetry.label == NO_LABEL
+
+
+def test_a_robot_going_up_does_not_yield_to_its_partners_stale_beacon() -> None:
+    # the partner held the label we go up to; until its GoDown beacon gets through we may still hear it Joined there
+    s = replace(claiming(State.GO_UP, 3, neighbour(ME - 1, State.JOINED, 3, heard_tick=T)), partner_id=ME - 1)
+    assert not healing.duplicated(setup(), s, 1.0)
+    assert healing.duplicated(setup(), replace(s, partner_id=ME - 2), 1.0)

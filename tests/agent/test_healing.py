@@ -235,7 +235,8 @@ def test_progress_is_getting_closer_or_being_pushed_away() -> None:
     assert healing.progress(PARAMS, s, (18.9, 0.0), T) == (18.9, T)  # closer by more than progress_cm
     assert healing.progress(PARAMS, s, (19.5, 0.0), T) == (20.0, T - 50)  # not enough
     assert healing.progress(PARAMS, s, (20.5, 0.0), T) == (20.0, T - 50)  # pressed against what blocks it
-    assert healing.progress(PARAMS, s, (21.5, 0.0), T) == (21.5, T)  # pushed away: a new attempt
+    assert healing.progress(PARAMS, s, (22.9, 0.0), T) == (20.0, T - 50)  # jostled against it (found by chaos)
+    assert healing.progress(PARAMS, s, (30.5, 0.0), T) == (30.5, T)  # pushed away: a new attempt
     settled = replace(s, progress_cm=1.0)
     assert healing.progress(PARAMS, settled, (2.5, 0.0), T) == (1.0, T - 50)  # within the settle tolerance
 

@@ -207,7 +207,8 @@ CHAOS_FOUND: tuple[tuple[str, str, str, str], ...] = (
         "5 depleted: the station, cut off with robot 9, confirmed it label 1 while robot 4 went up to label 1 "
         "outside; after the heal the two stood either side of the charger, neither arriving nor yielding",
         "two robots that claim one label, in any state, leave it to one: in place before on its way, at label 1 "
-        "the one with less energy, else the lower id (agent/healing.py)",
+        "the one with less energy, else the lower id; a robot going up never yields to its partner's stale "
+        "beacon (agent/healing.py)",
         "tests/agent/test_claims.py, tests/deploy/test_chaos_schedules.py",
     ),
     (
@@ -225,6 +226,24 @@ CHAOS_FOUND: tuple[tuple[str, str, str, str], ...] = (
         "then 3); label 1 claimed twice for 470 steps",
         "the same",
         "tests/deploy/test_chaos_schedules.py",
+    ),
+    (
+        "swarmfw run --scenario c9 --steps 8000 --seed 79091 --faults dead=8@3379,dead=1@4101,"
+        "pause=4@2170-2732,delay=4:2@2268-2689,corrupt=0.05@4018-4738",
+        "with the claims fixed, min SoC 0.13 again: robot 5, Joining label 6, stood 12 cm short of its spot for "
+        "1300 steps, jostled against robot 2 (Joined at label 8 but beside label 6, unguided); each push of a cm "
+        "or two reset its blocked timer, and label 4's holder could not recharge while its successor was Joining",
+        "only a push of pushed_away_cm (10 cm) beyond the closest yet is a new attempt (agent/healing.py)",
+        "tests/agent/test_jostled_arrival.py, tests/deploy/test_chaos_schedules.py",
+    ),
+    (
+        "swarmfw run --scenario c9 --steps 8000 --seed 91155 --faults delay=2:3@2309-3060,kill=8@4966",
+        "healed 1722 steps after the kill (5 more such of 500 schedules, 1583-2344): the hole ended at label 8, "
+        "out of earshot of label 9's holder, which went Free on the vacancy notice and took label 9 back every "
+        "refused_label_wait (100 ticks), before its orbit brought it within earshot of label 8's predecessor",
+        "a leaf gone Free for a noticed vacancy leaves its label alone for noticed_leave_wait (600 ticks; "
+        "agent/entry.py)",
+        "tests/agent/test_noticed_vacancy.py, tests/deploy/test_chaos_schedules.py",
     ),
 )
 """Schedules ``swarmfw chaos`` found that broke the swarm, what broke, the fix and its tests (issue 22)."""

@@ -4,6 +4,12 @@
 robot 9 label 1 while robot 4 went up to label 1 outside. After the heal the two stood on either side of the
 charger, neither arriving nor yielding, and the charger served nobody: 5 robots ran empty. Now the one with more
 energy gives label 1 up (:func:`agent.healing.keeps_label`) and the charger serves the other at once.
+
+``kill=8@4966`` (seed 91155, among six such schedules of 500) left the hole at label 8, out of earshot of label 9's
+holder: told of it by a vacancy notice, it went Free and took label 9 back again and again; the pattern healed
+1722 steps later. Now a leaf gone Free for a noticed vacancy leaves its label alone for ``noticed_leave_wait``.
+With the claims fixed, seed 79091's schedule still ran a robot down to 0.13: its successor, jostled against a body
+beside its target, never counted as blocked (:func:`agent.healing.progress`).
 """
 
 from __future__ import annotations
@@ -52,3 +58,18 @@ def test_the_schedules_of_issue_22_deplete_nobody(swarm: SwarmFactory, seed: int
     summary = swarm(load_scenario("c9"), seed=seed, faults=[faults]).finish()
     assert summary["depleted"] == 0
     assert summary["min_soc"] >= 0.3
+
+
+SLOW_HEALS = [
+    (91155, "delay=2:3@2309-3060,kill=8@4966"),
+    (19738, "dup=0.22@4490-4844,kill=8@4893,dead=2@2901,burst=0.05:18@3875-4642,corrupt=0.01@1992-2160"),
+    (77865, "corrupt=0.01@3826-4285,corrupt=0.02@4408-4759,kill=9@4113,delay=3:1@3330-4131,kill=4@2103"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("seed", "faults"), SLOW_HEALS, ids=[str(seed) for seed, _ in SLOW_HEALS])
+def test_a_hole_out_of_earshot_heals_within_1000_steps(swarm: SwarmFactory, seed: int, faults: str) -> None:
+    summary = swarm(load_scenario("c9"), seed=seed, faults=[faults]).finish()
+    assert summary["depleted"] == 0
+    assert summary["healed_step"] is not None and summary["healed_step"] - summary["disrupted_step"] <= 1000

@@ -78,8 +78,8 @@ def _enter_joined(setup: Setup, s: FirmwareState, old: State, decision: Decision
     p = setup.params
     if old is State.UP_ASKING:
         return replace(s, retry_after_tick=t + p.reply_timeout)
-    if (old is State.JOINING or old is State.GO_UP) and blocked(p, s, t):  # arrived as close as it gets
-        return replace(s, rest_cm=s.progress_cm)
+    if (old is State.JOINING or old is State.GO_UP) and blocked(p, s, t) and s.label != 1:  # as close as it gets
+        return replace(s, rest_cm=s.progress_cm)  # (label 1 keeps closing in on the charger)
     if old is State.GO_DOWN:
         return replace(s, label=s.old_label, target_label=NO_LABEL)
     if old is State.ASKING:  # healing: our move was refused; keep our label, leave that one alone for a while

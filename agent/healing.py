@@ -34,6 +34,8 @@ a lower label), and every survivor can still reach the station through exchanges
   ``blocked_arrive_cm`` of its target has arrived (conditions 5 and 11): it is as close as it will get, and as a
   Joined robot it closes in again only when pushed farther than where it came to rest (driving costs energy).
   Not at label 1, which must be on the charger.
+  (At label 1 too, since chaos found robots waiting for ever beside the charger for robots that only its Joined
+  holder could guide away; the robot there never rests short of the charger, it keeps closing in.)
   Only a push of more than ``pushed_away_cm`` beyond the closest it got is a new attempt: a robot jostled a few
   cm to and fro against a body on its target is blocked all the same.
 - **vacancy notice** (condition 18): knowledge of a vacancy is carried beyond earshot. A Joined robot that has
@@ -246,12 +248,8 @@ def blocked(params: FirmwareParams, s: FirmwareState, t: int) -> bool:
 
 
 def arrived_blocked(params: FirmwareParams, s: FirmwareState, target: tuple[float, float] | None, t: int) -> bool:
-    """Joining / GoUp: blocked within ``blocked_arrive_cm`` of the target: as close as we will get. Never at
-    label 1: a robot there must stand on the charger (it pushes a robot in its way aside; nobody can push a dead
-    one)."""
-    return (
-        target is not None
-        and s.label != 1
-        and blocked(params, s, t)
-        and math.hypot(target[0], target[1]) <= params.blocked_arrive_cm
-    )
+    """Joining / GoUp: blocked within ``blocked_arrive_cm`` of the target: as close as we will get. At label 1 too:
+    the robots behind it, guided by nobody while label 1 has no Joined holder, may be the bodies in its way (a robot
+    Joined at label 2 left standing on the pad, a Joined one close enough to push it back); Joined, it guides them
+    to their places, and keeps closing in on the charger (it never rests short of it, :mod:`agent.entry`)."""
+    return target is not None and blocked(params, s, t) and math.hypot(target[0], target[1]) <= params.blocked_arrive_cm

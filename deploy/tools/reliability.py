@@ -237,6 +237,16 @@ CHAOS_FOUND: tuple[tuple[str, str, str, str], ...] = (
         "tests/agent/test_jostled_arrival.py, tests/deploy/test_chaos_schedules.py",
     ),
     (
+        "swarmfw run --scenario d9 --steps 8000 --seed 30724 --faults restart=7@2805,delay=2:2@3958-4861,"
+        "dup=0.05@3508-3844,corrupt=0.07@1886-2870,partition=1815-2217:2+4",
+        "5 depleted: robot 5, going up to label 1, stood 11 cm from the pad for 2900 steps, pushed back by robot 4, "
+        "Joined at label 2 but left beside the pad after the partition and guided by nobody (only a Joined label "
+        "1 guides it); d9 seed 61495 (1 depleted) the same with a robot Joined at label 2 on the pad itself",
+        "a robot blocked near label 1 takes it too (it guides the robots in its way to their places) and keeps "
+        "closing in on the charger (agent/healing.py, agent/entry.py)",
+        "tests/agent/test_healing.py, tests/deploy/test_chaos_schedules.py",
+    ),
+    (
         "swarmfw run --scenario c9 --steps 8000 --seed 91155 --faults delay=2:3@2309-3060,kill=8@4966",
         "healed 1722 steps after the kill (5 more such of 500 schedules, 1583-2344): the hole ended at label 8, "
         "out of earshot of label 9's holder, which went Free on the vacancy notice and took label 9 back every "

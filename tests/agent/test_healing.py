@@ -225,9 +225,14 @@ def test_a_robot_blocked_near_its_target_has_arrived() -> None:
     assert condition(setup(), going_up, Heard(), T, 1.0) is Condition.ARRIVED_UP
 
 
-def test_label_1_is_never_reached_blocked() -> None:
+def test_label_1_is_reached_blocked_too_but_its_holder_keeps_closing_in_on_the_charger() -> None:
+    # chaos (d-9, seed 30724): a robot going up to label 1 waited 2900 steps 11 cm from the pad, pushed back by a
+    # robot Joined at label 2 beside the pad that only a Joined holder of label 1 could guide to its place
     s = replace(joining(2, 20.0, T - PARAMS.blocked_wait - 1), label=1)
-    assert not healing.arrived_blocked(PARAMS, s, (20.0, 0.0), T)
+    assert healing.arrived_blocked(PARAMS, s, (20.0, 0.0), T)
+    holder = enter(setup(), s, State.JOINED, decide(setup(), s, Heard(), T, 1.0), T)
+    assert (holder.state, holder.rest_cm) == (State.JOINED, 0.0)
+    assert wheels(setup(), holder, T) != (0.0, 0.0)  # it pushes on toward the charger
 
 
 def test_progress_is_getting_closer_or_being_pushed_away() -> None:

@@ -9,7 +9,9 @@ energy gives label 1 up (:func:`agent.healing.keeps_label`) and the charger serv
 holder: told of it by a vacancy notice, it went Free and took label 9 back again and again; the pattern healed
 1722 steps later. Now a leaf gone Free for a noticed vacancy leaves its label alone for ``noticed_leave_wait``.
 With the claims fixed, seed 79091's schedule still ran a robot down to 0.13: its successor, jostled against a body
-beside its target, never counted as blocked (:func:`agent.healing.progress`).
+beside its target, never counted as blocked (:func:`agent.healing.progress`). On d-9 a robot going up to label 1
+waited for ever 11 cm from the pad, held back by a robot left beside it that only a Joined label 1 could guide
+away: now a robot blocked near label 1 takes it too (:func:`agent.healing.arrived_blocked`) and closes in.
 """
 
 from __future__ import annotations
@@ -45,10 +47,30 @@ def test_after_the_partition_one_robot_claims_label_1_and_the_charger_serves_it(
     assert served and served[0] <= HEAL + 100  # and a robot is charging on the pad soon after
 
 
+BESIDE_THE_CHARGER = "corrupt=0.07@1886-2870,partition=1815-2217:2+4"  # d-9 #54's faults before step 2700
+
+
+def test_a_robot_going_up_to_label_1_held_back_beside_the_charger_takes_it_and_reaches_the_pad(
+    swarm: SwarmFactory,
+) -> None:
+    # chaos, d-9 seed 30724: robot 5, going up to label 1 from step 2361, stood 11 cm from the pad until step 5281,
+    # pushed back by robot 4, Joined at label 2 but left beside the pad, which only a Joined label 1 could guide
+    s = swarm(load_scenario("d9"), seed=30724, steps=2870, faults=[BESIDE_THE_CHARGER])
+    s.run_to(2700)
+    pad = s.run.exp.metrics.label_positions[1]
+    rows = [row for row in s.trace() if row.robot == 5 and row.step in (2400, 2699)]
+    assert [(row.state, row.label) for row in rows] == [(GO_UP, 1), (JOINED, 1)]
+    assert math.dist((rows[1].x_cm, rows[1].y_cm), pad) <= s.scenario.world.in_place_tolerance_cm
+
+
 CHAOS_FOUND = [
     (8210, LIVELOCK),
     (71542, "kill=8@3862,restart=8@4171,pause=7@4335-4435,pause=5@3166-3615,corrupt=0.1@1643-2152,delay=2:2@4306-4663"),
     (79091, "dead=8@3379,dead=1@4101,pause=4@2170-2732,delay=4:2@2268-2689,corrupt=0.05@4018-4738"),
+]
+D9_FOUND = [
+    (30724, "restart=7@2805,delay=2:2@3958-4861,dup=0.05@3508-3844,corrupt=0.07@1886-2870,partition=1815-2217:2+4"),
+    (61495, "dup=0.07@2434-2877,corrupt=0.05@4842-5000,dead=6@2774,partition=4525-5000:0+2+8"),
 ]
 
 
@@ -73,3 +95,13 @@ def test_a_hole_out_of_earshot_heals_within_1000_steps(swarm: SwarmFactory, seed
     summary = swarm(load_scenario("c9"), seed=seed, faults=[faults]).finish()
     assert summary["depleted"] == 0
     assert summary["healed_step"] is not None and summary["healed_step"] - summary["disrupted_step"] <= 1000
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("seed", "faults"), D9_FOUND, ids=[str(seed) for seed, _ in D9_FOUND])
+def test_the_d9_schedules_that_held_a_robot_beside_the_charger_deplete_nobody(
+    swarm: SwarmFactory, seed: int, faults: str
+) -> None:
+    summary = swarm(load_scenario("d9"), seed=seed, faults=[faults]).finish()
+    assert summary["depleted"] == 0
+    assert summary["min_soc"] >= 0.3

@@ -37,4 +37,4 @@ def test_the_section_counts_the_violations_names_the_worst_run_and_lists_what_ch
 def test_without_a_batch_the_section_still_lists_what_chaos_found() -> None:
     section = reliability._chaos_section(None, None)
     assert "broke an invariant" not in section
-    assert section.count("| `swarmfw run --scenario c9") == len(reliability.CHAOS_FOUND)
+    assert section.count("| `swarmfw run --scenario ") == len(reliability.CHAOS_FOUND)

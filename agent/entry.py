@@ -66,7 +66,7 @@ def _enter_free(setup: Setup, s: FirmwareState, old: State, decision: Decision, 
     if old is State.ASKING:  # refused: a robot we cannot hear may hold it; try other labels first
         refused_until = {**refused_until, s.target_label: t + p.refused_label_wait}
     elif Condition.VACANCY_NOTICED in decision.conditions.holding:  # a lower label needs us: leave ours alone a while
-        refused_until = {**refused_until, s.label: t + p.refused_label_wait}
+        refused_until = {**refused_until, s.label: t + p.noticed_leave_wait}
     retry = t + p.label_search_wait + setup.robot_id % p.retry_jitter_modulus
     return replace(
         s, label=NO_LABEL, target_label=NO_LABEL, fix=None, retry_after_tick=retry, refused_until=refused_until
@@ -77,8 +77,8 @@ def _enter_joined(setup: Setup, s: FirmwareState, old: State, decision: Decision
     p = setup.params
     if old is State.UP_ASKING:
         return replace(s, retry_after_tick=t + p.reply_timeout)
-    if (old is State.JOINING or old is State.GO_UP) and blocked(p, s, t):  # arrived as close as it gets
-        return replace(s, rest_cm=s.progress_cm)
+    if (old is State.JOINING or old is State.GO_UP) and blocked(p, s, t) and s.label != 1:  # as close as it gets
+        return replace(s, rest_cm=s.progress_cm)  # (label 1 keeps closing in on the charger)
     if old is State.GO_DOWN:
         return replace(s, label=s.old_label, target_label=NO_LABEL)
     if old is State.ASKING:  # healing: our move was refused; keep our label, leave that one alone for a while

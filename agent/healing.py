@@ -33,7 +33,10 @@ Theory of operation. The rules, as pure functions of the state value:
 - **blocked**: a robot that has not got ``progress_cm`` closer to its target for ``blocked_wait`` ticks is blocked (a
   dead robot's body may stand on the target). A Joining or GoUp robot blocked within ``blocked_arrive_cm`` of its target
   has arrived (conditions 5 and 11). As a Joined robot it closes in again only when pushed farther than where it came to
-  rest, as driving costs energy. Not at label 1, which must be on the charger.
+  rest, as driving costs energy. At label 1 too (chaos found robots waiting for ever beside the charger for robots that
+  only its Joined holder could guide away), but a robot there never rests short of the charger: it keeps closing in.
+  Only a push of more than ``pushed_away_cm`` beyond the closest it got is a new attempt, so a robot jostled a few cm to
+  and fro against a body on its target is blocked all the same.
 - **vacancy notice** (condition 18): knowledge of a vacancy is carried beyond earshot. A Joined robot notices a vacant
   successor label when it has held its own label for more than ``vacancy_notice_after`` ticks and has not heard that
   successor label held for that long. Local healing has had its chance by then, and the predecessor is the one that
@@ -43,9 +46,10 @@ Theory of operation. The rules, as pure functions of the state value:
   ``vacancy_notice_hops`` hops. A Joined robot that hears one with hops left relays it with one hop less (a label at
   most once a period), unless it hears that label held itself. So the notices die out within a few ticks once the label
   is held again. A Joined leaf with a higher label than a noticed one, which does not hear that label held, gives its
-  own label up and goes Free. Its old label is refused to it for ``refused_label_wait`` ticks. As a Free robot it finds
-  the lowest free label, and a leaf's going still leaves the swarm a prefix. In pattern c a hole at label 8 is filled
-  this way by label 9's holder, 400 cm away.
+  own label up and goes Free. It leaves its old label alone for ``noticed_leave_wait`` ticks, long enough for its orbit
+  to bring it within earshot of the vacant label's predecessor (taking it back sooner, it kept the hole open). As a Free
+  robot it finds the lowest free label, and a leaf's going still leaves the swarm a prefix. In pattern c a hole at label
+  8 is filled this way by label 9's holder, 400 cm away.
 
 Lost predecessors while moving are handled by the recovery rows already: Joining/GoUp + (4) -> Asking -> Free, and a
 Free robot then finds the lowest free label. A restarted robot boots Free and does the same. None of these rules fires
@@ -196,10 +200,12 @@ def duplicated(setup: Setup, s: FirmwareState, soc: float) -> bool:
         return False
     me = (int(s.state) in _IN_PLACE, soc, setup.robot_id)
     margin = setup.params.duplicate_margin_soc
+    partner = s.partner_id if s.state is State.GO_UP else -1  # it held our label: its beacon may be stale
     return any(
         n.label == label
         and n.state in _CLAIMING
         and n.robot_id != me[2]
+        and n.robot_id != partner
         and keeps_label(label, (n.state in _IN_PLACE, n.soc, n.robot_id), me, margin)
         for n in s.neighbours.by_id.values()
     )
@@ -219,12 +225,12 @@ def keeps_label(label: int, a: tuple[bool, float, int], b: tuple[bool, float, in
 # ---------------------------------------------------------------------------------------- blocked short of the target
 def progress(params: FirmwareParams, s: FirmwareState, target: tuple[float, float], t: int) -> tuple[float, int]:
     """The new (``progress_cm``, ``progress_tick``) once the target is ``target`` away: reset when we got
-    ``progress_cm`` closer, or were pushed ``progress_cm`` farther away and out of the settle tolerance (a new
-    attempt); else unchanged."""
+    ``progress_cm`` closer, or were pushed ``pushed_away_cm`` farther away and out of the settle tolerance (a new
+    attempt; a robot jostled against a body on its target, a few cm to and fro, is blocked all the same); else
+    unchanged."""
     dist_cm = math.hypot(target[0], target[1])
-    step_cm = params.progress_cm
-    if dist_cm < s.progress_cm - step_cm or (
-        dist_cm > s.progress_cm + step_cm and dist_cm > params.settle_tolerance_cm
+    if dist_cm < s.progress_cm - params.progress_cm or (
+        dist_cm > s.progress_cm + params.pushed_away_cm and dist_cm > params.settle_tolerance_cm
     ):
         return dist_cm, t
     return s.progress_cm, s.progress_tick
@@ -236,12 +242,8 @@ def blocked(params: FirmwareParams, s: FirmwareState, t: int) -> bool:
 
 
 def arrived_blocked(params: FirmwareParams, s: FirmwareState, target: tuple[float, float] | None, t: int) -> bool:
-    """Joining / GoUp: blocked within ``blocked_arrive_cm`` of the target: as close as we will get. Never at
-    label 1: a robot there must stand on the charger (it pushes a robot in its way aside; nobody can push a dead
-    one)."""
-    return (
-        target is not None
-        and s.label != 1
-        and blocked(params, s, t)
-        and math.hypot(target[0], target[1]) <= params.blocked_arrive_cm
-    )
+    """Joining / GoUp: blocked within ``blocked_arrive_cm`` of the target: as close as we will get. At label 1 too:
+    the robots behind it, guided by nobody while label 1 has no Joined holder, may be the bodies in its way (a robot
+    Joined at label 2 left standing on the pad, a Joined one close enough to push it back); Joined, it guides them
+    to their places, and keeps closing in on the charger (it never rests short of it, :mod:`agent.entry`)."""
+    return target is not None and blocked(params, s, t) and math.hypot(target[0], target[1]) <= params.blocked_arrive_cm

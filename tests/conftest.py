@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 from hypothesis import settings
+from hypothesis.database import DirectoryBasedExampleDatabase
 
 from tests.helpers.examples import DEEP, DEEP_FACTOR, FIXED, FIXED_EXAMPLES
 from tests.helpers.summaries import problems_under
@@ -17,7 +18,16 @@ os.environ.setdefault("RERUN_ANALYTICS", "0")
 # --hypothesis-profile=deep (make test-deep): fresh random examples, ten times as many; a failure prints its seed
 # and a @reproduce_failure blob, and the example database keeps it for the next deep run.
 settings.register_profile(FIXED, max_examples=FIXED_EXAMPLES, deadline=None, derandomize=True, database=None)
-settings.register_profile(DEEP, max_examples=DEEP_FACTOR * FIXED_EXAMPLES, deadline=None, print_blob=True)
+# Both name every setting they rely on: under CI=true Hypothesis loads its own "ci" profile (derandomized, no
+# database) and a profile registered without a value inherits it from there.
+settings.register_profile(
+    DEEP,
+    max_examples=DEEP_FACTOR * FIXED_EXAMPLES,
+    deadline=None,
+    derandomize=False,
+    database=DirectoryBasedExampleDatabase(".hypothesis/examples"),
+    print_blob=True,
+)
 settings.load_profile(FIXED)
 
 

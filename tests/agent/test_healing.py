@@ -225,9 +225,14 @@ def test_a_robot_blocked_near_its_target_has_arrived() -> None:
     assert condition(setup(), going_up, Heard(), T, 1.0) is Condition.ARRIVED_UP
 
 
-def test_label_1_is_never_reached_blocked() -> None:
+def test_label_1_is_reached_blocked_too_but_its_holder_keeps_closing_in_on_the_charger() -> None:
+    # chaos (d-9, seed 30724): a robot going up to label 1 waited 2900 steps 11 cm from the pad, pushed back by a
+    # robot Joined at label 2 beside the pad that only a Joined holder of label 1 could guide to its place
     s = replace(joining(2, 20.0, T - PARAMS.blocked_wait - 1), label=1)
-    assert not healing.arrived_blocked(PARAMS, s, (20.0, 0.0), T)
+    assert healing.arrived_blocked(PARAMS, s, (20.0, 0.0), T)
+    holder = enter(setup(), s, State.JOINED, decide(setup(), s, Heard(), T, 1.0), T)
+    assert (holder.state, holder.rest_cm) == (State.JOINED, 0.0)
+    assert wheels(setup(), holder, T) != (0.0, 0.0)  # it pushes on toward the charger
 
 
 def test_progress_is_getting_closer_or_being_pushed_away() -> None:
@@ -235,7 +240,8 @@ def test_progress_is_getting_closer_or_being_pushed_away() -> None:
     assert healing.progress(PARAMS, s, (18.9, 0.0), T) == (18.9, T)  # closer by more than progress_cm
     assert healing.progress(PARAMS, s, (19.5, 0.0), T) == (20.0, T - 50)  # not enough
     assert healing.progress(PARAMS, s, (20.5, 0.0), T) == (20.0, T - 50)  # pressed against what blocks it
-    assert healing.progress(PARAMS, s, (21.5, 0.0), T) == (21.5, T)  # pushed away: a new attempt
+    assert healing.progress(PARAMS, s, (22.9, 0.0), T) == (20.0, T - 50)  # jostled against it (found by chaos)
+    assert healing.progress(PARAMS, s, (30.5, 0.0), T) == (30.5, T)  # pushed away: a new attempt
     settled = replace(s, progress_cm=1.0)
     assert healing.progress(PARAMS, settled, (2.5, 0.0), T) == (1.0, T - 50)  # within the settle tolerance
 
@@ -312,7 +318,7 @@ def test_a_leaf_hearing_a_notice_for_a_lower_label_gives_its_own_up_and_leaves_i
     assert d.conditions == Conditions.of(Condition.VACANCY_NOTICED)
     free = enter(setup(), s, State.FREE, d, T)
     assert free.state is State.FREE and free.label == NO_LABEL
-    assert free.refused_until == {9: T + PARAMS.refused_label_wait}  # a Free robot looks for the lower label first
+    assert free.refused_until == {9: T + PARAMS.noticed_leave_wait}  # a Free robot looks for the lower label first
 
 
 def test_a_notice_moves_no_robot_with_a_successor_held_a_lower_label_or_one_that_hears_the_label_held() -> None:

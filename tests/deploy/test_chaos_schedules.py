@@ -94,7 +94,8 @@ SLOW_HEALS = [
 def test_a_hole_out_of_earshot_heals_within_1000_steps(swarm: SwarmFactory, seed: int, faults: str) -> None:
     summary = swarm(load_scenario("c9"), seed=seed, faults=[faults]).finish()
     assert summary["depleted"] == 0
-    assert summary["healed_step"] is not None and summary["healed_step"] - summary["disrupted_step"] <= 1000
+    healed, disrupted = summary["healed_step"], summary["disrupted_step"]
+    assert healed is not None and disrupted is not None and healed - disrupted <= 1000
 
 
 @pytest.mark.slow

@@ -125,16 +125,76 @@ def spawn_spread(params: WorldParams, count: int, rng: random.Random) -> list[tu
     return _fill(params, count, rng, 0.5 * math.sqrt(count / params.spread_density_per_m2) * 100.0, draw)
 
 
+def spawn_forest(
+    params: WorldParams, stations: Sequence[tuple[float, float]], homes: Sequence[int], rng: random.Random
+) -> list[tuple[float, float, float]]:
+    """The start poses of a world of several stations, robot ``i`` starting near station ``homes[i]``.
+
+    ``"cluster"``: station by station, in order, its robots in the ring spawn_min_cm..spawn_max_cm around it;
+    ``"spread"``: all robots over one square around the stations' centroid, at ``spread_density_per_m2``. Either
+    way no robot starts within spawn_min_cm of any station, nor too close to another robot."""
+    keep_out2 = params.spawn_min_cm**2
+
+    def clear(x: float, y: float) -> bool:
+        return all((x - sx) ** 2 + (y - sy) ** 2 >= keep_out2 for sx, sy in stations)
+
+    placed = _Placed(params)
+    if params.start == "spread":
+        cx = sum(x for x, _ in stations) / len(stations)
+        cy = sum(y for _, y in stations) / len(stations)
+
+        def draw_square(half_cm: float) -> tuple[float, float] | None:
+            x, y = cx + rng.uniform(-half_cm, half_cm), cy + rng.uniform(-half_cm, half_cm)
+            return (x, y) if clear(x, y) else None
+
+        half_cm = 0.5 * math.sqrt(len(homes) / params.spread_density_per_m2) * 100.0
+        return _fill(params, len(homes), rng, half_cm, draw_square, placed)
+    inner_cm = params.spawn_min_cm
+    by_station: dict[int, list[tuple[float, float, float]]] = {}
+    for k, (sx, sy) in enumerate(stations):
+        count = sum(1 for home in homes if home == k)
+        if not count:
+            continue
+
+        def draw_ring(outer_cm: float, sx: float = sx, sy: float = sy) -> tuple[float, float] | None:
+            radius_cm = math.sqrt(rng.uniform(inner_cm * inner_cm, outer_cm * outer_cm))
+            angle = rng.uniform(-math.pi, math.pi)
+            x, y = sx + radius_cm * math.cos(angle), sy + radius_cm * math.sin(angle)
+            return (x, y) if clear(x, y) else None
+
+        before = len(placed.poses)
+        _fill(params, before + count, rng, params.spawn_max_cm, draw_ring, placed)
+        by_station[k] = placed.poses[before:]
+    taken = {k: iter(poses) for k, poses in by_station.items()}
+    return [next(taken[home]) for home in homes]
+
+
+def deal(weights: Sequence[int], count: int) -> list[int]:
+    """``count`` robots dealt to stations in proportion to ``weights`` (each tree's positions), largest remainder
+    first (ties: the lower station); robot i's station, in robot order: station 0's robots first."""
+    total = sum(weights)
+    if total <= 0:
+        raise ValueError("deal: the weights must add up to more than 0")
+    shares = [count * weight / total for weight in weights]
+    counts = [math.floor(share) for share in shares]
+    order = sorted(range(len(weights)), key=lambda k: (-(shares[k] - counts[k]), k))
+    for k in order[: count - sum(counts)]:
+        counts[k] += 1
+    return [k for k, n in enumerate(counts) for _ in range(n)]
+
+
 def _fill(
     params: WorldParams,
     count: int,
     rng: random.Random,
     extent_cm: float,
     draw: Callable[[float], tuple[float, float] | None],
+    placed: _Placed | None = None,
 ) -> list[tuple[float, float, float]]:
-    """``count`` poses from points ``draw(extent_cm)`` proposes (None: no point this try); the extent grows by
-    SPAWN_RING_GROWTH_CM after every SPAWN_TRIES_PER_RING tries, so that a crowded layout still fills."""
-    placed = _Placed(params)
+    """Poses from points ``draw(extent_cm)`` proposes (None: no point this try) until ``placed`` (default: a fresh
+    layout) holds ``count``; the extent grows by SPAWN_RING_GROWTH_CM after every SPAWN_TRIES_PER_RING tries, so
+    that a crowded layout still fills."""
+    placed = _Placed(params) if placed is None else placed
     tries = 0
     while len(placed.poses) < count:
         if tries == SPAWN_TRIES_PER_RING:

@@ -1,7 +1,9 @@
-"""One world: robots on a floor around a charging station, their batteries, the charger and the radio medium.
+"""One world: robots on a floor around charging stations, their batteries, the chargers and the radio medium.
 
-Agent 0 is the charging station, fixed at the origin with heading 0: its frame is the tree's shared reference frame.
-Agents 1..N are robots, starting Free in a seeded cluster around it, or spread over an area at a given density
+Agents 0..S-1 are the charging stations (S = 1 unless ``stations`` names more), fixed with heading 0 at their spots:
+station 0 at the origin, the others where the forest puts them (:attr:`agent.forest.Forest.stations_cm`), so station
+0's frame is the shared reference frame of every tree. Agents S..S+N-1 are robots, starting Free in a seeded cluster
+around their tree's station (``homes``: the station each robot starts at), or spread over an area at a given density
 (``start``). The world knows bodies, batteries and frames, never the firmware's states or the pattern. What a run
 achieved (metrics, events, the summary) is measured outside, by the experiment layer (:mod:`deploy.experiment`), from
 :meth:`World.columns`.
@@ -9,14 +11,15 @@ achieved (metrics, events, the summary) is measured outside, by the experiment l
 Theory of operation. Whoever owns the agents drives the world in lockstep (:mod:`deploy.experiment.stepper`):
 
 1. :meth:`World.sense` gives a :class:`base.hal.TickInputs` for every live agent: the step number, the radio frames
-   delivered to it during the previous :meth:`World.advance`, and its battery gauge (the station reads 1.0);
+   delivered to it during the previous :meth:`World.advance`, and its battery gauge (a station reads its charger's
+   supply: 1.0 while it powers, 0.0 while :meth:`World.set_charger` holds it off);
 2. the agents tick;
 3. :meth:`World.advance` takes their :class:`base.hal.TickOutputs` (a missing agent idles). Wheels are clamped and
-   applied, and physics steps. Every robot's battery draws its Table III current, and the charger pushes its current
-   into the one robot nearest to the station within ``charger_radius_cm``. A robot whose battery is empty dies: it stops
-   where it is, as an obstacle, and no longer senses, sends or receives. Every broadcast goes through the radio medium,
-   at the poses after the step, into the receivers' inboxes (at most ``channel_capacity`` frames each, when that is
-   set). Then ``step`` advances.
+   applied, and physics steps. Every robot's battery draws its Table III current, and each powered charger pushes its
+   current into the one live robot nearest to its station within ``charger_radius_cm``. A robot whose battery is
+   empty dies: it stops where it is, as an obstacle, and no longer senses, sends or receives. Every broadcast goes
+   through the radio medium, at the poses after the step, into the receivers' inboxes (at most ``channel_capacity``
+   frames each, when that is set). Then ``step`` advances.
 
 Faults that hit a body (:meth:`World.kill`, :meth:`World.empty_battery`) are applied between steps. The telemetry of an
 agent is the last one it reported. Randomness comes from the run's seed only, through independent streams for the start
@@ -26,6 +29,7 @@ seed and same agents: a bit-identical trajectory.
 
 from __future__ import annotations
 
+import math
 import random
 from collections.abc import Mapping, Sequence
 from typing import NamedTuple
@@ -35,11 +39,13 @@ from base.hal import IDLE_OUTPUTS, OFF_TELEMETRY, RadioFrame, Telemetry, TickInp
 from worldsim.battery import Battery
 from worldsim.links import Pose, Poses
 from worldsim.params import WorldParams
-from worldsim.physics import Physics, spawn
+from worldsim.physics import Physics, spawn, spawn_forest
 from worldsim.radio import Delivery, RadioMedium
 
 STATION_ID = 0
+"""Station 0, at the origin: the only one of a one-station world."""
 STATION_POSE: Pose = (0.0, 0.0, 0.0)
+ORIGIN = ((0.0, 0.0),)
 
 # TickInputs is a frozen slotted dataclass like RadioFrame, and the world builds one per agent per step: it fills
 # the slots directly, as the radio medium builds its frames (tests/worldsim/test_world.py pins that the result
@@ -73,33 +79,58 @@ class RobotColumns(NamedTuple):
 class World:
     """The simulated world of one run (see the module docstring for one step)."""
 
-    def __init__(self, params: WorldParams, robots: int, seed: int) -> None:
+    def __init__(
+        self,
+        params: WorldParams,
+        robots: int,
+        seed: int,
+        stations: Sequence[tuple[float, float]] = ORIGIN,
+        homes: Sequence[int] | None = None,
+    ) -> None:
         if robots < 1:
             raise SwarmfwError(f"robots = {robots}: a run needs at least 1 robot")
+        if not stations:
+            raise SwarmfwError("a world needs at least one charging station")
+        if tuple(stations[0]) != (0.0, 0.0):
+            raise SwarmfwError(f"station 0 is the origin of the shared frame, not {tuple(stations[0])}")
+        n_stations = len(stations)
+        if homes is not None and (len(homes) != robots or not all(0 <= k < n_stations for k in homes)):
+            raise SwarmfwError(f"homes: one station 0..{n_stations - 1} per robot, got {list(homes)}")
         self.params = params
-        self.ids: tuple[int, ...] = tuple(range(robots + 1))
-        self.robot_ids: tuple[int, ...] = self.ids[1:]
+        self.n_stations = n_stations
+        self.station_ids: tuple[int, ...] = tuple(range(n_stations))
+        self.ids: tuple[int, ...] = tuple(range(robots + n_stations))
+        self.robot_ids: tuple[int, ...] = self.ids[n_stations:]
         self.step = 0
-        self._physics = Physics(params, spawn(params, robots, random.Random(f"{seed}/spawn")))
+        self.stations_cm: tuple[tuple[float, float], ...] = tuple((float(x), float(y)) for x, y in stations)
+        self._station_poses: dict[int, Pose] = {k: (x, y, 0.0) for k, (x, y) in enumerate(self.stations_cm)}
+        self._supply = [1.0] * n_stations  # each charger: 1.0 powers, 0.0 held off (the station_off fault)
+        spawn_rng = random.Random(f"{seed}/spawn")
+        if n_stations == 1:
+            starts = spawn(params, robots, spawn_rng)  # the one-station layout, draw for draw as ever
+        else:
+            starts = spawn_forest(params, self.stations_cm, list(homes or [0] * robots), spawn_rng)
+        self._physics = Physics(params, starts)
         jitter_rng = random.Random(f"{seed}/battery")
         jitter = params.current_jitter
         scales = [jitter_rng.uniform(*jitter) if jitter else 1.0 for _ in self.robot_ids]
         self.current_scale: tuple[float, ...] = tuple(scales)
         self._batteries = [Battery(params, scale) for scale in scales]
         self._alive = [True] * robots
-        self._telemetry: list[Telemetry] = [IDLE_OUTPUTS.telemetry] * (robots + 1)
+        self._telemetry: list[Telemetry] = [IDLE_OUTPUTS.telemetry] * (robots + n_stations)
         self.medium = RadioMedium(params.radio, random.Random(f"{seed}/radio"))
         self._inbox: dict[int, list[RadioFrame]] = {}
         self._charger2 = params.charger_radius_cm**2
+        self._pads = _Pads(self.stations_cm, params.charger_radius_cm) if n_stations > 1 else None
         self._poses = self._live_poses(None)
         self._columns = self._make_columns()
 
     # --- the step loop ----------------------------------------------------------------------------------------
 
     def sense(self) -> dict[int, TickInputs]:
-        """The inputs of the current step for every live agent, the station included."""
+        """The inputs of the current step for every live agent, the stations included."""
         tick, inbox, empty, make = self.step, self._inbox, (), make_inputs
-        inputs = {STATION_ID: make(tick, tuple(inbox.get(STATION_ID, empty)), 1.0)}
+        inputs = {k: make(tick, tuple(inbox.get(k, empty)), supply) for k, supply in enumerate(self._supply)}
         for robot_id, is_alive, battery in zip(self.robot_ids, self._alive, self._batteries, strict=True):
             if is_alive:
                 inputs[robot_id] = make(tick, tuple(inbox.get(robot_id, empty)), battery.soc)
@@ -109,9 +140,10 @@ class World:
         """Apply the agents' outputs and move the world on by one step."""
         physics, alive, telemetry = self._physics, self._alive, self._telemetry
         clamp = physics.clamp
-        station_out = outputs.get(STATION_ID)
-        if station_out is not None:
-            telemetry[STATION_ID] = station_out.telemetry
+        for station_id in self.station_ids:
+            station_out = outputs.get(station_id)
+            if station_out is not None:
+                telemetry[station_id] = station_out.telemetry
         wheels: list[tuple[float, float]] = []
         loads: list[tuple[bool, bool]] = []  # (driving, processing) per robot
         for index, robot_id in enumerate(self.robot_ids):
@@ -140,6 +172,15 @@ class World:
         self._physics.place(self._index(robot_id), x_cm, y_cm, heading_rad)
         self._poses = self._live_poses(self._poses)
         self._columns = self._make_columns()
+
+    def set_charger(self, station_id: int, on: bool) -> None:
+        """Power the charger of ``station_id`` or hold it off (the station_off fault): off, it charges nobody, and
+        the station's ``battery_soc`` input reads 0.0 (its firmware tells the robots)."""
+        self._station(station_id)
+        self._supply[station_id] = 1.0 if on else 0.0
+
+    def charger_on(self, station_id: int) -> bool:
+        return self._supply[self._station(station_id)] > 0.0
 
     def kill(self, robot_id: int) -> None:
         """The robot stops where it is, as an obstacle, and no longer senses, sends, receives or draws current;
@@ -192,36 +233,47 @@ class World:
         """Every robot's pose, last telemetry and gauge after the last step (for recorders)."""
         return self._columns
 
+    def is_station(self, agent_id: int) -> bool:
+        return 0 <= agent_id < self.n_stations
+
     def pose(self, agent_id: int) -> Pose:
-        """(x_cm, y_cm, heading_rad) in the world frame; the station is at the origin with heading 0."""
-        if agent_id == STATION_ID:
-            return STATION_POSE
+        """(x_cm, y_cm, heading_rad) in the world frame; station 0 is at the origin, every station has heading 0."""
+        if agent_id < self.n_stations:
+            return self._station_poses[self._station(agent_id)]
         index = self._index(agent_id)
         physics = self._physics
         return (physics.x_cm[index], physics.y_cm[index], physics.heading_rad[index])
 
     def soc(self, agent_id: int) -> float:
-        """The battery gauge reading (the station has no battery and reads 1.0)."""
-        return 1.0 if agent_id == STATION_ID else self._batteries[self._index(agent_id)].soc
+        """The battery gauge reading (a station has no battery and reads its charger's supply, 1.0 or 0.0)."""
+        if agent_id < self.n_stations:
+            return self._supply[self._station(agent_id)]
+        return self._batteries[self._index(agent_id)].soc
 
     def alive(self, agent_id: int) -> bool:
-        return agent_id == STATION_ID or self._alive[self._index(agent_id)]
+        return self.is_station(agent_id) or self._alive[self._index(agent_id)]
 
     def telemetry(self, agent_id: int) -> Telemetry:
         """The last telemetry the agent reported (Free, no label before its first report)."""
-        if agent_id != STATION_ID:
+        if not self.is_station(agent_id):
             self._index(agent_id)
         return self._telemetry[agent_id]
 
     # --- internals ----------------------------------------------------------------------------------------------
 
     def _index(self, agent_id: int) -> int:
-        if not 1 <= agent_id < len(self.ids):
-            raise KeyError(f"no agent {agent_id} in a world of agents 0..{len(self.ids) - 1}")
-        return agent_id - 1
+        first = self.n_stations
+        if not first <= agent_id < len(self.ids):
+            raise KeyError(f"no robot {agent_id} in a world of robots {first}..{len(self.ids) - 1}")
+        return agent_id - first
+
+    def _station(self, agent_id: int) -> int:
+        if not 0 <= agent_id < self.n_stations:
+            raise KeyError(f"no station {agent_id} in a world of stations 0..{self.n_stations - 1}")
+        return agent_id
 
     def _make_columns(self) -> RobotColumns:
-        physics, telemetry = self._physics, self._telemetry[1:]
+        physics, telemetry = self._physics, self._telemetry[self.n_stations :]
         return RobotColumns(
             self.robot_ids,
             tuple(physics.x_cm),
@@ -236,7 +288,7 @@ class World:
     def _live_poses(self, previous: Poses | None) -> Poses:
         """The poses of the live agents now (``previous``: those they replace, whose links they may reuse)."""
         physics = self._physics
-        poses = {STATION_ID: STATION_POSE}
+        poses = dict(self._station_poses)
         for index, robot_id in enumerate(self.robot_ids):
             if self._alive[index]:
                 poses[robot_id] = (physics.x_cm[index], physics.y_cm[index], physics.heading_rad[index])
@@ -253,15 +305,26 @@ class World:
                     best, best2 = index, dist2
         return best
 
+    def _charging(self) -> set[int]:
+        """The indices of the robots a powered charger charges: on each pad, the nearest live robot within the
+        radius (as :meth:`_on_charger` picks the one of a one-station world)."""
+        pads = self._pads
+        if pads is None:
+            if not self._supply[0]:
+                return set()
+            one = self._on_charger()
+            return set() if one is None else {one}
+        return pads.charging(self._physics.x_cm, self._physics.y_cm, self._alive, self._supply)
+
     def _drain(self, loads: list[tuple[bool, bool]]) -> None:
         dt_s, charger_a = self.params.step_s, self.params.charger_current_a
-        charging = self._on_charger()
+        charging = self._charging()
         for index, battery in enumerate(self._batteries):
             if not self._alive[index]:
                 continue
             driving, processing = loads[index]
             net_a = -battery.draw_a(driving, processing)
-            if index == charging:
+            if index in charging:
                 net_a += charger_a
             battery.step(net_a, dt_s)
             if battery.empty:
@@ -281,3 +344,42 @@ class World:
                     deliver_into(sender, payload, poses, inbox)
         medium.limit(inbox)
         return inbox
+
+
+class _Pads:
+    """The charging pads of a world of several stations, found by grid cell: a robot within the radius of a pad
+    lies in one of the 3 x 3 cells around the pad's, so a robot costs one dict look-up, however many stations."""
+
+    __slots__ = ("_cell_cm", "_near", "_radius2", "_stations")
+
+    def __init__(self, stations: Sequence[tuple[float, float]], radius_cm: float) -> None:
+        self._stations = tuple(stations)
+        self._radius2 = radius_cm * radius_cm
+        self._cell_cm = radius_cm * 1.001  # a little wider: rounding never hides a pad
+        self._near: dict[tuple[int, int], list[int]] = {}
+        for k, (x, y) in enumerate(stations):
+            cx, cy = math.floor(x / self._cell_cm), math.floor(y / self._cell_cm)
+            for dx in (-1, 0, 1):
+                for dy in (-1, 0, 1):
+                    self._near.setdefault((cx + dx, cy + dy), []).append(k)
+
+    def charging(
+        self, x_cm: Sequence[float], y_cm: Sequence[float], alive: Sequence[bool], supply: Sequence[float]
+    ) -> set[int]:
+        """The robot each powered pad charges (ties: the later index, as in a one-station world)."""
+        best: dict[int, tuple[float, int]] = {}
+        near, cell_cm, radius2, stations, floor = self._near, self._cell_cm, self._radius2, self._stations, math.floor
+        for index, is_alive in enumerate(alive):
+            if not is_alive:
+                continue
+            x, y = x_cm[index], y_cm[index]
+            pads = near.get((floor(x / cell_cm), floor(y / cell_cm)))
+            if pads is None:
+                continue
+            for k in pads:
+                sx, sy = stations[k]
+                dx, dy = x - sx, y - sy
+                dist2 = dx * dx + dy * dy
+                if dist2 <= radius2 and supply[k] and dist2 <= best.get(k, (radius2, -1))[0]:
+                    best[k] = (dist2, index)
+        return {index for _, index in best.values()}

@@ -61,6 +61,8 @@ class ExperimentLike(Protocol):
 
     def revive(self, robot_id: int) -> bool: ...
 
+    def is_station(self, agent_id: int) -> bool: ...
+
     def note(self, robot_id: int, kind: str, text: str, level: str = "INFO") -> None: ...
 
     silent: frozenset[int]
@@ -283,14 +285,14 @@ class WorldShell(abc.ABC):
                 exp.note(rid, "silent", f"R{rid} silent: no liveliness, no commands; its motors stop", "WARN")
             elif what == "gone":
                 self.silent.discard(rid)
-                if rid == 0:  # the station has no body to stop; its guidance simply falls silent
+                if exp.is_station(rid):  # a station has no body to stop; its guidance simply falls silent
                     continue
                 exp.kill(rid, "lost: its agent process is gone")
                 self._gone.add(rid)
                 stats.agents_lost_steps.append([rid, step])
             elif rid in self._gone:
                 self._gone.discard(rid)
-                if rid == 0 or exp.revive(rid):
+                if exp.is_station(rid) or exp.revive(rid):
                     exp.note(rid, "rejoined", f"R{rid} back: a fresh agent process boots Free")
                     stats.agents_rejoined_steps.append([rid, step])
             elif rid in self.silent:

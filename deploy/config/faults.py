@@ -6,7 +6,7 @@ comma-separated items into a frozen :class:`FaultPlan` of typed records, or rais
 radio medium draws the radio faults from its own seeded stream).
 
 The grammar (P a probability, L a mean burst in frames, T and J steps, S and E steps, ID a robot id, IDS ids joined by
-``+``)::
+``+``, K a station id; a run of S stations has the stations 0..S-1 and the robots S..S+N-1)::
 
     loss=P[@S-E]       each frame is lost (independently)
     burst=P:L[@S-E]    Gilbert-Elliott burst loss per directed link: a share P of frames lost, in bursts of
@@ -20,6 +20,8 @@ The grammar (P a probability, L a mean burst in frames, T and J steps, S and E s
                        process is killed and restarted at the same boundary)
     pause=ID@S-E       the firmware is frozen and the motors stopped, then resumed
     dead=ID@S          the battery is emptied
+    station_off=K@S[-E]  the charger of station K stops from step S (until E): it charges nobody, and the
+                       station's battery_soc input reads 0.0 meanwhile
 
 Steps are step boundaries: ``@S`` happens just before step S. A window ``@S-E`` is in force for the steps S <= step < E:
 it starts at boundary S and ends at boundary E, with 0 <= S < E <= the run's steps. A radio item without a window holds
@@ -29,7 +31,8 @@ not overlap, and each name is given for the whole run at most once. Partitions a
 crosses any cut in force.
 
 Per robot, the events must make a story: no two at one step, no kill of a killed robot, no pause of a killed one, no
-event inside one of its pause windows, nothing after ``dead``. The station may be partitioned but nothing else. A
+event inside one of its pause windows, nothing after ``dead``. A station may be partitioned or switched off
+(``station_off`` windows of one station may not overlap), nothing else. A
 battery that runs flat by itself during the run is the world's business, not the plan's.
 """
 
@@ -61,6 +64,7 @@ FORMS: dict[str, str] = {
     "restart": "ID@S",
     "pause": "ID@S-E",
     "dead": "ID@S",
+    "station_off": "K@S[-E]",
 }
 """Every fault name and the form of its value."""
 
@@ -134,8 +138,18 @@ class Pause:
     name: ClassVar[str] = "pause"
 
 
+@dataclass(frozen=True, slots=True)
+class StationOff:
+    """``station_off``: the charger of ``station`` holds off from ``start`` (to ``end``; None: the run's end)."""
+
+    station: int
+    start: int
+    end: int | None = None
+    name: ClassVar[str] = "station_off"
+
+
 RadioFault = Chance | Burst | Delay | Partition
-Fault = Chance | Burst | Delay | Partition | RobotEvent | Pause
+Fault = Chance | Burst | Delay | Partition | RobotEvent | Pause | StationOff
 
 
 def fault_spec(fault: Fault) -> str:
@@ -153,6 +167,8 @@ def fault_spec(fault: Fault) -> str:
             return f"{fault.name}={fault.robot}@{fault.start}"
         case Pause():
             return f"pause={fault.robot}@{fault.start}-{fault.end}"
+        case StationOff():
+            return f"station_off={fault.station}@{fault.start}" + ("" if fault.end is None else f"-{fault.end}")
     window = "" if fault.end is None else f"@{fault.start}-{fault.end}"
     return f"{fault.name}={value}{window}"
 
@@ -247,6 +263,7 @@ _VALUES: dict[str, re.Pattern[str]] = {
     "partition": re.compile(rf"(?P<start>{_INT})-(?P<end>{_INT}):(?P<ids>{_INT}(?:\+{_INT})*)"),
     "event": re.compile(rf"(?P<robot>{_INT})@(?P<start>{_INT})"),
     "pause": re.compile(rf"(?P<robot>{_INT})@(?P<start>{_INT})-(?P<end>{_INT})"),
+    "station_off": re.compile(rf"(?P<station>{_INT})@(?P<start>{_INT})(?:-(?P<end>{_INT}))?"),
 }
 _SHAPES: dict[str, str] = {
     "loss": "chance",
@@ -259,11 +276,29 @@ _SHAPES: dict[str, str] = {
     "restart": "event",
     "pause": "pause",
     "dead": "event",
+    "station_off": "station_off",
 }
 
 
-def parse_faults(specs: Sequence[str], robots: int, steps: int) -> FaultPlan:
-    """The checked plan of ``specs`` (each one or more comma-separated items) for a run of ``robots`` and ``steps``."""
+@dataclass(frozen=True, slots=True)
+class _Ids:
+    """The agents of a run: stations 0..stations-1, robots stations..stations+robots-1."""
+
+    robots: int
+    stations: int = 1
+
+    @property
+    def last(self) -> int:
+        return self.stations + self.robots - 1
+
+    def robot_range(self) -> str:
+        station_ids = "the station is 0" if self.stations == 1 else f"the stations are 0..{self.stations - 1}"
+        return f"ids {self.stations}..{self.last}, {station_ids}"
+
+
+def parse_faults(specs: Sequence[str], robots: int, steps: int, stations: int = 1) -> FaultPlan:
+    """The checked plan of ``specs`` (each one or more comma-separated items) for a run of ``robots`` and ``steps``
+    (and ``stations`` charging stations: agents 0..stations-1, the robots after them)."""
     faults: list[Fault] = []
     items: dict[Fault, str] = {}  # each fault's item as written, for the cross-item messages
     for spec in specs:
@@ -271,11 +306,12 @@ def parse_faults(specs: Sequence[str], robots: int, steps: int) -> FaultPlan:
             item = raw.strip()
             if not item:
                 raise SwarmfwError(f"faults {spec!r}: an empty item (two commas, or one at an end)")
-            fault = _parse_item(item, robots, steps)
+            fault = _parse_item(item, _Ids(robots, stations), steps)
             faults.append(fault)
             items.setdefault(fault, item)
     _check_radio(faults, items)
     _check_robots(faults, items)
+    _check_stations(faults, items)
     return FaultPlan(tuple(faults))
 
 
@@ -283,7 +319,7 @@ def _fail(item: str, reason: str) -> SwarmfwError:
     return SwarmfwError(f"fault {item!r}: {reason}")
 
 
-def _parse_item(item: str, robots: int, steps: int) -> Fault:
+def _parse_item(item: str, robots: _Ids, steps: int) -> Fault:
     name, equals, value = item.partition("=")
     name = name.strip()
     if not equals:
@@ -330,20 +366,38 @@ def _ticks(item: str, what: str, text: str) -> int:
     return value
 
 
-def _robot(item: str, text: str, robots: int, station: bool = False) -> int:
+def _robot(item: str, text: str, robots: _Ids, station: bool = False) -> int:
     robot = int(text)
-    if robot == 0 and not station:
-        raise _fail(item, "the station (id 0) can only be partitioned")
-    if not 0 <= robot <= robots:
-        raise _fail(item, f"robot {robot} is not in the run (ids 1..{robots}, the station is 0)")
+    if 0 <= robot < robots.stations and not station:
+        what = "the station (id 0)" if robots.stations == 1 else f"station {robot}"
+        raise _fail(item, f"{what} can only be partitioned or switched off (station_off)")
+    if not 0 <= robot <= robots.last:
+        raise _fail(item, f"robot {robot} is not in the run ({robots.robot_range()})")
     return robot
 
 
-def _chance(item: str, name: str, match: re.Match[str], robots: int, steps: int) -> Fault:
+def _station_off(item: str, name: str, match: re.Match[str], robots: _Ids, steps: int) -> Fault:
+    station = int(match["station"])
+    if not 0 <= station < robots.stations:
+        ids = "the station is 0" if robots.stations == 1 else f"stations 0..{robots.stations - 1}"
+        raise _fail(item, f"{station} is not a station of the run ({ids})")
+    start = int(match["start"])
+    _check_step(item, start, steps)
+    if match["end"] is None:
+        return StationOff(station, start)
+    end = int(match["end"])
+    if end <= start:
+        raise _fail(item, f"end step {end} is not after start step {start}")
+    if end > steps:
+        raise _fail(item, f"end step {end} is beyond the run's {steps} steps")
+    return StationOff(station, start, end)
+
+
+def _chance(item: str, name: str, match: re.Match[str], robots: _Ids, steps: int) -> Fault:
     return Chance(cast(ChanceName, name), _probability(item, match["p"]), *_window(item, match, steps))
 
 
-def _burst(item: str, name: str, match: re.Match[str], robots: int, steps: int) -> Fault:
+def _burst(item: str, name: str, match: re.Match[str], robots: _Ids, steps: int) -> Fault:
     share, length = _probability(item, match["p"]), float(match["length"])
     if not (math.isfinite(length) and length >= 1.0):
         raise _fail(item, f"mean burst length {match['length']} is not a finite number >= 1 (frames)")
@@ -352,13 +406,13 @@ def _burst(item: str, name: str, match: re.Match[str], robots: int, steps: int) 
     return Burst(share, length, *_window(item, match, steps))
 
 
-def _delay(item: str, name: str, match: re.Match[str], robots: int, steps: int) -> Fault:
+def _delay(item: str, name: str, match: re.Match[str], robots: _Ids, steps: int) -> Fault:
     ticks = _ticks(item, "delay", match["ticks"])
     jitter = 0 if match["jitter"] is None else _ticks(item, "jitter", match["jitter"])
     return Delay(ticks, jitter, *_window(item, match, steps))
 
 
-def _partition(item: str, name: str, match: re.Match[str], robots: int, steps: int) -> Fault:
+def _partition(item: str, name: str, match: re.Match[str], robots: _Ids, steps: int) -> Fault:
     start, end = _window(item, match, steps)
     assert end is not None
     ids = [_robot(item, text, robots, station=True) for text in match["ids"].split("+")]
@@ -367,26 +421,27 @@ def _partition(item: str, name: str, match: re.Match[str], robots: int, steps: i
     return Partition(frozenset(ids), start, end)
 
 
-def _event(item: str, name: str, match: re.Match[str], robots: int, steps: int) -> Fault:
+def _event(item: str, name: str, match: re.Match[str], robots: _Ids, steps: int) -> Fault:
     start = int(match["start"])
     _check_step(item, start, steps)
     return RobotEvent(cast(RobotEventName, name), _robot(item, match["robot"], robots), start)
 
 
-def _pause(item: str, name: str, match: re.Match[str], robots: int, steps: int) -> Fault:
+def _pause(item: str, name: str, match: re.Match[str], robots: _Ids, steps: int) -> Fault:
     robot = _robot(item, match["robot"], robots)
     start, end = _window(item, match, steps)
     assert end is not None
     return Pause(robot, start, end)
 
 
-_BUILDERS: dict[str, Callable[[str, str, re.Match[str], int, int], Fault]] = {
+_BUILDERS: dict[str, Callable[[str, str, re.Match[str], _Ids, int], Fault]] = {
     "chance": _chance,
     "burst": _burst,
     "delay": _delay,
     "partition": _partition,
     "event": _event,
     "pause": _pause,
+    "station_off": _station_off,
 }
 
 
@@ -434,6 +489,19 @@ def _check_robots(faults: list[Fault], items: dict[Fault, str]) -> None:
             elif fault.name == "restart":
                 killed = None
             previous = fault
+
+
+def _check_stations(faults: list[Fault], items: dict[Fault, str]) -> None:
+    """Per station, ``station_off`` windows that do not overlap (one without an end lasts to the run's end)."""
+    seen: dict[int, list[StationOff]] = {}
+    for fault in faults:
+        if not isinstance(fault, StationOff):
+            continue
+        for other in seen.setdefault(fault.station, []):
+            fault_end, other_end = fault.end or math.inf, other.end or math.inf
+            if fault.start < other_end and other.start < fault_end:
+                raise _fail(items[fault], f"overlaps {items[other]!r}")
+        seen[fault.station].append(fault)
 
 
 def _number(value: float) -> str:

@@ -4,7 +4,7 @@ A pattern spec is either a built-in name or a path to a CSV file holding a tree 
 (:mod:`deploy.config.pattern_files`). The built-ins are the four evaluation patterns a..d of the paper's Fig. 4, as tree
 tables, and fig2, the point cloud of Fig. 2 turned into a tree by Algorithm 1. They ship as package data in
 ``deploy/config/patterns/``. The built-in forests (:data:`BUILTIN_FORESTS`, clouds of several charging stations) and
-forest files are read by :func:`resolve_forest`; :func:`resolve_pattern` takes one station only.
+forest files are read by :func:`resolve_forest` (what runs use); :func:`resolve_pattern` takes one station only.
 """
 
 from __future__ import annotations
@@ -27,13 +27,19 @@ _BUILTIN_FILES = {
 
 _BUILTIN_FOREST_FILES = {
     "forest25": "forest25.points.csv",
+    "forest50": "forest50.points.csv",
+    "forest75": "forest75.points.csv",
+    "forest100": "forest100.points.csv",
+    "forest100s12": "forest100s12.points.csv",
     "forest120": "forest120.points.csv",
 }
 
 BUILTIN_PATTERNS: tuple[str, ...] = tuple(_BUILTIN_FILES)
 """The built-in patterns of one station (what a run takes)."""
 BUILTIN_FORESTS: tuple[str, ...] = tuple(_BUILTIN_FOREST_FILES)
-"""The built-in forests: 25 positions on 7 stations, 120 positions on 20 (the follow-up paper's ratios)."""
+"""The built-in forests, positions 100 cm apart on a grid, stations among them: forestN has N positions (robots), on
+7, 10, 15, 20 stations for N = 25, 50, 75, 100 (the follow-up paper's ratios) and 20 for 120; forest100s12 has 100 on
+12 (denser: every tree at most 9 positions)."""
 _BUILTIN_DIR = Path(__file__).resolve().parent / "patterns"
 _ALL_FILES = {**_BUILTIN_FILES, **_BUILTIN_FOREST_FILES}
 

@@ -10,8 +10,12 @@ A :class:`Scenario` is frozen data, read from a TOML file by :func:`load_scenari
 
 Every key is optional; an unknown key or a value of the wrong type is a one-line :class:`base.errors.SwarmfwError`
 naming the file and the key. ``robots`` defaults to one robot per label of the pattern. A pattern that names a CSV file
-is looked up relative to the scenario file first. The built-in scenarios, the paper's four evaluation runs, can be named
-instead of a file (``c9``: :data:`SCENARIOS_DIR`).
+is looked up relative to the scenario file first. The built-in scenarios, the paper's four evaluation runs and the
+forest runs, can be named instead of a file (``c9``: :data:`SCENARIOS_DIR`).
+
+A pattern of one station runs its tree (:func:`scenario_tree`): agent 0 is the station, robots are 1..N. A pattern of S
+stations is a forest (:func:`scenario_model` gives a :class:`agent.forest.Forest`): agents 0..S-1 are the stations,
+robots S..S+N-1, and the N robots form the forest's first N positions in label order (:meth:`Forest.prefix`).
 
 :func:`apply_overrides` lays command-line flags over a scenario. :func:`dump_scenario` writes one back as TOML that
 loads to the same scenario; the Zenoh launcher hands its children the resolved scenario this way. :func:`firmware_for`
@@ -21,6 +25,7 @@ builds an agent's firmware from it, the same way for the in-process runner and f
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import math
 import os
@@ -30,19 +35,23 @@ import types
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Union, get_args, get_origin, get_type_hints
+from typing import TYPE_CHECKING, Any, Union, cast, get_args, get_origin, get_type_hints
 
 from agent.exchange import POLICIES
 from agent.params import FirmwareParams
+from agent.tree import Tree
 from base.errors import SwarmfwError
 from deploy.config.faults import FaultPlan, parse_faults
-from deploy.config.patterns import BUILTIN_PATTERNS, resolve_pattern
+from deploy.config.patterns import BUILTIN_FORESTS, BUILTIN_PATTERNS, resolve_forest, resolve_pattern
 from protocol.radio import ROBOT_ID_MAX
 from worldsim.params import RadioParams, WorldParams
 
 if TYPE_CHECKING:
-    from agent.tree import Tree
+    from agent.forest import Forest
+    from agent.sense import DecodeMemo
     from base.hal import Controller
+
+    ForestFirmware = Callable[[int, Forest, FirmwareParams, bool, DecodeMemo | None], Controller]
 
 TRANSPORTS = ("inproc", "zenoh")
 CLOCKS = ("lockstep", "realtime")
@@ -55,7 +64,7 @@ class Scenario:
     """One run, fully specified. Build it with :func:`default_scenario`, :func:`load_scenario` or replace()."""
 
     pattern: str = DEFAULT_PATTERN  # a built-in pattern name (a, b, c, d, fig2) or a CSV file
-    robots: int = 9  # robots 1..N besides the charging station (id 0)
+    robots: int = 9  # robots besides the charging stations (ids 1..N with one station, S..S+N-1 with S)
     steps: int = 8000  # control steps of 0.1 s
     seed: int = 1
     transport: str = "inproc"  # "inproc": every agent in this process; "zenoh": one process per agent
@@ -114,42 +123,103 @@ def pattern_tree(pattern: str) -> Tree:
     return tree
 
 
+def pattern_model(pattern: str) -> Tree | Forest:
+    """The tree of a pattern of one station (as :func:`pattern_tree` reads it), or the forest of several."""
+    forest = resolve_forest(pattern)
+    return pattern_tree(pattern) if forest.n_stations == 1 else forest
+
+
+def pattern_positions(pattern: str) -> int:
+    """The positions robots fill (the robots a full pattern takes): a tree's labels 1..N, a forest's positions."""
+    model = pattern_model(pattern)
+    return model.n_labels if isinstance(model, Tree) else model.n_positions
+
+
 def fault_plan(scenario: Scenario) -> FaultPlan:
-    """The scenario's checked fault schedule."""
-    return parse_faults(scenario.faults, scenario.robots, scenario.steps)
+    """The scenario's checked fault schedule (the pattern is read only when there are faults: their ids depend on
+    its stations)."""
+    if not scenario.faults:
+        return FaultPlan()
+    return parse_faults(scenario.faults, scenario.robots, scenario.steps, stations=scenario_stations(scenario))
+
+
+def scenario_model(scenario: Scenario) -> Tree | Forest:
+    """What the scenario's robots form: the tree's labels 1..robots, or the forest's first ``robots`` positions
+    (all of them when there are at least as many robots as positions)."""
+    return pattern_model(scenario.pattern).prefix(scenario.robots)
 
 
 def scenario_tree(scenario: Scenario) -> Tree:
-    """The tree model the scenario's robots share: the pattern's labels 1..robots (all of them when there are at
-    least as many robots as labels)."""
-    return pattern_tree(scenario.pattern).prefix(scenario.robots)
+    """The tree model the scenario's robots share (one station): the pattern's labels 1..robots (all of them when
+    there are at least as many robots as labels)."""
+    model = scenario_model(scenario)
+    if not isinstance(model, Tree):
+        raise SwarmfwError(f"pattern {scenario.pattern!r} is a forest of {model.n_stations} stations, not one tree")
+    return model
+
+
+def scenario_stations(scenario: Scenario) -> int:
+    """S, the scenario's charging stations: agents 0..S-1; the robots are S..S+robots-1."""
+    model = pattern_model(scenario.pattern)
+    return 1 if isinstance(model, Tree) else model.n_stations
+
+
+def agent_ids(scenario: Scenario) -> range:
+    """Every agent of the scenario: the stations 0..S-1, then the robots."""
+    return range(scenario_stations(scenario) + scenario.robots)
+
+
+FOREST_FIRMWARE_ENV = "SWARMFW_FOREST_FIRMWARE"
+"""``module:function`` of a forest firmware to use instead of :func:`agent.forest_firmware.make_forest_firmware`
+(tests' stand-ins; the agent processes a run starts inherit it)."""
+
+
+def forest_firmware() -> ForestFirmware:
+    """The factory of the firmware of a forest's agents."""
+    spec = os.environ.get(FOREST_FIRMWARE_ENV, "agent.forest_firmware:make_forest_firmware")
+    module_name, _, name = spec.partition(":")
+    try:
+        factory = getattr(importlib.import_module(module_name), name)
+    except (ImportError, AttributeError):
+        raise SwarmfwError(f"no forest firmware {spec!r} in this build: runs of a forest cannot start") from None
+    return cast("ForestFirmware", factory)
 
 
 def firmware_for(scenario: Scenario, robot_id: int, station: bool = False) -> Controller:
-    """The firmware of one agent (0 = the station), built as every runner builds it."""
-    from agent.firmware import make_firmware
+    """The firmware of one agent (a station: 0..S-1), built as every runner builds it."""
+    model = scenario_model(scenario)
+    if isinstance(model, Tree):
+        from agent.firmware import make_firmware
 
-    return make_firmware(robot_id, scenario_tree(scenario), scenario.firmware, station=station)
+        return make_firmware(robot_id, model, scenario.firmware, station=station)
+    return forest_firmware()(robot_id, model, scenario.firmware, station, None)
 
 
 def swarm_firmware(scenario: Scenario) -> Callable[[int, bool], Controller]:
     """``build(robot_id, station)``: the firmware of any agent of one process (in process: every agent, restarted
-    ones too), built as :func:`firmware_for` builds it, but sharing the tree and one memo of decoded payloads."""
-    from agent.firmware import make_firmware
+    ones too), built as :func:`firmware_for` builds it, but sharing the model and one memo of decoded payloads."""
     from agent.sense import DecodeMemo
 
-    tree, params = scenario_tree(scenario), scenario.firmware
-    memo = DecodeMemo(params.decode_cache_size * (scenario.robots + 1))
+    model, params = scenario_model(scenario), scenario.firmware
+    memo = DecodeMemo(params.decode_cache_size * len(agent_ids(scenario)))
+    if isinstance(model, Tree):
+        from agent.firmware import make_firmware
 
-    def build(robot_id: int, station: bool) -> Controller:
-        return make_firmware(robot_id, tree, params, station=station, decode_memo=memo)
+        def build(robot_id: int, station: bool) -> Controller:
+            return make_firmware(robot_id, model, params, station=station, decode_memo=memo)
 
-    return build
+        return build
+    make_forest = forest_firmware()
+
+    def build_forest(robot_id: int, station: bool) -> Controller:
+        return make_forest(robot_id, model, params, station, memo)
+
+    return build_forest
 
 
 def default_scenario(pattern: str = DEFAULT_PATTERN) -> Scenario:
-    """The paper's setup on ``pattern``: one robot per label, 8000 steps, seed 1, every default."""
-    return Scenario(pattern=pattern, robots=pattern_tree(pattern).n_labels, robots_from_pattern=True)
+    """The paper's setup on ``pattern``: one robot per position, 8000 steps, seed 1, every default."""
+    return Scenario(pattern=pattern, robots=pattern_positions(pattern), robots_from_pattern=True)
 
 
 # --- overrides --------------------------------------------------------------------------------------------------
@@ -175,10 +245,10 @@ def apply_overrides(
     if restart_lost is not None:
         changes["restart_lost"] = restart_lost
     if pattern is not None:
-        tree = pattern_tree(pattern)
+        positions = pattern_positions(pattern)
         changes["pattern"] = pattern
         if robots is None and scenario.robots_from_pattern:
-            changes["robots"] = tree.n_labels
+            changes["robots"] = positions
     if robots is not None:
         changes["robots"] = robots
         changes["robots_from_pattern"] = False
@@ -260,10 +330,10 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
         )
         values.update(_faults_table(document.get("faults", {}), f"{source}: [faults]"))
         if "robots" not in values:
-            values["robots"] = pattern_tree(values["pattern"]).n_labels
+            values["robots"] = pattern_positions(values["pattern"])
             values["robots_from_pattern"] = True
         else:
-            pattern_tree(values["pattern"])
+            pattern_model(values["pattern"])
         return Scenario(**values)
     except SwarmfwError as err:
         message = str(err)
@@ -288,7 +358,7 @@ def _faults_table(table: Mapping[str, Any], where: str) -> dict[str, Any]:
 
 def _locate_pattern(pattern: str, base_dir: Path | None) -> str:
     """A CSV pattern named relative to the scenario file, as a path that works from anywhere."""
-    if pattern in BUILTIN_PATTERNS or base_dir is None or os.path.isabs(pattern):
+    if pattern in BUILTIN_PATTERNS or pattern in BUILTIN_FORESTS or base_dir is None or os.path.isabs(pattern):
         return pattern
     beside = base_dir / pattern
     return str(beside) if beside.exists() else pattern
@@ -351,7 +421,7 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
 def dump_scenario(scenario: Scenario) -> str:
     """The scenario as TOML that :func:`load_scenario` reads back to an equal scenario (from any directory)."""
     pattern = scenario.pattern
-    if pattern not in BUILTIN_PATTERNS:
+    if pattern not in BUILTIN_PATTERNS and pattern not in BUILTIN_FORESTS:
         pattern = str(Path(pattern).resolve())
     run = {name: getattr(scenario, name) for name in RUN_KEYS}
     run["pattern"] = pattern

@@ -24,9 +24,11 @@ from pathlib import Path
 from typing import cast
 
 from agent.exchange import policy_parameters
+from agent.forest import Forest
+from agent.tree import Tree
 from base.errors import SwarmfwError
 from base.hal import RadioFrame, TickInputs, TickOutputs
-from deploy.config.scenario import Scenario, scenario_tree
+from deploy.config.scenario import Scenario, scenario_model
 from deploy.experiment import outputs, run_files
 from deploy.experiment.events import WARN, Event, EventLog
 from deploy.experiment.metrics import Metrics
@@ -34,7 +36,18 @@ from deploy.experiment.records import View, scene_of, step_record, write_scene
 from deploy.experiment.run_files import SCENE_FILE
 from deploy.experiment.summary import ExperimentSummary, RadioCounts, RunSummary
 from protocol.telemetry import LoggedEvent, StepRecord
+from worldsim.physics import deal
 from worldsim.world import World
+
+
+def make_world(scenario: Scenario, model: Tree | Forest) -> World:
+    """The world of a scenario: one station at the origin, or a forest's stations with every robot dealt to a
+    tree in proportion to the tree's positions (each starts around its tree's station: the ``cluster`` start)."""
+    if not isinstance(model, Forest):
+        return World(scenario.world, scenario.robots, scenario.seed)
+    weights = [len(model.labels(k)) - 1 for k in range(model.n_stations)]
+    homes = deal(weights, scenario.robots)
+    return World(scenario.world, scenario.robots, scenario.seed, stations=model.stations_cm, homes=homes)
 
 
 class Experiment:
@@ -42,8 +55,8 @@ class Experiment:
 
     def __init__(self, scenario: Scenario, out_dir: Path | None, viz: View | None = None) -> None:
         self.scenario = scenario
-        self.tree = scenario_tree(scenario)
-        self.world = World(scenario.world, scenario.robots, scenario.seed)
+        self.tree = scenario_model(scenario)
+        self.world = make_world(scenario, self.tree)
         self.metrics = Metrics(self.tree, scenario.world, scenario.robots)
         columns = self.world.columns()
         self.events = EventLog(self.world.robot_ids, columns.state, columns.alive)
@@ -127,6 +140,10 @@ class Experiment:
             self.removed = self.removed - {robot_id}
             return True
         return False
+
+    def is_station(self, agent_id: int) -> bool:
+        """Agents 0..S-1 are the stations: no body, no battery."""
+        return self.world.is_station(agent_id)
 
     def note(self, robot_id: int, kind: str, text: str, level: str = "INFO") -> None:
         """Add an event at the current step (a fault applied, an agent lost or rejoined)."""

@@ -10,7 +10,8 @@ Zenoh. At boundary k it:
   the robot's firmware is stopped. ``restart``: the body comes back if its battery allows, and a fresh firmware boots
   Free. ``pause`` and its end: the firmware is frozen and the motors stop, then it resumes where it was (at the end as
   scheduled, whatever happened to its process's lease meanwhile, unless a kill, a restart or ``dead`` ended the pause
-  first). ``dead``: the battery is emptied;
+  first). ``dead``: the battery is emptied. ``station_off`` and its end: the station's charger stops (the world's
+  :meth:`worldsim.world.World.set_charger`), then powers again;
 - watches every restarted or resumed robot until it is Joined again (``rejoined``).
 
 What happens to the firmware is a :class:`RobotControl`'s business. :class:`InProcessControl` swaps firmware objects in
@@ -24,7 +25,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Protocol, cast
 
 from agent.fsm import State
-from deploy.config.faults import FaultPlan, Pause, RobotEvent, fault_spec
+from deploy.config.faults import FaultPlan, Pause, RobotEvent, StationOff, fault_spec
 from deploy.experiment.stepper import ControllerFactory, InProcessAgents
 from deploy.experiment.summary import (
     FAULT_OUTCOMES,
@@ -113,6 +114,8 @@ class FaultInjector:
                 self._robot_event(fault.name, fault.robot, step)
             elif isinstance(fault, Pause):
                 self._pause(fault.robot, step, starting=fault.start == step)
+            elif isinstance(fault, StationOff):
+                self._station_off(fault.station, step, off=fault.start == step)
             else:  # a radio fault: the medium changed above; the log says so
                 what = "ends" if fault.end == step else "starts"
                 self._exp.note(
@@ -156,6 +159,18 @@ class FaultInjector:
             exp.note(robot_id, "fault", f"R{robot_id} resumed")
             self._record("resumed", robot_id, step)
             self._watching[robot_id] = step
+
+    def _station_off(self, station: int, step: int, *, off: bool) -> None:
+        """The charger of ``station`` stops (``off``) or powers again; the world tells the station through its
+        battery_soc input, in process and over Zenoh alike."""
+        exp = self._exp
+        exp.world.set_charger(station, not off)
+        if off:
+            exp.note(station, "fault", f"station {station} off: its charger stops", "WARN")
+            self._record("station_off", station, step)
+        else:
+            exp.note(station, "fault", f"station {station} on: its charger powers again")
+            self._record("station_on", station, step)
 
     def _watch(self, step: int) -> None:
         """Robots back from a restart or a pause that are Joined again after step ``step - 1``."""

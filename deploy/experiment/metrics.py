@@ -38,7 +38,9 @@ quantised to mm and mrad (``round(x_cm * 10)``, ``round(y_cm * 10)``, ``round(he
 little-endian int32 in id order. Same seed, same firmware: the same digest.
 
 The pattern labels are 1..K with K = min(robots, N). With fewer robots than labels, the pattern to form is the subtree
-of the first K labels (Algorithm 1 numbers labels so that every prefix is a subtree, cf. Corollary 1.1).
+of the first K labels (Algorithm 1 numbers labels so that every prefix is a subtree, cf. Corollary 1.1). Of a forest of
+S stations (:class:`agent.forest.Forest`, positions in the shared frame of station 0) they are S..S-1+K, the whole
+forest measured as one pattern.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from bisect import bisect_left
 from collections.abc import Sequence
 from typing import Protocol
 
+from agent.forest import Forest
 from agent.fsm import State
 from deploy.experiment.stats import DIGITS, spread
 from deploy.experiment.summary import MetricsSummary, Window
@@ -73,8 +76,10 @@ class PatternTree(Protocol):
 
 
 def pattern_labels(tree: PatternTree, robots: int) -> range:
-    """The labels the robots are to hold: 1..min(robots, N)."""
-    return range(1, min(robots, tree.n_labels) + 1)
+    """The labels the robots are to hold: 1..min(robots, N) of a tree; of a forest of S stations, its charging
+    spots and positions S..S-1+min(robots, positions) (its labels 0..S-1 are the stations)."""
+    first = tree.n_stations if isinstance(tree, Forest) else 1
+    return range(first, first + min(robots, tree.n_labels - first + 1))
 
 
 class Metrics:
@@ -161,7 +166,7 @@ class Metrics:
         self.depleted = len(alive) - live - len(removed)
         self.joined_live_fraction.append(joined / live if live else 0.0)
         prefix = min(live, len(positions))
-        self.prefix_held.append(all(label in held for label in range(1, prefix + 1)))
+        self.prefix_held.append(all(label in held for label in self.labels[:prefix]))
         covered, occupied = self._near(x_cm, y_cm, alive)
         self.robots_at_position.append(len(in_place) / self._robots)
         self.labels_covered.append(covered / len(positions))

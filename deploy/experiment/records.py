@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
 from base.errors import SwarmfwError
-from deploy.config.scenario import Scenario, scenario_tree
+from deploy.config.scenario import Scenario, scenario_model, scenario_stations
 from deploy.experiment.metrics import Metrics, pattern_labels
 from protocol.telemetry import LoggedEvent, SceneRecord, StepRecord, Target
 
@@ -38,8 +38,10 @@ class View(Protocol):
 
 def scene_of(scenario: Scenario) -> SceneRecord:
     """The scene of a scenario's run: title, length, sizes, robots and the tree's labels."""
-    tree, params = scenario_tree(scenario), scenario.world
-    targets = tuple(Target(label, tree.pred(label), *tree.position_cm(label)) for label in range(1, tree.n_labels + 1))
+    tree, params = scenario_model(scenario), scenario.world
+    first = scenario_stations(scenario)
+    labels = range(first, tree.n_labels + 1)
+    targets = tuple(Target(label, tree.pred(label), *tree.position_cm(label)) for label in labels)
     return SceneRecord(
         title=f"pattern {scenario.pattern}, {scenario.robots} robots, seed {scenario.seed}",
         steps=scenario.steps,
@@ -49,7 +51,7 @@ def scene_of(scenario: Scenario) -> SceneRecord:
         in_place_tolerance_cm=params.in_place_tolerance_cm,
         network_tolerance_cm=params.network_tolerance_cm,
         pattern_labels=len(pattern_labels(tree, scenario.robots)),
-        robot_ids=tuple(range(1, scenario.robots + 1)),
+        robot_ids=tuple(range(first, first + scenario.robots)),
         targets=targets,
     )
 

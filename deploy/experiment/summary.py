@@ -110,6 +110,7 @@ class FaultRecord(TypedDict):
     jitter: NotRequired[int]  # delay
     robots: NotRequired[list[int]]  # partition
     robot: NotRequired[int]  # kill, restart, dead, pause
+    station: NotRequired[int]  # station_off
 
 
 class AppliedFault(TypedDict):
@@ -132,7 +133,8 @@ class FaultFrames(TypedDict):
 
 
 class FaultRobots(TypedDict):
-    """What the robot faults did: robot id (a string) -> the steps it happened at."""
+    """What the robot and station faults did: robot id (a string; a station's for station_off and station_on) -> the
+    steps it happened at."""
 
     killed: dict[str, list[int]]
     restarted: dict[str, list[int]]
@@ -140,6 +142,8 @@ class FaultRobots(TypedDict):
     resumed: dict[str, list[int]]
     dead: dict[str, list[int]]
     rejoined: dict[str, list[int]]
+    station_off: dict[str, list[int]]  # its charger stopped
+    station_on: dict[str, list[int]]  # its charger powered again
 
 
 class FaultCounts(TypedDict):
@@ -151,6 +155,8 @@ class FaultCounts(TypedDict):
     resumed: int
     dead: int
     rejoined: int
+    station_off: int
+    station_on: int
 
 
 FAULT_OUTCOMES: tuple[str, ...] = tuple(get_type_hints(FaultRobots))

@@ -55,7 +55,7 @@ from deploy.bus.zenoh_config import (
     session_config,
     use_small_runtime,
 )
-from deploy.config.scenario import CLOCKS, Scenario, firmware_for, load_scenario
+from deploy.config.scenario import CLOCKS, Scenario, firmware_for, load_scenario, scenario_stations
 from deploy.experiment.pacing import Pacer
 from protocol import keys
 from protocol.contract import PERIOD_S, STOP_PAYLOAD, AgentReport, radio_rejected
@@ -297,8 +297,8 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="swarmfw agent", description="Run one robot's firmware (or the station's) against a world over Zenoh."
     )
-    parser.add_argument("--id", type=int, required=True, dest="robot_id", help="robot id (0 = the station)")
-    parser.add_argument("--station", action="store_true", help="run the charging station role (id 0)")
+    parser.add_argument("--id", type=int, required=True, dest="robot_id", help="agent id (0..S-1: the S stations)")
+    parser.add_argument("--station", action="store_true", help="run the charging station role (ids 0..S-1)")
     parser.add_argument("--run", default="swarmfw", help="run id shared with the world (default: swarmfw)")
     parser.add_argument("--scenario", type=Path, required=True, help="scenario file the world runs")
     parser.add_argument("--clock", choices=CLOCKS, help="lockstep or realtime (default: the scenario's)")
@@ -316,21 +316,26 @@ def _parser() -> argparse.ArgumentParser:
 
 def build_firmware(scenario: Scenario, robot_id: int, station: bool) -> Controller:
     """The firmware of ``robot_id`` exactly as the in-process runner builds it from the scenario."""
-    if robot_id > scenario.robots:
-        raise SwarmfwError(f"--id {robot_id}: the scenario has robots 1..{scenario.robots} (and the station, 0)")
+    stations = scenario_stations(scenario)
+    if robot_id >= stations + scenario.robots:
+        where = "the station, 0" if stations == 1 else f"the stations, 0..{stations - 1}"
+        raise SwarmfwError(
+            f"--id {robot_id}: the scenario has robots {stations}..{stations + scenario.robots - 1} (and {where})"
+        )
+    if station != (robot_id < stations):
+        ids = "whose id is 0" if stations == 1 else f"whose ids are 0..{stations - 1}"
+        raise SwarmfwError(f"--station runs the station, {ids} (got --id {robot_id})")
     return firmware_for(scenario, robot_id, station=station)
 
 
 def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     robot_id: int = args.robot_id
-    station = bool(args.station) or robot_id == 0
-    if args.station and robot_id != 0:
-        raise SwarmfwError(f"--station runs the station, whose id is 0 (got --id {robot_id})")
     if not 0 <= robot_id <= ROBOT_ID_MAX:
         raise SwarmfwError(f"--id {robot_id}: must be in 0..{ROBOT_ID_MAX}")
     run = keys.validate_run_id(args.run)
     scenario = load_scenario(args.scenario)
+    station = bool(args.station) or robot_id < scenario_stations(scenario)
     clock: str = args.clock or scenario.clock
     firmware = build_firmware(scenario, robot_id, station)
     config = session_config("client", config_file=args.zenoh_config, connect=args.connect)

@@ -47,7 +47,7 @@ from typing import IO
 
 from base.errors import SwarmfwError
 from deploy.bus.bus_auth import RunCredentials, create_credentials
-from deploy.config.scenario import Scenario, dump_scenario
+from deploy.config.scenario import Scenario, agent_ids, dump_scenario
 from deploy.experiment import outputs, run_files
 from deploy.experiment.summary import AgentExit, AgentReports, LauncherCounts, ZenohSummary, read_summary, zenoh_world
 from protocol.contract import AgentReport, ProcessExit, loopback_endpoint, parse_fault_request, parse_report
@@ -129,6 +129,7 @@ class RunLayout:
     out_dir: Path
     clock: str
     auth: RunCredentials | None = None
+    stations: int = 1  # agents 0..stations-1 run the station firmware
 
     @property
     def endpoint(self) -> str:
@@ -152,7 +153,7 @@ class RunLayout:
 
     def agent_argv(self, robot_id: int, extra: Sequence[str] = ()) -> list[str]:
         argv = [*swarmfw_command(), "agent", "--id", str(robot_id)]
-        if robot_id == 0:
+        if robot_id < self.stations:
             argv.append("--station")
         argv += ["--run", self.run, "--connect", self.endpoint, "--scenario", str(self.scenario_path)]
         if self.auth is not None:
@@ -324,7 +325,8 @@ def start_run(
     agent_extra: Mapping[int, Sequence[str]] | None = None,
     restart_lost: bool = False,
 ) -> tuple[Child, list[Child], Supervisor]:
-    """Start the world, then the station and robots 1..``robots``; return (world, agents, their supervisor).
+    """Start the world, then the stations 0..S-1 (S: ``layout.stations``) and the ``robots`` robots after them;
+    return (world, agents, their supervisor).
 
     ``agent_extra`` maps a robot id to arguments appended to that agent's command line. The supervisor carries
     out the fault requests the world prints on stdout and watches the agents (``restart_lost``: restart the dead).
@@ -343,7 +345,7 @@ def start_run(
     supervisor.world = world
     wait_listening(world, layout.port)
     extra = agent_extra or {}
-    agents = [supervisor.spawn_agent(rid, extra.get(rid, ())) for rid in range(robots + 1)]
+    agents = [supervisor.spawn_agent(rid, extra.get(rid, ())) for rid in range(layout.stations + robots)]
     return world, agents, supervisor
 
 
@@ -512,7 +514,8 @@ def run_zenoh(
     arguments appended to that agent's command line.
     """
     out_dir = Path(out_dir)
-    check_capacity(scenario.robots + 2)
+    agents = agent_ids(scenario)
+    check_capacity(len(agents) + 1)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / run_files.SCENARIO_FILE).touch()
@@ -524,10 +527,10 @@ def run_zenoh(
     scenario = dataclasses.replace(scenario, transport="zenoh")
     write_scenario(scenario, scenario_path)
     run = new_run_id()
-    auth = create_credentials(run, range(scenario.robots + 1), out_dir) if secure else None
-    layout = RunLayout(run, free_port(), scenario_path, out_dir, scenario.clock, auth)
+    auth = create_credentials(run, agents, out_dir) if secure else None
+    layout = RunLayout(run, free_port(), scenario_path, out_dir, scenario.clock, auth, len(agents) - scenario.robots)
     # many agent processes take a while to start on a small machine; world_extra may still override this
-    start_timeout_s = max(60.0, START_S_PER_AGENT * (scenario.robots + 1))
+    start_timeout_s = max(60.0, START_S_PER_AGENT * len(agents))
     viz_args = [] if rerun is None else ["--rerun", rerun, "--rerun-every", str(rerun_every)]
     world_extra = ["--start-timeout-s", f"{start_timeout_s:g}", *viz_args, *world_extra]
     summary_path = out_dir / run_files.SUMMARY_FILE

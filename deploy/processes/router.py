@@ -26,7 +26,7 @@ from pathlib import Path
 from base.errors import SwarmfwError
 from deploy.bus import bus_auth
 from deploy.bus.zenoh_config import StopFlag, close_session, open_session, session_config
-from deploy.config.scenario import load_scenario
+from deploy.config.scenario import agent_ids, load_scenario
 from protocol import keys
 
 
@@ -69,8 +69,8 @@ def main(argv: list[str]) -> int:
                 "--upstream-interface (where the link to the world leaves)"
             )
         run = keys.validate_run_id(args.run)
-        robots = load_scenario(args.scenario).robots
-        security = bus_auth.router_security(args.credentials, run, range(robots + 1), args.upstream_interface)
+        agents = agent_ids(load_scenario(args.scenario))
+        security = bus_auth.router_security(args.credentials, run, agents, args.upstream_interface)
         bus_auth.apply(config, security)
     bus_auth.apply(config, bus_auth.tls_from_arguments("router", args))
     stop = StopFlag()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from hypothesis import given
@@ -19,6 +20,7 @@ from deploy.config.faults import (
     Partition,
     Pause,
     RobotEvent,
+    StationOff,
     fault_spec,
     parse_faults,
 )
@@ -56,6 +58,8 @@ GOLDEN: list[tuple[str, tuple[Fault, ...]]] = [
         (Chance("loss", 0.1), Chance("loss", 0.3, 10, 20), Chance("loss", 0.2, 20, 30)),
     ),
     ("partition=1-5:1+2,partition=3-9:2+3", (Partition(frozenset({1, 2}), 1, 5), Partition(frozenset({2, 3}), 3, 9))),
+    ("station_off=0@5000", (StationOff(0, 5000),)),
+    ("station_off=0@10-20,station_off=0@20-30", (StationOff(0, 10, 20), StationOff(0, 20, 30))),
 ]
 
 
@@ -128,6 +132,13 @@ ERRORS: list[tuple[str, str, str]] = [  # spec, the offending item, a fragment o
     ("pause=2@10-20,kill=2@10", "kill=2@10", "already has 'pause=2@10-20' at step 10"),
     ("dead=2@10,restart=2@20", "restart=2@20", "robot 2's battery is emptied before, by 'dead=2@10'"),
     ("dead=2@10,dead=2@20", "dead=2@20", "emptied before"),
+    ("station_off=1@5", "station_off=1@5", "1 is not a station of the run (the station is 0)"),
+    ("station_off=0", "station_off=0", "expected station_off=K@S[-E]"),
+    ("station_off=0@50-40", "station_off=0@50-40", "end step 40 is not after start step 50"),
+    ("station_off=0@8000", "station_off=0@8000", "beyond the run"),
+    ("station_off=0@10-8001", "station_off=0@10-8001", "beyond the run's 8000 steps"),
+    ("station_off=0@100,station_off=0@10-200", "station_off=0@10-200", "overlaps 'station_off=0@100'"),
+    ("kill=0@5", "kill=0@5", "or switched off (station_off)"),
 ]
 
 
@@ -294,3 +305,34 @@ def test_any_valid_plan_round_trips_through_its_spelling(plan: FaultPlan) -> Non
         assert parse_faults([fault_spec(fault)], ROBOTS, STEPS).faults == (fault,)
     for at in (0, 1, STEPS // 2, STEPS - 1):
         plan.radio_at(at)  # always valid RadioFaults
+
+
+FOREST_ROBOTS, FOREST_STATIONS = 12, 3  # stations 0..2, robots 3..14
+
+
+@pytest.mark.parametrize(
+    ("spec", "reason"),
+    [
+        ("kill=2@5", "station 2 can only be partitioned or switched off"),
+        ("kill=15@5", "robot 15 is not in the run (ids 3..14, the stations are 0..2)"),
+        ("station_off=3@5", "3 is not a station of the run (stations 0..2)"),
+        ("partition=1-5:2+15", "robot 15 is not in the run"),
+    ],
+)
+def test_a_forest_run_has_stations_0_to_s_minus_1_and_robots_after_them(spec: str, reason: str) -> None:
+    with pytest.raises(SwarmfwError, match=re.escape(reason)):
+        parse_faults([spec], FOREST_ROBOTS, STEPS, stations=FOREST_STATIONS)
+
+
+def test_a_forest_plan_takes_its_stations_and_robots() -> None:
+    plan = parse_faults(["station_off=2@5000,kill=3@10,dead=14@20,partition=1-5:0+2+7"], 12, STEPS, stations=3)
+    assert plan.faults[0] == StationOff(2, 5000)
+    assert plan.to_specs()[0] == "station_off=2@5000"
+    assert plan.as_dict()["faults"][0] == {  # type: ignore[index]
+        "fault": "station_off",
+        "spec": "station_off=2@5000",
+        "start": 5000,
+        "end": None,
+        "station": 2,
+    }
+    assert plan.events_at(5000) == (StationOff(2, 5000),)

@@ -1,0 +1,150 @@
+"""Runs of a forest: scenarios and patterns by name, ids, the station_off fault in a run, and bad input.
+
+The forest firmware is the stand-in of tests/helpers/forest_stand_in.py: these tests check the world and run side.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from agent.forest import Forest
+from deploy import cli
+from deploy.config.energy_budget import EnergyBudget
+from deploy.config.faults import StationOff
+from deploy.config.patterns import BUILTIN_FORESTS, resolve_forest
+from deploy.config.scenario import (
+    FOREST_FIRMWARE_ENV,
+    agent_ids,
+    apply_overrides,
+    default_scenario,
+    fault_plan,
+    load_scenario,
+    scenario_model,
+    scenario_stations,
+)
+from deploy.processes.run import run_inproc
+from tests.helpers.forest_stand_in import STAND_IN
+
+FOREST_SCENARIOS = {  # name: (robots, stations)
+    "forest25": (25, 7),
+    "forest50": (50, 10),
+    "forest75": (75, 15),
+    "forest100": (100, 20),
+    "forest100s12": (100, 12),
+    "forest50-off": (50, 10),
+}
+
+
+@pytest.fixture
+def stand_in(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(FOREST_FIRMWARE_ENV, STAND_IN)
+
+
+@pytest.mark.parametrize(("name", "size"), FOREST_SCENARIOS.items())
+def test_every_forest_scenario_loads_by_name_with_its_stations_first(name: str, size: tuple[int, int]) -> None:
+    scenario = load_scenario(name)
+    robots, stations = size
+    assert (scenario.robots, scenario_stations(scenario)) == (robots, stations)
+    assert agent_ids(scenario) == range(robots + stations)
+    model = scenario_model(scenario)
+    assert isinstance(model, Forest) and model.n_positions == robots
+    assert scenario.steps == 20000 and scenario.world.battery_curve
+
+
+@pytest.mark.parametrize("name", BUILTIN_FORESTS)
+def test_every_built_in_forest_is_a_compact_grid_within_its_chargers_budgets(name: str) -> None:
+    forest = resolve_forest(name)
+    budget = EnergyBudget.of_world(load_scenario("forest25").world).robots
+    assert budget is not None
+    for k in range(forest.n_stations):
+        labels = forest.labels(k)
+        assert len(labels) - 1 <= budget - 1, (name, k)  # a robot to spare on every tree
+    points = list(forest.stations_cm) + [
+        forest.position_cm(label) for label in range(2 * forest.n_stations, forest.n_labels + 1)
+    ]
+    for i, (x, y) in enumerate(points):  # the paper's spacing: every point has a neighbour 100 cm away, none closer
+        nearest = min(math.hypot(x - u, y - v) for j, (u, v) in enumerate(points) if j != i)
+        assert nearest == pytest.approx(100.0), (name, i)
+
+
+def test_the_station_off_scenario_switches_off_one_of_ten_from_step_5000() -> None:
+    scenario = load_scenario("forest50-off")
+    assert fault_plan(scenario).faults == (StationOff(4, 5000),)
+
+
+def test_one_station_patterns_keep_their_ids() -> None:
+    scenario = default_scenario("c")
+    assert scenario_stations(scenario) == 1 and agent_ids(scenario) == range(10)
+
+
+def test_a_forest_run_in_process_switches_a_station_off_and_on(stand_in: None, tmp_path: Path) -> None:
+    scenario = apply_overrides(load_scenario("forest25"), steps=60, faults=("station_off=2@20-40",))
+    summary = run_inproc(scenario, tmp_path / "run", progress=False)
+    again = run_inproc(scenario, None, progress=False)
+    assert summary["trajectory_sha256"] == again["trajectory_sha256"]  # seeded
+    faults = summary["faults"]
+    assert faults["robots"]["station_off"] == {"2": [20]} and faults["robots"]["station_on"] == {"2": [40]}
+    assert faults["counts"]["station_off"] == 1 and faults["faults"][0]["station"] == 2
+    events = (tmp_path / "run" / "events.csv").read_text(encoding="utf-8")
+    assert "20,fault,2,WARN,station 2 off: its charger stops" in events
+    assert "40,fault,2,INFO,station 2 on: its charger powers again" in events
+    trace = (tmp_path / "run" / "trace.csv").read_text(encoding="utf-8").splitlines()
+    assert {int(row.split(",")[1]) for row in trace[1:]} == set(range(7, 32))  # robots 7..31, no station
+    scene = json.loads((tmp_path / "run" / "scene.json").read_text(encoding="utf-8"))
+    assert scene["robot_ids"] == list(range(7, 32)) and scene["pattern_labels"] == 25
+
+
+def test_a_station_reads_its_chargers_supply_in_a_run(stand_in: None, monkeypatch: pytest.MonkeyPatch) -> None:
+    seen: dict[int, list[float]] = {}
+    from tests.helpers import forest_stand_in
+
+    real = forest_stand_in.make_stand_in
+
+    class Recording:
+        def __init__(self, robot_id: int, inner: object) -> None:
+            self.robot_id, self.inner = robot_id, inner
+
+        def tick(self, inputs):  # type: ignore[no-untyped-def]
+            seen.setdefault(self.robot_id, []).append(inputs.battery_soc)
+            return self.inner.tick(inputs)  # type: ignore[attr-defined]
+
+    def recording(robot_id, forest, params, station=False, decode_memo=None):  # type: ignore[no-untyped-def]
+        return Recording(robot_id, real(robot_id, forest, params, station, decode_memo))
+
+    monkeypatch.setattr(forest_stand_in, "make_stand_in", recording)
+    scenario = apply_overrides(load_scenario("forest25"), steps=12, faults=("station_off=3@4-8",))
+    run_inproc(scenario, None, progress=False)
+    assert seen[3] == [1.0] * 4 + [0.0] * 4 + [1.0] * 4
+    assert seen[2] == [1.0] * 12
+
+
+def run_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    code = cli.main(["run", "--no-progress", *argv])
+    return code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--pattern", "forest25", "--faults", "station_off=7@10"], "7 is not a station of the run (stations 0..6)"),
+        (["--pattern", "forest25", "--faults", "kill=3@10"], "station 3 can only be partitioned or switched off"),
+        (["--pattern", "forest25", "--faults", "dead=32@10"], "robot 32 is not in the run (ids 7..31"),
+        (["--pattern", "forest25", "--robots", "5"], "a forest of 7 stations needs a robot on each, not 5 robots"),
+        (["--pattern", "c", "--faults", "station_off=1@10"], "1 is not a station of the run (the station is 0)"),
+        (
+            ["--scenario", "forest50-off", "--steps", "7000", "--faults", "station_off=4@6000"],
+            "overlaps 'station_off=4@5000'",
+        ),
+    ],
+)
+def test_bad_forest_input_is_one_line_and_exit_2(
+    argv: list[str], message: str, stand_in: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code, err = run_cli(["--steps", "20", *argv, "--out", str(tmp_path / "out")], capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and message in err, err
+    assert not (tmp_path / "out").exists()

@@ -58,16 +58,17 @@ class RobotControl(Protocol):
 class InProcessControl:
     """Firmware objects in this process: a kill drops one, a restart builds a fresh one, a pause skips its ticks."""
 
-    def __init__(self, agents: InProcessAgents, build: ControllerFactory) -> None:
+    def __init__(self, agents: InProcessAgents, build: ControllerFactory, stations: int = 1) -> None:
         self._agents = agents
         self._build = build
+        self._stations = stations  # agents 0..stations-1 run the station firmware
 
     def kill(self, robot_id: int) -> None:
         self._agents.controllers.pop(robot_id, None)
         self._agents.paused.discard(robot_id)
 
     def restart(self, robot_id: int) -> None:
-        self._agents.controllers[robot_id] = self._build(robot_id, robot_id == 0)
+        self._agents.controllers[robot_id] = self._build(robot_id, robot_id < self._stations)
         self._agents.paused.discard(robot_id)
 
     def pause(self, robot_id: int) -> None:

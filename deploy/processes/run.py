@@ -98,8 +98,10 @@ class InProcessRun:
         self.scenario = scenario
         self.exp = Experiment(scenario, out_dir, viz)
         build = controllers or swarm_firmware(scenario)
-        self.agents = InProcessAgents({agent_id: build(agent_id, agent_id == 0) for agent_id in self.exp.world.ids})
-        self.injector = FaultInjector(fault_plan(scenario), self.exp, InProcessControl(self.agents, build))
+        world = self.exp.world
+        self.agents = InProcessAgents({agent_id: build(agent_id, world.is_station(agent_id)) for agent_id in world.ids})
+        control = InProcessControl(self.agents, build, world.n_stations)
+        self.injector = FaultInjector(fault_plan(scenario), self.exp, control)
         pacer = Pacer(scenario.world.step_s) if scenario.clock == "realtime" else None
         self.driver = StepDriver(self.exp, self.agents, pacer=pacer, hooks=[self.injector], progress=progress)
 

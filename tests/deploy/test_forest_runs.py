@@ -100,6 +100,7 @@ def test_a_forest_run_in_process_switches_a_station_off_and_on(stand_in: None, t
 
 def test_a_station_reads_its_chargers_supply_in_a_run(stand_in: None, monkeypatch: pytest.MonkeyPatch) -> None:
     seen: dict[int, list[float]] = {}
+    built: dict[int, bool] = {}  # agent id -> built as a station
     from tests.helpers import forest_stand_in
 
     real = forest_stand_in.make_stand_in
@@ -113,6 +114,7 @@ def test_a_station_reads_its_chargers_supply_in_a_run(stand_in: None, monkeypatc
             return self.inner.tick(inputs)  # type: ignore[attr-defined]
 
     def recording(robot_id, forest, params, station=False, decode_memo=None):  # type: ignore[no-untyped-def]
+        built[robot_id] = station
         return Recording(robot_id, real(robot_id, forest, params, station, decode_memo))
 
     monkeypatch.setattr(forest_stand_in, "make_stand_in", recording)
@@ -120,6 +122,7 @@ def test_a_station_reads_its_chargers_supply_in_a_run(stand_in: None, monkeypatc
     run_inproc(scenario, None, progress=False)
     assert seen[3] == [1.0] * 4 + [0.0] * 4 + [1.0] * 4
     assert seen[2] == [1.0] * 12
+    assert built == {agent_id: agent_id < 7 for agent_id in range(32)}  # stations 0..6 run the station firmware
 
 
 def run_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:

@@ -22,4 +22,5 @@ def make_stand_in(
 ) -> Controller:
     n_stations = forest.n_stations
     tree = robot_id if station else (robot_id - n_stations) % n_stations
-    return make_firmware(robot_id, forest.tree(tree), params, station=station, decode_memo=decode_memo)
+    # no shared memo: it caches what a payload means in one tree, and these firmwares run different trees
+    return make_firmware(robot_id, forest.tree(tree), params, station=station)

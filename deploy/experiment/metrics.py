@@ -53,7 +53,6 @@ from bisect import bisect_left
 from collections.abc import Sequence
 from typing import Protocol
 
-from agent.forest import Forest
 from agent.fsm import State
 from deploy.experiment.stats import DIGITS, spread
 from deploy.experiment.summary import MetricsSummary, Window
@@ -78,7 +77,7 @@ class PatternTree(Protocol):
 def pattern_labels(tree: PatternTree, robots: int) -> range:
     """The labels the robots are to hold: 1..min(robots, N) of a tree; of a forest of S stations, its charging
     spots and positions S..S-1+min(robots, positions) (its labels 0..S-1 are the stations)."""
-    first = tree.n_stations if isinstance(tree, Forest) else 1
+    first: int = getattr(tree, "n_stations", 1)  # a Forest's (or a replay's stand-in); a Tree has one station
     return range(first, first + min(robots, tree.n_labels - first + 1))
 
 

@@ -54,7 +54,8 @@ class _SceneTree:
 
     def __init__(self, scene: SceneRecord) -> None:
         self._positions = {0: (0.0, 0.0), **{t.label: (t.x_cm, t.y_cm) for t in scene.targets}}
-        self.n_labels = len(scene.targets)
+        self.n_labels = max((t.label for t in scene.targets), default=0)
+        self.n_stations = min(scene.robot_ids, default=1)  # the robots follow the stations 0..S-1
 
     def position_cm(self, label: int) -> tuple[float, float]:
         return self._positions[label]
@@ -63,7 +64,8 @@ class _SceneTree:
 def records(run_dir: Path, scene: SceneRecord) -> Iterator[StepRecord]:
     """One record per step of the run in ``run_dir`` (module docstring)."""
     events = _events(run_dir / run_files.EVENTS_FILE)
-    plan = _fault_plan(run_dir / run_files.SUMMARY_FILE, len(scene.robot_ids), scene.steps)
+    stations = min(scene.robot_ids, default=1)
+    plan = _fault_plan(run_dir / run_files.SUMMARY_FILE, len(scene.robot_ids), scene.steps, stations)
     pauses = [fault for fault in plan.faults if isinstance(fault, Pause)] if plan is not None else []
     params = dataclasses.replace(
         WorldParams(),
@@ -131,13 +133,13 @@ def _events(path: Path) -> dict[int, list[LoggedEvent]]:
     return by_step
 
 
-def _fault_plan(path: Path, robots: int, steps: int) -> FaultPlan | None:
+def _fault_plan(path: Path, robots: int, steps: int, stations: int = 1) -> FaultPlan | None:
     """The run's fault schedule from its summary (None without a summary)."""
     if not path.exists():
         return None
     faults = read_summary(path).get("faults")
     spec = "" if faults is None else faults["spec"]
-    return parse_faults([spec] if spec else [], robots, steps)
+    return parse_faults([spec] if spec else [], robots, steps, stations)
 
 
 def _scene(run_dir: Path) -> SceneRecord:

@@ -77,6 +77,10 @@ class FirmwareParams:
     beacon_period_still: int = 5  # ... of a robot holding its place (Joined, UpAsking, the station)
     guidance_period: int = 1  # ticks between two guidance frames to a moving successor (Joining, GoUp)
     guidance_period_still: int = 5  # ... to a successor holding its place
+    # --- forests (agent/forest_firmware.py): which tree a robot serves ---
+    forest_rebind_wait: int = 300  # Free this long in one tree (no free label there): take the nearest other tree
+    station_off_soc: float = 0.5  # a station whose beacon reports its charger's supply below this is off ...
+    station_off_memory: int = 300  # ... for this many ticks from the last such beacon: no robot takes its tree
     # --- implementation ---
     decode_cache_size: int = 256  # decoded payloads remembered per robot (beacons and guidance repeat byte for byte)
 

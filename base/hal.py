@@ -29,7 +29,7 @@ class TickInputs:
 
     tick: int
     frames: tuple[RadioFrame, ...]
-    battery_soc: float  # battery gauge reading, 0..1
+    battery_soc: float  # battery gauge reading, 0..1; a station's gauge reads its charger's supply (1 on, 0 off)
 
 
 @dataclass(frozen=True, slots=True)

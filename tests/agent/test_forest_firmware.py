@@ -1,0 +1,200 @@
+"""The firmware in a forest: labels translated at the radio, which tree a robot serves, a charger that is off."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from agent.firmware import Firmware
+from agent.forest import Forest
+from agent.forest_firmware import ForestFirmware, label_of, make_forest_firmware, relabel
+from agent.fsm import NO_LABEL, State
+from agent.params import FirmwareParams
+from agent.tree import Tree, Vertex
+from base.hal import Controller, RadioFrame, TickInputs
+from deploy.config.patterns import resolve_pattern
+from protocol import radio
+from worldsim.params import WorldParams
+from worldsim.world import World
+
+FAR_CM = 100_000.0
+
+
+def two_trees(tree: Tree, far_cm: float = FAR_CM) -> Forest:
+    """A forest of ``tree`` at station 0 and a copy of it at station 1, ``far_cm`` away along +x (labels of the
+    forest: 0, 1 the stations, 2, 3 their charging spots, then the positions of both, tree 0's first)."""
+    vertices = [Vertex(0, -1, -1.0, -1.0), Vertex(1, -1, -1.0, -1.0)]
+    n = tree.n_labels
+    ids0 = {0: 0, 1: 2}
+    ids1 = {0: 1, 1: 3}
+    next_label = 4
+    for local in range(2, n + 1):
+        ids0[local] = next_label
+        next_label += 1
+    for local in range(2, n + 1):
+        ids1[local] = next_label
+        next_label += 1
+    rows: dict[int, Vertex] = {}
+    for ids in (ids0, ids1):
+        for local in range(1, n + 1):
+            v = tree.vertices[local]
+            rows[ids[local]] = Vertex(ids[local], ids[v.pred], v.dist_cm, v.bearing_deg)
+    vertices += [rows[label] for label in range(2, next_label)]
+    return Forest([(0.0, 0.0), (far_cm, 0.0)], vertices)
+
+
+def beacon(state: State, label: int, soc: float = 0.8) -> bytes:
+    return radio.encode(radio.Beacon(int(state), label, soc))
+
+
+def frame(sender: int, payload: bytes, range_cm: float = 100.0) -> RadioFrame:
+    return RadioFrame(sender, range_cm, 0.0, payload)
+
+
+# ------------------------------------------------------------------------------------------------ the translation
+def test_every_frame_type_has_its_label_where_relabel_rewrites_it() -> None:
+    messages: list[radio.Message] = [
+        radio.Beacon(int(State.JOINED), 7, 0.5),
+        radio.LabelApply(7),
+        radio.LabelConfirm(7, 12),
+        radio.LabelReject(7, 12),
+        radio.Guidance(7, 1.0, 120.0, 0.25),
+        radio.ExchangeRequest(7, 0.4),
+        radio.ExchangeApprove(7, 12),
+        radio.ExchangeDeny(7, 12),
+        radio.GoDownApply(7),
+        radio.VacancyNotice(7, 2),
+    ]
+    assert {type(m) for m in messages} == set(radio.FRAME_SIZES)
+    for message in messages:
+        payload = radio.encode(message)
+        assert label_of(payload) == 7
+        moved = relabel(payload, {7: 300})
+        assert moved is not None and len(moved) == len(payload)
+        assert moved == radio.encode(dataclasses.replace(message, label=300))
+        assert relabel(payload, {8: 1}) is None  # a label of another tree
+
+
+@given(st.binary(max_size=12), st.dictionaries(st.integers(0, 0xFFFE), st.integers(0, 0xFFFE), max_size=4))
+def test_relabel_never_grows_a_frame_and_leaves_frames_without_a_label_alone(
+    payload: bytes, table: dict[int, int]
+) -> None:
+    moved = relabel(payload, table)
+    label = label_of(payload)
+    if label == NO_LABEL:
+        assert moved == payload
+    elif moved is None:
+        assert label not in table
+    else:
+        assert len(moved) == len(payload) and (moved == payload or label_of(moved) == table[label])
+
+
+def test_a_corrupted_frame_keeps_its_bad_crc() -> None:
+    payload = bytearray(radio.encode(radio.LabelApply(7)))
+    payload[-1] ^= 0x5A
+    assert relabel(bytes(payload), {7: 9}) == bytes(payload)
+
+
+def test_a_forest_of_one_station_runs_the_trees_own_firmware() -> None:
+    tree = resolve_pattern("c")
+    firmware = make_forest_firmware(3, Forest.of_tree(tree), FirmwareParams())
+    assert type(firmware) is Firmware and firmware.setup.tree == tree
+
+
+# ------------------------------------------------------------------------------------------------ a tree of a forest
+def run(
+    make: Callable[[int], Controller], robots: int, steps: int, seed: int = 5
+) -> list[tuple[float, float, int, int]]:
+    world = World(WorldParams(), robots=robots, seed=seed)
+    firmwares = {agent: make(agent) for agent in world.ids}
+    for _ in range(steps):
+        inputs = world.sense()
+        world.advance({agent: firmwares[agent].tick(inp) for agent, inp in inputs.items()})
+    columns = world.columns()
+    return list(zip(columns.x_cm, columns.y_cm, columns.state, columns.label, strict=True))
+
+
+def test_a_tree_of_a_forest_moves_as_the_tree_alone_and_announces_forest_labels() -> None:
+    """Pattern c at station 0 of a forest whose other tree is out of earshot: the same trajectories bit for bit
+    (the world knows one station; its robots 1..9 serve tree 0), the forest's labels in the telemetry."""
+    tree, params = resolve_pattern("c"), FirmwareParams()
+    forest = two_trees(tree)
+    alone = run(lambda agent: Firmware(agent, tree, params, station=agent == 0), 9, 1500)
+    in_forest = run(lambda agent: ForestFirmware(agent, forest, params, station=agent == 0), 9, 1500)
+    assert [(x, y, s) for x, y, s, _ in in_forest] == [(x, y, s) for x, y, s, _ in alone]
+    to_forest = dict(enumerate(forest.labels(0)))
+    assert [label for *_, label in in_forest] == [to_forest.get(label, label) for *_, label in alone]
+    assert sum(state == int(State.JOINED) for _, _, state, _ in alone) >= 8
+
+
+# ------------------------------------------------------------------------------------------------ which tree
+def test_a_free_robot_takes_the_tree_it_hears_nearest_and_keeps_it() -> None:
+    forest = two_trees(resolve_pattern("c"), far_cm=500.0)
+    robot = ForestFirmware(20, forest, FirmwareParams())
+    assert robot.tree == -1
+    heard = (frame(5, beacon(State.JOINED, 2), 250.0), frame(6, beacon(State.JOINED, 3), 120.0))
+    out = robot.tick(TickInputs(0, heard, 0.9))
+    assert robot.tree == 1 and all(label_of(p) in (NO_LABEL, *forest.labels(1)) for p in out.broadcasts)
+    robot.tick(TickInputs(1, (frame(5, beacon(State.JOINED, 2), 50.0),), 0.9))
+    assert robot.tree == 1  # sticky while Free, until the rebind wait
+
+
+def test_a_free_robot_without_a_label_for_long_takes_the_nearest_other_tree() -> None:
+    params = FirmwareParams(forest_rebind_wait=40)
+    forest = two_trees(resolve_pattern("c"), far_cm=500.0)
+    robot = ForestFirmware(20, forest, params)
+    robot.tick(TickInputs(0, (frame(6, beacon(State.JOINED, 3), 120.0),), 0.9))
+    assert robot.tree == 1
+    for t in range(1, 45):  # both trees heard; tree 1 (the labels heard are held) has no free label for us
+        heard = (
+            frame(6, beacon(State.JOINED, 3), 120.0),
+            frame(5, beacon(State.JOINED, 2), 260.0),
+            *(frame(30 + j, beacon(State.JOINED, label), 150.0) for j, label in enumerate(forest.labels(1)[2:])),
+        )
+        robot.tick(TickInputs(t, heard, 0.9))
+    assert robot.tree == 0 and robot.switches == 2
+    assert robot.state is State.ASKING and robot.inner.state_value.target_label == 2  # the label after tree 0's spot
+
+
+def test_a_vacancy_notice_of_another_tree_draws_a_free_robot_there() -> None:
+    forest = two_trees(resolve_pattern("c"), far_cm=500.0)
+    robot = ForestFirmware(20, forest, FirmwareParams())
+    robot.tick(TickInputs(0, (frame(6, beacon(State.JOINED, 3), 120.0),), 0.9))
+    notice = radio.encode(radio.VacancyNotice(forest.labels(0)[5], 2))
+    robot.tick(TickInputs(1, (frame(6, beacon(State.JOINED, 3), 120.0), frame(9, notice, 280.0)), 0.9))
+    assert robot.tree == 0
+
+
+def test_a_robot_leaves_a_tree_whose_station_says_its_charger_is_off_and_never_takes_it_meanwhile() -> None:
+    params = FirmwareParams(station_off_memory=100)
+    forest = two_trees(resolve_pattern("c"), far_cm=500.0)
+    station1 = ForestFirmware(1, forest, params, station=True)
+    off = station1.tick(TickInputs(0, (), 0.0)).broadcasts  # the station's gauge: its charger's supply
+    on_beacon = beacon(State.JOINED, 1, 1.0)
+    [off_beacon] = [p for p in off if p[0] == int(radio.FrameType.BEACON)]
+    assert label_of(off_beacon) == 1 and radio.decode(off_beacon) == radio.Beacon(int(State.JOINED), 1, 0.0)
+    robot = ForestFirmware(20, forest, params)
+    robot.tick(TickInputs(0, (frame(1, off_beacon, 100.0), frame(6, beacon(State.JOINED, 2), 250.0)), 0.9))
+    assert robot.tree == 0  # tree 1 is off, though nearer
+    robot.tick(TickInputs(1, (frame(1, on_beacon, 100.0),), 0.9))
+    assert robot.tree == 0  # on again, but Free robots keep their tree
+
+
+def test_a_joined_robot_gives_its_label_up_when_its_station_reports_the_charger_off() -> None:
+    tree, params = resolve_pattern("c"), FirmwareParams()
+    forest = two_trees(tree, far_cm=FAR_CM)
+    world = World(WorldParams(), robots=9, seed=5)
+    firmwares = {agent: ForestFirmware(agent, forest, params, station=agent == 0) for agent in world.ids}
+    for step in range(1500):
+        inputs = world.sense()
+        if step >= 1200:  # the world's station input: its charger stops
+            inputs[0] = TickInputs(inputs[0].tick, inputs[0].frames, 0.0)
+        world.advance({agent: firmwares[agent].tick(inp) for agent, inp in inputs.items()})
+        if step == 1199:
+            assert sum(f.state is State.JOINED for f in firmwares.values()) >= 9
+    near = [f for agent, f in firmwares.items() if agent > 0 and f.tree == -1]
+    assert near, "the robots that heard the station left its tree"
+    assert all(f.state is State.FREE for f in near)

@@ -25,7 +25,6 @@ builds an agent's firmware from it, the same way for the in-process runner and f
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import json
 import math
 import os
@@ -35,7 +34,7 @@ import types
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Union, cast, get_args, get_origin, get_type_hints
+from typing import TYPE_CHECKING, Any, Union, get_args, get_origin, get_type_hints
 
 from agent.exchange import POLICIES
 from agent.params import FirmwareParams
@@ -48,10 +47,7 @@ from worldsim.params import RadioParams, WorldParams
 
 if TYPE_CHECKING:
     from agent.forest import Forest
-    from agent.sense import DecodeMemo
     from base.hal import Controller
-
-    ForestFirmware = Callable[[int, Forest, FirmwareParams, bool, DecodeMemo | None], Controller]
 
 TRANSPORTS = ("inproc", "zenoh")
 CLOCKS = ("lockstep", "realtime")
@@ -169,22 +165,6 @@ def agent_ids(scenario: Scenario) -> range:
     return range(scenario_stations(scenario) + scenario.robots)
 
 
-FOREST_FIRMWARE_ENV = "SWARMFW_FOREST_FIRMWARE"
-"""``module:function`` of a forest firmware to use instead of :func:`agent.forest_firmware.make_forest_firmware`
-(tests' stand-ins; the agent processes a run starts inherit it)."""
-
-
-def forest_firmware() -> ForestFirmware:
-    """The factory of the firmware of a forest's agents."""
-    spec = os.environ.get(FOREST_FIRMWARE_ENV, "agent.forest_firmware:make_forest_firmware")
-    module_name, _, name = spec.partition(":")
-    try:
-        factory = getattr(importlib.import_module(module_name), name)
-    except (ImportError, AttributeError):
-        raise SwarmfwError(f"no forest firmware {spec!r} in this build: runs of a forest cannot start") from None
-    return cast("ForestFirmware", factory)
-
-
 def firmware_for(scenario: Scenario, robot_id: int, station: bool = False) -> Controller:
     """The firmware of one agent (a station: 0..S-1), built as every runner builds it."""
     model = scenario_model(scenario)
@@ -192,7 +172,9 @@ def firmware_for(scenario: Scenario, robot_id: int, station: bool = False) -> Co
         from agent.firmware import make_firmware
 
         return make_firmware(robot_id, model, scenario.firmware, station=station)
-    return forest_firmware()(robot_id, model, scenario.firmware, station, None)
+    from agent.forest_firmware import make_forest_firmware
+
+    return make_forest_firmware(robot_id, model, scenario.firmware, station=station)
 
 
 def swarm_firmware(scenario: Scenario) -> Callable[[int, bool], Controller]:
@@ -209,10 +191,10 @@ def swarm_firmware(scenario: Scenario) -> Callable[[int, bool], Controller]:
             return make_firmware(robot_id, model, params, station=station, decode_memo=memo)
 
         return build
-    make_forest = forest_firmware()
+    from agent.forest_firmware import make_forest_firmware
 
     def build_forest(robot_id: int, station: bool) -> Controller:
-        return make_forest(robot_id, model, params, station, memo)
+        return make_forest_firmware(robot_id, model, params, station=station, decode_memo=memo)
 
     return build_forest
 

@@ -1,6 +1,6 @@
 """Runs of a forest: scenarios and patterns by name, ids, the station_off fault in a run, and bad input.
 
-The forest firmware is the stand-in of tests/helpers/forest_stand_in.py: these tests check the world and run side.
+Every agent runs the forest firmware (agent/forest_firmware.py); these tests check the world and run side of it.
 """
 
 from __future__ import annotations
@@ -11,13 +11,13 @@ from pathlib import Path
 
 import pytest
 
+from agent import forest_firmware
 from agent.forest import Forest
 from deploy import cli
 from deploy.config.energy_budget import EnergyBudget
 from deploy.config.faults import StationOff
 from deploy.config.patterns import BUILTIN_FORESTS, resolve_forest
 from deploy.config.scenario import (
-    FOREST_FIRMWARE_ENV,
     agent_ids,
     apply_overrides,
     default_scenario,
@@ -27,7 +27,6 @@ from deploy.config.scenario import (
     scenario_stations,
 )
 from deploy.processes.run import run_inproc
-from tests.helpers.forest_stand_in import STAND_IN
 
 FOREST_SCENARIOS = {  # name: (robots, stations)
     "forest25": (25, 7),
@@ -37,11 +36,6 @@ FOREST_SCENARIOS = {  # name: (robots, stations)
     "forest100s12": (100, 12),
     "forest50-off": (50, 10),
 }
-
-
-@pytest.fixture
-def stand_in(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv(FOREST_FIRMWARE_ENV, STAND_IN)
 
 
 @pytest.mark.parametrize(("name", "size"), FOREST_SCENARIOS.items())
@@ -81,7 +75,7 @@ def test_one_station_patterns_keep_their_ids() -> None:
     assert scenario_stations(scenario) == 1 and agent_ids(scenario) == range(10)
 
 
-def test_a_forest_run_in_process_switches_a_station_off_and_on(stand_in: None, tmp_path: Path) -> None:
+def test_a_forest_run_in_process_switches_a_station_off_and_on(tmp_path: Path) -> None:
     scenario = apply_overrides(load_scenario("forest25"), steps=60, faults=("station_off=2@20-40",))
     summary = run_inproc(scenario, tmp_path / "run", progress=False)
     again = run_inproc(scenario, None, progress=False)
@@ -98,12 +92,10 @@ def test_a_forest_run_in_process_switches_a_station_off_and_on(stand_in: None, t
     assert scene["robot_ids"] == list(range(7, 32)) and scene["pattern_labels"] == 25
 
 
-def test_a_station_reads_its_chargers_supply_in_a_run(stand_in: None, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_station_reads_its_chargers_supply_in_a_run(monkeypatch: pytest.MonkeyPatch) -> None:
     seen: dict[int, list[float]] = {}
     built: dict[int, bool] = {}  # agent id -> built as a station
-    from tests.helpers import forest_stand_in
-
-    real = forest_stand_in.make_stand_in
+    real = forest_firmware.make_forest_firmware
 
     class Recording:
         def __init__(self, robot_id: int, inner: object) -> None:
@@ -117,7 +109,7 @@ def test_a_station_reads_its_chargers_supply_in_a_run(stand_in: None, monkeypatc
         built[robot_id] = station
         return Recording(robot_id, real(robot_id, forest, params, station, decode_memo))
 
-    monkeypatch.setattr(forest_stand_in, "make_stand_in", recording)
+    monkeypatch.setattr(forest_firmware, "make_forest_firmware", recording)
     scenario = apply_overrides(load_scenario("forest25"), steps=12, faults=("station_off=3@4-8",))
     run_inproc(scenario, None, progress=False)
     assert seen[3] == [1.0] * 4 + [0.0] * 4 + [1.0] * 4
@@ -145,7 +137,7 @@ def run_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, s
     ],
 )
 def test_bad_forest_input_is_one_line_and_exit_2(
-    argv: list[str], message: str, stand_in: None, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    argv: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     code, err = run_cli(["--steps", "20", *argv, "--out", str(tmp_path / "out")], capsys)
     assert code == 2

@@ -7,14 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from deploy.config.scenario import FOREST_FIRMWARE_ENV, apply_overrides, default_scenario
+from deploy.config.scenario import apply_overrides, default_scenario
 from deploy.processes.launcher import run_zenoh
 from deploy.processes.run import run_inproc
-from tests.helpers.forest_stand_in import STAND_IN
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 
-REPO = Path(__file__).resolve().parents[2]
 THREE_TREES = (
     "x_cm,y_cm,station\n"
     "0,0,1\n400,0,1\n0,400,1\n"
@@ -25,11 +23,7 @@ THREE_TREES = (
 """3 stations, 12 positions (their charging spots and 3 more each, 100 cm away)."""
 
 
-def test_a_forest_over_zenoh_lockstep_equals_the_inproc_run(
-    tmp_path: Path, reaper: list[int], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    monkeypatch.setenv(FOREST_FIRMWARE_ENV, STAND_IN)
-    monkeypatch.setenv("PYTHONPATH", str(REPO))  # the agent processes import the stand-in from tests/
+def test_a_forest_over_zenoh_lockstep_equals_the_inproc_run(tmp_path: Path, reaper: list[int]) -> None:
     pattern = tmp_path / "three.points.csv"
     pattern.write_text(THREE_TREES, encoding="utf-8")
     scenario = apply_overrides(

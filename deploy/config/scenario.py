@@ -9,9 +9,9 @@ A :class:`Scenario` is frozen data, read from a TOML file by :func:`load_scenari
     [faults]         schedule = ["kill=3@2500", "loss=0.2", ...] (the grammar of deploy.config.faults), restart_lost
 
 Every key is optional; an unknown key or a value of the wrong type is a one-line :class:`base.errors.SwarmfwError`
-naming the file and the key. ``robots`` defaults to one robot per label of the pattern. A pattern that names a CSV file
-is looked up relative to the scenario file first. The built-in scenarios, the paper's four evaluation runs and the
-forest runs, can be named instead of a file (``c9``: :data:`SCENARIOS_DIR`).
+naming the file and the key. ``robots`` defaults to one robot per position of the pattern. A pattern that names a CSV
+file is looked up relative to the scenario file first. The built-in scenarios, the paper's four evaluation runs and
+the forest runs, can be named instead of a file (``c9``: :data:`SCENARIOS_DIR`).
 
 A pattern of one station runs its tree (:func:`scenario_tree`): agent 0 is the station, robots are 1..N. A pattern of S
 stations is a forest (:func:`scenario_model` gives a :class:`agent.forest.Forest`): agents 0..S-1 are the stations,
@@ -256,7 +256,8 @@ def read_toml(path: Path, what: str) -> dict[str, Any]:
 
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
-"""The built-in scenarios: the paper's four evaluation runs (``a6``, ``b7``, ``c9``, ``d9``)."""
+"""The built-in scenarios: the paper's four evaluation runs (``a6``, ``b7``, ``c9``, ``d9``) and the forests
+(``forest25``, ``forest50``, ``forest75``, ``forest100``, ``forest100s12``, ``forest50-off``)."""
 _OLD_SCENARIOS_DIR = ("deploy", "scenarios")
 _moved_said: list[bool] = []
 

@@ -28,7 +28,14 @@ from typing import TYPE_CHECKING, Any
 
 from agent.fsm import State
 from base.errors import SwarmfwError
-from deploy.config.scenario import Scenario, apply_overrides, default_scenario, fault_plan, load_scenario, scenario_tree
+from deploy.config.scenario import (
+    Scenario,
+    apply_overrides,
+    default_scenario,
+    fault_plan,
+    load_scenario,
+    scenario_model,
+)
 from deploy.experiment import run_files
 from deploy.experiment.metrics import pattern_labels
 from deploy.experiment.summary import RunSummary
@@ -207,7 +214,7 @@ class Swarm:
 
     def formed_again(self, from_step: int) -> int | None:
         """The first step from ``from_step`` on with every pattern label in place (from the trace), or None."""
-        tree = scenario_tree(self.scenario)
+        tree = scenario_model(self.scenario)  # a tree, or a forest measured as one pattern
         labels = pattern_labels(tree, self.scenario.robots)
         positions = {label: tree.position_cm(label) for label in labels}
         tolerance2 = self.scenario.world.in_place_tolerance_cm**2

@@ -42,10 +42,8 @@ from worldsim.params import WorldParams
 from worldsim.physics import Physics, spawn, spawn_forest
 from worldsim.radio import Delivery, RadioMedium
 
-STATION_ID = 0
-"""Station 0, at the origin: the only one of a one-station world."""
-STATION_POSE: Pose = (0.0, 0.0, 0.0)
 ORIGIN = ((0.0, 0.0),)
+"""The stations of a one-station world: station 0 at the origin."""
 
 # TickInputs is a frozen slotted dataclass like RadioFrame, and the world builds one per agent per step: it fills
 # the slots directly, as the radio medium builds its frames (tests/worldsim/test_world.py pins that the result

@@ -39,3 +39,18 @@ def test_a_forest_over_zenoh_lockstep_equals_the_inproc_run(tmp_path: Path, reap
     assert zenoh["agent_reports"] == 15 and zenoh["agent_ticks"] == 15 * 300  # 3 stations and 12 robots
     assert zenoh["faults"]["robots"]["station_off"] == inproc["faults"]["robots"]["station_off"] == {"1": [100]}
     assert zenoh["faults"]["applied"] == inproc["faults"]["applied"]
+
+
+def test_a_forest_in_real_time_switches_its_station_off_as_scheduled(tmp_path: Path, reaper: list[int]) -> None:
+    pattern = tmp_path / "three.points.csv"
+    pattern.write_text(THREE_TREES, encoding="utf-8")
+    scenario = apply_overrides(
+        default_scenario("c"), pattern=str(pattern), steps=120, transport="zenoh", faults=("station_off=2@40-80",)
+    )
+    summary = run_zenoh(scenario, tmp_path / "rt", progress=False, clock="realtime", on_start=reaper.extend)
+    assert summary["clock"] == "realtime" and summary["steps"] == 120
+    assert summary["agent_reports"] == 15  # every station and robot its own process
+    assert summary["faults"]["robots"]["station_off"] == {"2": [40]}
+    assert summary["faults"]["robots"]["station_on"] == {"2": [80]}
+    events = (tmp_path / "rt" / "events.csv").read_text(encoding="utf-8")
+    assert "40,fault,2,WARN,station 2 off: its charger stops" in events

@@ -17,8 +17,8 @@ Theory of operation. Each tick runs the same fixed pipeline over the state value
 5. **act** (:mod:`agent.act`): wheel speeds from the state's navigation rule; the replies, the state beacon,
    applications, requests and guidance for every successor.
 
-No phase imports a later one, and no other module of the package but the loader imports this shell
-(tests/test_import_claims.py).
+No phase imports a later one, and no other module of the package but the forest's shell around it
+(:mod:`agent.forest_firmware`) imports this shell (tests/test_import_claims.py).
 
 The station is decided here, once, when the firmware is built. It starts Joined at label 0 with error angle 0: it
 defines the shared reference direction. It runs its own short tick, never moves and never changes state. It confirms

@@ -201,3 +201,79 @@ def forest_problem(stations_cm: Sequence[Point], vertices: Sequence[Vertex]) -> 
             if steps > n_labels:
                 return v.label, "its predecessors form a cycle that never reaches a station"
     return None
+
+
+class Layout:
+    """Which tree every label serves while some stations are off: the forest with their trees grafted on the others.
+
+    A station whose charger is off keeps no tree. Its positions (its charging spot too) hang on the live trees, one at
+    a time, the one nearest to a position already placed first (ties: the lower label, then the lower position),
+    each on that nearest position if it is within ``reach_cm`` (a station takes no new successor); a position out of
+    reach of all is dropped. A live tree keeps its own labels and their local numbers and gains the grafted ones
+    after them, in the order they were hung, so a robot of a live tree keeps its place and its local label. With no
+    station off, the layout is the forest's own trees.
+    """
+
+    __slots__ = ("dropped", "labels", "off", "tree_of", "trees")
+
+    def __init__(self, forest: Forest, off: frozenset[int] = frozenset(), reach_cm: float = math.inf) -> None:
+        n_stations = forest.n_stations
+        live = [k for k in range(n_stations) if k not in off]
+        self.off = off
+        members: dict[int, list[int]] = {k: list(forest.labels(k)) for k in live}
+        owner = {label: k for k in live for label in members[k]}
+        preds = {label: forest.pred(label) for label in owner}
+        orphans = sorted(label for label in range(n_stations, forest.n_labels + 1) if forest.tree_of(label) in off)
+        placed = [label for label in sorted(owner) if label >= n_stations]
+        while orphans and placed:
+            best: tuple[float, int, int] | None = None
+            for orphan in orphans:
+                ox, oy = forest.position_cm(orphan)
+                for label in placed:
+                    x, y = forest.position_cm(label)
+                    dist_cm = math.hypot(x - ox, y - oy)
+                    if dist_cm <= reach_cm and (best is None or (dist_cm, orphan, label) < best):
+                        best = (dist_cm, orphan, label)
+            if best is None:
+                break
+            _, orphan, label = best
+            tree = owner[label]
+            members[tree].append(orphan)
+            owner[orphan], preds[orphan] = tree, label
+            orphans.remove(orphan)
+            placed.append(orphan)
+        self.dropped: tuple[int, ...] = tuple(orphans)
+        self.labels: tuple[tuple[int, ...], ...] = tuple(tuple(members.get(k, ())) for k in range(n_stations))
+        tree_of = [-1] * (forest.n_labels + 1)
+        for label, tree in owner.items():
+            tree_of[label] = tree
+        self.tree_of: tuple[int, ...] = tuple(tree_of)
+        self.trees: tuple[Tree | None, ...] = tuple(
+            (forest.tree(k) if len(members[k]) == len(forest.labels(k)) else _grafted(forest, members[k], preds))
+            if k in members
+            else None
+            for k in range(n_stations)
+        )
+
+
+def _grafted(forest: Forest, members: Sequence[int], preds: dict[int, int]) -> Tree:
+    """The local tree of ``members`` (forest labels in local order): the forest's rows for its own labels, rows made
+    from the positions for the grafted ones."""
+    local = {label: index for index, label in enumerate(members)}
+    own = set(forest.labels(members[0]))  # members[0] is the station, whose label is its number
+    rows: list[Vertex] = []
+    for index, label in enumerate(members):
+        if index < 2:  # the station and its charging spot
+            rows.append(Vertex(0, -1, -1.0, -1.0) if index == 0 else Vertex(1, 0, 0.0, 0.0))
+            continue
+        pred = preds[label]
+        if label in own:
+            v = forest.vertices[label]
+            rows.append(Vertex(index, local[pred], v.dist_cm, v.bearing_deg))
+            continue
+        (px, py), (x, y) = forest.position_cm(pred), forest.position_cm(label)
+        bearing_deg = math.degrees(math.atan2(y - py, x - px)) % 360.0
+        rows.append(
+            Vertex(index, local[pred], math.hypot(x - px, y - py), 0.0 if bearing_deg >= 360.0 else bearing_deg)
+        )
+    return Tree(rows)

@@ -20,11 +20,18 @@ keeps its choice from then on:
 - a vacancy notice of another tree (a tree short of robots, :mod:`agent.healing`) draws a Free robot to that tree:
   so notices cross tree borders, and robots to spare move across;
 - a robot Free for ``forest_rebind_wait`` ticks in one tree (it found no free label there) takes the nearest other
-  tree it hears;
-- a tree whose station beacons a charger that does not power (the station's gauge reads its charger's supply:
-  below ``station_off_soc``, the fault ``station_off``) is off for ``station_off_memory`` ticks from the last such
-  beacon: no robot chooses it, and a robot of it that hears the beacon gives its label up and goes Free, to find a
-  tree whose charger works. The robots beyond follow as the hole travels down their branch (healing).
+  tree it hears (and never one whose station is off, below).
+
+**A station that is off.** A station's gauge reads its charger's supply and its beacon carries it: below
+``station_off_soc`` the charger does not power (the fault ``station_off``). A robot that hears that beacon, or a
+notice of it, counts the station off for ``station_off_memory`` ticks from then, and tells the robots in earshot
+with a :class:`protocol.radio.VacancyNotice` naming the station's label (a station label is never a position, so
+such a notice means "this station is off"; once a period, relayed ``station_notice_hops`` times: the robots of the
+trees around must know). Each robot then serves the :class:`agent.forest.Layout` of the stations it counts off:
+the off station's positions hang on the live trees nearby, after their own labels. A Joined robot of the off tree
+keeps its place and serves the tree it now belongs to (its exchanges lead to a charger that works); a robot of a
+tree that grew keeps its state; a robot on its way goes Free. No Free robot takes an off tree. A station heard on
+again, or the memory run out, and the layout is the forest's own again (the grafted robots go back the same way).
 
 A forest of one station is the tree's firmware itself (:func:`make_forest_firmware` returns it), so one-station runs
 keep their trajectories. Standard library only; no clock, no randomness.
@@ -33,11 +40,13 @@ keep their trajectories. Standard library only; no clock, no randomness.
 from __future__ import annotations
 
 from agent.firmware import Firmware, make_firmware
-from agent.forest import Forest
+from agent.forest import Forest, Layout
 from agent.fsm import NO_LABEL, State
+from agent.neighbours import NeighbourTable
 from agent.params import FirmwareParams
 from agent.sense import DecodeMemo
-from agent.state import free_robot_state
+from agent.state import FirmwareState, Setup, free_robot_state
+from agent.tree import Tree
 from base.hal import Controller, RadioFrame, Telemetry, TickInputs, TickOutputs
 from protocol import radio
 
@@ -96,13 +105,13 @@ class ForestFirmware:
         self.forest, self.params, self.robot_id, self.station = forest, params, robot_id, station
         self._memo = decode_memo or DecodeMemo(params.decode_cache_size)
         n = forest.n_stations
-        self._to_local: list[dict[int, int]] = [{g: j for j, g in enumerate(forest.labels(k))} for k in range(n)]
-        self._to_forest: list[dict[int, int]] = [dict(enumerate(forest.labels(k))) for k in range(n)]
-        self._tree_of = [forest.tree_of(label) for label in range(forest.n_labels + 1)]
         self._off_until = [-1] * n  # tick until which a station's charger counts as off
+        self._off: frozenset[int] = frozenset()  # the stations believed off now
+        self._relayed = [-(10**9)] * n  # when we last sent a notice that a station is off
         self._free_since = 0  # when the robot last became Free
         self._was_free = True
         self._switches = 0  # trees taken since start (the first one included)
+        self._set_layout(layout_of(forest, self._off, params.graft_reach_cm))
         if station:
             if not 0 <= robot_id < n:
                 raise ValueError(f"station {robot_id} is not one of the forest's stations 0..{n - 1}")
@@ -112,67 +121,88 @@ class ForestFirmware:
             self._tree = -1  # none chosen yet
             self._inner = Firmware(robot_id, forest.tree(0), params, decode_memo=self._memo)
 
+    def _set_layout(self, layout: Layout) -> None:
+        self._layout = layout
+        self._to_local: list[dict[int, int]] = [{g: j for j, g in enumerate(labels)} for labels in layout.labels]
+        self._to_forest: list[dict[int, int]] = [dict(enumerate(labels)) for labels in layout.labels]
+
     # ------------------------------------------------------------------ the tick
     def tick(self, inputs: TickInputs) -> TickOutputs:
+        notices: list[bytes] = []
         if not self.station:
-            self._choose(inputs.frames, inputs.tick)
+            notices = self._choose(inputs.frames, inputs.tick)
         out = self._inner.tick(self._frames_in(inputs))
-        if self._tree < 0:  # no tree chosen: a Free robot's frames carry no label
+        if self._tree < 0 and not notices:  # no tree chosen: a Free robot's frames carry no label
             return out
-        back = self._to_forest[self._tree]
+        back = self._to_forest[self._tree] if self._tree >= 0 else NO_TREE
         broadcasts = tuple(frame for frame in (relabel(p, back) for p in out.broadcasts) if frame is not None)
         label = out.telemetry.label
         telemetry = Telemetry(out.telemetry.state, back.get(label, label) if label >= 0 else label)
-        return TickOutputs(out.wheel_left_cm_s, out.wheel_right_cm_s, broadcasts, out.processing_load, telemetry)
+        return TickOutputs(
+            out.wheel_left_cm_s, out.wheel_right_cm_s, broadcasts + tuple(notices), out.processing_load, telemetry
+        )
 
     def _frames_in(self, inputs: TickInputs) -> TickInputs:
-        """The frames of the tree served, in its labels, and the unlabelled ones (all of them with no tree)."""
+        """The frames of the tree served, in its labels, and the unlabelled ones (all of them with no tree); never
+        the notices that a station is off (ours to read, :meth:`_choose`)."""
         table = self._to_local[self._tree] if self._tree >= 0 else NO_TREE
+        n_stations = self.forest.n_stations
         frames: list[RadioFrame] = []
         for frame in inputs.frames:
-            payload = relabel(frame.payload, table)
-            if payload is frame.payload:
+            original = frame.payload
+            if original and original[0] == VACANCY_NOTICE and label_of(original) < n_stations:
+                continue
+            payload = relabel(original, table)
+            if payload is original:
                 frames.append(frame)
             elif payload is not None:
                 frames.append(RadioFrame(frame.sender, frame.range_cm, frame.bearing_rad, payload))
         return TickInputs(inputs.tick, tuple(frames), inputs.battery_soc)
 
     # ------------------------------------------------------------------ which tree
-    def _choose(self, frames: tuple[RadioFrame, ...], t: int) -> None:
-        """Read what every tree says this tick; a Free robot may take another tree (module docstring)."""
-        p, tree_of, n_labels, off_until = self.params, self._tree_of, len(self._tree_of), self._off_until
+    def _choose(self, frames: tuple[RadioFrame, ...], t: int) -> list[bytes]:
+        """Read what every tree says this tick; a Free robot may take another tree (module docstring). Returns the
+        notices that a station is off this robot sends this tick."""
+        p, off_until, n_stations = self.params, self._off_until, self.forest.n_stations
+        tree_of, n_labels = self._layout.tree_of, len(self._layout.tree_of)
         nearest: dict[int, float] = {}  # tree -> range of the nearest robot heard announcing one of its labels
         noticed: list[int] = []  # trees whose vacancy notices we heard
-        told_off = False  # our own station says its charger is off
+        sends: list[bytes] = []
         for frame in frames:
             payload = frame.payload
             label = label_of(payload)
             if not 0 <= label < n_labels:
                 continue
-            tree = tree_of[label]
             kind = payload[0]
-            if kind == BEACON and label == tree and len(payload) >= 5 and payload[4] < p.station_off_soc * 255:
-                off_until[tree] = t + p.station_off_memory
-                told_off = told_off or tree == self._tree
-            elif kind == VACANCY_NOTICE:
-                noticed.append(tree)
-            if frame.range_cm < nearest.get(tree, 1e18):
+            if label < n_stations:  # a station's beacon or a notice that it is off
+                if kind == BEACON and len(payload) >= 5 and radio.crc8(payload[:-1]) == payload[-1]:
+                    if payload[4] < p.station_off_soc * 255:  # the station itself: its charger does not power
+                        off_until[label] = t + p.station_off_memory
+                        self._relay(label, p.station_notice_hops + 1, t, sends)
+                    else:
+                        off_until[label] = -1
+                elif kind == VACANCY_NOTICE and len(payload) >= 4 and radio.crc8(payload[:-1]) == payload[-1]:
+                    off_until[label] = max(off_until[label], t + p.station_off_memory)
+                    self._relay(label, payload[3], t, sends)
+                    continue
+            elif kind == VACANCY_NOTICE and tree_of[label] >= 0:
+                noticed.append(tree_of[label])
+            tree = tree_of[label]
+            if tree >= 0 and frame.range_cm < nearest.get(tree, 1e18):
                 nearest[tree] = frame.range_cm
+        off = frozenset(k for k in range(n_stations) if off_until[k] > t)
+        if off != self._off:
+            self._relayout(off, t)
         state = self._inner.state
         if state is not State.FREE:
             self._was_free = False
-            if told_off:
-                self._take(self._tree, t)  # give our label up and go Free, to find a tree whose charger works
-            return
+            return sends
         if not self._was_free:
             self._was_free, self._free_since = True, t
-        usable = {tree: r for tree, r in nearest.items() if off_until[tree] <= t}
+        usable = {tree: r for tree, r in nearest.items() if tree not in off}
         current = self._tree
-        if current >= 0 and off_until[current] > t:
-            self._take(-1, t)
-            current = -1
         if not usable:
-            return
+            return sends
         drawn = {tree: r for tree, r in usable.items() if tree != current and tree in noticed}
         others = {tree: r for tree, r in usable.items() if tree != current}
         if current < 0:
@@ -184,21 +214,59 @@ class ForestFirmware:
                 self._take(_nearest(others), t)
             else:
                 self._free_since = t
+        return sends
+
+    def _relay(self, station: int, hops: int, t: int, sends: list[bytes]) -> None:
+        """Tell the robots in earshot that ``station`` is off, with one hop less than we heard (once a period)."""
+        if hops > 0 and t - self._relayed[station] >= self.params.station_notice_period:
+            self._relayed[station] = t
+            sends.append(radio.encode(radio.VacancyNotice(station, hops - 1)))
+
+    def _relayout(self, off: frozenset[int], t: int) -> None:
+        """The stations believed off have changed: serve the label we hold in the tree it now belongs to."""
+        old_labels = self._layout.labels[self._tree] if self._tree >= 0 else ()
+        self._off = off
+        layout = layout_of(self.forest, off, self.params.graft_reach_cm)
+        self._set_layout(layout)
+        if self._tree < 0:
+            return
+        s = self._inner.state_value
+        held = old_labels[s.label] if 0 <= s.label < len(old_labels) else NO_LABEL
+        new_labels = layout.labels[self._tree]
+        if held == NO_LABEL:  # Free (or applying from Free): start afresh in our tree, or with none if it is off
+            if new_labels != old_labels:
+                self._take(self._tree if new_labels else -1, t)
+            return
+        tree = layout.tree_of[held]
+        grown = tree == self._tree and new_labels[: len(old_labels)] == old_labels
+        if grown:  # our tree gained grafted labels after its own: every label we know keeps its number
+            self._inner.setup = Setup(self.robot_id, _tree(layout, tree), self.params)
+        elif tree >= 0 and s.state is State.JOINED:  # in place: hold the same position in the tree it belongs to now
+            self._tree, self._free_since = tree, t
+            self._switches += 1
+            start = joined_state(self.params, layout.labels[tree].index(held), s, t)
+            self._inner = Firmware(self.robot_id, _tree(layout, tree), self.params, decode_memo=self._memo, start=start)
+        else:
+            self._take(tree, t)
 
     def _take(self, tree: int, t: int) -> None:
         """Serve ``tree`` from now (-1: none), as a fresh Free robot: labels mean another tree's positions now."""
         self._tree, self._free_since, self._was_free = tree, t, True
         self._switches += 1
         start = free_robot_state(self.params)
-        self._inner = Firmware(
-            self.robot_id, self.forest.tree(max(tree, 0)), self.params, decode_memo=self._memo, start=start
-        )
+        model = _tree(self._layout, tree) if tree >= 0 else self.forest.tree(0)
+        self._inner = Firmware(self.robot_id, model, self.params, decode_memo=self._memo, start=start)
 
     # ------------------------------------------------------------------ read-only views
     @property
     def tree(self) -> int:
         """The station whose tree this robot serves (-1: none chosen yet)."""
         return self._tree
+
+    @property
+    def off(self) -> frozenset[int]:
+        """The stations this robot believes off (their chargers do not power)."""
+        return self._off
 
     @property
     def switches(self) -> int:
@@ -219,6 +287,41 @@ class ForestFirmware:
     def inner(self) -> Firmware:
         """The firmware of the tree served now."""
         return self._inner
+
+
+def _tree(layout: Layout, tree: int) -> Tree:
+    model = layout.trees[tree]
+    if model is None:
+        raise ValueError(f"station {tree} is off: it has no tree")
+    return model
+
+
+_LAYOUTS: dict[tuple[Forest, frozenset[int], float], Layout] = {}
+
+
+def layout_of(forest: Forest, off: frozenset[int], reach_cm: float) -> Layout:
+    """The layout of ``forest`` with ``off`` off, made once per process (every robot makes the same one)."""
+    key = (forest, off, reach_cm)
+    layout = _LAYOUTS.get(key)
+    if layout is None:
+        if len(_LAYOUTS) > 64:
+            _LAYOUTS.clear()
+        layout = _LAYOUTS[key] = Layout(forest, off, reach_cm)
+    return layout
+
+
+def joined_state(params: FirmwareParams, label: int, old: FirmwareState, t: int) -> FirmwareState:
+    """A Joined robot at ``label`` of another tree, at the same position as before: it keeps its estimate and waits
+    for its new predecessor's guidance; what it heard before was heard in the other tree's labels."""
+    return FirmwareState(
+        neighbours=NeighbourTable(params.neighbour_expiry),
+        state=State.JOINED,
+        label=label,
+        entered_tick=old.entered_tick,
+        error_angle_rad=old.error_angle_rad,
+        label_tick=t,
+        last_guidance_tick=t,
+    )
 
 
 def _nearest(ranges: dict[int, float]) -> int:

@@ -19,8 +19,17 @@ from tests.helpers.imports import FIRST_PARTY, imported_modules
 
 REPO = Path(__file__).resolve().parents[1]
 
-TICK_PHASES = ("agent.sense", "agent.estimate", "agent.decide", "agent.entry", "agent.act", "agent.firmware")
-"""The tick's phases in pipeline order, the firmware shell last (agent/firmware.py)."""
+TICK_PHASES = (
+    "agent.sense",
+    "agent.estimate",
+    "agent.decide",
+    "agent.entry",
+    "agent.act",
+    "agent.firmware",
+    "agent.forest_firmware",
+)
+"""The tick's phases in pipeline order, then the firmware shell (agent/firmware.py) and the forest's shell around it
+(agent/forest_firmware.py)."""
 
 NEVER: dict[str, tuple[str, ...]] = {
     "deploy.bus.radio_batcher": ("zenoh",),  # the publishers are handed in

@@ -5,12 +5,14 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from agent.algorithm1 import build_forest
 from agent.firmware import Firmware
-from agent.forest import Forest
-from agent.forest_firmware import ForestFirmware, label_of, make_forest_firmware, relabel
+from agent.forest import Forest, Layout
+from agent.forest_firmware import ForestFirmware, joined_state, label_of, make_forest_firmware, relabel
 from agent.fsm import NO_LABEL, State
 from agent.params import FirmwareParams
 from agent.tree import Tree, Vertex
@@ -198,3 +200,92 @@ def test_a_joined_robot_gives_its_label_up_when_its_station_reports_the_charger_
     near = [f for agent, f in firmwares.items() if agent > 0 and f.tree == -1]
     assert near, "the robots that heard the station left its tree"
     assert all(f.state is State.FREE for f in near)
+
+
+# ------------------------------------------------------------------------------------------------ a station off
+def line_forest() -> Forest:
+    """Two stations 500 cm apart on the x axis, positions every 100 cm between and beyond them."""
+    points = [(0.0, 0.0), (500.0, 0.0), *((x, 0.0) for x in (100.0, 200.0, 300.0, 400.0, 600.0, 700.0))]
+    return build_forest(points, (0, 1))
+
+
+def test_with_no_station_off_the_layout_is_the_forests_own_trees() -> None:
+    forest = line_forest()
+    layout = Layout(forest)
+    assert layout.labels == tuple(forest.labels(k) for k in range(2)) and layout.trees == forest.trees
+    assert layout.dropped == () and [layout.tree_of[g] for g in range(forest.n_labels + 1)] == [
+        forest.tree_of(g) for g in range(forest.n_labels + 1)
+    ]
+
+
+def test_an_off_stations_positions_hang_on_the_live_tree_after_its_own_labels_at_their_own_places() -> None:
+    forest = line_forest()
+    layout = Layout(forest, frozenset({1}), reach_cm=230.0)
+    own, grown = forest.labels(0), layout.labels[0]
+    assert grown[: len(own)] == own and sorted(grown[len(own) :]) == list(forest.labels(1)[1:])
+    assert layout.labels[1] == () and layout.trees[1] is None and layout.dropped == ()
+    tree = layout.trees[0]
+    assert tree is not None
+    for local, label in enumerate(grown[1:], start=1):
+        assert tree.position_cm(local) == pytest.approx(forest.position_cm(label), abs=1e-9)
+        assert tree.vertices[local].dist_cm <= 230.0 or label in own
+
+
+def test_positions_out_of_reach_of_every_live_tree_are_dropped() -> None:
+    forest = line_forest()
+    layout = Layout(forest, frozenset({1}), reach_cm=50.0)
+    assert set(layout.dropped) == set(forest.labels(1)[1:]) and layout.labels[0] == forest.labels(0)
+
+
+def joined_robot(robot_id: int, forest: Forest, tree: int, label: int) -> ForestFirmware:
+    """A robot Joined at forest ``label`` of ``tree`` (built through the shell's own state switch)."""
+    robot = ForestFirmware(robot_id, forest, FirmwareParams())
+    robot._take(tree, 0)  # private: a test puts a robot in place without running a whole deployment
+    robot._inner = Firmware(
+        robot_id,
+        forest.tree(tree),
+        FirmwareParams(),
+        start=joined_state(FirmwareParams(), forest.local_label(label), robot.inner.state_value, 0),
+    )
+    return robot
+
+
+def test_a_robot_of_a_station_gone_off_holds_its_place_in_the_tree_it_is_grafted_on_and_tells_the_others() -> None:
+    forest = line_forest()
+    label = forest.labels(1)[2]  # a position of tree 1
+    robot = joined_robot(20, forest, 1, label)
+    off_beacon = radio.encode(radio.Beacon(int(State.JOINED), 1, 0.0))
+    out = robot.tick(TickInputs(1, (frame(1, off_beacon, 100.0),), 0.9))
+    assert robot.off == {1} and robot.tree == 0 and robot.state is State.JOINED and robot.label == label
+    assert out.telemetry.label == label
+    notices = [radio.decode(p) for p in out.broadcasts if p[0] == int(radio.FrameType.VACANCY_NOTICE)]
+    assert notices == [radio.VacancyNotice(1, FirmwareParams().station_notice_hops)]
+
+
+def test_a_robot_of_a_live_tree_keeps_its_state_when_its_tree_grows_and_relays_the_notice_with_a_hop_less() -> None:
+    forest = line_forest()
+    label = forest.labels(0)[3]
+    robot = joined_robot(21, forest, 0, label)
+    before = robot.inner.state_value
+    out = robot.tick(TickInputs(1, (frame(9, radio.encode(radio.VacancyNotice(1, 3)), 150.0),), 0.9))
+    assert robot.off == {1} and robot.tree == 0 and robot.label == label
+    assert robot.inner.state_value.entered_tick == before.entered_tick
+    assert robot.inner.setup.tree.n_labels > forest.tree(0).n_labels
+    relayed = [radio.decode(p) for p in out.broadcasts if p[0] == int(radio.FrameType.VACANCY_NOTICE)]
+    assert relayed == [radio.VacancyNotice(1, 2)]
+    quiet = robot.tick(TickInputs(2, (frame(9, radio.encode(radio.VacancyNotice(1, 3)), 150.0),), 0.9))
+    assert not [p for p in quiet.broadcasts if p[0] == int(radio.FrameType.VACANCY_NOTICE)]  # once a period
+
+
+def test_the_belief_that_a_station_is_off_ends_when_it_is_heard_on_or_its_memory_runs_out() -> None:
+    params = FirmwareParams(station_off_memory=30)
+    forest = line_forest()
+    robot = ForestFirmware(22, forest, params)
+    robot.tick(TickInputs(0, (frame(9, radio.encode(radio.VacancyNotice(1, 0)), 150.0),), 0.9))
+    assert robot.off == {1}
+    robot.tick(TickInputs(31, (), 0.9))
+    assert robot.off == frozenset()
+    robot.tick(TickInputs(32, (frame(1, radio.encode(radio.Beacon(int(State.JOINED), 1, 0.0)), 90.0),), 0.9))
+    assert robot.off == {1}
+    robot.tick(TickInputs(33, (frame(1, radio.encode(radio.Beacon(int(State.JOINED), 1, 1.0)), 90.0),), 0.9))
+    assert robot.off == frozenset()

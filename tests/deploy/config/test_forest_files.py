@@ -167,8 +167,13 @@ def test_built_in_forests_read_back_from_their_written_cloud(name: str) -> None:
 
 EXPECTED_FORESTS = {  # stations, positions (charging spots included), positions per tree
     "forest25": (7, 25, [4, 3, 4, 4, 3, 4, 3]),
+    "forest50": (10, 50, [5, 5, 4, 5, 5, 6, 7, 6, 4, 3]),
+    "forest75": (15, 75, [5, 5, 5, 4, 5, 5, 5, 5, 6, 7, 6, 6, 4, 4, 3]),
+    "forest100": (20, 100, [5, 5, 4, 5, 5, 6, 6, 5, 5, 5, 5, 5, 4, 5, 5, 5, 7, 6, 4, 3]),
+    "forest100s12": (12, 100, [9, 9, 9, 9, 9, 9, 7, 8, 8, 9, 8, 6]),
     "forest120": (20, 120, [6] * 20),
 }
+MAX_DEPTH = {"forest100s12": 3}  # 8-9 positions a tree on a 1 m grid: a ring beyond the station's neighbours
 
 
 @pytest.mark.parametrize("name", BUILTIN_FORESTS)
@@ -179,7 +184,8 @@ def test_built_in_forests(name: str) -> None:
     assert [tree.n_labels for tree in forest.trees] == per_tree
     for label in range(2 * stations, forest.n_labels + 1):
         assert forest.vertices[label].dist_cm == pytest.approx(100.0), "a 100 cm grid: every position 1 m on"
-    assert max(tree.depth(label) for tree in forest.trees for label in range(tree.n_labels + 1)) <= 2
+    depth = max(tree.depth(label) for tree in forest.trees for label in range(tree.n_labels + 1))
+    assert depth <= MAX_DEPTH.get(name, 2)
 
 
 def test_a_forest_label_is_one_radio_label_field() -> None:

@@ -143,3 +143,11 @@ def test_bad_forest_input_is_one_line_and_exit_2(
     assert code == 2
     assert len(err.strip().splitlines()) == 1 and message in err, err
     assert not (tmp_path / "out").exists()
+
+
+def test_more_robots_than_positions_are_spares_dealt_to_the_trees(tmp_path: Path) -> None:
+    scenario = apply_overrides(load_scenario("forest25"), robots=30, steps=5)
+    summary = run_inproc(scenario, tmp_path / "run", progress=False)
+    assert summary["robots"] == 30
+    scene = json.loads((tmp_path / "run" / "scene.json").read_text(encoding="utf-8"))
+    assert scene["robot_ids"] == list(range(7, 37)) and scene["pattern_labels"] == 25  # the whole forest, no more

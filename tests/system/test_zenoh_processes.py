@@ -88,7 +88,8 @@ def test_a_killed_agent_is_noticed_through_liveliness(tmp_path: Path, reaper: li
     write_scenario(scenario, scenario_path)
     layout = RunLayout(new_run_id(), free_port(), scenario_path, tmp_path / "out", "lockstep")
     lines: list[tuple[float, str]] = []
-    with ProcessGroup() as group:
+    # the world writes its summary on SIGTERM: on a loaded machine that takes longer than the default grace
+    with ProcessGroup(grace_s=20.0) as group:
         world, agents, _ = start_run(group, layout, scenario.robots, progress=True, world_stderr=subprocess.PIPE)
         reaper.extend(group.pids)
         assert world.popen.stderr is not None

@@ -22,8 +22,8 @@ keeps its choice from then on:
 - a robot Free for ``forest_rebind_wait`` ticks in one tree (it found no free label there) takes the nearest other
   tree it hears (and never one whose station is off, below).
 
-**A station that is off.** A station's gauge reads its charger's supply and its beacon carries it: below
-``station_off_soc`` the charger does not power (the fault ``station_off``). A robot that hears that beacon, or a
+**A station that is off.** A station's gauge reads its charger's supply and its beacon carries it: below half
+(:data:`STATION_OFF_WIRE`) the charger does not power (the fault ``station_off``). A robot that hears that beacon, or a
 notice of it, counts the station off for ``station_off_memory`` ticks from then, and tells the robots in earshot
 with a :class:`protocol.radio.VacancyNotice` naming the station's label (a station label is never a position, so
 such a notice means "this station is off"; once a period, relayed ``station_notice_hops`` times: the robots of the
@@ -59,8 +59,6 @@ LABEL_AT[BEACON] = 2
 NO_LABEL_WIRE = radio.NO_LABEL_WIRE
 CRC_BYTES = radio.CRC_BYTES
 crc8 = radio.crc8
-NO_TREE: dict[int, int] = {}
-"""The translation of a robot that serves no tree: every labelled frame is dropped."""
 
 
 def relabel(payload: bytes, table: dict[int, int]) -> bytes | None:
@@ -123,76 +121,92 @@ class ForestFirmware:
 
     def _set_layout(self, layout: Layout) -> None:
         self._layout = layout
-        self._to_local: list[dict[int, int]] = [{g: j for j, g in enumerate(labels)} for labels in layout.labels]
-        self._to_forest: list[dict[int, int]] = [dict(enumerate(labels)) for labels in layout.labels]
+        self._tree_of = layout.tree_of
 
     # ------------------------------------------------------------------ the tick
     def tick(self, inputs: TickInputs) -> TickOutputs:
-        notices: list[bytes] = []
-        if not self.station:
-            notices = self._choose(inputs.frames, inputs.tick)
-        out = self._inner.tick(self._frames_in(inputs))
+        frames = inputs.frames
+        notices = self._read(frames, inputs.tick) if not self.station else []
+        translation = translation_of(self._layout, self._tree)
+        inbound, to_local = translation.inbound, translation.to_local
+        local: list[RadioFrame] = []
+        for frame in frames:
+            payload = frame.payload
+            moved = inbound.get(payload, UNSEEN)
+            if moved is UNSEEN:
+                moved = self._translate_in(payload, to_local)
+                if len(inbound) >= MEMO_SIZE:
+                    inbound.clear()
+                inbound[payload] = moved
+            if moved is payload:
+                local.append(frame)
+            elif moved is not None:
+                local.append(RadioFrame(frame.sender, frame.range_cm, frame.bearing_rad, moved))
+        out = self._inner.tick(TickInputs(inputs.tick, tuple(local), inputs.battery_soc))
         if self._tree < 0 and not notices:  # no tree chosen: a Free robot's frames carry no label
             return out
-        back = self._to_forest[self._tree] if self._tree >= 0 else NO_TREE
-        broadcasts = tuple(frame for frame in (relabel(p, back) for p in out.broadcasts) if frame is not None)
+        translation = translation_of(self._layout, self._tree)  # the tick may not change it, but says so here
+        outbound, to_forest = translation.outbound, translation.to_forest
+        sent: list[bytes] = []
+        for payload in out.broadcasts:
+            moved = outbound.get(payload, UNSEEN)
+            if moved is UNSEEN:
+                moved = relabel(payload, to_forest)
+                if len(outbound) >= MEMO_SIZE:
+                    outbound.clear()
+                outbound[payload] = moved
+            if moved is not None:
+                sent.append(moved)
         label = out.telemetry.label
-        telemetry = Telemetry(out.telemetry.state, back.get(label, label) if label >= 0 else label)
+        telemetry = Telemetry(out.telemetry.state, to_forest.get(label, label) if label >= 0 else label)
         return TickOutputs(
-            out.wheel_left_cm_s, out.wheel_right_cm_s, broadcasts + tuple(notices), out.processing_load, telemetry
+            out.wheel_left_cm_s, out.wheel_right_cm_s, tuple(sent + notices), out.processing_load, telemetry
         )
 
-    def _frames_in(self, inputs: TickInputs) -> TickInputs:
-        """The frames of the tree served, in its labels, and the unlabelled ones (all of them with no tree); never
-        the notices that a station is off (ours to read, :meth:`_choose`)."""
-        table = self._to_local[self._tree] if self._tree >= 0 else NO_TREE
-        n_stations = self.forest.n_stations
-        frames: list[RadioFrame] = []
-        for frame in inputs.frames:
-            original = frame.payload
-            if original and original[0] == VACANCY_NOTICE and label_of(original) < n_stations:
-                continue
-            payload = relabel(original, table)
-            if payload is original:
-                frames.append(frame)
-            elif payload is not None:
-                frames.append(RadioFrame(frame.sender, frame.range_cm, frame.bearing_rad, payload))
-        return TickInputs(inputs.tick, tuple(frames), inputs.battery_soc)
+    def _translate_in(self, payload: bytes, to_local: dict[int, int]) -> bytes | None:
+        """A frame in the labels of the tree served (module docstring); never a notice that a station is off."""
+        if payload and payload[0] == VACANCY_NOTICE and label_of(payload) < self.forest.n_stations:
+            return None
+        return relabel(payload, to_local)
 
     # ------------------------------------------------------------------ which tree
-    def _choose(self, frames: tuple[RadioFrame, ...], t: int) -> list[bytes]:
+    def _read(self, frames: tuple[RadioFrame, ...], t: int) -> list[bytes]:
         """Read what every tree says this tick; a Free robot may take another tree (module docstring). Returns the
         notices that a station is off this robot sends this tick."""
-        p, off_until, n_stations = self.params, self._off_until, self.forest.n_stations
-        tree_of, n_labels = self._layout.tree_of, len(self._layout.tree_of)
+        p, off_until, tree_of = self.params, self._off_until, self._tree_of
+        free = self._inner.state is State.FREE
         nearest: dict[int, float] = {}  # tree -> range of the nearest robot heard announcing one of its labels
         noticed: list[int] = []  # trees whose vacancy notices we heard
         sends: list[bytes] = []
         for frame in frames:
             payload = frame.payload
-            label = label_of(payload)
-            if not 0 <= label < n_labels:
+            info = _INFO.get(payload)
+            if info is None:
+                info = _info(payload, self.forest.n_stations)
+                if len(_INFO) >= MEMO_SIZE:
+                    _INFO.clear()
+                _INFO[payload] = info
+            label, code = info
+            if code == STATION_OFF:
+                off_until[label] = t + p.station_off_memory
+                self._relay(label, p.station_notice_hops + 1, t, sends)
+            elif code == STATION_ON:
+                off_until[label] = -1
+            elif code == STATION_NOTICE:
+                off_until[label] = max(off_until[label], t + p.station_off_memory)
+                self._relay(label, payload[3], t, sends)
                 continue
-            kind = payload[0]
-            if label < n_stations:  # a station's beacon or a notice that it is off
-                if kind == BEACON and len(payload) >= 5 and radio.crc8(payload[:-1]) == payload[-1]:
-                    if payload[4] < p.station_off_soc * 255:  # the station itself: its charger does not power
-                        off_until[label] = t + p.station_off_memory
-                        self._relay(label, p.station_notice_hops + 1, t, sends)
-                    else:
-                        off_until[label] = -1
-                elif kind == VACANCY_NOTICE and len(payload) >= 4 and radio.crc8(payload[:-1]) == payload[-1]:
-                    off_until[label] = max(off_until[label], t + p.station_off_memory)
-                    self._relay(label, payload[3], t, sends)
-                    continue
-            elif kind == VACANCY_NOTICE and tree_of[label] >= 0:
+            elif code == NOTICE and free and tree_of[label] >= 0:
                 noticed.append(tree_of[label])
-            tree = tree_of[label]
-            if tree >= 0 and frame.range_cm < nearest.get(tree, 1e18):
-                nearest[tree] = frame.range_cm
-        off = frozenset(k for k in range(n_stations) if off_until[k] > t)
-        if off != self._off:
-            self._relayout(off, t)
+            if free and label >= 0:
+                tree = tree_of[label]
+                if tree >= 0 and frame.range_cm < nearest.get(tree, 1e18):
+                    nearest[tree] = frame.range_cm
+        off = self._off
+        if any(until > t for until in off_until) or off:
+            off = frozenset(k for k, until in enumerate(off_until) if until > t)
+            if off != self._off:
+                self._relayout(off, t)
         state = self._inner.state
         if state is not State.FREE:
             self._was_free = False
@@ -281,12 +295,72 @@ class ForestFirmware:
     def label(self) -> int:
         """Our label in forest labels (NO_LABEL when we hold none)."""
         label = self._inner.label
-        return self._to_forest[self._tree].get(label, label) if label >= 0 and self._tree >= 0 else label
+        return translation_of(self._layout, self._tree).to_forest.get(label, label) if label >= 0 else label
 
     @property
     def inner(self) -> Firmware:
         """The firmware of the tree served now."""
         return self._inner
+
+
+PLAIN, NOTICE, STATION_OFF, STATION_ON, STATION_NOTICE = range(5)
+"""What a frame says to the shell: nothing (a frame of some tree), a vacancy notice of a position, a station's
+beacon with its charger off or on, a notice that a station is off."""
+
+STATION_OFF_WIRE = 128
+"""A station's beacon whose SoC byte is below this (a supply below half) says its charger does not power."""
+
+UNSEEN = b"unseen"
+"""The memos' marker of a payload not translated yet (compared by identity)."""
+
+MEMO_SIZE = 8192
+"""Payloads a memo keeps before it forgets them all (beacons and guidance repeat byte for byte)."""
+
+_INFO: dict[bytes, tuple[int, int]] = {}
+"""payload -> (its forest label, what it says): the same for every robot of the process."""
+
+
+def _info(payload: bytes, n_stations: int) -> tuple[int, int]:
+    label = label_of(payload)
+    if label < 0 or crc8(payload[:-1]) != payload[-1]:
+        return (label, PLAIN) if label < 0 else (NO_LABEL, PLAIN)  # a bad frame: the decoder's business
+    kind = payload[0]
+    if label >= n_stations:
+        return (label, NOTICE if kind == VACANCY_NOTICE else PLAIN)
+    if kind == BEACON and len(payload) == 6:
+        return (label, STATION_OFF if payload[4] < STATION_OFF_WIRE else STATION_ON)
+    if kind == VACANCY_NOTICE and len(payload) == 5:
+        return (label, STATION_NOTICE)
+    return (label, PLAIN)
+
+
+class Translation:
+    """The label tables of one tree of one layout and the memos of frames translated with them (shared by the
+    robots of a process that serve that tree)."""
+
+    __slots__ = ("inbound", "outbound", "to_forest", "to_local")
+
+    def __init__(self, labels: tuple[int, ...]) -> None:
+        self.to_local: dict[int, int] = {g: j for j, g in enumerate(labels)}
+        self.to_forest: dict[int, int] = dict(enumerate(labels))
+        self.inbound: dict[bytes, bytes | None] = {}
+        self.outbound: dict[bytes, bytes | None] = {}
+
+
+_TRANSLATIONS: dict[tuple[int, int], tuple[Layout, Translation]] = {}
+
+
+def translation_of(layout: Layout, tree: int) -> Translation:
+    """The translation of ``tree`` in ``layout`` (tree -1: none, every labelled frame dropped)."""
+    key = (id(layout), tree)
+    found = _TRANSLATIONS.get(key)
+    if found is not None and found[0] is layout:
+        return found[1]
+    translation = Translation(layout.labels[tree] if tree >= 0 else ())
+    if len(_TRANSLATIONS) > 256:
+        _TRANSLATIONS.clear()
+    _TRANSLATIONS[key] = (layout, translation)
+    return translation
 
 
 def _tree(layout: Layout, tree: int) -> Tree:

@@ -79,8 +79,7 @@ class FirmwareParams:
     guidance_period_still: int = 5  # ... to a successor holding its place
     # --- forests (agent/forest_firmware.py): which tree a robot serves ---
     forest_rebind_wait: int = 300  # Free this long in one tree (no free label there): take the nearest other tree
-    station_off_soc: float = 0.5  # a station whose beacon reports its charger's supply below this is off ...
-    station_off_memory: int = 300  # ... for this many ticks from the last such beacon or notice of it
+    station_off_memory: int = 300  # a station heard off counts as off this long from the last beacon or notice of it
     station_notice_period: int = 50  # a robot that hears that a station is off tells the others once a period ...
     station_notice_hops: int = 8  # ... relayed this many times (robots of the trees around need to know)
     graft_reach_cm: float = 230.0  # an off station's positions hang on a live tree's position this near (or drop)

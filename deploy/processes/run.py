@@ -57,8 +57,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--scenario", type=Path, help="scenario TOML file (default: pattern c, paper defaults)")
     parser.add_argument("--transport", choices=TRANSPORTS, help="inproc (one process) or zenoh (one per agent)")
     parser.add_argument("--clock", choices=CLOCKS, help="lockstep or realtime (zenoh transport)")
-    parser.add_argument("--pattern", help="built-in pattern (a, b, c, d, fig2) or a CSV file")
-    parser.add_argument("--robots", type=int, help="number of robots (default: one per label)")
+    parser.add_argument("--pattern", help="built-in pattern (a, b, c, d, fig2), forest (forest25 ...) or a CSV file")
+    parser.add_argument("--robots", type=int, help="number of robots (default: one per position)")
     parser.add_argument("--steps", type=int, help="control steps of 0.1 s")
     parser.add_argument("--seed", type=int, help="random seed")
     parser.add_argument("--out", type=Path, help="output directory (default: out/<pattern>-<robots>-s<seed>)")
@@ -98,8 +98,10 @@ class InProcessRun:
         self.scenario = scenario
         self.exp = Experiment(scenario, out_dir, viz)
         build = controllers or swarm_firmware(scenario)
-        self.agents = InProcessAgents({agent_id: build(agent_id, agent_id == 0) for agent_id in self.exp.world.ids})
-        self.injector = FaultInjector(fault_plan(scenario), self.exp, InProcessControl(self.agents, build))
+        world = self.exp.world
+        self.agents = InProcessAgents({agent_id: build(agent_id, world.is_station(agent_id)) for agent_id in world.ids})
+        control = InProcessControl(self.agents, build, world.n_stations)
+        self.injector = FaultInjector(fault_plan(scenario), self.exp, control)
         pacer = Pacer(scenario.world.step_s) if scenario.clock == "realtime" else None
         self.driver = StepDriver(self.exp, self.agents, pacer=pacer, hooks=[self.injector], progress=progress)
 

@@ -39,6 +39,8 @@ keep their trajectories. Standard library only; no clock, no randomness.
 
 from __future__ import annotations
 
+import dataclasses
+
 from agent.firmware import Firmware, make_firmware
 from agent.forest import Forest, Layout
 from agent.fsm import NO_LABEL, State
@@ -109,15 +111,21 @@ class ForestFirmware:
         self._free_since = 0  # when the robot last became Free
         self._was_free = True
         self._switches = 0  # trees taken since start (the first one included)
+        self._tried: dict[int, int] = {}  # tree -> when we last took it
+        self._relayed_notices: dict[int, int] = {}  # label -> when we last passed another tree's notice on
+        # a tree's firmware in a forest notices labels never held too (robots to spare may be in another tree)
+        self._inner_params = dataclasses.replace(params, notice_never_held=True)
         self._set_layout(layout_of(forest, self._off, params.graft_reach_cm))
         if station:
             if not 0 <= robot_id < n:
                 raise ValueError(f"station {robot_id} is not one of the forest's stations 0..{n - 1}")
             self._tree = robot_id
-            self._inner = Firmware(robot_id, forest.tree(robot_id), params, station=True, decode_memo=self._memo)
+            self._inner = Firmware(
+                robot_id, forest.tree(robot_id), self._inner_params, station=True, decode_memo=self._memo
+            )
         else:
             self._tree = -1  # none chosen yet
-            self._inner = Firmware(robot_id, forest.tree(0), params, decode_memo=self._memo)
+            self._inner = Firmware(robot_id, forest.tree(0), self._inner_params, decode_memo=self._memo)
 
     def _set_layout(self, layout: Layout) -> None:
         self._layout = layout
@@ -196,8 +204,10 @@ class ForestFirmware:
                 off_until[label] = max(off_until[label], t + p.station_off_memory)
                 self._relay(label, payload[3], t, sends)
                 continue
-            elif code == NOTICE and free and tree_of[label] >= 0:
-                noticed.append(tree_of[label])
+            elif code == NOTICE and tree_of[label] >= 0 and tree_of[label] != self._tree:
+                if free:
+                    noticed.append(tree_of[label])
+                self._relay_across(label, payload[3], t, sends)
             if free and label >= 0:
                 tree = tree_of[label]
                 if tree >= 0 and frame.range_cm < nearest.get(tree, 1e18):
@@ -224,11 +234,19 @@ class ForestFirmware:
         elif drawn:
             self._take(_nearest(drawn), t)
         elif t - self._free_since >= p.forest_rebind_wait:
-            if others:
-                self._take(_nearest(others), t)
+            if others:  # the tree we tried longest ago (or never), the nearest of those
+                tried = self._tried
+                self._take(min(others, key=lambda k: (tried.get(k, -1), others[k], k)), t)
             else:
                 self._free_since = t
         return sends
+
+    def _relay_across(self, label: int, hops: int, t: int, sends: list[bytes]) -> None:
+        """Pass another tree's vacancy notice on, with one hop less (once a period): robots to spare in the trees
+        around hear of it. Our own tree's notices are its firmware's to relay."""
+        if hops > 0 and t - self._relayed_notices.get(label, -(10**9)) >= self.params.vacancy_notice_period:
+            self._relayed_notices[label] = t
+            sends.append(radio.encode(radio.VacancyNotice(label, hops - 1)))
 
     def _relay(self, station: int, hops: int, t: int, sends: list[bytes]) -> None:
         """Tell the robots in earshot that ``station`` is off, with one hop less than we heard (once a period)."""
@@ -254,12 +272,14 @@ class ForestFirmware:
         tree = layout.tree_of[held]
         grown = tree == self._tree and new_labels[: len(old_labels)] == old_labels
         if grown:  # our tree gained grafted labels after its own: every label we know keeps its number
-            self._inner.setup = Setup(self.robot_id, _tree(layout, tree), self.params)
+            self._inner.setup = Setup(self.robot_id, _tree(layout, tree), self._inner_params)
         elif tree >= 0 and s.state is State.JOINED:  # in place: hold the same position in the tree it belongs to now
             self._tree, self._free_since = tree, t
             self._switches += 1
             start = joined_state(self.params, layout.labels[tree].index(held), s, t)
-            self._inner = Firmware(self.robot_id, _tree(layout, tree), self.params, decode_memo=self._memo, start=start)
+            self._inner = Firmware(
+                self.robot_id, _tree(layout, tree), self._inner_params, decode_memo=self._memo, start=start
+            )
         else:
             self._take(tree, t)
 
@@ -267,9 +287,10 @@ class ForestFirmware:
         """Serve ``tree`` from now (-1: none), as a fresh Free robot: labels mean another tree's positions now."""
         self._tree, self._free_since, self._was_free = tree, t, True
         self._switches += 1
+        self._tried[tree] = t
         start = free_robot_state(self.params)
         model = _tree(self._layout, tree) if tree >= 0 else self.forest.tree(0)
-        self._inner = Firmware(self.robot_id, model, self.params, decode_memo=self._memo, start=start)
+        self._inner = Firmware(self.robot_id, model, self._inner_params, decode_memo=self._memo, start=start)
 
     # ------------------------------------------------------------------ read-only views
     @property

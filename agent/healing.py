@@ -160,11 +160,14 @@ def notices_due(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int, int
     ``vacancy_notice_period`` ticks (``s.noticed``)."""
     p, tree, own = setup.params, setup.tree, s.label
     held_tick = s.neighbours.held_tick
+    # in a forest a label never held is a vacancy too (robots to spare may be Free in another tree): it counts as
+    # held when we took our own label
+    never_held = s.label_tick if p.notice_never_held else None
     # our successor labels (we would confirm an application for one: we know best) once held, unheld for long
     stale = [
         label
         for label in tree.children(own)
-        if (tick := held_tick.get(label)) is not None and t - tick > p.vacancy_notice_after
+        if (tick := held_tick.get(label, never_held)) is not None and t - tick > p.vacancy_notice_after
     ]
     # what we heard before we came here was heard from elsewhere; a robot looking for a label will fill the vacancy
     listened = (

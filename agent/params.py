@@ -44,6 +44,7 @@ class FirmwareParams:
     vacancy_notice_after: int = 200
     vacancy_notice_period: int = 20
     vacancy_notice_hops: int = 3
+    notice_never_held: bool = False  # a successor label never held is noticed too (a forest's robots set it)
     # ... and leaves its label alone this long: time to orbit into earshot of the vacant label's predecessor (with
     # refused_label_wait it took its label back again and again, and the hole stayed open for 1500 steps and more)
     noticed_leave_wait: int = 600
@@ -78,7 +79,7 @@ class FirmwareParams:
     guidance_period: int = 1  # ticks between two guidance frames to a moving successor (Joining, GoUp)
     guidance_period_still: int = 5  # ... to a successor holding its place
     # --- forests (agent/forest_firmware.py): which tree a robot serves ---
-    forest_rebind_wait: int = 300  # Free this long in one tree (no free label there): take the nearest other tree
+    forest_rebind_wait: int = 200  # Free this long in one tree (no free label there): take another tree heard
     station_off_memory: int = 300  # a station heard off counts as off this long from the last beacon or notice of it
     station_notice_period: int = 50  # a robot that hears that a station is off tells the others once a period ...
     station_notice_hops: int = 8  # ... relayed this many times (robots of the trees around need to know)

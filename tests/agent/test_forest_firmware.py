@@ -120,11 +120,13 @@ def run(
 
 
 def test_a_tree_of_a_forest_moves_as_the_tree_alone_and_announces_forest_labels() -> None:
-    """Pattern c at station 0 of a forest whose other tree is out of earshot: the same trajectories bit for bit
-    (the world knows one station; its robots 1..9 serve tree 0), the forest's labels in the telemetry."""
+    """Pattern c at station 0 of a forest whose other tree is out of earshot: the same trajectories bit for bit as
+    the tree's firmware alone with the forest's parameters (the world knows one station; its robots 1..9 serve tree
+    0), the forest's labels in the telemetry."""
     tree, params = resolve_pattern("c"), FirmwareParams()
     forest = two_trees(tree)
-    alone = run(lambda agent: Firmware(agent, tree, params, station=agent == 0), 9, 1500)
+    as_in_a_forest = dataclasses.replace(params, notice_never_held=True)  # what a forest's shell sets
+    alone = run(lambda agent: Firmware(agent, tree, as_in_a_forest, station=agent == 0), 9, 1500)
     in_forest = run(lambda agent: ForestFirmware(agent, forest, params, station=agent == 0), 9, 1500)
     assert [(x, y, s) for x, y, s, _ in in_forest] == [(x, y, s) for x, y, s, _ in alone]
     to_forest = dict(enumerate(forest.labels(0)))
@@ -289,3 +291,37 @@ def test_the_belief_that_a_station_is_off_ends_when_it_is_heard_on_or_its_memory
     assert robot.off == {1}
     robot.tick(TickInputs(33, (frame(1, radio.encode(radio.Beacon(int(State.JOINED), 1, 1.0)), 90.0),), 0.9))
     assert robot.off == frozenset()
+
+
+def notices_in(out_broadcasts: tuple[bytes, ...]) -> list[radio.Message]:
+    return [radio.decode(p) for p in out_broadcasts if p[0] == int(radio.FrameType.VACANCY_NOTICE)]
+
+
+def test_another_trees_vacancy_notice_is_passed_on_across_the_border_with_a_hop_less() -> None:
+    forest = line_forest()
+    robot = joined_robot(23, forest, 0, forest.labels(0)[3])
+    vacant = forest.labels(1)[3]
+    heard = (frame(9, radio.encode(radio.VacancyNotice(vacant, 2)), 150.0),)
+    assert notices_in(robot.tick(TickInputs(1, heard, 0.9)).broadcasts) == [radio.VacancyNotice(vacant, 1)]
+    assert notices_in(robot.tick(TickInputs(2, heard, 0.9)).broadcasts) == []  # once a period
+    spent = (frame(9, radio.encode(radio.VacancyNotice(vacant, 0)), 150.0),)
+    period = FirmwareParams().vacancy_notice_period
+    assert notices_in(robot.tick(TickInputs(2 + period, spent, 0.9)).broadcasts) == []  # no hops left
+    assert robot.tree == 0 and robot.label == forest.labels(0)[3]  # a Joined robot is not drawn away
+
+
+def test_a_free_robot_moving_on_tries_the_tree_it_tried_longest_ago() -> None:
+    params = FirmwareParams(forest_rebind_wait=10)
+    points = [(0.0, 0.0), (500.0, 0.0), (0.0, 500.0), (100.0, 0.0), (400.0, 0.0), (0.0, 400.0)]
+    forest = build_forest(points, (0, 1, 2))
+    robot = ForestFirmware(30, forest, params)
+    taken = []
+    for t in range(0, 60):
+        heard = tuple(  # every tree heard, none with a free label: tree 0 nearest, then 1, then 2
+            frame(40 + j, beacon(State.JOINED, label), 100.0 + 50.0 * forest.tree_of(label))
+            for j, label in enumerate(range(3, forest.n_labels + 1))
+        )
+        robot.tick(TickInputs(t, heard, 0.9))
+        if not taken or taken[-1] != robot.tree:
+            taken.append(robot.tree)
+    assert taken[:4] == [0, 1, 2, 0]

@@ -339,3 +339,13 @@ def test_notices_go_out_on_the_air() -> None:
     assert fw.state_value.noticed == {8: T}
     again = tick(fw, T + 1, beacon(6, State.JOINED, 1), heard(7, radio.VacancyNotice(8, 2)))
     assert not any(isinstance(m, radio.VacancyNotice) for m in sent(again))
+
+
+def test_in_a_forest_a_successor_label_never_held_is_noticed_too() -> None:
+    # robot at 6, long settled; label 8 never heard held: a vacancy only where robots may be Free in another tree
+    s = settled(6, joined_neighbour(6, 4))
+    assert healing.notices_due(setup(), s, [], T) == {}
+    forest = setup(params=replace(PARAMS, notice_never_held=True))
+    assert healing.notices_due(forest, s, [], T) == {8: HOPS}
+    just_came = replace(s, label_tick=T - NOTICE_AFTER)
+    assert healing.notices_due(forest, just_came, [], T) == {}  # counted from when we took our label

@@ -315,7 +315,7 @@ def test_a_free_robot_moving_on_tries_the_tree_it_tried_longest_ago() -> None:
     points = [(0.0, 0.0), (500.0, 0.0), (0.0, 500.0), (100.0, 0.0), (400.0, 0.0), (0.0, 400.0)]
     forest = build_forest(points, (0, 1, 2))
     robot = ForestFirmware(30, forest, params)
-    taken = []
+    taken: list[int] = []
     for t in range(0, 60):
         heard = tuple(  # every tree heard, none with a free label: tree 0 nearest, then 1, then 2
             frame(40 + j, beacon(State.JOINED, label), 100.0 + 50.0 * forest.tree_of(label))

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -27,6 +28,16 @@ from deploy.config.scenario import (
     scenario_stations,
 )
 from deploy.processes.run import run_inproc
+
+
+@pytest.fixture(autouse=True)
+def _fresh_forest_memo() -> Iterator[None]:
+    """The forest firmware's memo of what a payload means is per process and keyed by the payload alone, while the
+    meaning depends on the forest's stations: runs of other forests in this process must not leak into these."""
+    forest_firmware._INFO.clear()
+    yield
+    forest_firmware._INFO.clear()
+
 
 FOREST_SCENARIOS = {  # name: (robots, stations)
     "forest25": (25, 7),

@@ -3,15 +3,27 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
+from agent import forest_firmware
 from deploy.config.scenario import apply_overrides, default_scenario
 from deploy.processes.launcher import run_zenoh
 from deploy.processes.run import run_inproc
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
+
+
+@pytest.fixture(autouse=True)
+def _fresh_forest_memo() -> Iterator[None]:
+    """The forest firmware's memo of what a payload means is per process and keyed by the payload alone, while the
+    meaning depends on the forest's stations: runs of other forests in this process must not leak into these."""
+    forest_firmware._INFO.clear()
+    yield
+    forest_firmware._INFO.clear()
+
 
 THREE_TREES = (
     "x_cm,y_cm,station\n"

@@ -62,9 +62,10 @@ class SceneRecord(NamedTuple):
     charger_radius_cm: float
     in_place_tolerance_cm: float
     network_tolerance_cm: float  # a label counts as covered with a robot this close (the network metric)
-    pattern_labels: int  # labels 1..pattern_labels are the pattern to form; the others are spare
+    pattern_labels: int  # labels S..S+pattern_labels-1 are the pattern to form (S stations); the others are spare
     robot_ids: tuple[int, ...]
-    targets: tuple[Target, ...]  # labels 1..N
+    targets: tuple[Target, ...]  # labels S..N (one station: 1..N)
+    stations: tuple[tuple[float, float], ...] = ((0.0, 0.0),)  # (x_cm, y_cm) of stations 0..S-1 (labels 0..S-1)
 
 
 class LoggedEvent(NamedTuple):
@@ -115,6 +116,7 @@ def encode_scene(scene: SceneRecord) -> bytes:
         scene.pattern_labels,
         list(scene.robot_ids),
         targets,
+        [[float(x_cm), float(y_cm)] for x_cm, y_cm in scene.stations],
     ]
     return pack(obj, f"telemetry {SCENE}")
 
@@ -205,8 +207,16 @@ def _ids(value: Any, name: str, length: int | None = None) -> tuple[int, ...]:
 
 
 def _scene(obj: tuple[Any, ...]) -> SceneRecord:
-    _length(obj, 11, SCENE)
-    _, title, steps, step_s, robot_radius, charger_radius, tolerance, network, pattern_labels, robot_ids, rows = obj
+    if len(obj) == 11:  # a scene from before forests: its one station at the origin
+        obj = (*obj, ((0.0, 0.0),))
+    _length(obj, 12, SCENE)
+    _, title, steps, step_s, robot_radius, charger_radius, tolerance, network, pattern_labels, robot_ids, rows, at = obj
+    stations = tuple(
+        (_float(x_cm, "station x_cm"), _float(y_cm, "station y_cm"))
+        for x_cm, y_cm in (_array(row, "a station", 2) for row in _array(at, "stations"))
+    )
+    if not stations:
+        raise _fail(BAD_LENGTH, "a scene without a station")
     targets = []
     for row in _array(rows, "targets"):
         label, pred, x_cm, y_cm = _array(row, "a target", 4)
@@ -229,6 +239,7 @@ def _scene(obj: tuple[Any, ...]) -> SceneRecord:
         _int(pattern_labels, 0, LABEL_FIELD_MAX, "pattern_labels"),
         _ids(robot_ids, "robot id"),
         tuple(targets),
+        stations,
     )
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import cast
 
 from agent.exchange import policy_parameters
+from agent.forest import Forest
 from base.errors import SwarmfwError
 from base.hal import RadioFrame, TickInputs, TickOutputs
 from deploy.config.scenario import Scenario, scenario_tree
@@ -43,8 +44,9 @@ class Experiment:
     def __init__(self, scenario: Scenario, out_dir: Path | None, viz: View | None = None) -> None:
         self.scenario = scenario
         self.tree = scenario_tree(scenario)
+        self.forest = Forest.of_tree(self.tree)  # the pattern model the metrics and the views take
         self.world = World(scenario.world, scenario.robots, scenario.seed)
-        self.metrics = Metrics(self.tree, scenario.world, scenario.robots)
+        self.metrics = Metrics(self.forest, scenario.world, scenario.robots)
         columns = self.world.columns()
         self.events = EventLog(self.world.robot_ids, columns.state, columns.alive)
         self.removed: frozenset[int] = frozenset()  # robots killed or emptied by a fault (replaced, never mutated)
@@ -59,7 +61,7 @@ class Experiment:
             try:
                 self.out_dir.mkdir(parents=True, exist_ok=True)
                 self._trace = outputs.TraceWriter(self.out_dir / run_files.TRACE_FILE)
-                write_scene(self.out_dir / SCENE_FILE, scene_of(scenario))
+                write_scene(self.out_dir / SCENE_FILE, scene_of(scenario, self.forest))
             except OSError as err:
                 self.close()
                 raise SwarmfwError(f"cannot write outputs to {self.out_dir}: {err.strerror or err}") from None
@@ -97,7 +99,7 @@ class Experiment:
 
     def add_view(self, view: View) -> None:
         """Feed ``view`` this run's records from the next step on (it starts with the scene now)."""
-        view.start(scene_of(self.scenario))
+        view.start(scene_of(self.scenario, self.forest))
         self._views.append(view)
 
     def deliver(self, sender: int, payload: bytes) -> list[tuple[int, RadioFrame]]:

@@ -39,6 +39,13 @@ little-endian int32 in id order. Same seed, same firmware: the same digest.
 
 The pattern labels are 1..K with K = min(robots, N). With fewer robots than labels, the pattern to form is the subtree
 of the first K labels (Algorithm 1 numbers labels so that every prefix is a subtree, cf. Corollary 1.1).
+
+The pattern model is a forest (:class:`agent.forest.Forest`, issue 19): S stations, labels 0..S-1 the stations, S + k
+the charging spot on station k, positions in one frame whose origin is station 0. Its pattern labels are S..S+K-1
+with K = min(robots, positions), and every measure above is over all of them: the figures of the whole forest. A tree
+is a forest of one station (:func:`as_forest`, :meth:`agent.forest.Forest.of_tree`), whose labels 1..K are the
+tree's. The same measures per tree, and which robot serves which tree, are :mod:`deploy.experiment.tree_measures`
+(the summary's ``trees``, one entry per station; in a forest of one tree they equal the forest's).
 """
 
 from __future__ import annotations
@@ -49,11 +56,12 @@ import struct
 from array import array
 from bisect import bisect_left
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 from agent.fsm import State
 from deploy.experiment.stats import DIGITS, spread
 from deploy.experiment.summary import MetricsSummary, Window
+from deploy.experiment.tree_measures import TreeMeasures
 from worldsim.params import WorldParams
 from worldsim.world import RobotColumns
 
@@ -72,18 +80,62 @@ class PatternTree(Protocol):
     def position_cm(self, label: int) -> tuple[float, float]: ...
 
 
-def pattern_labels(tree: PatternTree, robots: int) -> range:
-    """The labels the robots are to hold: 1..min(robots, N)."""
-    return range(1, min(robots, tree.n_labels) + 1)
+@runtime_checkable
+class PatternForest(Protocol):
+    """What the metrics need of the forest model (agent.forest.Forest provides it)."""
+
+    @property
+    def n_stations(self) -> int: ...
+
+    @property
+    def n_labels(self) -> int: ...  # the highest label N; labels run 0..N, stations 0..S-1
+
+    @property
+    def stations_cm(self) -> Sequence[tuple[float, float]]: ...  # station 0 at the origin
+
+    def position_cm(self, label: int) -> tuple[float, float]: ...  # relative to station 0
+
+    def tree_of(self, label: int) -> int: ...
+
+
+class OneTree:
+    """A tree as a forest of one station at the origin, with the tree's labels (what Forest.of_tree makes of an
+    agent.tree.Tree, for any object with a tree's two members)."""
+
+    def __init__(self, tree: PatternTree) -> None:
+        self._tree = tree
+        self.n_labels = tree.n_labels
+        self.n_stations = 1
+        self.stations_cm = ((0.0, 0.0),)
+
+    def position_cm(self, label: int) -> tuple[float, float]:
+        return self._tree.position_cm(label)
+
+    def tree_of(self, label: int) -> int:
+        return 0
+
+
+def as_forest(model: PatternTree | PatternForest) -> PatternForest:
+    """The pattern model as a forest: a forest as it is, a tree as the forest of its one station."""
+    return model if isinstance(model, PatternForest) else OneTree(model)
+
+
+def pattern_labels(model: PatternTree | PatternForest, robots: int) -> range:
+    """The labels the robots are to hold: S..S+min(robots, positions)-1 (of one tree: 1..min(robots, N))."""
+    forest = as_forest(model)
+    first = forest.n_stations
+    return range(first, min(first + robots - 1, forest.n_labels) + 1)
 
 
 class Metrics:
     """Per-step measurements of one run and their summary."""
 
-    def __init__(self, tree: PatternTree, params: WorldParams, robots: int) -> None:
-        labels = pattern_labels(tree, robots)
+    def __init__(self, model: PatternForest | PatternTree, params: WorldParams, robots: int) -> None:
+        forest = as_forest(model)
+        labels = pattern_labels(forest, robots)
         self.labels = labels
-        self.label_positions = {label: tree.position_cm(label) for label in labels}
+        self.label_positions = {label: forest.position_cm(label) for label in labels}
+        self.trees = TreeMeasures(forest, labels, robots)
         self._positions = list(self.label_positions.values())
         self._robots = robots
         self._in_place2 = params.in_place_tolerance_cm**2
@@ -105,7 +157,7 @@ class Metrics:
         self._previous_state = [-1] * robots
         self.depleted = 0
         self._near_seen: tuple[Sequence[float], Sequence[float], Sequence[bool]] | None = None  # _near's last input
-        self._near_counts = (0, 0)  # and its answer
+        self._near_flags: tuple[list[bool], list[bool]] = ([], [])  # and its answer
 
     @property
     def exchanges(self) -> int:
@@ -134,10 +186,12 @@ class Metrics:
         if lowest < self.min_soc:
             self.min_soc = lowest
         previous = self._previous_state
+        exchanged: list[int] = []  # the labels of the exchanges completed at this step
         if states != previous:  # a robot changed its state: an exchange completes when GoUp turns Joined
             for i, state in enumerate(states):
                 if state == JOINED and previous[i] == GO_UP:
                     self.exchange_steps.append(step)
+                    exchanged.append(labels[i])
             self._previous_state = list(states)
         joined = 0
         in_place: set[int] = set()
@@ -161,8 +215,14 @@ class Metrics:
         self.depleted = len(alive) - live - len(removed)
         self.joined_live_fraction.append(joined / live if live else 0.0)
         prefix = min(live, len(positions))
-        self.prefix_held.append(all(label in held for label in range(1, prefix + 1)))
-        covered, occupied = self._near(x_cm, y_cm, alive)
+        first = self.labels.start
+        self.prefix_held.append(all(label in held for label in range(first, first + prefix)))
+        covered_flags, occupied_flags = self._near(x_cm, y_cm, alive)
+        covered, occupied = sum(covered_flags), sum(occupied_flags)
+        removed_index = {i for i, robot_id in enumerate(robots.robot_id) if robot_id in removed} if removed else ()
+        self.trees.record(
+            step, states, labels, alive, robots.soc, removed_index, covered_flags, occupied_flags, in_place, exchanged
+        )
         self.robots_at_position.append(len(in_place) / self._robots)
         self.labels_covered.append(covered / len(positions))
         self.all_labels_occupied.append(occupied == len(positions))
@@ -170,15 +230,19 @@ class Metrics:
         if self.formed_step is None and len(in_place) == len(positions):
             self.formed_step = step
 
-    def _near(self, x_cm: Sequence[float], y_cm: Sequence[float], alive: Sequence[bool]) -> tuple[int, int]:
-        """How many pattern labels have some live robot within the network tolerance (covered) and within the
-        in-place tolerance (occupied). The same robots at the same places as the step before: the same answer."""
+    def _near(
+        self, x_cm: Sequence[float], y_cm: Sequence[float], alive: Sequence[bool]
+    ) -> tuple[list[bool], list[bool]]:
+        """Per pattern label, in label order: whether some live robot is within the network tolerance (covered)
+        and within the in-place tolerance (occupied). The same robots at the same places as the step before: the
+        same answer."""
         seen = (tuple(x_cm), tuple(y_cm), tuple(alive))  # (lists are copied: a later change in place shows)
         if seen == self._near_seen:
-            return self._near_counts
+            return self._near_flags
         network2, occupied2 = self._network2, self._in_place2
         live = [(x, y) for x, y, is_alive in zip(x_cm, y_cm, alive, strict=True) if is_alive]
-        covered = occupied = 0
+        covered: list[bool] = []
+        occupied: list[bool] = []
         for tx, ty in self._positions:
             nearest2 = math.inf
             for x, y in live:
@@ -188,9 +252,9 @@ class Metrics:
                     nearest2 = dist2
                     if dist2 <= occupied2:
                         break
-            covered += nearest2 <= network2
-            occupied += nearest2 <= occupied2
-        self._near_seen, self._near_counts = seen, (covered, occupied)
+            covered.append(nearest2 <= network2)
+            occupied.append(nearest2 <= occupied2)
+        self._near_seen, self._near_flags = seen, (covered, occupied)
         return covered, occupied
 
     @property
@@ -249,4 +313,5 @@ class Metrics:
             "after_formation": self.window(self.formed_step),
             "after_step_2000": self.window(SETTLED_FROM_STEP),
             "trajectory_sha256": self.trajectory_sha256,
+            "trees": self.trees.summary(SETTLED_FROM_STEP if self.steps > SETTLED_FROM_STEP else 0),
         }

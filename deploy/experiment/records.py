@@ -1,10 +1,12 @@
 """The telemetry records of a run (:mod:`protocol.telemetry`), made from a live experiment or read from a run's files.
 
 One drawing code (:class:`deploy.views.viz.Viz`) is fed records, wherever they come from. :func:`scene_of` makes the
-scene of a scenario, and :func:`step_record` a step's record from a :class:`deploy.experiment.experiment.Experiment`
-after the step; the experiment calls them for its views. :func:`write_scene` keeps the scene next to the trace
-(``scene.json``), and :func:`read_scene` reads it back for ``swarmfw replay``. A :class:`View` is whatever takes the
-records: ``start`` once with the scene, ``log`` after every step it :meth:`View.wants`, ``close`` at the end.
+scene of a scenario (of its forest: every station, every label's position and predecessor), and :func:`step_record` a
+step's record from a :class:`deploy.experiment.experiment.Experiment` after the step; the experiment calls them for its
+views. :func:`write_scene` keeps the scene next to the trace (``scene.json``), and :func:`read_scene` reads it back for
+``swarmfw replay``; :class:`SceneForest` is the forest model again from a scene, as the metrics need it. A
+:class:`View` is whatever takes the records: ``start`` once with the scene, ``log`` after every step it
+:meth:`View.wants`, ``close`` at the end.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
+from agent.forest import Forest
 from base.errors import SwarmfwError
 from deploy.config.scenario import Scenario, scenario_tree
 from deploy.experiment.metrics import Metrics, pattern_labels
@@ -36,10 +39,15 @@ class View(Protocol):
     def close(self) -> None: ...
 
 
-def scene_of(scenario: Scenario) -> SceneRecord:
-    """The scene of a scenario's run: title, length, sizes, robots and the tree's labels."""
-    tree, params = scenario_tree(scenario), scenario.world
-    targets = tuple(Target(label, tree.pred(label), *tree.position_cm(label)) for label in range(1, tree.n_labels + 1))
+def scene_of(scenario: Scenario, forest: Forest | None = None) -> SceneRecord:
+    """The scene of a scenario's run: title, length, sizes, robots, the stations and the labels of its forest
+    (default: the forest of the scenario's one tree). Robots are ids S..S+robots-1 (one station: 1..robots)."""
+    if forest is None:
+        forest = Forest.of_tree(scenario_tree(scenario))
+    params, first = scenario.world, forest.n_stations
+    targets = tuple(
+        Target(label, forest.pred(label), *forest.position_cm(label)) for label in range(first, forest.n_labels + 1)
+    )
     return SceneRecord(
         title=f"pattern {scenario.pattern}, {scenario.robots} robots, seed {scenario.seed}",
         steps=scenario.steps,
@@ -48,10 +56,32 @@ def scene_of(scenario: Scenario) -> SceneRecord:
         charger_radius_cm=params.charger_radius_cm,
         in_place_tolerance_cm=params.in_place_tolerance_cm,
         network_tolerance_cm=params.network_tolerance_cm,
-        pattern_labels=len(pattern_labels(tree, scenario.robots)),
-        robot_ids=tuple(range(1, scenario.robots + 1)),
+        pattern_labels=len(pattern_labels(forest, scenario.robots)),
+        robot_ids=tuple(range(first, first + scenario.robots)),
         targets=targets,
+        stations=forest.stations_cm,
     )
+
+
+class SceneForest:
+    """The forest model as the metrics need it (:class:`deploy.experiment.metrics.PatternForest`), from a scene's
+    stations and targets: a replay measures a run again without its pattern file."""
+
+    def __init__(self, scene: SceneRecord) -> None:
+        self.stations_cm = scene.stations
+        self.n_stations = len(scene.stations)
+        self._positions = {**dict(enumerate(scene.stations)), **{t.label: (t.x_cm, t.y_cm) for t in scene.targets}}
+        self._pred = {t.label: t.pred for t in scene.targets}
+        self.n_labels = max(self._positions)
+
+    def position_cm(self, label: int) -> tuple[float, float]:
+        return self._positions[label]
+
+    def tree_of(self, label: int) -> int:
+        steps = 0
+        while label >= self.n_stations and steps <= self.n_labels:  # (a broken scene must not loop for ever)
+            label, steps = self._pred.get(label, 0), steps + 1
+        return max(label, 0)
 
 
 def step_record(
@@ -90,6 +120,7 @@ def write_scene(path: Path, scene: SceneRecord) -> None:
     fields = scene._asdict()
     fields["targets"] = [list(target) for target in scene.targets]
     fields["robot_ids"] = list(scene.robot_ids)
+    fields["stations"] = [list(station) for station in scene.stations]
     path.write_text(json.dumps(fields, indent=1) + "\n", encoding="utf-8")
 
 
@@ -99,6 +130,8 @@ def read_scene(path: Path) -> SceneRecord:
         fields = json.loads(path.read_text(encoding="utf-8"))
         fields["targets"] = tuple(Target(int(lab), int(p), float(x), float(y)) for lab, p, x, y in fields["targets"])
         fields["robot_ids"] = tuple(int(rid) for rid in fields["robot_ids"])
+        if "stations" in fields:  # (a scene from before forests has one station, at the origin)
+            fields["stations"] = tuple((float(x), float(y)) for x, y in fields["stations"])
         return SceneRecord(**fields)
     except OSError as err:
         raise SwarmfwError(f"cannot read {path}: {err.strerror or err}") from None

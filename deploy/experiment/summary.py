@@ -42,6 +42,34 @@ class Window(TypedDict):
     exchanges_per_1000_steps: float
 
 
+class TreeWindow(TypedDict):
+    """One tree's measures over the steps from ``from_step`` on (:mod:`deploy.experiment.tree_measures`)."""
+
+    from_step: int
+    steps: int
+    at_position: Spread  # share of the tree's pattern labels held in place by a Joined robot of that label
+    labels_covered: Spread
+    all_labels_occupied: float
+    robots_serving: Spread
+    exchanges_per_1000_steps: float
+
+
+class TreeSummary(TypedDict):
+    """One tree of the forest: its station, its pattern labels, and what the run measured on it."""
+
+    station: int
+    station_x_cm: float
+    station_y_cm: float
+    positions: int  # pattern labels of the tree, its charging spot included
+    labels: list[int]
+    robots_serving: int  # at the last step
+    formed_step: int | None
+    min_soc: float | None
+    depleted: int
+    exchanges: int
+    window: TreeWindow | None  # the steps of the summary's after_step_2000 window
+
+
 class MetricsSummary(TypedDict):
     """What the metrics measured over the run (:mod:`deploy.experiment.metrics` says what each figure means)."""
 
@@ -55,6 +83,7 @@ class MetricsSummary(TypedDict):
     after_formation: Window | None
     after_step_2000: Window | None  # from metrics.SETTLED_FROM_STEP on
     trajectory_sha256: str
+    trees: NotRequired[list[TreeSummary]]  # one per station, in station order (summaries from before it have none)
 
 
 class RadioCounts(TypedDict):

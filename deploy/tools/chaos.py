@@ -29,6 +29,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NoReturn
 
+from agent.forest import Forest
 from agent.fsm import State
 from base.errors import SwarmfwError
 from deploy.config.faults import (
@@ -181,7 +182,7 @@ def run_watched(job: sweep.Job, progress: Callable[[int], None]) -> RunSummary:
 
         swarm = Swarm(scenario, out_dir=job.run_dir, transport="zenoh", clock=scenario.clock)
         summary: RunSummary = swarm.finish()
-        metrics = Metrics(scenario_tree(scenario), scenario.world, scenario.robots)
+        metrics = Metrics(Forest.of_tree(scenario_tree(scenario)), scenario.world, scenario.robots)
         rows = swarm.trace()
         robots = scenario.robots
         for first in range(0, len(rows), robots):

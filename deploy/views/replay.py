@@ -27,7 +27,7 @@ from deploy.config.faults import FaultPlan, Pause, in_force, parse_faults
 from deploy.config.scenario import apply_overrides, default_scenario, load_scenario
 from deploy.experiment import outputs, run_files
 from deploy.experiment.metrics import Metrics
-from deploy.experiment.records import read_scene, scene_of, step_record
+from deploy.experiment.records import SceneForest, read_scene, scene_of, step_record
 from deploy.experiment.run_files import SCENARIO_FILE, SCENE_FILE
 from deploy.experiment.summary import read_summary
 from deploy.views.viz import SPEC_HELP, Viz, parse_spec
@@ -49,17 +49,6 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-class _SceneTree:
-    """The tree as the metrics need it, from the scene's targets."""
-
-    def __init__(self, scene: SceneRecord) -> None:
-        self._positions = {0: (0.0, 0.0), **{t.label: (t.x_cm, t.y_cm) for t in scene.targets}}
-        self.n_labels = len(scene.targets)
-
-    def position_cm(self, label: int) -> tuple[float, float]:
-        return self._positions[label]
-
-
 def records(run_dir: Path, scene: SceneRecord) -> Iterator[StepRecord]:
     """One record per step of the run in ``run_dir`` (module docstring)."""
     events = _events(run_dir / run_files.EVENTS_FILE)
@@ -70,7 +59,7 @@ def records(run_dir: Path, scene: SceneRecord) -> Iterator[StepRecord]:
         in_place_tolerance_cm=scene.in_place_tolerance_cm,
         network_tolerance_cm=scene.network_tolerance_cm,
     )
-    metrics = Metrics(_SceneTree(scene), params, len(scene.robot_ids))
+    metrics = Metrics(SceneForest(scene), params, len(scene.robot_ids))
     for step, columns in _trace_steps(run_dir / run_files.TRACE_FILE):
         robots = list(zip(columns.robot_id, columns.state, columns.alive, strict=True))
         removed = frozenset(rid for rid, state, alive in robots if state < 0 and not alive)  # by a fault, or lost

@@ -75,6 +75,7 @@ scenes = st.builds(
         st.builds(Target, st.integers(min_value=1, max_value=checks.LABEL_FIELD_MAX), labels, floats, floats),
         max_size=12,
     ).map(tuple),
+    stations=st.lists(st.tuples(floats, floats), min_size=1, max_size=4).map(tuple),
 )
 
 
@@ -97,15 +98,30 @@ STEP = StepRecord(
 
 def test_golden_bytes() -> None:
     assert encode_scene(SCENE).hex(" ") == (
-        "9b a5 73 63 65 6e 65 a1 63 0a cb 3f b9 99 99 99 99 99 9a cb 40 21 00 00 00 00 00 00 cb 40 20 00 00 00 00 "
+        "9c a5 73 63 65 6e 65 a1 63 0a cb 3f b9 99 99 99 99 99 9a cb 40 21 00 00 00 00 00 00 cb 40 20 00 00 00 00 "
         "00 00 cb 40 24 00 00 00 00 00 00 cb 40 3e 00 00 00 00 00 00 01 91 01 91 94 01 00 cb 00 00 00 00 00 00 00 "
-        "00 cb 00 00 00 00 00 00 00 00"
+        "00 cb 00 00 00 00 00 00 00 00 91 92 cb 00 00 00 00 00 00 00 00 cb 00 00 00 00 00 00 00 00"
     )
     assert encode_step(STEP).hex(" ") == (
         "dc 00 11 a4 73 74 65 70 07 91 01 91 cb 3f f8 00 00 00 00 00 00 91 cb c0 00 00 00 00 00 00 00 91 cb 00 00 "
         "00 00 00 00 00 00 91 03 91 01 91 cb 3f e0 00 00 00 00 00 00 91 c3 90 91 92 00 01 cb 3f f0 00 00 00 00 00 "
         "00 c2 91 95 07 a5 66 61 75 6c 74 01 a4 57 41 52 4e a9 52 31 20 70 61 75 73 65 64 02 90"
     )
+
+
+def test_a_scene_from_before_forests_has_one_station_at_the_origin() -> None:
+    fields = list(msgpack.unpackb(encode_scene(SCENE._replace(stations=((5.0, 6.0),)))))
+    assert decode(msgpack.packb(fields[:-1])) == SCENE
+
+
+def test_a_scene_needs_a_station() -> None:
+    fields = list(msgpack.unpackb(encode_scene(SCENE)))
+    with pytest.raises(EnvelopeError) as failed:
+        decode(msgpack.packb([*fields[:-1], []]))
+    assert failed.value.reason == checks.BAD_LENGTH
+    with pytest.raises(EnvelopeError) as failed:
+        decode(msgpack.packb([*fields[:-1], [[0.0, math.inf]]]))
+    assert failed.value.reason == checks.NOT_FINITE
 
 
 def _step_array(**changes: Any) -> list[Any]:

@@ -3,11 +3,12 @@
 The report is made from the runs' summary.json files alone, so a resumed sweep writes the same report as one that ran
 everything at once. ``runs.csv`` has one row per finished run: the scenario entry's name, one column per grid key, the
 seed and the run directory, then every summary key flattened with dots (``after_formation.joined.median``; lists as
-JSON). The table has one row per scenario entry and grid point, and one column per :data:`COLUMNS` entry. A cell is the
-median over the seeds and, in brackets, the worst seed: the lowest of a figure where higher is better, the highest where
-lower is better. Box plots (:mod:`deploy.tools.boxplot`) show the spread over the seeds of the figures in :data:`PLOTS`,
-one box per scenario entry and grid point. :func:`rewrite_between_markers` puts the results section between
-:data:`BEGIN_MARKER` and :data:`END_MARKER` of a file such as the README.
+JSON). The table has one row per scenario entry and grid point, and one column per :data:`COLUMNS` entry, then, when a
+run's pattern is a forest of several stations, one per :data:`FOREST_COLUMNS` entry: the worst tree of each run (the
+summary's ``trees``). A cell is the median over the seeds and, in brackets, the worst seed: the lowest of a figure where
+higher is better, the highest where lower is better. Box plots (:mod:`deploy.tools.boxplot`) show the spread over the
+seeds of the figures in :data:`PLOTS`, one box per scenario entry and grid point. :func:`rewrite_between_markers` puts
+the results section between :data:`BEGIN_MARKER` and :data:`END_MARKER` of a file such as the README.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from typing import Literal
 from base.errors import SwarmfwError
 from deploy.config.sweep_file import GridPoint, Run, format_value, point_label, short_key
 from deploy.experiment.metrics import SETTLED_FROM_STEP
-from deploy.experiment.summary import RunSummary
+from deploy.experiment.summary import RunSummary, TreeSummary, TreeWindow
 from deploy.tools.boxplot import box_plot_svg
 
 RUNS_CSV = "runs.csv"
@@ -79,6 +80,50 @@ COLUMNS = (
 )
 """The table's figures; Joined, robots at position and labels covered are means over steps 2000 on, all labels
 occupied the share of the steps after formation with every position occupied."""
+
+TreeMeasure = Literal["labels_covered", "at_position"]
+
+
+def worst_tree_mean(measure: TreeMeasure) -> Figure:
+    """The lowest over a run's trees of a tree's mean ``measure`` (over the steps of its ``after_step_2000``)."""
+
+    def figure(summary: RunSummary) -> float | None:
+        windows = [window for window in _tree_windows(summary) if window is not None]
+        return min((window[measure]["mean"] for window in windows), default=None)
+
+    return figure
+
+
+def worst_tree_occupied(summary: RunSummary) -> float | None:
+    """The lowest over a run's trees of the share of steps (from step 2000 on) with all its labels occupied."""
+    windows = [window for window in _tree_windows(summary) if window is not None]
+    return min((window["all_labels_occupied"] for window in windows), default=None)
+
+
+def worst_tree_min_soc(summary: RunSummary) -> float | None:
+    return min((tree["min_soc"] for tree in _trees(summary) if tree["min_soc"] is not None), default=None)
+
+
+def most_depleted_tree(summary: RunSummary) -> float | None:
+    return max((tree["depleted"] for tree in _trees(summary)), default=None)
+
+
+def _trees(summary: RunSummary) -> list[TreeSummary]:
+    return summary.get("trees", [])
+
+
+def _tree_windows(summary: RunSummary) -> list[TreeWindow | None]:
+    return [tree["window"] for tree in _trees(summary)]
+
+
+FOREST_COLUMNS = (
+    Column("worst tree: labels covered", worst_tree_mean("labels_covered"), True, 2),
+    Column("worst tree: at position", worst_tree_mean("at_position"), True, 2),
+    Column("worst tree: all occupied", worst_tree_occupied, True, 2),
+    Column("worst tree: min SoC", worst_tree_min_soc, True, 3),
+    Column("worst tree: depleted", most_depleted_tree, False, 0),
+)
+"""The forest's columns: each run's worst tree (means and shares over steps 2000 on, as the forest's columns)."""
 
 PLOTS: tuple[tuple[str, str, Figure], ...] = (
     ("min_soc", "lowest SoC of any robot", lambda summary: summary["min_soc"]),
@@ -169,16 +214,27 @@ def _csv_value(value: object) -> object:
 # --- the table --------------------------------------------------------------------------------------------------
 
 
+def is_forest(found: Sequence[Group]) -> bool:
+    """Whether some run's pattern has more than one station (then the table has the worst tree's columns)."""
+    return any(len(_trees(summary)) > 1 for group in found for summary in group.summaries)
+
+
+def table_columns(found: Sequence[Group]) -> tuple[Column, ...]:
+    """:data:`COLUMNS`, and :data:`FOREST_COLUMNS` when some run is of a forest."""
+    return COLUMNS + FOREST_COLUMNS if is_forest(found) else COLUMNS
+
+
 def markdown_table(found: Sequence[Group]) -> str:
     """One row per scenario entry and grid point: the median over the seeds and, in brackets, the worst seed."""
     grid_keys = list(dict.fromkeys(key for group in found for key, _ in group.point))
-    header = ["scenario", *(short_key(key) for key in grid_keys), "seeds", *(c.header for c in COLUMNS)]
+    columns = table_columns(found)
+    header = ["scenario", *(short_key(key) for key in grid_keys), "seeds", *(c.header for c in columns)]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for group in found:
         values = dict(group.point)
         cells = [group.entry, *(format_value(values[key]) if key in values else "" for key in grid_keys)]
         cells.append(str(len(group.summaries)))
-        cells += [cell(column, group.figures(column.figure)) for column in COLUMNS]
+        cells += [cell(column, group.figures(column.figure)) for column in columns]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -239,6 +295,11 @@ def results_section(
         "occupied is the share of the steps after formation with every position occupied (see *What the pattern "
         f"measures mean*); every run's figures are in `{csv_path}`."
     )
+    if is_forest(found):
+        prose += (
+            " The *worst tree* columns take, in each run, the tree of one station that fares worst (its labels, its "
+            "robots), over the same steps; min SoC, depleted and labels covered are the whole forest's."
+        )
     lines = [
         "Written by",
         "",

@@ -1,4 +1,4 @@
-"""A run in Rerun: the tree's targets, the station, every robot by FSM state, faults, SoC, metrics and events.
+"""A run in Rerun: the tree's targets, the stations, every robot by FSM state, faults, SoC, metrics and events.
 
 A :class:`Viz` is made from a sink spec (:func:`parse_spec`): ``save:PATH.rrd`` writes a recording, ``spawn`` starts the
 native viewer and streams to it, and ``connect[:ADDR]`` streams to a viewer that is already running (``ADDR`` is
@@ -13,13 +13,15 @@ them (tests/test_import_claims.py).
 Entity paths::
 
     swarm                       static: one annotation class per FSM state, Depleted, Off and Paused; a y-flip
-    swarm/station               static: the charging station (label 0), drawn as the charger's spot
+    swarm/station               static: every charging station (labels 0..S-1), drawn as the charger's spot
     swarm/station_label         static: its name, just below the pad (never on a robot's label)
-    swarm/targets               static: label 1..N at its position, a disc the size of its in-place tolerance
+    swarm/targets               static: label S..N at its position, a disc the size of its in-place tolerance
     swarm/target_labels         static: each label's name, just above its disc (robot labels hang below robots)
     swarm/target_rings          static: the rim of each disc, so an empty position stands out
     swarm/tree                  static: a line from every label to its predecessor
-    swarm/robots                one point per robot (instance k-1 is robot k), class = state, "R3 Joined L5 72%"
+    swarm/robots                one point per robot (instance k is the k-th robot id), class = state,
+                                "R3 Joined L5 72%"
+    swarm/serving               in a forest: a ring around every robot that serves a tree, in the tree's colour
     swarm/headings              one short arrow per robot, from its centre along its heading (no label)
     swarm/dead                  a cross over every robot whose body is dead (ran empty, killed, emptied)
     swarm/partitions            a ring around every robot of a radio partition, one colour per group
@@ -31,7 +33,12 @@ Entity paths::
     events                      TextLog: the run's events (FSM transitions, robots running empty, the pattern
                                 forming, faults, agents lost and back), each at the step it happened
 
-Positions are the world's, in cm, station at the origin; the Transform3D on ``swarm`` flips y, so the 2D view (whose y
+In a forest of several stations every tree has its own colour (:data:`TREE_COLORS`, by station): its positions,
+their names and rims, its edges and the name of its station; a robot serves the tree of the label it reports, unless
+it is Free (then it serves none, and has no ring). A pattern of one station is drawn in the colours of a tree, as
+before forests.
+
+Positions are the world's, in cm, station 0 at the origin; the Transform3D on ``swarm`` flips y, so the 2D view (whose y
 axis points down) shows them with y up. Every row is stamped on two timelines: ``step`` (a sequence) and ``sim_time`` (a
 duration, step * step_s). What never changes (radii, draw order, colours, series names) is logged once, as static data.
 :func:`_blueprint` sets the layout: the swarm left; SoC, pattern metrics and events right; side panels collapsed.
@@ -117,6 +124,21 @@ TARGET_COLOR = (90, 210, 130, 90)
 TARGET_RING_COLOR = (120, 235, 160)
 SPARE_TARGET_COLOR = (150, 150, 150, 50)  # a label beyond the robots there are: not part of the pattern to form
 TREE_COLOR = (130, 130, 130)
+TREE_COLORS: tuple[tuple[int, int, int], ...] = (
+    (60, 200, 110),
+    (70, 140, 255),
+    (255, 140, 0),
+    (200, 90, 230),
+    (0, 205, 205),
+    (240, 70, 90),
+    (190, 200, 40),
+    (255, 120, 190),
+    (140, 110, 60),
+    (120, 120, 255),
+)
+"""Each tree's colour in a forest, by station (cycled past ten); neighbouring stations' colours far apart."""
+TARGET_ALPHA = 90
+SERVING_RING_CM = 3.0  # a serving ring's gap outside the robot's disc (inside a partition ring)
 DEAD_MARK_COLOR = (255, 70, 70)
 PARTITION_COLORS = ((255, 90, 200), (90, 220, 255), (255, 230, 90), (160, 255, 120))
 EXCHANGE_COLOR = (230, 120, 255)
@@ -132,6 +154,7 @@ ROBOTS_PATH = "swarm/robots"
 HEADINGS_PATH = "swarm/headings"
 DEAD_PATH = "swarm/dead"
 PARTITIONS_PATH = "swarm/partitions"
+SERVING_PATH = "swarm/serving"
 EXCHANGES_PATH = "swarm/exchanges"
 EVENTS_PATH = "events"
 SEND_PERIOD_S = 0.1
@@ -286,27 +309,40 @@ def _log_scene(rec: rerun.RecordingStream, scene: SceneRecord) -> None:
         rr.Transform3D(scale=[1.0, -1.0, 1.0]),
         static=True,
     )
+    stations = list(scene.stations)
+    forest = len(stations) > 1
     rec.log(
         "swarm/station",
-        rr.Points2D([(0.0, 0.0)], radii=scene.charger_radius_cm, colors=[STATION_COLOR], draw_order=2),
+        rr.Points2D(stations, radii=scene.charger_radius_cm, colors=[STATION_COLOR], draw_order=2),
         static=True,
     )
     below_cm = scene.charger_radius_cm + 2.5 * scene.robot_radius_cm
     rec.log(
         "swarm/station_label",
-        rr.Points2D([(0.0, -below_cm)], radii=0.0, labels=["station"], colors=[STATION_COLOR], show_labels=True),
+        rr.Points2D(
+            [(x, y - below_cm) for x, y in stations],
+            radii=0.0,
+            labels=[f"station {k}" for k in range(len(stations))] if forest else ["station"],
+            colors=[tree_color(k) for k in range(len(stations))] if forest else [STATION_COLOR],
+            show_labels=True,
+        ),
         static=True,
     )
     targets = scene.targets
+    trees = target_trees(scene)
     positions = [(t.x_cm, t.y_cm) for t in targets]
-    pattern = [t.label <= scene.pattern_labels for t in targets]
+    pattern = [t.label < len(stations) + scene.pattern_labels for t in targets]
+    colors = [tree_color(trees[t.label]) if forest else TARGET_RING_COLOR for t in targets]  # per target, opaque
     tolerance = scene.in_place_tolerance_cm
     rec.log(
         "swarm/targets",
         rr.Points2D(
             positions,
             radii=tolerance,
-            colors=[TARGET_COLOR if inside else SPARE_TARGET_COLOR for inside in pattern],
+            colors=[
+                SPARE_TARGET_COLOR if not inside else (*color, TARGET_ALPHA) if forest else TARGET_COLOR
+                for inside, color in zip(pattern, colors, strict=True)
+            ],
             draw_order=1,
         ),
         static=True,
@@ -317,7 +353,7 @@ def _log_scene(rec: rerun.RecordingStream, scene: SceneRecord) -> None:
         rr.Points2D(
             [(x, y + above_cm) for x, y in positions],
             radii=0.0,
-            colors=[TARGET_RING_COLOR if inside else SPARE_TARGET_COLOR[:3] for inside in pattern],
+            colors=[color if inside else SPARE_TARGET_COLOR[:3] for inside, color in zip(pattern, colors, strict=True)],
             labels=[f"L{t.label}" for t in targets],
             show_labels=True,
         ),
@@ -328,18 +364,19 @@ def _log_scene(rec: rerun.RecordingStream, scene: SceneRecord) -> None:
         rr.LineStrips2D(
             [_ring(x, y, tolerance) for (x, y), inside in zip(positions, pattern, strict=True) if inside],
             radii=rr.Radius.ui_points(LINE_UI_POINTS + 0.5),
-            colors=[TARGET_RING_COLOR],
+            colors=[color for color, inside in zip(colors, pattern, strict=True) if inside] if forest else colors[:1],
             draw_order=1.5,
         ),
         static=True,
     )
-    where = {0: (0.0, 0.0), **{t.label: (t.x_cm, t.y_cm) for t in targets}}
+    where = {**dict(enumerate(stations)), **{t.label: (t.x_cm, t.y_cm) for t in targets}}
+    edges = [t for t in targets if t.pred in where]
     rec.log(
         "swarm/tree",
         rr.LineStrips2D(
-            [[where[t.pred], where[t.label]] for t in targets if t.pred in where],
+            [[where[t.pred], where[t.label]] for t in edges],
             radii=rr.Radius.ui_points(LINE_UI_POINTS),
-            colors=[TREE_COLOR],
+            colors=[tree_color(trees[t.label]) for t in edges] if forest else [TREE_COLOR],
             draw_order=0,
         ),
         static=True,
@@ -374,6 +411,8 @@ def _log_scene(rec: rerun.RecordingStream, scene: SceneRecord) -> None:
         rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(2.0), draw_order=2.5),
         static=True,
     )
+    if forest:
+        rec.log(SERVING_PATH, rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(1.5), draw_order=2.6), static=True)
     rec.log(
         EXCHANGES_PATH,
         rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(2.5), colors=[EXCHANGE_COLOR], draw_order=2.8),
@@ -432,6 +471,8 @@ class _Frames:
         self.robot_radius_cm = scene.robot_radius_cm
         self.heading_cm = HEADING_LENGTH * scene.robot_radius_cm
         self.pred = {target.label: target.pred for target in scene.targets}
+        self.stations = dict(enumerate(scene.stations))
+        self.trees = target_trees(scene) if len(scene.stations) > 1 else None  # label -> tree, in a forest only
         self.steps: list[int] = []
         self.x_cm: list[float] = []
         self.y_cm: list[float] = []
@@ -443,6 +484,7 @@ class _Frames:
         self.dead = _Marks([[(-cross, -cross), (cross, cross)], [(-cross, cross), (cross, -cross)]])
         self.partitions = _Marks([_ring(0.0, 0.0, self.robot_radius_cm + PARTITION_RING_CM)])
         self.exchanges = _Marks()
+        self.serving = _Marks([_ring(0.0, 0.0, self.robot_radius_cm + SERVING_RING_CM)])
         self.soc: list[float] = []  # every robot's, step after step (one series per robot, one entity)
         self.metrics: list[float] = []  # at position, all occupied; step after step
         self.due_s = 0.0
@@ -468,6 +510,8 @@ class _Frames:
         self._mark_dead(record, classes)
         self._mark_partitions(record)
         self._mark_exchanges(record)
+        if self.trees is not None:
+            self._mark_serving(record, self.trees)
 
     def _mark_dead(self, record: StepRecord, classes: list[int]) -> None:
         marks, count = self.dead, 0
@@ -482,7 +526,7 @@ class _Frames:
         marks, count = self.partitions, 0
         if record.partitions:
             poses = zip(record.robot_id, zip(record.x_cm, record.y_cm, strict=True), strict=True)
-            where = {0: (0.0, 0.0), **dict(poses)}
+            where = {**self.stations, **dict(poses)}
             for index, group in enumerate(record.partitions):
                 color = PARTITION_COLORS[index % len(PARTITION_COLORS)]
                 for robot_id in group:
@@ -505,6 +549,19 @@ class _Frames:
             if partner is not None:
                 marks.points += [(x, y), partner]
                 marks.colors.append(EXCHANGE_COLOR)
+                count += 1
+        marks.per_step.append(count)
+
+    def _mark_serving(self, record: StepRecord, trees: dict[int, int]) -> None:
+        """A ring in its tree's colour around every live robot that serves a tree (a Free robot serves none)."""
+        marks, count = self.serving, 0
+        for x, y, state, label, alive in zip(
+            record.x_cm, record.y_cm, record.state, record.label, record.alive, strict=True
+        ):
+            tree = trees.get(label)
+            if tree is not None and alive and state > State.FREE:
+                marks.points.append((x, y))
+                marks.colors.append(tree_color(tree))
                 count += 1
         marks.per_step.append(count)
 
@@ -540,6 +597,7 @@ class _Frames:
             (DEAD_PATH, self.dead),
             (PARTITIONS_PATH, self.partitions),
             (EXCHANGES_PATH, self.exchanges),
+            (SERVING_PATH, self.serving),
         ):
             columns = marks.columns()
             if columns is not None:
@@ -554,6 +612,23 @@ class _Frames:
         self.robots_per_step = []
         for column in (self.x_cm, self.y_cm, self.heading_rad, self.classes, self.texts, self.soc, self.metrics):
             column.clear()
+
+
+def target_trees(scene: SceneRecord) -> dict[int, int]:
+    """label -> the station whose tree it belongs to, by following the targets' predecessors down to a station."""
+    n_stations, pred = len(scene.stations), {t.label: t.pred for t in scene.targets}
+    trees: dict[int, int] = {}
+    for label in pred:
+        node, steps = label, 0
+        while node >= n_stations and node in pred and steps <= len(pred):  # (a broken scene must not loop)
+            node, steps = pred[node], steps + 1
+        trees[label] = node if 0 <= node < n_stations else 0
+    return trees
+
+
+def tree_color(station: int) -> tuple[int, int, int]:
+    """The colour of the tree of ``station`` in a forest."""
+    return TREE_COLORS[station % len(TREE_COLORS)]
 
 
 def robot_class(state: int, alive: bool, paused: bool, silent: bool = False) -> int:
@@ -615,8 +690,8 @@ def _blueprint(scene: SceneRecord) -> rerun.blueprint.Blueprint:
     """
     import rerun.blueprint as rrb
 
-    xs = [0.0, *(t.x_cm for t in scene.targets)]
-    ys = [0.0, *(t.y_cm for t in scene.targets)]
+    xs = [*(x for x, _ in scene.stations), *(t.x_cm for t in scene.targets)]
+    ys = [*(y for _, y in scene.stations), *(t.y_cm for t in scene.targets)]
     pad = SWARM_MARGIN_CM
     bounds = rrb.VisualBounds2D(  # the pattern and a margin; y flipped as the swarm is
         x_range=(min(xs) - pad, max(xs) + pad), y_range=(-max(ys) - pad, -min(ys) + pad)

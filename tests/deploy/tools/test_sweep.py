@@ -7,15 +7,16 @@ import csv
 import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import cast
 
 import pytest
 
 from deploy import cli
 from deploy.config.sweep_file import load_sweep, plan
 from deploy.experiment.run_files import SCENARIO_FILE, SUMMARY_FILE
-from deploy.experiment.summary import read_summary
+from deploy.experiment.summary import RunSummary, read_summary
 from deploy.tools.sweep import finished
-from deploy.tools.sweep_report import BEGIN_MARKER, COLUMNS, END_MARKER, cell
+from deploy.tools.sweep_report import BEGIN_MARKER, COLUMNS, END_MARKER, Group, cell, markdown_table, table_columns
 
 REPO = Path(__file__).resolve().parents[3]
 SVG = "{http://www.w3.org/2000/svg}"
@@ -259,3 +260,40 @@ def test_the_readme_results_are_the_results_sweep() -> None:
     names = [entry.name for entry in load_sweep(REPO / "deploy" / "config" / "sweeps" / "results.toml").entries]
     rows = [line for line in section.splitlines() if line.startswith("| ")][1:]  # the header first
     assert list(dict.fromkeys(row.split(" | ")[0].removeprefix("| ") for row in rows)) == names
+
+
+def _tree(station: int, covered: float, min_soc: float, depleted: int) -> dict[str, object]:
+    spread = {"mean": covered, "p10": covered, "median": covered, "p90": covered}
+    window = {"from_step": 2000, "steps": 100, "at_position": spread, "labels_covered": spread}
+    window |= {"all_labels_occupied": covered / 2, "robots_serving": spread, "exchanges_per_1000_steps": 1.0}
+    return {"station": station, "min_soc": min_soc, "depleted": depleted, "window": window}
+
+
+def _forest_summary(trees: list[dict[str, object]]) -> RunSummary:
+    spread = {"mean": 0.9, "p10": 0.9, "median": 0.9, "p90": 0.9}
+    window = {"robots_at_position": spread, "labels_covered": spread, "joined": spread, "all_labels_occupied": 0.5}
+    summary = {"formed_step": 900, "depleted": 1, "min_soc": 0.5, "exchanges_per_1000_steps": 2.0, "trees": trees}
+    return cast(RunSummary, summary | {"after_step_2000": window, "after_formation": window})
+
+
+def test_a_forest_sweep_shows_the_worst_tree_of_every_run() -> None:
+    forest = Group(
+        "forest-25",
+        (),
+        (
+            _forest_summary([_tree(0, 0.95, 0.70, 0), _tree(1, 0.80, 0.55, 1)]),  # worst tree: 0.80, 0.55, 1
+            _forest_summary([_tree(0, 0.90, 0.65, 0), _tree(1, 0.99, 0.75, 0)]),  # worst tree: 0.90, 0.65, 0
+            _forest_summary([_tree(0, 0.70, 0.60, 2), _tree(1, 0.99, 0.75, 0)]),  # worst tree: 0.70, 0.60, 2
+        ),
+    )
+    one_tree = Group("c-9", (), (_forest_summary([_tree(0, 0.9, 0.6, 0)]),))
+    assert table_columns([one_tree]) == COLUMNS  # one station: the table as it was
+    table = markdown_table([forest, one_tree])
+    header, _, row, single = table.splitlines()
+    cells = dict(zip(header.strip("| ").split(" | "), row.strip("| ").split(" | "), strict=True))
+    assert cells["worst tree: labels covered"] == "0.80 (0.70)"
+    assert cells["worst tree: all occupied"] == "0.40 (0.35)"
+    assert cells["worst tree: min SoC"] == "0.600 (0.550)"
+    assert cells["worst tree: depleted"] == "1 (2)"
+    assert cells["labels covered"] == "0.90 (0.90)"  # the forest's own columns stay
+    assert single.count("|") == header.count("|")

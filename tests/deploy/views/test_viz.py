@@ -31,6 +31,8 @@ from deploy.views.viz import (
     event_line,
     parse_spec,
     robot_class,
+    target_trees,
+    tree_color,
 )
 from protocol.telemetry import SceneRecord, StepRecord, Target
 from tests.helpers.recordings import read_rrd, read_trace
@@ -379,3 +381,70 @@ def test_an_exchange_in_flight_is_a_line_between_the_two_partners_and_ends_with_
 )
 def test_each_robot_state_has_its_own_class(state: int, alive: bool, paused: bool, silent: bool, drawn: int) -> None:
     assert robot_class(state, alive, paused, silent) == drawn
+
+
+# --- a forest ---------------------------------------------------------------------------------------------------
+
+
+def test_a_forest_draws_every_station_and_each_tree_and_its_robots_in_the_trees_colour(tmp_path: Path) -> None:
+    """Two stations: 0 at the origin, 1 at (300, 0). Tree 0 is labels 2 (its charging spot) and 4; tree 1 is labels
+    3 and 5 (three robots: the pattern is labels 2..4, label 5 is spare). R2 serves tree 0 (label 4), R3 tree 1
+    (label 3), R4 is Free and serves none; a dead robot gets no ring."""
+    scene = SceneRecord(
+        "forest", 2, 0.1, 8.5, 8.0, 10.0, 30.0, 3, (2, 3, 4),
+        (Target(2, 0, 0.0, 0.0), Target(3, 1, 300.0, 0.0), Target(4, 2, 0.0, 100.0), Target(5, 3, 300.0, 100.0)),
+        stations=((0.0, 0.0), (300.0, 0.0)),
+    )  # fmt: skip
+    joined, free = int(State.JOINED), int(State.FREE)
+
+    def record(step: int, alive: tuple[bool, bool, bool]) -> StepRecord:
+        xs, ys = (0.0, 300.0, 150.0), (100.0, 0.0, 50.0)
+        return StepRecord(step, (2, 3, 4), xs, ys, (0.0,) * 3, (joined, joined, free), (4, 3, NO_LABEL), (0.9,) * 3,
+                          alive, (), (), 0.0, False, ())  # fmt: skip
+
+    rrd = tmp_path / "forest.rrd"
+    viz = Viz(f"save:{rrd}")
+    viz.start(scene)
+    viz.log(record(0, (True, True, True)))
+    viz.log(record(1, (True, False, True)))
+    viz.close()
+    static, temporal = read_rrd(rrd)
+    assert target_trees(scene) == {2: 0, 3: 1, 4: 0, 5: 1}
+    green, blue = tree_color(0), tree_color(1)
+    assert green != blue
+    assert static["/swarm/station"]["Points2D:positions"] == [[[0.0, 0.0], [300.0, 0.0]]]
+    assert static["/swarm/station_label"]["Points2D:labels"] == [["station 0", "station 1"]]
+    assert static["/swarm/station_label"]["Points2D:colors"] == [[rgba(green), rgba(blue)]]
+    assert static["/swarm/target_labels"]["Points2D:colors"] == [[rgba(green), rgba(blue), rgba(green), 0x969696FF]]
+    spare = 0x96969632  # label 5 is beyond the three robots: drawn grey
+    assert static["/swarm/targets"]["Points2D:colors"] == [[rgba(green, 90), rgba(blue, 90), rgba(green, 90), spare]]
+    assert static["/swarm/target_rings"]["LineStrips2D:colors"] == [[rgba(green), rgba(blue), rgba(green)]]
+    strips = static["/swarm/tree"]["LineStrips2D:strips"][0]
+    assert strips == [[[0.0, 0.0], [0.0, 0.0]], [[300.0, 0.0], [300.0, 0.0]], [[0.0, 0.0], [0.0, 100.0]],
+                      [[300.0, 0.0], [300.0, 100.0]]]  # fmt: skip
+    assert static["/swarm/tree"]["LineStrips2D:colors"] == [[rgba(green), rgba(blue), rgba(green), rgba(blue)]]
+    serving = temporal["/swarm/serving"]
+    assert serving["step"] == [0, 1]
+    assert serving["LineStrips2D:colors"] == [[rgba(green), rgba(blue)], [rgba(green)]]
+    rings = serving["LineStrips2D:strips"]  # a closed ring's points but the last, averaged: its centre's x
+    centres = [[sum(point[0] for point in ring[:-1]) / (len(ring) - 1) for ring in row] for row in rings]
+    assert centres == [pytest.approx([0.0, 300.0], abs=1e-3), pytest.approx([0.0], abs=1e-3)]
+
+
+def test_a_pattern_of_one_station_has_no_serving_rings(tmp_path: Path) -> None:
+    scene = SceneRecord("one", 1, 0.1, 8.5, 8.0, 10.0, 30.0, 1, (1,), (Target(1, 0, 0.0, 0.0),))
+    rrd = tmp_path / "one.rrd"
+    viz = Viz(f"save:{rrd}")
+    viz.start(scene)
+    viz.log(StepRecord(0, (1,), (0.0,), (0.0,), (0.0,), (int(State.JOINED),), (1,), (0.9,), (True,), (), (), 1.0,
+                       True, ()))  # fmt: skip
+    viz.close()
+    static, temporal = read_rrd(rrd)
+    assert "/swarm/serving" not in static and "/swarm/serving" not in temporal
+    assert static["/swarm/station_label"]["Points2D:labels"] == [["station"]]
+
+
+def rgba(color: tuple[int, int, int], alpha: int = 255) -> int:
+    """A colour as Rerun stores it: 0xRRGGBBAA."""
+    red, green, blue = color
+    return (red << 24) | (green << 16) | (blue << 8) | alpha

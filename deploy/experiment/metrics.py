@@ -67,6 +67,8 @@ from worldsim.world import RobotColumns
 
 JOINED = int(State.JOINED)
 GO_UP = int(State.GO_UP)
+GRID_FROM_PAIRS = 400
+"""Labels x live robots above which the per-label search buckets robots in a grid (same answer, linear time)."""
 SETTLED_FROM_STEP = 2000
 """The late window leaves out the steps before this one (formation and the first recharges)."""
 
@@ -140,6 +142,13 @@ class Metrics:
         self._robots = robots
         self._in_place2 = params.in_place_tolerance_cm**2
         self._network2 = params.network_tolerance_cm**2
+        self._cell_cm = max(params.in_place_tolerance_cm, params.network_tolerance_cm)  # _near_by_grid's cells
+        self.grid_from_pairs = GRID_FROM_PAIRS  # (a benchmark sets it out of reach to time the plain search)
+        cell = self._cell_cm if self._cell_cm > 0.0 else 1.0
+        self._position_cells = [  # per position: its cell and the 8 around it
+            tuple((cx + i, cy + j) for i in (-1, 0, 1) for j in (-1, 0, 1))
+            for cx, cy in ((math.floor(x / cell), math.floor(y / cell)) for x, y in self._positions)
+        ]
         self._pack = struct.Struct(f"<{3 * robots}i").pack
         self._digest = hashlib.sha256()
         self.steps = 0
@@ -241,6 +250,10 @@ class Metrics:
             return self._near_flags
         network2, occupied2 = self._network2, self._in_place2
         live = [(x, y) for x, y, is_alive in zip(x_cm, y_cm, alive, strict=True) if is_alive]
+        if self._cell_cm > 0.0 and len(live) * len(self._positions) > self.grid_from_pairs:
+            flags = self._near_by_grid(live)
+            self._near_seen, self._near_flags = seen, flags
+            return flags
         covered: list[bool] = []
         occupied: list[bool] = []
         for tx, ty in self._positions:
@@ -255,6 +268,30 @@ class Metrics:
             covered.append(nearest2 <= network2)
             occupied.append(nearest2 <= occupied2)
         self._near_seen, self._near_flags = seen, (covered, occupied)
+        return covered, occupied
+
+    def _near_by_grid(self, live: Sequence[tuple[float, float]]) -> tuple[list[bool], list[bool]]:
+        """What :meth:`_near` answers, for a large swarm: the live robots bucketed in square cells as wide as the
+        larger tolerance, so that any robot within it of a position is in the 3 x 3 cells around the position's.
+        The same distances are compared with the same bounds: the same flags, in linear instead of quadratic time."""
+        cell, network2, occupied2 = self._cell_cm, self._network2, self._in_place2
+        floor = math.floor
+        buckets: dict[tuple[int, int], list[tuple[float, float]]] = {}
+        for x, y in live:
+            buckets.setdefault((floor(x / cell), floor(y / cell)), []).append((x, y))
+        covered: list[bool] = []
+        occupied: list[bool] = []
+        get, nowhere = buckets.get, ()
+        for (tx, ty), cells in zip(self._positions, self._position_cells, strict=True):
+            nearest2 = math.inf
+            for key in cells:
+                for x, y in get(key, nowhere):
+                    dx, dy = x - tx, y - ty
+                    dist2 = dx * dx + dy * dy
+                    if dist2 < nearest2:
+                        nearest2 = dist2
+            covered.append(nearest2 <= network2)
+            occupied.append(nearest2 <= occupied2)
         return covered, occupied
 
     @property

@@ -104,6 +104,9 @@ class TreeMeasures:
         fault took out), the metrics' per-label flags (``covered``, ``occupied``, in pattern-label order), the
         labels held in place and the labels of the exchanges completed at this step."""
         self.steps += 1
+        if self.n_trees == 1:
+            self._record_one(step, states, labels, alive, soc, removed, covered, occupied, in_place, exchanged)
+            return
         n_trees, belongs, tree_of = self.n_trees, self.belongs, self.tree_of_label
         n_labels = len(tree_of)
         serving = [0] * n_trees
@@ -137,6 +140,37 @@ class TreeMeasures:
             self.serving[tree].append(serving[tree])
             if self.formed_step[tree] is None and index and held[tree] == len(index):
                 self.formed_step[tree] = step
+
+    def _record_one(
+        self,
+        step: int,
+        states: Sequence[int],
+        labels: Sequence[int],
+        alive: Sequence[bool],
+        soc: Sequence[float],
+        removed: Collection[int],
+        covered: Sequence[bool],
+        occupied: Sequence[bool],
+        in_place: Collection[int],
+        exchanged: Sequence[int],
+    ) -> None:
+        """:meth:`record` for a forest of one tree, where every robot is the tree's: its figures are the forest's,
+        counted as the metrics count them (a one-station run pays a few microseconds a step for its tree)."""
+        n_labels = len(self.tree_of_label)
+        self.covered[0].append(sum(covered))
+        self.occupied[0].append(sum(occupied))
+        self.in_place[0].append(len(in_place))
+        self.serving[0].append(
+            sum(1 for s, lab, a in zip(states, labels, alive, strict=True) if a and s > FREE and 0 <= lab < n_labels)
+        )
+        kept = [level for i, level in enumerate(soc) if i not in removed] if removed else soc
+        lowest = min(kept, default=math.inf)
+        if lowest < self.min_soc[0]:
+            self.min_soc[0] = lowest
+        self.depleted[0] = len(alive) - sum(alive) - len(removed)
+        self.exchange_steps[0].extend(step for _ in exchanged)
+        if self.formed_step[0] is None and self._index[0] and len(in_place) == len(self._index[0]):
+            self.formed_step[0] = step
 
     def window(self, tree: int, from_step: int) -> TreeWindow | None:
         """The tree's measures over the steps from ``from_step`` on (as the metrics chose it); None for a tree with

@@ -4,12 +4,21 @@ of one tree measuring what the one-tree metrics measure."""
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import random
+import sys
+from pathlib import Path
+
 import pytest
 
 from agent.forest import Forest
 from agent.fsm import NO_LABEL, State
 from agent.tree import Tree, Vertex
+from deploy.config.patterns import resolve_forest
+from deploy.config.scenario import default_scenario
 from deploy.experiment.metrics import SETTLED_FROM_STEP, Metrics, pattern_labels
+from deploy.experiment.records import SceneForest, read_scene, scene_of, write_scene
 from worldsim.params import WorldParams
 from worldsim.world import RobotColumns
 
@@ -247,3 +256,56 @@ def test_a_forest_of_one_tree_measures_what_the_tree_metrics_measure(robots: int
         assert window["at_position"] == whole["robots_at_position"]
     else:
         assert window["at_position"]["mean"] > whole["robots_at_position"]["mean"]
+
+
+def test_a_scene_keeps_the_forest_a_replay_measures_again(tmp_path: Path) -> None:
+    forest = two_trees()
+    scenario = dataclasses.replace(default_scenario("c"), robots=4)
+    scene = scene_of(scenario, forest)
+    assert scene.stations == ((0.0, 0.0), (300.0, 0.0))
+    assert [t.label for t in scene.targets] == [2, 3, 4, 5, 6]
+    assert scene.robot_ids == (2, 3, 4, 5) and scene.pattern_labels == 4
+    write_scene(tmp_path / "scene.json", scene)
+    again = read_scene(tmp_path / "scene.json")
+    assert again == scene
+    model = SceneForest(again)
+    assert (model.n_stations, model.n_labels) == (2, 6)
+    for label in range(7):
+        assert model.tree_of(label) == forest.tree_of(label)
+        assert model.position_cm(label) == pytest.approx(forest.position_cm(label))
+    assert Metrics(model, WorldParams(), 4).trees.labels == Metrics(forest, WorldParams(), 4).trees.labels
+
+
+def test_a_scene_from_before_forests_has_one_station(tmp_path: Path) -> None:
+    scene = scene_of(dataclasses.replace(default_scenario("c"), robots=3))
+    write_scene(tmp_path / "scene.json", scene)
+    fields = json.loads((tmp_path / "scene.json").read_text(encoding="utf-8"))
+    assert fields.pop("stations") == [[0.0, 0.0]]
+    (tmp_path / "old.json").write_text(json.dumps(fields), encoding="utf-8")
+    assert read_scene(tmp_path / "old.json") == scene
+    assert SceneForest(scene).tree_of(3) == 0
+
+
+def test_a_large_swarm_is_measured_through_a_grid_with_the_same_answer() -> None:
+    """The grid search of a large swarm (many labels x robots) gives every label the flags the plain search does:
+    robots scattered within and beyond both tolerances of forest120's positions, some dead."""
+    forest = resolve_forest("forest120")
+    rng = random.Random(7)
+    robots = 110
+    labels = list(pattern_labels(forest, robots))
+    steps = []
+    for _ in range(20):
+        robots_now: list[Robot] = []
+        for label in labels:
+            x, y = forest.position_cm(label)
+            dx, dy = rng.uniform(-45.0, 45.0), rng.uniform(-45.0, 45.0)
+            robots_now.append((x + dx, y + dy, JOINED, label, rng.random(), rng.random() > 0.1))
+        steps.append(robots_now)
+    by_grid, plain = Records(forest, robots), Records(forest, robots)
+    plain.metrics.grid_from_pairs = sys.maxsize
+    assert len(labels) * robots > by_grid.metrics.grid_from_pairs
+    for robots_now in steps:
+        gridded, searched = by_grid.record(robots_now), plain.record(robots_now)
+        assert gridded._near_flags == searched._near_flags
+    assert by_grid.metrics.summary() == plain.metrics.summary()
+    assert 0.0 < by_grid.metrics.labels_covered[-1] < 1.0 and 0.0 < by_grid.metrics.robots_at_position[-1] < 1.0

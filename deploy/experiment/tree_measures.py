@@ -82,6 +82,8 @@ class TreeMeasures:
         self.formed_step: list[int | None] = [None] * n_trees
         self.belongs = [0 if n_trees == 1 else NO_TREE] * robots  # per robot: its tree (module docstring)
         self._ran_empty: set[int] = set()  # robots (by index) already counted depleted
+        self._serving_seen: tuple[tuple[int, ...], tuple[int, ...], tuple[bool, ...]] | None = None  # one tree's
+        self._serving_count = 0  # robots serving it, for those states, labels and liveness
 
     def tree_of(self, label: int) -> int:
         """The tree of a reported label; NO_TREE for no label (or one outside the forest)."""
@@ -156,19 +158,24 @@ class TreeMeasures:
     ) -> None:
         """:meth:`record` for a forest of one tree, where every robot is the tree's: its figures are the forest's,
         counted as the metrics count them (a one-station run pays a few microseconds a step for its tree)."""
-        n_labels = len(self.tree_of_label)
         self.covered[0].append(sum(covered))
         self.occupied[0].append(sum(occupied))
         self.in_place[0].append(len(in_place))
-        self.serving[0].append(
-            sum(1 for s, lab, a in zip(states, labels, alive, strict=True) if a and s > FREE and 0 <= lab < n_labels)
-        )
+        seen = (tuple(states), tuple(labels), tuple(alive))  # most steps change no robot's state: count again only then
+        if seen != self._serving_seen:
+            n_labels = len(self.tree_of_label)
+            self._serving_count = sum(
+                1 for s, lab, a in zip(states, labels, alive, strict=True) if a and s > FREE and 0 <= lab < n_labels
+            )
+            self._serving_seen = seen
+        self.serving[0].append(self._serving_count)
         kept = [level for i, level in enumerate(soc) if i not in removed] if removed else soc
         lowest = min(kept, default=math.inf)
         if lowest < self.min_soc[0]:
             self.min_soc[0] = lowest
         self.depleted[0] = len(alive) - sum(alive) - len(removed)
-        self.exchange_steps[0].extend(step for _ in exchanged)
+        if exchanged:
+            self.exchange_steps[0].extend(step for _ in exchanged)
         if self.formed_step[0] is None and self._index[0] and len(in_place) == len(self._index[0]):
             self.formed_step[0] = step
 

@@ -16,9 +16,10 @@ from agent.forest import Forest
 from agent.fsm import NO_LABEL, State
 from agent.tree import Tree, Vertex
 from deploy.config.patterns import resolve_forest
-from deploy.config.scenario import default_scenario
+from deploy.config.scenario import apply_overrides, default_scenario
 from deploy.experiment.metrics import SETTLED_FROM_STEP, Metrics, pattern_labels
 from deploy.experiment.records import SceneForest, read_scene, scene_of, write_scene
+from deploy.processes.run import run_inproc
 from worldsim.params import WorldParams
 from worldsim.world import RobotColumns
 
@@ -309,3 +310,22 @@ def test_a_large_swarm_is_measured_through_a_grid_with_the_same_answer() -> None
         assert gridded._near_flags == searched._near_flags
     assert by_grid.metrics.summary() == plain.metrics.summary()
     assert 0.0 < by_grid.metrics.labels_covered[-1] < 1.0 and 0.0 < by_grid.metrics.robots_at_position[-1] < 1.0
+
+
+def test_a_one_station_run_has_one_tree_with_the_runs_own_figures() -> None:
+    """A real run in process (pattern d, 4 robots, 2500 steps, so that the late window starts at step 2000): its
+    summary's one tree repeats the run's figures, and serves every robot once the pattern formed."""
+    scenario = apply_overrides(default_scenario("d"), robots=4, steps=2500, seed=2)
+    summary = run_inproc(scenario, None, progress=False)
+    (tree,) = summary["trees"]
+    window, late = tree["window"], summary["after_step_2000"]
+    assert window is not None and late is not None and window["from_step"] == late["from_step"] == 2000
+    assert (tree["station"], tree["positions"], tree["labels"]) == (0, 4, [1, 2, 3, 4])
+    assert summary["formed_step"] is not None and tree["formed_step"] == summary["formed_step"]
+    assert (tree["min_soc"], tree["depleted"]) == (summary["min_soc"], summary["depleted"])
+    assert tree["exchanges"] == summary["exchanges"] > 0
+    assert window["labels_covered"] == late["labels_covered"]
+    assert window["at_position"] == late["robots_at_position"]
+    assert window["all_labels_occupied"] == late["all_labels_occupied"]
+    assert window["exchanges_per_1000_steps"] == late["exchanges_per_1000_steps"]
+    assert window["robots_serving"]["median"] == 4.0

@@ -125,7 +125,6 @@ TARGET_RING_COLOR = (120, 235, 160)
 SPARE_TARGET_COLOR = (150, 150, 150, 50)  # a label beyond the robots there are: not part of the pattern to form
 TREE_COLOR = (130, 130, 130)
 TREE_COLORS: tuple[tuple[int, int, int], ...] = (
-    (60, 200, 110),
     (70, 140, 255),
     (255, 140, 0),
     (200, 90, 230),
@@ -133,10 +132,12 @@ TREE_COLORS: tuple[tuple[int, int, int], ...] = (
     (240, 70, 90),
     (190, 200, 40),
     (255, 120, 190),
-    (140, 110, 60),
-    (120, 120, 255),
+    (160, 110, 60),
+    (150, 150, 255),
+    (255, 215, 150),
 )
-"""Each tree's colour in a forest, by station (cycled past ten); neighbouring stations' colours far apart."""
+"""Each tree's colour in a forest, by station (cycled past ten); neighbouring stations' colours far apart, and no
+green, which is Joined's."""
 TARGET_ALPHA = 90
 SERVING_RING_CM = 3.0  # a serving ring's gap outside the robot's disc (inside a partition ring)
 DEAD_MARK_COLOR = (255, 70, 70)

@@ -47,6 +47,7 @@ class AgentReport:
     decode_errors: int = 0
     rejected: dict[str, int] = dataclasses.field(default_factory=dict)  # envelopes dropped, by reason
     radio_rejected: dict[str, int] = dataclasses.field(default_factory=dict)  # radio frames the firmware dropped
+    firmware_rejected: dict[str, int] = dataclasses.field(default_factory=dict)  # a plug-in's outputs dropped
     cpu_s: float = 0.0  # process CPU time from the first sensor envelope to the stop
     firmware_s: float = 0.0  # wall time inside Firmware.tick
     stop_reason: str = ""

@@ -3,7 +3,8 @@
 A :class:`Scenario` is frozen data, read from a TOML file by :func:`load_scenario`::
 
     [run]            pattern, robots, steps, seed, transport, clock
-    [firmware]       any field of agent.params.FirmwareParams
+    [firmware]       any field of agent.params.FirmwareParams, or entry = "package.module:factory" (a plug-in:
+                     deploy.config.plugin), path = a directory searched first, and the plug-in's own params
     [world]          any field of worldsim.params.WorldParams but ``radio``
     [world.radio]    any field of worldsim.params.RadioParams
     [faults]         schedule = ["kill=3@2500", "loss=0.2", ...] (the grammar of deploy.config.faults), restart_lost
@@ -15,7 +16,8 @@ instead of a file (``c9``: :data:`SCENARIOS_DIR`).
 
 :func:`apply_overrides` lays command-line flags over a scenario. :func:`dump_scenario` writes one back as TOML that
 loads to the same scenario; the Zenoh launcher hands its children the resolved scenario this way. :func:`firmware_for`
-builds an agent's firmware from it, the same way for the in-process runner and for an agent process.
+builds an agent's firmware from it, the same way for the in-process runner and for an agent process:
+:func:`paper_firmware` (the default, the paper's) or a plug-in's factory.
 """
 
 from __future__ import annotations
@@ -37,10 +39,12 @@ from agent.params import FirmwareParams
 from base.errors import SwarmfwError
 from deploy.config.faults import FaultPlan, parse_faults
 from deploy.config.patterns import BUILTIN_PATTERNS, resolve_pattern
+from deploy.config.plugin import check_entry, load_factory, plugin_firmware, plugin_params, robot_seed
 from protocol.radio import ROBOT_ID_MAX
 from worldsim.params import RadioParams, WorldParams
 
 if TYPE_CHECKING:
+    from agent.sense import DecodeMemo
     from agent.tree import Tree
     from base.hal import Controller
 
@@ -64,6 +68,9 @@ class Scenario:
     world: WorldParams = field(default_factory=WorldParams)
     faults: tuple[str, ...] = ()  # the fault schedule, in the grammar of deploy.config.faults (e.g. "kill=3@2500")
     restart_lost: bool = False  # Zenoh runs: restart an agent process that died unscheduled, as a supervisor
+    firmware_entry: str | None = None  # a plug-in "package.module:factory" (None: the paper's firmware)
+    firmware_path: str | None = None  # the directory the plug-in is searched in first (the scenario file's)
+    firmware_params: dict[str, Any] = field(default_factory=dict)  # the plug-in's params: the rest of [firmware]
     # robots was not given: one per label, re-derived if apply_overrides changes the pattern
     robots_from_pattern: bool = field(default=False, compare=False)
 
@@ -81,6 +88,8 @@ class Scenario:
         if self.clock not in CLOCKS:
             raise SwarmfwError(f"clock = {self.clock!r}: must be one of {', '.join(CLOCKS)}")
         check_firmware(self.firmware)
+        if self.firmware_entry is not None:
+            check_entry(self.firmware_entry, "[firmware]")
         fault_plan(self)  # a bad schedule is a one-line error now, not at its step
 
 
@@ -125,26 +134,52 @@ def scenario_tree(scenario: Scenario) -> Tree:
     return pattern_tree(scenario.pattern).prefix(scenario.robots)
 
 
+def paper_firmware(
+    robot_id: int, station: bool, tree: Tree, params: FirmwareParams, decode_memo: DecodeMemo | None = None
+) -> Controller:
+    """The paper's firmware of one agent: the one place every runner builds the default firmware."""
+    from agent.firmware import make_firmware
+
+    return make_firmware(robot_id, tree, params, station=station, decode_memo=decode_memo)
+
+
 def firmware_for(scenario: Scenario, robot_id: int, station: bool = False) -> Controller:
     """The firmware of one agent (0 = the station), built as every runner builds it."""
-    from agent.firmware import make_firmware
-
-    return make_firmware(robot_id, scenario_tree(scenario), scenario.firmware, station=station)
+    return swarm_firmware(scenario, share=False)(robot_id, station)
 
 
-def swarm_firmware(scenario: Scenario) -> Callable[[int, bool], Controller]:
+def swarm_firmware(scenario: Scenario, share: bool = True) -> Callable[[int, bool], Controller]:
     """``build(robot_id, station)``: the firmware of any agent of one process (in process: every agent, restarted
-    ones too), built as :func:`firmware_for` builds it, but sharing the tree and one memo of decoded payloads."""
-    from agent.firmware import make_firmware
-    from agent.sense import DecodeMemo
+    ones too), built as :func:`firmware_for` builds it; with ``share`` the paper's firmwares share the tree and one
+    memo of decoded payloads. A plug-in's factory is looked up once, here (a bad entry: a one-line error)."""
+    if scenario.firmware_entry is None:
+        from agent.sense import DecodeMemo
 
-    tree, params = scenario_tree(scenario), scenario.firmware
-    memo = DecodeMemo(params.decode_cache_size * (scenario.robots + 1))
+        tree, params = scenario_tree(scenario), scenario.firmware
+        memo = DecodeMemo(params.decode_cache_size * (scenario.robots + 1)) if share else None
 
-    def build(robot_id: int, station: bool) -> Controller:
-        return make_firmware(robot_id, tree, params, station=station, decode_memo=memo)
+        def build(robot_id: int, station: bool) -> Controller:
+            return paper_firmware(robot_id, station, tree, params, memo)
 
-    return build
+        return build
+    entry = scenario.firmware_entry
+    factory = load_factory(entry, scenario.firmware_path)
+    max_speed = scenario.world.max_wheel_speed_cm_s
+
+    def build_plugin(robot_id: int, station: bool) -> Controller:
+        params = {**scenario.firmware_params, "seed": robot_seed(scenario.seed, robot_id)}
+        return plugin_firmware(factory, entry, robot_id, station, params, max_speed)
+
+    return build_plugin
+
+
+def check_plugin(scenario: Scenario) -> None:
+    """Build every agent's plug-in firmware once (none for the paper's): a bad entry or a factory that raises is a
+    one-line error before any process starts."""
+    if scenario.firmware_entry is not None:
+        build = swarm_firmware(scenario)
+        for robot_id in range(scenario.robots + 1):
+            build(robot_id, robot_id == 0)
 
 
 def default_scenario(pattern: str = DEFAULT_PATTERN) -> Scenario:
@@ -166,10 +201,18 @@ def apply_overrides(
     clock: str | None = None,
     faults: tuple[str, ...] = (),
     restart_lost: bool | None = None,
+    firmware_entry: str | None = None,
 ) -> Scenario:
     """The scenario with every flag that is not None laid over it (command line beats file; ``faults`` are added to
-    the file's)."""
+    the file's). A ``firmware_entry`` given here keeps the scenario's plug-in path and params, if it names one, else
+    is searched in the working directory first."""
     changes: dict[str, Any] = {}
+    if firmware_entry is not None:
+        check_entry(firmware_entry, "--firmware")
+        changes["firmware_entry"] = firmware_entry
+        if scenario.firmware_entry is None:
+            changes["firmware_path"] = str(Path.cwd())
+            changes["firmware_params"] = {}
     if faults:
         changes["faults"] = (*scenario.faults, *faults)
     if restart_lost is not None:
@@ -250,7 +293,7 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
     pattern = str(values.get("pattern", DEFAULT_PATTERN))
     values["pattern"] = _locate_pattern(pattern, base_dir)
     try:
-        values["firmware"] = _build(FirmwareParams, document.get("firmware", {}), f"{source}: [firmware]")
+        values.update(_firmware_table(document.get("firmware", {}), f"{source}: [firmware]", base_dir))
         world = dict(document.get("world", {}))
         radio = world.pop("radio", {})
         if not isinstance(radio, dict):
@@ -268,6 +311,23 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
     except SwarmfwError as err:
         message = str(err)
         raise SwarmfwError(message if message.startswith(source) else f"{source}: {message}") from None
+
+
+def _firmware_table(table: Mapping[str, Any], where: str, base_dir: Path | None) -> dict[str, Any]:
+    """``[firmware]``: the paper's FirmwareParams overrides, or with ``entry`` a plug-in, its ``path`` (relative to
+    the scenario file; default: the scenario file's directory) and its params (the rest of the table)."""
+    if "entry" not in table:
+        if "path" in table:
+            raise SwarmfwError(f'{where} path: only with entry = "package.module:factory" (a plug-in)')
+        return {"firmware": _build(FirmwareParams, table, where)}
+    entry = _coerce(table["entry"], str, f"{where} entry")
+    check_entry(entry, where)
+    path = _coerce(table.get("path", "."), str, f"{where} path")
+    if base_dir is not None and not os.path.isabs(path):
+        path = str((base_dir / path).resolve())
+    elif not os.path.isabs(path):
+        path = str(Path(path).resolve())
+    return {"firmware_entry": entry, "firmware_path": path, "firmware_params": plugin_params(table)}
 
 
 FAULT_KEYS = ("schedule", "restart_lost")
@@ -357,7 +417,9 @@ def dump_scenario(scenario: Scenario) -> str:
     run["pattern"] = pattern
     world = {f.name: getattr(scenario.world, f.name) for f in dataclasses.fields(WorldParams) if f.name != "radio"}
     radio = {f.name: getattr(scenario.world.radio, f.name) for f in dataclasses.fields(RadioParams)}
-    firmware = {f.name: getattr(scenario.firmware, f.name) for f in dataclasses.fields(FirmwareParams)}
+    firmware: dict[str, Any] = {f.name: getattr(scenario.firmware, f.name) for f in dataclasses.fields(FirmwareParams)}
+    if scenario.firmware_entry is not None:
+        firmware = {"entry": scenario.firmware_entry, "path": scenario.firmware_path, **scenario.firmware_params}
     faults = {"schedule": scenario.faults, "restart_lost": scenario.restart_lost}
     lines: list[str] = []
     sections = (("run", run), ("firmware", firmware), ("world", world), ("world.radio", radio), ("faults", faults))
@@ -381,4 +443,6 @@ def _toml_value(value: object) -> str:
         return json.dumps(value)
     if isinstance(value, tuple | list):
         return "[" + ", ".join(_toml_value(item) for item in value) + "]"
+    if isinstance(value, dict):  # a plug-in's params may hold tables: inline
+        return "{" + ", ".join(f"{json.dumps(str(key))} = {_toml_value(item)}" for key, item in value.items()) + "}"
     raise TypeError(f"cannot write {value!r} as TOML")

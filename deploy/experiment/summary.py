@@ -181,6 +181,7 @@ class InProcessPart(TypedDict):
 
     faults: FaultsSummary
     codec_rejected: dict[str, int]
+    firmware_rejected: dict[str, int]  # a plug-in's ticks whose outputs were dropped, by reason
 
 
 class WorldCounts(TypedDict):
@@ -256,6 +257,7 @@ class AgentReports(TypedDict):
     agent_stop_reasons: dict[str, int]
     agent_rejected: dict[str, int]
     codec_rejected: dict[str, int]
+    firmware_rejected: dict[str, int]  # a plug-in's ticks whose outputs were dropped, by reason
 
 
 class LauncherPart(AgentReports):

@@ -55,6 +55,7 @@ from deploy.bus.zenoh_config import (
     session_config,
     use_small_runtime,
 )
+from deploy.config.plugin import firmware_rejected
 from deploy.config.scenario import CLOCKS, Scenario, firmware_for, load_scenario
 from deploy.experiment.pacing import Pacer
 from protocol import keys
@@ -154,6 +155,7 @@ class AgentShell:
             raise RuntimeError(f"robot {self._robot_id}: firmware failed:\n{self._failure}")
         self.report.stop_reason = self._stop.reason or ""
         self.report.radio_rejected = radio_rejected(self._firmware)
+        self.report.firmware_rejected = firmware_rejected(self._firmware)
         if self._powered.is_set():
             self.report.cpu_s = round(time.process_time() - self._cpu_start_s, 3)
         self.report.firmware_s = round(self.report.firmware_s, 3)

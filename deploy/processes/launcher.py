@@ -47,7 +47,7 @@ from typing import IO
 
 from base.errors import SwarmfwError
 from deploy.bus.bus_auth import RunCredentials, create_credentials
-from deploy.config.scenario import Scenario, dump_scenario
+from deploy.config.scenario import Scenario, check_plugin, dump_scenario
 from deploy.experiment import outputs, run_files
 from deploy.experiment.summary import AgentExit, AgentReports, LauncherCounts, ZenohSummary, read_summary, zenoh_world
 from protocol.contract import AgentReport, ProcessExit, loopback_endpoint, parse_fault_request, parse_report
@@ -472,9 +472,11 @@ def agent_reports(reports: Sequence[AgentReport]) -> AgentReports:
     late = sum(report.late_ticks for report in reports)
     rejected: Counter[str] = Counter()
     radio: Counter[str] = Counter()
+    outputs_rejected: Counter[str] = Counter()
     for report in reports:
         rejected.update(report.rejected)
         radio.update(report.radio_rejected)
+        outputs_rejected.update(report.firmware_rejected)
     return {
         "agent_reports": len(reports),
         "agent_ticks": ticks,
@@ -485,6 +487,7 @@ def agent_reports(reports: Sequence[AgentReport]) -> AgentReports:
         "agent_stop_reasons": dict(sorted(Counter(report.stop_reason for report in reports).items())),
         "agent_rejected": dict(sorted(rejected.items())),
         "codec_rejected": dict(sorted(radio.items())),  # radio frames the firmwares dropped, by reason
+        "firmware_rejected": dict(sorted(outputs_rejected.items())),  # a plug-in's outputs dropped, by reason
     }
 
 
@@ -513,6 +516,7 @@ def run_zenoh(
     """
     out_dir = Path(out_dir)
     check_capacity(scenario.robots + 2)
+    check_plugin(scenario)  # a bad plug-in is one line before any process starts
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / run_files.SCENARIO_FILE).touch()

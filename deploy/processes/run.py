@@ -26,6 +26,7 @@ from typing import NoReturn
 
 from base.errors import SwarmfwError
 from deploy.config.faults import FAULTS_HELP
+from deploy.config.plugin import firmware_rejected
 from deploy.config.scenario import (
     CLOCKS,
     TRANSPORTS,
@@ -68,6 +69,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--restart-lost", action="store_true", default=None, help="zenoh: restart an agent process that dies"
+    )
+    parser.add_argument(
+        "--firmware",
+        metavar="MODULE:FACTORY",
+        help="run a firmware of your own: factory(robot_id, station, params) -> Controller (docs/firmware-api.md)",
     )
     parser.add_argument("--rerun", metavar="SPEC", help=f"show the run in Rerun: {SPEC_HELP}")
     parser.add_argument("--rerun-every", metavar="N", type=int, default=1, help="draw every N-th step (default 1)")
@@ -118,13 +124,16 @@ class InProcessRun:
     def finish(self) -> InProcessSummary:
         """Write the outputs (summary.json last) and return the summary."""
         rejected: Counter[str] = Counter()
+        outputs_rejected: Counter[str] = Counter()
         for controller in self.agents.controllers.values():  # the firmwares running now (a killed one is gone)
             rejected.update(radio_rejected(controller))
+            outputs_rejected.update(firmware_rejected(controller))
         summary: InProcessSummary = {
             **self.exp.finish(self.driver.stepping_s),
             "transport": "inproc",
             "faults": self.injector.summary(),
             "codec_rejected": dict(sorted(rejected.items())),  # radio frames the firmwares dropped, by reason
+            "firmware_rejected": dict(sorted(outputs_rejected.items())),  # a plug-in's outputs dropped, by reason
         }
         self.exp.write_summary(summary)
         return summary
@@ -170,6 +179,7 @@ def main(argv: list[str]) -> int:
         clock=args.clock,
         faults=tuple(args.faults),
         restart_lost=args.restart_lost,
+        firmware_entry=args.firmware,
     )
     out_dir: Path = args.out if args.out is not None else default_out_dir(scenario)
     progress = not args.no_progress and sys.stderr.isatty()

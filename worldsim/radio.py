@@ -95,8 +95,9 @@ class RadioStats:
 class RadioMedium:
     """The shared medium of one run: range cut-off, MTU, noise and faults, all seeded."""
 
-    def __init__(self, params: RadioParams, rng: random.Random) -> None:
+    def __init__(self, params: RadioParams, rng: random.Random, ranges: Mapping[int, float] | None = None) -> None:
         self.params = params
+        self.ranges = dict(ranges or {})  # senders whose frames reach further or less far than params.range_cm
         self.stats = RadioStats()
         self._rng = rng
         self._noisy = bool(params.range_noise_cm or params.bearing_noise_rad)
@@ -192,7 +193,8 @@ class RadioMedium:
         if sender not in poses:
             stats.dead += 1
             return []
-        return poses.links(sender, self.params.range_cm)
+        ranges = self.ranges
+        return poses.links(sender, ranges.get(sender, self.params.range_cm) if ranges else self.params.range_cm)
 
     def _deliver_faulty(self, sender: int, payload: bytes, links: list[Link]) -> list[Delivery]:
         params, faults, stats, rng = self.params, self._faults, self.stats, self._rng

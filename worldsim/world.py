@@ -22,6 +22,10 @@ Faults that hit a body (:meth:`World.kill`, :meth:`World.empty_battery`) are app
 agent is the last one it reported. Randomness comes from the run's seed only, through independent streams for the start
 layout, the battery jitter and the radio, so switching on radio noise does not move the robots' starting points. Same
 seed and same agents: a bit-identical trajectory.
+
+A heterogeneous swarm gives some robots a body of their own (``bodies``: a whole :class:`WorldParams` per robot, of
+which the world reads the battery's capacity, initial charge and currents, the top wheel speed and the radio range
+of the robot's frames). Without one, nothing in the step differs from a swarm of equal robots.
 """
 
 from __future__ import annotations
@@ -73,7 +77,9 @@ class RobotColumns(NamedTuple):
 class World:
     """The simulated world of one run (see the module docstring for one step)."""
 
-    def __init__(self, params: WorldParams, robots: int, seed: int) -> None:
+    def __init__(
+        self, params: WorldParams, robots: int, seed: int, bodies: Mapping[int, WorldParams] | None = None
+    ) -> None:
         if robots < 1:
             raise SwarmfwError(f"robots = {robots}: a run needs at least 1 robot")
         self.params = params
@@ -85,10 +91,18 @@ class World:
         jitter = params.current_jitter
         scales = [jitter_rng.uniform(*jitter) if jitter else 1.0 for _ in self.robot_ids]
         self.current_scale: tuple[float, ...] = tuple(scales)
-        self._batteries = [Battery(params, scale) for scale in scales]
+        body = {robot_id: (bodies or {}).get(robot_id, params) for robot_id in self.robot_ids}
+        self._batteries = [
+            Battery(body[robot_id], scale) for robot_id, scale in zip(self.robot_ids, scales, strict=True)
+        ]
+        limits = [body[robot_id].max_wheel_speed_cm_s for robot_id in self.robot_ids]
+        # None unless some robot's top speed differs: the default step keeps its one clamp for all
+        self._limits = limits if any(limit != params.max_wheel_speed_cm_s for limit in limits) else None
         self._alive = [True] * robots
+        self.energy_used_as: list[float] = [0.0] * robots  # each robot's own draw so far (ampere-seconds)
         self._telemetry: list[Telemetry] = [IDLE_OUTPUTS.telemetry] * (robots + 1)
-        self.medium = RadioMedium(params.radio, random.Random(f"{seed}/radio"))
+        ranges = {rid: p.radio.range_cm for rid, p in body.items() if p.radio.range_cm != params.radio.range_cm}
+        self.medium = RadioMedium(params.radio, random.Random(f"{seed}/radio"), ranges)
         self._inbox: dict[int, list[RadioFrame]] = {}
         self._charger2 = params.charger_radius_cm**2
         self._poses = self._live_poses(None)
@@ -107,7 +121,7 @@ class World:
 
     def advance(self, outputs: Mapping[int, TickOutputs]) -> None:
         """Apply the agents' outputs and move the world on by one step."""
-        physics, alive, telemetry = self._physics, self._alive, self._telemetry
+        physics, alive, telemetry, limits = self._physics, self._alive, self._telemetry, self._limits
         clamp = physics.clamp
         station_out = outputs.get(STATION_ID)
         if station_out is not None:
@@ -121,7 +135,12 @@ class World:
                 loads.append((False, False))
                 continue
             telemetry[robot_id] = out.telemetry
-            left, right = clamp(out.wheel_left_cm_s), clamp(out.wheel_right_cm_s)
+            if limits is None:
+                left, right = clamp(out.wheel_left_cm_s), clamp(out.wheel_right_cm_s)
+            else:  # a heterogeneous swarm: each robot its own top speed
+                limit = limits[index]
+                left = max(-limit, min(limit, out.wheel_left_cm_s))
+                right = max(-limit, min(limit, out.wheel_right_cm_s))
             wheels.append((left, right))
             loads.append((left != 0.0 or right != 0.0, out.processing_load))
         physics.step(wheels)
@@ -256,11 +275,14 @@ class World:
     def _drain(self, loads: list[tuple[bool, bool]]) -> None:
         dt_s, charger_a = self.params.step_s, self.params.charger_current_a
         charging = self._on_charger()
+        used = self.energy_used_as
         for index, battery in enumerate(self._batteries):
             if not self._alive[index]:
                 continue
             driving, processing = loads[index]
-            net_a = -battery.draw_a(driving, processing)
+            draw_a = battery.draw_a(driving, processing)
+            used[index] += draw_a * dt_s
+            net_a = -draw_a
             if index == charging:
                 net_a += charger_a
             battery.step(net_a, dt_s)

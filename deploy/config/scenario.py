@@ -8,6 +8,7 @@ A :class:`Scenario` is frozen data, read from a TOML file by :func:`load_scenari
     [world]          any field of worldsim.params.WorldParams but ``radio``
     [world.radio]    any field of worldsim.params.RadioParams
     [faults]         schedule = ["kill=3@2500", "loss=0.2", ...] (the grammar of deploy.config.faults), restart_lost
+    [[robots]]       name, ids = "1-5", [robots.firmware], [robots.body]: a group (deploy.config.groups)
 
 Every key is optional; an unknown key or a value of the wrong type is a one-line :class:`base.errors.SwarmfwError`
 naming the file and the key. ``robots`` defaults to one robot per label of the pattern. A pattern that names a CSV file
@@ -38,6 +39,7 @@ from agent.exchange import POLICIES
 from agent.params import FirmwareParams
 from base.errors import SwarmfwError
 from deploy.config.faults import FaultPlan, parse_faults
+from deploy.config.groups import BODY_KEYS, GROUP_KEYS, RobotGroup, body_params, check_groups, parse_ids
 from deploy.config.patterns import BUILTIN_PATTERNS, resolve_pattern
 from deploy.config.plugin import check_entry, load_factory, plugin_firmware, plugin_params, robot_seed
 from protocol.radio import ROBOT_ID_MAX
@@ -71,6 +73,7 @@ class Scenario:
     firmware_entry: str | None = None  # a plug-in "package.module:factory" (None: the paper's firmware)
     firmware_path: str | None = None  # the directory the plug-in is searched in first (the scenario file's)
     firmware_params: dict[str, Any] = field(default_factory=dict)  # the plug-in's params: the rest of [firmware]
+    groups: tuple[RobotGroup, ...] = ()  # [[robots]]: robots with a firmware and body of their own
     # robots was not given: one per label, re-derived if apply_overrides changes the pattern
     robots_from_pattern: bool = field(default=False, compare=False)
 
@@ -90,6 +93,15 @@ class Scenario:
         check_firmware(self.firmware)
         if self.firmware_entry is not None:
             check_entry(self.firmware_entry, "[firmware]")
+        check_groups(self.groups, self.robots)
+        for group in self.groups:
+            if group.firmware is not None:
+                check_firmware(group.firmware)
+            if group.body:
+                try:
+                    body_params(self.world, group.body)
+                except SwarmfwError as err:
+                    raise SwarmfwError(f"[[robots]] {group.name!r}: [robots.body] {err}") from None
         fault_plan(self)  # a bad schedule is a one-line error now, not at its step
 
 
@@ -151,23 +163,55 @@ def firmware_for(scenario: Scenario, robot_id: int, station: bool = False) -> Co
 def swarm_firmware(scenario: Scenario, share: bool = True) -> Callable[[int, bool], Controller]:
     """``build(robot_id, station)``: the firmware of any agent of one process (in process: every agent, restarted
     ones too), built as :func:`firmware_for` builds it; with ``share`` the paper's firmwares share the tree and one
-    memo of decoded payloads. A plug-in's factory is looked up once, here (a bad entry: a one-line error)."""
-    if scenario.firmware_entry is None:
+    memo of decoded payloads. A plug-in's factory is looked up once, here (a bad entry: a one-line error). A robot
+    in a ``[[robots]]`` group with a firmware of its own gets the group's."""
+    default = _one_firmware(
+        scenario, scenario.firmware_entry, scenario.firmware_path, scenario.firmware_params, scenario.firmware, share
+    )
+    if not any(group.own_firmware or group.body for group in scenario.groups):
+        return default
+    builders: dict[int, Callable[[int, bool], Controller]] = {}
+    for group in scenario.groups:
+        if group.own_firmware or group.body:
+            world = body_params(scenario.world, group.body)
+            entry = group.firmware_entry if group.own_firmware else scenario.firmware_entry
+            path = group.firmware_path if group.own_firmware else scenario.firmware_path
+            params = group.firmware_params if group.own_firmware else scenario.firmware_params
+            paper = group.firmware or scenario.firmware
+            build_group = _one_firmware(scenario, entry, path, params, paper, share, world.max_wheel_speed_cm_s)
+            builders.update(dict.fromkeys(group.ids, build_group))
+
+    def build(robot_id: int, station: bool) -> Controller:
+        return builders.get(robot_id, default)(robot_id, station)
+
+    return build
+
+
+def _one_firmware(
+    scenario: Scenario,
+    entry: str | None,
+    path: str | None,
+    plugin_params: Mapping[str, Any],
+    paper: FirmwareParams,
+    share: bool,
+    max_speed_cm_s: float | None = None,
+) -> Callable[[int, bool], Controller]:
+    """The builder of one kind of firmware: the paper's with ``paper``, or the plug-in ``entry``."""
+    if entry is None:
         from agent.sense import DecodeMemo
 
-        tree, params = scenario_tree(scenario), scenario.firmware
-        memo = DecodeMemo(params.decode_cache_size * (scenario.robots + 1)) if share else None
+        tree = scenario_tree(scenario)
+        memo = DecodeMemo(paper.decode_cache_size * (scenario.robots + 1)) if share else None
 
         def build(robot_id: int, station: bool) -> Controller:
-            return paper_firmware(robot_id, station, tree, params, memo)
+            return paper_firmware(robot_id, station, tree, paper, memo)
 
         return build
-    entry = scenario.firmware_entry
-    factory = load_factory(entry, scenario.firmware_path)
-    max_speed = scenario.world.max_wheel_speed_cm_s
+    factory = load_factory(entry, path)
+    max_speed = scenario.world.max_wheel_speed_cm_s if max_speed_cm_s is None else max_speed_cm_s
 
     def build_plugin(robot_id: int, station: bool) -> Controller:
-        params = {**scenario.firmware_params, "seed": robot_seed(scenario.seed, robot_id)}
+        params = {**plugin_params, "seed": robot_seed(scenario.seed, robot_id)}
         return plugin_firmware(factory, entry, robot_id, station, params, max_speed)
 
     return build_plugin
@@ -278,11 +322,14 @@ def load_scenario(path: str | Path) -> Scenario:
 def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: Path | None = None) -> Scenario:
     """A scenario from a parsed TOML document; ``source`` names it in error messages."""
     for key, value in document.items():
-        if key not in ("run", "firmware", "world", "faults"):
+        if key not in ("run", "firmware", "world", "faults", "robots"):
             raise SwarmfwError(
-                f"{source}: unknown section or key {key!r} (expected [run], [firmware], [world], [faults])"
+                f"{source}: unknown section or key {key!r} (expected [run], [firmware], [world], [faults], [[robots]])"
             )
-        if not isinstance(value, dict):
+        if key == "robots":
+            if not (isinstance(value, list) and all(isinstance(item, dict) for item in value)):
+                raise SwarmfwError(f"{source}: robots must be an array of tables [[robots]]")
+        elif not isinstance(value, dict):
             raise SwarmfwError(f"{source}: {key} must be a table [{key}]")
     run = dict(document.get("run", {}))
     for key in run:
@@ -302,6 +349,8 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
             WorldParams, world, f"{source}: [world]", radio=_build(RadioParams, radio, f"{source}: [world.radio]")
         )
         values.update(_faults_table(document.get("faults", {}), f"{source}: [faults]"))
+        groups = document.get("robots", [])
+        values["groups"] = tuple(_group(table, i, source, base_dir) for i, table in enumerate(groups))
         if "robots" not in values:
             values["robots"] = pattern_tree(values["pattern"]).n_labels
             values["robots_from_pattern"] = True
@@ -328,6 +377,31 @@ def _firmware_table(table: Mapping[str, Any], where: str, base_dir: Path | None)
     elif not os.path.isabs(path):
         path = str(Path(path).resolve())
     return {"firmware_entry": entry, "firmware_path": path, "firmware_params": plugin_params(table)}
+
+
+def _group(table: Mapping[str, Any], index: int, source: str, base_dir: Path | None) -> RobotGroup:
+    """One ``[[robots]]`` table: name (default ``group<N>``), ids, an optional firmware table and body table."""
+    name = _coerce(table.get("name", f"group{index + 1}"), str, f"{source}: [[robots]] {index + 1} name")
+    where = f"{source}: [[robots]] {name!r}"
+    for key in table:
+        if key not in GROUP_KEYS:
+            raise SwarmfwError(f"{where} unknown key {key!r} (expected one of {', '.join(GROUP_KEYS)})")
+    if "ids" not in table:
+        raise SwarmfwError(f'{where} needs ids = "1-5" (the robots in the group)')
+    spec = _coerce(table["ids"], str, f"{where} ids")
+    ids = parse_ids(spec, where)
+    firmware_table, body_table = table.get("firmware"), table.get("body", {})
+    if not isinstance(body_table, dict) or (firmware_table is not None and not isinstance(firmware_table, dict)):
+        raise SwarmfwError(f"{where}: firmware and body must be tables [robots.firmware], [robots.body]")
+    body: dict[str, float] = {}
+    for key, value in body_table.items():
+        if key not in BODY_KEYS:
+            raise SwarmfwError(f"{where} [robots.body] unknown key {key!r} (expected one of {', '.join(BODY_KEYS)})")
+        body[key] = _coerce(value, float, f"{where} [robots.body] {key}")
+    own: dict[str, Any] = {}
+    if firmware_table is not None:
+        own = _firmware_table(firmware_table, f"{where} [robots.firmware]", base_dir)
+    return RobotGroup(name, ids, spec, body=body, **own)
 
 
 FAULT_KEYS = ("schedule", "restart_lost")
@@ -426,6 +500,18 @@ def dump_scenario(scenario: Scenario) -> str:
     for section, table in sections:
         lines.append(f"[{section}]")
         lines += [f"{key} = {_toml_value(value)}" for key, value in table.items() if value is not None]
+        lines.append("")
+    for group in scenario.groups:
+        lines += ["[[robots]]", f"name = {_toml_value(group.name)}", f"ids = {_toml_value(group.spec)}"]
+        if group.firmware_entry is not None:
+            own = {"entry": group.firmware_entry, "path": group.firmware_path, **group.firmware_params}
+            lines += ["[robots.firmware]", *(f"{key} = {_toml_value(value)}" for key, value in own.items())]
+        elif group.firmware is not None:
+            params = {f.name: getattr(group.firmware, f.name) for f in dataclasses.fields(FirmwareParams)}
+            lines.append("[robots.firmware]")
+            lines += [f"{key} = {_toml_value(value)}" for key, value in params.items() if value is not None]
+        if group.body:
+            lines += ["[robots.body]", *(f"{key} = {_toml_value(value)}" for key, value in group.body.items())]
         lines.append("")
     return "\n".join(lines)
 

@@ -19,6 +19,7 @@ metrics tell a robot removed on purpose from one that ran empty (``depleted`` co
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import cast
@@ -26,14 +27,17 @@ from typing import cast
 from agent.exchange import policy_parameters
 from base.errors import SwarmfwError
 from base.hal import RadioFrame, TickInputs, TickOutputs
+from deploy.config.groups import bodies, group_names
 from deploy.config.scenario import Scenario, scenario_tree
 from deploy.experiment import outputs, run_files
 from deploy.experiment.events import WARN, Event, EventLog
 from deploy.experiment.metrics import Metrics
 from deploy.experiment.records import View, scene_of, step_record, write_scene
 from deploy.experiment.run_files import SCENE_FILE
-from deploy.experiment.summary import ExperimentSummary, RadioCounts, RunSummary
+from deploy.experiment.stats import DIGITS
+from deploy.experiment.summary import ExperimentSummary, RadioCounts, RunSummary, SwarmMeasures
 from protocol.telemetry import LoggedEvent, StepRecord
+from worldsim.battery import SECONDS_PER_HOUR
 from worldsim.world import World
 
 
@@ -43,13 +47,14 @@ class Experiment:
     def __init__(self, scenario: Scenario, out_dir: Path | None, viz: View | None = None) -> None:
         self.scenario = scenario
         self.tree = scenario_tree(scenario)
-        self.world = World(scenario.world, scenario.robots, scenario.seed)
+        self.world = World(scenario.world, scenario.robots, scenario.seed, bodies(scenario.world, scenario.groups))
         self.metrics = Metrics(self.tree, scenario.world, scenario.robots)
         columns = self.world.columns()
         self.events = EventLog(self.world.robot_ids, columns.state, columns.alive)
         self.removed: frozenset[int] = frozenset()  # robots killed or emptied by a fault (replaced, never mutated)
         self.paused: frozenset[int] = frozenset()  # robots whose firmware a fault froze (likewise replaced)
         self.silent: frozenset[int] = frozenset()  # robots whose agent process the world has not heard (over Zenoh)
+        self.ever_removed: set[int] = set()  # every robot removed at some step (revived ones too)
         self._views: list[View] = []
         if viz is not None:  # first: a viewer that is not there leaves no outputs behind
             self.add_view(viz)
@@ -117,6 +122,7 @@ class Experiment:
         """Take a live robot out on purpose: the world acts, the metrics know it was no depletion, the log says so."""
         if self.world.alive(robot_id):
             self.removed = self.removed | {robot_id}
+            self.ever_removed.add(robot_id)
             action(robot_id)
             self.metrics.disrupted(self.world.step)
             self.note(robot_id, "fault", text, WARN)
@@ -167,13 +173,39 @@ class Experiment:
             "radio_oversize": stats.oversize,
             "radio": cast(RadioCounts, stats.as_dict()),  # RadioStats' fields, as tests/deploy/experiment checks
             "events": len(self.events.events),
+            "firmware": scenario.firmware_entry or "paper",
+            "pattern_firmware": self.pattern_firmware,
+            "groups": group_names(scenario.groups),
+            "swarm": self._swarm_measures(),
             "wall_s": round(stepping_s, 3),
             "steps_per_s": round(world.step / stepping_s, 1) if stepping_s > 0 else None,
         }
+        if not self.pattern_firmware:  # a firmware that forms no pattern: its pattern measures mean nothing
+            summary["formed_step"] = summary["healed_step"] = None
+            summary["after_formation"] = summary["after_step_2000"] = None
         if self.out_dir is not None:
             self._write_events(self.out_dir / run_files.EVENTS_FILE)
             self._plot(self.out_dir)
         return summary
+
+    @property
+    def pattern_firmware(self) -> bool:
+        """Every agent runs the paper's firmware (no plug-in, no group with one)."""
+        scenario = self.scenario
+        return scenario.firmware_entry is None and all(group.firmware_entry is None for group in scenario.groups)
+
+    def _swarm_measures(self) -> SwarmMeasures:
+        world, metrics = self.world, self.metrics
+        stats = world.medium.stats
+        return {
+            "min_soc": None if math.isinf(metrics.min_soc) else round(metrics.min_soc, DIGITS),
+            "depleted": metrics.depleted,
+            "distance_m": round(metrics.distance_cm / 100.0, 3),
+            "energy_used_mah": round(sum(world.energy_used_as) * 1000.0 / SECONDS_PER_HOUR, 3),
+            "frames_sent": stats.sent,
+            "frames_heard": stats.delivered,
+            "agents_lost": len(self.ever_removed),
+        }
 
     def write_summary(self, summary: RunSummary) -> None:
         """Write summary.json (with an output directory): the run's whole summary, written last."""

@@ -106,6 +106,8 @@ class Metrics:
         self.depleted = 0
         self._near_seen: tuple[Sequence[float], Sequence[float], Sequence[bool]] | None = None  # _near's last input
         self._near_counts = (0, 0)  # and its answer
+        self.distance_cm = 0.0  # every robot's path, added up (from the first step's poses on)
+        self._last_xy: tuple[Sequence[float], Sequence[float]] | None = None
 
     @property
     def exchanges(self) -> int:
@@ -128,6 +130,11 @@ class Metrics:
         )
         for series, level in zip(self.soc, soc, strict=True):
             series.append(level)
+        last = self._last_xy
+        if last is not None:
+            hypot = math.hypot
+            self.distance_cm += sum(hypot(x - a, y - b) for x, y, a, b in zip(x_cm, y_cm, *last, strict=True))
+        self._last_xy = (x_cm, y_cm)
         if removed:
             soc = [level for robot_id, level in zip(robots.robot_id, soc, strict=True) if robot_id not in removed]
         lowest = min(soc, default=math.inf)

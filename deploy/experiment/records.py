@@ -40,8 +40,13 @@ def scene_of(scenario: Scenario) -> SceneRecord:
     """The scene of a scenario's run: title, length, sizes, robots and the tree's labels."""
     tree, params = scenario_tree(scenario), scenario.world
     targets = tuple(Target(label, tree.pred(label), *tree.position_cm(label)) for label in range(1, tree.n_labels + 1))
+    title = f"pattern {scenario.pattern}, {scenario.robots} robots, seed {scenario.seed}"
+    if scenario.firmware_entry is not None:  # the view's recording name says which firmware, which groups
+        title += f"; firmware {scenario.firmware_entry}"
+    if scenario.groups:
+        title += "; groups " + ", ".join(f"{group.name} R{group.spec}" for group in scenario.groups)
     return SceneRecord(
-        title=f"pattern {scenario.pattern}, {scenario.robots} robots, seed {scenario.seed}",
+        title=title,
         steps=scenario.steps,
         step_s=params.step_s,
         robot_radius_cm=params.robot_radius_cm,

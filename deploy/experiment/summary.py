@@ -74,8 +74,23 @@ class RadioCounts(TypedDict):
     max_frame_bytes: int
 
 
+class SwarmMeasures(TypedDict):
+    """What any firmware's run is measured by (the pattern measures mean something only for the paper's)."""
+
+    min_soc: float | None
+    depleted: int
+    distance_m: float  # every robot's path, added up
+    energy_used_mah: float  # every robot's own draw, added up (the charger's input not subtracted)
+    frames_sent: int
+    frames_heard: int
+    agents_lost: int  # robots taken out by a fault (killed, emptied) or whose process was lost
+
+
 class ExperimentSummary(MetricsSummary):
-    """The experiment's part of every summary: the scenario's name and sizes, the metrics, the radio, the time."""
+    """The experiment's part of every summary: the scenario's name and sizes, the metrics, the radio, the time.
+
+    ``pattern_firmware`` is true when every agent runs the paper's firmware; otherwise ``formed_step``,
+    ``healed_step`` and the windows are null (the pattern measures count Joined robots on labels)."""
 
     pattern: str
     robots: int
@@ -90,6 +105,10 @@ class ExperimentSummary(MetricsSummary):
     radio_oversize: int
     radio: RadioCounts
     events: int
+    firmware: str  # "paper", or the plug-in's entry (groups may run others)
+    pattern_firmware: bool
+    groups: dict[str, list[int]]  # [[robots]] name -> its robots
+    swarm: SwarmMeasures
     wall_s: float
     steps_per_s: float | None
 

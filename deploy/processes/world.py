@@ -49,6 +49,7 @@ from deploy.bus.realtime import DEFAULT_RADIO_FLUSH_S, DEFAULT_RADIO_LEAD_S, Rea
 from deploy.bus.telemetry_pub import TelemetryPublisher
 from deploy.bus.world_shell import WorldShell, WorldStats, log
 from deploy.bus.zenoh_config import StopFlag, close_session, open_session, session_config, use_small_runtime
+from deploy.config.groups import bodies
 from deploy.config.scenario import CLOCKS, fault_plan, load_scenario
 from deploy.experiment.experiment import Experiment
 from deploy.experiment.injector import FaultInjector
@@ -205,7 +206,9 @@ def main(argv: list[str]) -> int:
     session = open_session(config, "world router")
     try:
         shell: WorldShell
-        max_speed_cm_s = scenario.world.max_wheel_speed_cm_s
+        # the fastest body's top speed (a heterogeneous swarm's): the world clamps each robot to its own anyway
+        body_speeds = [body.max_wheel_speed_cm_s for body in bodies(scenario.world, scenario.groups).values()]
+        max_speed_cm_s = max([scenario.world.max_wheel_speed_cm_s, *body_speeds])
         if clock == "lockstep":
             shell = LockstepShell(
                 session,

@@ -33,3 +33,35 @@ def test_a_plug_in_runs_in_real_time(tmp_path: Path, reaper: list[int]) -> None:
     summary = run_zenoh(scenario, tmp_path / "rt", progress=False, on_start=reaper.extend)
     assert summary["steps"] == 60 and summary["agent_ticks"] > 4 * 30 and summary["radio_rx_sent"] > 0
     assert summary["firmware_rejected"] == {}
+
+
+def test_groups_over_zenoh_lockstep_equal_in_process(tmp_path: Path, reaper: list[int]) -> None:
+    dispersion = GRADIENT.parents[1] / "dispersion"
+    groups = f"""
+[[robots]]
+name = "loud"
+ids = "1-2"
+[robots.body]
+range_cm = 300.0
+capacity_mah = 20.0
+
+[[robots]]
+name = "movers"
+ids = "3,5"
+[robots.firmware]
+entry = "dispersion:make"
+path = "{dispersion}"
+"""
+    path = tmp_path / "mixed.toml"
+    base = GRADIENT.read_text(encoding="utf-8").replace(
+        'entry = "gradient:make"', f'entry = "gradient:make"\npath = "{GRADIENT.parent}"'
+    )
+    path.write_text(base + groups, encoding="utf-8")
+    scenario = apply_overrides(load_scenario(path), robots=6, steps=150)
+    inproc = run_inproc(scenario, tmp_path / "inproc", progress=False)
+    zenoh = run_zenoh(
+        dataclasses.replace(scenario, transport="zenoh"), tmp_path / "zenoh", progress=False, on_start=reaper.extend
+    )
+    assert zenoh["trajectory_sha256"] == inproc["trajectory_sha256"]
+    assert zenoh["groups"] == {"loud": [1, 2], "movers": [3, 5]}
+    assert zenoh["swarm"] == inproc["swarm"] and inproc["swarm"]["distance_m"] > 0  # the movers moved

@@ -19,6 +19,7 @@ metrics tell a robot removed on purpose from one that ran empty (``depleted`` co
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import cast
@@ -28,14 +29,17 @@ from agent.forest import Forest
 from agent.tree import Tree
 from base.errors import SwarmfwError
 from base.hal import RadioFrame, TickInputs, TickOutputs
+from deploy.config.groups import bodies, group_names
 from deploy.config.scenario import Scenario, scenario_model
 from deploy.experiment import outputs, run_files
 from deploy.experiment.events import WARN, Event, EventLog
 from deploy.experiment.metrics import Metrics
 from deploy.experiment.records import View, scene_of, step_record, write_scene
 from deploy.experiment.run_files import SCENE_FILE
-from deploy.experiment.summary import ExperimentSummary, RadioCounts, RunSummary
+from deploy.experiment.stats import DIGITS
+from deploy.experiment.summary import ExperimentSummary, RadioCounts, RunSummary, SwarmMeasures
 from protocol.telemetry import LoggedEvent, StepRecord
+from worldsim.battery import SECONDS_PER_HOUR
 from worldsim.physics import deal
 from worldsim.world import World
 
@@ -43,11 +47,12 @@ from worldsim.world import World
 def make_world(scenario: Scenario, model: Tree | Forest) -> World:
     """The world of a scenario: one station at the origin, or a forest's stations with every robot dealt to a
     tree in proportion to the tree's positions (each starts around its tree's station: the ``cluster`` start)."""
+    body = bodies(scenario.world, scenario.groups)
     if not isinstance(model, Forest):
-        return World(scenario.world, scenario.robots, scenario.seed)
+        return World(scenario.world, scenario.robots, scenario.seed, body)
     weights = [len(model.labels(k)) - 1 for k in range(model.n_stations)]
     homes = deal(weights, scenario.robots)
-    return World(scenario.world, scenario.robots, scenario.seed, stations=model.stations_cm, homes=homes)
+    return World(scenario.world, scenario.robots, scenario.seed, body, stations=model.stations_cm, homes=homes)
 
 
 class Experiment:
@@ -56,13 +61,16 @@ class Experiment:
     def __init__(self, scenario: Scenario, out_dir: Path | None, viz: View | None = None) -> None:
         self.scenario = scenario
         self.tree = scenario_model(scenario)
+        # the pattern model the metrics and the views take: the forest, or the forest of the one tree
+        self.forest = self.tree if isinstance(self.tree, Forest) else Forest.of_tree(self.tree)
         self.world = make_world(scenario, self.tree)
-        self.metrics = Metrics(self.tree, scenario.world, scenario.robots)
+        self.metrics = Metrics(self.forest, scenario.world, scenario.robots)
         columns = self.world.columns()
         self.events = EventLog(self.world.robot_ids, columns.state, columns.alive)
         self.removed: frozenset[int] = frozenset()  # robots killed or emptied by a fault (replaced, never mutated)
         self.paused: frozenset[int] = frozenset()  # robots whose firmware a fault froze (likewise replaced)
         self.silent: frozenset[int] = frozenset()  # robots whose agent process the world has not heard (over Zenoh)
+        self.ever_removed: set[int] = set()  # every robot removed at some step (revived ones too)
         self._views: list[View] = []
         if viz is not None:  # first: a viewer that is not there leaves no outputs behind
             self.add_view(viz)
@@ -72,7 +80,7 @@ class Experiment:
             try:
                 self.out_dir.mkdir(parents=True, exist_ok=True)
                 self._trace = outputs.TraceWriter(self.out_dir / run_files.TRACE_FILE)
-                write_scene(self.out_dir / SCENE_FILE, scene_of(scenario))
+                write_scene(self.out_dir / SCENE_FILE, scene_of(scenario, self.forest))
             except OSError as err:
                 self.close()
                 raise SwarmfwError(f"cannot write outputs to {self.out_dir}: {err.strerror or err}") from None
@@ -110,7 +118,7 @@ class Experiment:
 
     def add_view(self, view: View) -> None:
         """Feed ``view`` this run's records from the next step on (it starts with the scene now)."""
-        view.start(scene_of(self.scenario))
+        view.start(scene_of(self.scenario, self.forest))
         self._views.append(view)
 
     def deliver(self, sender: int, payload: bytes) -> list[tuple[int, RadioFrame]]:
@@ -130,6 +138,7 @@ class Experiment:
         """Take a live robot out on purpose: the world acts, the metrics know it was no depletion, the log says so."""
         if self.world.alive(robot_id):
             self.removed = self.removed | {robot_id}
+            self.ever_removed.add(robot_id)
             action(robot_id)
             self.metrics.disrupted(self.world.step)
             self.note(robot_id, "fault", text, WARN)
@@ -184,13 +193,39 @@ class Experiment:
             "radio_oversize": stats.oversize,
             "radio": cast(RadioCounts, stats.as_dict()),  # RadioStats' fields, as tests/deploy/experiment checks
             "events": len(self.events.events),
+            "firmware": scenario.firmware_entry or "paper",
+            "pattern_firmware": self.pattern_firmware,
+            "groups": group_names(scenario.groups),
+            "swarm": self._swarm_measures(),
             "wall_s": round(stepping_s, 3),
             "steps_per_s": round(world.step / stepping_s, 1) if stepping_s > 0 else None,
         }
+        if not self.pattern_firmware:  # a firmware that forms no pattern: its pattern measures mean nothing
+            summary["formed_step"] = summary["healed_step"] = None
+            summary["after_formation"] = summary["after_step_2000"] = None
         if self.out_dir is not None:
             self._write_events(self.out_dir / run_files.EVENTS_FILE)
             self._plot(self.out_dir)
         return summary
+
+    @property
+    def pattern_firmware(self) -> bool:
+        """Every agent runs the paper's firmware (no plug-in, no group with one)."""
+        scenario = self.scenario
+        return scenario.firmware_entry is None and all(group.firmware_entry is None for group in scenario.groups)
+
+    def _swarm_measures(self) -> SwarmMeasures:
+        world, metrics = self.world, self.metrics
+        stats = world.medium.stats
+        return {
+            "min_soc": None if math.isinf(metrics.min_soc) else round(metrics.min_soc, DIGITS),
+            "depleted": metrics.depleted,
+            "distance_m": round(metrics.distance_cm / 100.0, 3),
+            "energy_used_mah": round(sum(world.energy_used_as) * 1000.0 / SECONDS_PER_HOUR, 3),
+            "frames_sent": stats.sent,
+            "frames_heard": stats.delivered,
+            "agents_lost": len(self.ever_removed),
+        }
 
     def write_summary(self, summary: RunSummary) -> None:
         """Write summary.json (with an output directory): the run's whole summary, written last."""

@@ -42,6 +42,34 @@ class Window(TypedDict):
     exchanges_per_1000_steps: float
 
 
+class TreeWindow(TypedDict):
+    """One tree's measures over the steps from ``from_step`` on (:mod:`deploy.experiment.tree_measures`)."""
+
+    from_step: int
+    steps: int
+    at_position: Spread  # share of the tree's pattern labels held in place by a Joined robot of that label
+    labels_covered: Spread
+    all_labels_occupied: float
+    robots_serving: Spread
+    exchanges_per_1000_steps: float
+
+
+class TreeSummary(TypedDict):
+    """One tree of the forest: its station, its pattern labels, and what the run measured on it."""
+
+    station: int
+    station_x_cm: float
+    station_y_cm: float
+    positions: int  # pattern labels of the tree, its charging spot included
+    labels: list[int]
+    robots_serving: int  # at the last step
+    formed_step: int | None
+    min_soc: float | None
+    depleted: int
+    exchanges: int
+    window: TreeWindow | None  # the steps of the summary's after_step_2000 window
+
+
 class MetricsSummary(TypedDict):
     """What the metrics measured over the run (:mod:`deploy.experiment.metrics` says what each figure means)."""
 
@@ -55,6 +83,7 @@ class MetricsSummary(TypedDict):
     after_formation: Window | None
     after_step_2000: Window | None  # from metrics.SETTLED_FROM_STEP on
     trajectory_sha256: str
+    trees: NotRequired[list[TreeSummary]]  # one per station, in station order (summaries from before it have none)
 
 
 class RadioCounts(TypedDict):
@@ -74,8 +103,23 @@ class RadioCounts(TypedDict):
     max_frame_bytes: int
 
 
+class SwarmMeasures(TypedDict):
+    """What any firmware's run is measured by (the pattern measures mean something only for the paper's)."""
+
+    min_soc: float | None
+    depleted: int
+    distance_m: float  # every robot's path, added up
+    energy_used_mah: float  # every robot's own draw, added up (the charger's input not subtracted)
+    frames_sent: int
+    frames_heard: int
+    agents_lost: int  # robots taken out by a fault (killed, emptied) or whose process was lost
+
+
 class ExperimentSummary(MetricsSummary):
-    """The experiment's part of every summary: the scenario's name and sizes, the metrics, the radio, the time."""
+    """The experiment's part of every summary: the scenario's name and sizes, the metrics, the radio, the time.
+
+    ``pattern_firmware`` is true when every agent runs the paper's firmware; otherwise ``formed_step``,
+    ``healed_step`` and the windows are null (the pattern measures count Joined robots on labels)."""
 
     pattern: str
     robots: int
@@ -90,6 +134,10 @@ class ExperimentSummary(MetricsSummary):
     radio_oversize: int
     radio: RadioCounts
     events: int
+    firmware: str  # "paper", or the plug-in's entry (groups may run others)
+    pattern_firmware: bool
+    groups: dict[str, list[int]]  # [[robots]] name -> its robots
+    swarm: SwarmMeasures
     wall_s: float
     steps_per_s: float | None
 
@@ -187,6 +235,7 @@ class InProcessPart(TypedDict):
 
     faults: FaultsSummary
     codec_rejected: dict[str, int]
+    firmware_rejected: dict[str, int]  # a plug-in's ticks whose outputs were dropped, by reason
 
 
 class WorldCounts(TypedDict):
@@ -262,6 +311,7 @@ class AgentReports(TypedDict):
     agent_stop_reasons: dict[str, int]
     agent_rejected: dict[str, int]
     codec_rejected: dict[str, int]
+    firmware_rejected: dict[str, int]  # a plug-in's ticks whose outputs were dropped, by reason
 
 
 class LauncherPart(AgentReports):

@@ -147,7 +147,7 @@ def _one_tree(forest: Forest, source: str) -> Tree:
     if forest.n_stations > 1:
         raise TreeError(
             f"{source}: a forest of {forest.n_stations} charging stations, where one tree is needed "
-            "(runs take one station so far; swarmfw tree shows a forest)"
+            "(a run takes it as a forest; swarmfw tree shows one)"
         )
     return forest.tree(0)
 

@@ -15,8 +15,9 @@ Every frame type carries its one label at a fixed place (:data:`LABEL_AT`), so t
 **Which tree.** A station serves its own tree for ever. A robot chooses while it is Free (it holds no label), and
 keeps its choice from then on:
 
-- it takes the tree of the nearest robot or station it hears announcing a label, and keeps it while Free (a Free
-  robot orbits the robots of its tree and applies for the lowest free label whose predecessor it hears Joined);
+- it takes the tree of the nearest robot or station it hears announcing a label, and keeps it while Free; it applies
+  for the lowest free label of that tree whose predecessor it hears Joined, and orbits the robots of every tree (it
+  hears the other trees' beacons without their labels), so it comes within earshot of the tree it looks for;
 - a vacancy notice of another tree (a tree short of robots, :mod:`agent.healing`) draws a Free robot to that tree:
   so notices cross tree borders, and robots to spare move across;
 - a robot Free for ``forest_rebind_wait`` ticks in one tree (it found no free label there) takes the nearest other
@@ -136,13 +137,15 @@ class ForestFirmware:
         frames = inputs.frames
         notices = self._read(frames, inputs.tick) if not self.station else []
         translation = translation_of(self._layout, self._tree)
-        inbound, to_local = translation.inbound, translation.to_local
+        looking = not self.station and self._inner.state_value.label == NO_LABEL
+        inbound = translation.inbound_looking if looking else translation.inbound
+        to_local = translation.to_local
         local: list[RadioFrame] = []
         for frame in frames:
             payload = frame.payload
             moved = inbound.get(payload, UNSEEN)
             if moved is UNSEEN:
-                moved = self._translate_in(payload, to_local)
+                moved = self._translate_in(payload, to_local, looking)
                 if len(inbound) >= MEMO_SIZE:
                     inbound.clear()
                 inbound[payload] = moved
@@ -171,11 +174,16 @@ class ForestFirmware:
             out.wheel_left_cm_s, out.wheel_right_cm_s, tuple(sent + notices), out.processing_load, telemetry
         )
 
-    def _translate_in(self, payload: bytes, to_local: dict[int, int]) -> bytes | None:
-        """A frame in the labels of the tree served (module docstring); never a notice that a station is off."""
+    def _translate_in(self, payload: bytes, to_local: dict[int, int], looking: bool) -> bytes | None:
+        """A frame in the labels of the tree served (module docstring); never a notice that a station is off. A
+        robot looking for a label (it holds none) hears another tree's beacons too, without their labels: it orbits
+        the whole pattern, and so comes within earshot of the tree it looks for, as a Free robot does in one tree."""
         if payload and payload[0] == VACANCY_NOTICE and label_of(payload) < self.forest.n_stations:
             return None
-        return relabel(payload, to_local)
+        moved = relabel(payload, to_local)
+        if moved is None and looking and payload[0] == BEACON:
+            return relabel(payload, {label_of(payload): NO_LABEL_WIRE})
+        return moved
 
     # ------------------------------------------------------------------ which tree
     def _read(self, frames: tuple[RadioFrame, ...], t: int) -> list[bytes]:
@@ -359,12 +367,13 @@ class Translation:
     """The label tables of one tree of one layout and the memos of frames translated with them (shared by the
     robots of a process that serve that tree)."""
 
-    __slots__ = ("inbound", "outbound", "to_forest", "to_local")
+    __slots__ = ("inbound", "inbound_looking", "outbound", "to_forest", "to_local")
 
     def __init__(self, labels: tuple[int, ...]) -> None:
         self.to_local: dict[int, int] = {g: j for j, g in enumerate(labels)}
         self.to_forest: dict[int, int] = dict(enumerate(labels))
         self.inbound: dict[bytes, bytes | None] = {}
+        self.inbound_looking: dict[bytes, bytes | None] = {}  # for a robot that holds no label
         self.outbound: dict[bytes, bytes | None] = {}
 
 

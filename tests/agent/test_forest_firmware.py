@@ -315,7 +315,7 @@ def test_a_free_robot_moving_on_tries_the_tree_it_tried_longest_ago() -> None:
     points = [(0.0, 0.0), (500.0, 0.0), (0.0, 500.0), (100.0, 0.0), (400.0, 0.0), (0.0, 400.0)]
     forest = build_forest(points, (0, 1, 2))
     robot = ForestFirmware(30, forest, params)
-    taken = []
+    taken: list[int] = []
     for t in range(0, 60):
         heard = tuple(  # every tree heard, none with a free label: tree 0 nearest, then 1, then 2
             frame(40 + j, beacon(State.JOINED, label), 100.0 + 50.0 * forest.tree_of(label))
@@ -325,3 +325,18 @@ def test_a_free_robot_moving_on_tries_the_tree_it_tried_longest_ago() -> None:
         if not taken or taken[-1] != robot.tree:
             taken.append(robot.tree)
     assert taken[:4] == [0, 1, 2, 0]
+
+
+def test_a_robot_looking_for_a_label_orbits_the_robots_of_other_trees_too() -> None:
+    """Drawn to a tree out of earshot, a Free robot still moves: it hears the others' beacons without labels."""
+    forest = line_forest()
+    robot = ForestFirmware(24, forest, FirmwareParams())
+    robot.tick(TickInputs(0, (frame(6, beacon(State.JOINED, forest.labels(1)[2]), 250.0),), 0.9))
+    assert robot.tree == 1
+    robot._take(0, 1)  # private: bound to tree 0, whose robots it does not hear
+    foreign = (frame(6, beacon(State.JOINED, forest.labels(1)[2]), 250.0),)
+    out = robot.tick(TickInputs(2, foreign, 0.9))
+    assert (out.wheel_left_cm_s, out.wheel_right_cm_s) != (0.0, 0.0)
+    heard = robot.inner.state_value.neighbours.get(6)
+    assert heard is not None and heard.label == NO_LABEL
+    assert robot.tree == 0 and robot.state is State.FREE  # it applies for no label of the tree it hears

@@ -18,8 +18,10 @@ keeps its choice from then on:
 - it takes the tree of the nearest robot or station it hears announcing a label, and keeps it while Free; it applies
   for the lowest free label of that tree whose predecessor it hears Joined, and orbits the robots of every tree (it
   hears the other trees' beacons without their labels), so it comes within earshot of the tree it looks for;
-- a vacancy notice of another tree (a tree short of robots, :mod:`agent.healing`) draws a Free robot to that tree:
-  so notices cross tree borders, and robots to spare move across;
+- a vacancy notice of another tree (a tree short of robots, :mod:`agent.healing`; in a forest a label never held
+  counts too) draws a Free robot to that tree, and every robot passes other trees' notices on with a hop less: so
+  notices cross tree borders, and robots to spare move across. A Free robot that hears a notice of its tree but
+  none of its robots drives toward the robot that passed it on with the most hops left, upstream to the vacancy;
 - a robot Free for ``forest_rebind_wait`` ticks in one tree (it found no free label there) takes the nearest other
   tree it hears (and never one whose station is off, below).
 
@@ -42,6 +44,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from agent import navigation as nav
+from agent.act import obstacles
 from agent.firmware import Firmware, make_firmware
 from agent.forest import Forest, Layout
 from agent.fsm import NO_LABEL, State
@@ -114,6 +118,7 @@ class ForestFirmware:
         self._switches = 0  # trees taken since start (the first one included)
         self._tried: dict[int, int] = {}  # tree -> when we last took it
         self._relayed_notices: dict[int, int] = {}  # label -> when we last passed another tree's notice on
+        self._follow: tuple[int, float, int, int] | None = None  # a notice to follow: label, bearing, hops, tick
         # a tree's firmware in a forest notices labels never held too (robots to spare may be in another tree)
         self._inner_params = dataclasses.replace(params, notice_never_held=True)
         self._set_layout(layout_of(forest, self._off, params.graft_reach_cm))
@@ -154,6 +159,8 @@ class ForestFirmware:
             elif moved is not None:
                 local.append(RadioFrame(frame.sender, frame.range_cm, frame.bearing_rad, moved))
         out = self._inner.tick(TickInputs(inputs.tick, tuple(local), inputs.battery_soc))
+        if looking and self._follow is not None and self._inner.state is State.FREE:
+            out = self._toward_vacancy(out, inputs.tick)
         if self._tree < 0 and not notices:  # no tree chosen: a Free robot's frames carry no label
             return out
         translation = translation_of(self._layout, self._tree)  # the tick may not change it, but says so here
@@ -173,6 +180,30 @@ class ForestFirmware:
         return TickOutputs(
             out.wheel_left_cm_s, out.wheel_right_cm_s, tuple(sent + notices), out.processing_load, telemetry
         )
+
+    def _toward_vacancy(self, out: TickOutputs, t: int) -> TickOutputs:
+        """A Free robot that heard of a vacancy of its tree and hears no Joined robot of that tree drives toward the
+        robot that passed the notice on with the most hops left (upstream, toward the vacancy), keeping clear of
+        Joined robots; once it hears its tree, its tree's firmware orbits it and applies for the label."""
+        follow = self._follow
+        assert follow is not None
+        label, bearing_rad, _, heard_tick = follow
+        if t - heard_tick > self.params.vacancy_notice_period * 2 or self._tree < 0:
+            self._follow = None
+            return out
+        to_local = translation_of(self._layout, self._tree).to_local
+        local = to_local.get(label)
+        if local is None:
+            return out
+        s, p = self._inner.state_value, self.params
+        if any(n.label >= 0 and n.state == State.JOINED for n in s.neighbours.by_id.values()):
+            return out  # it hears its tree: its firmware orbits the tree's robots and applies
+        ux, uy = nav.polar(p.orbit_distance_cm, bearing_rad)
+        rx, ry = nav.repulsion(obstacles(s), p.safety_distance_cm, p.repulsion_gain)
+        left, right = nav.wheel_speeds(
+            (ux + rx, uy + ry), p.max_speed_cm_s, p.wheel_base_cm, p.heading_gain, p.distance_gain
+        )
+        return TickOutputs(left, right, out.broadcasts, out.processing_load, out.telemetry)
 
     def _translate_in(self, payload: bytes, to_local: dict[int, int], looking: bool) -> bytes | None:
         """A frame in the labels of the tree served (module docstring); never a notice that a station is off. A
@@ -212,10 +243,15 @@ class ForestFirmware:
                 off_until[label] = max(off_until[label], t + p.station_off_memory)
                 self._relay(label, payload[3], t, sends)
                 continue
-            elif code == NOTICE and tree_of[label] >= 0 and tree_of[label] != self._tree:
-                if free:
-                    noticed.append(tree_of[label])
-                self._relay_across(label, payload[3], t, sends)
+            elif code == NOTICE and tree_of[label] >= 0:
+                if tree_of[label] != self._tree:
+                    if free:
+                        noticed.append(tree_of[label])
+                    self._relay_across(label, payload[3], t, sends)
+                if free:  # the notice with the most hops left came from nearest the vacancy: follow it
+                    follow = self._follow
+                    if follow is None or t - follow[3] > 1 or payload[3] > follow[2]:
+                        self._follow = (label, frame.bearing_rad, payload[3], t)
             if free and label >= 0:
                 tree = tree_of[label]
                 if tree >= 0 and frame.range_cm < nearest.get(tree, 1e18):

@@ -119,6 +119,7 @@ class ForestFirmware:
         self._tried: dict[int, int] = {}  # tree -> when we last took it
         self._relayed_notices: dict[int, int] = {}  # label -> when we last passed another tree's notice on
         self._follow: tuple[int, float, int, int] | None = None  # a notice to follow: label, bearing, hops, tick
+        self._drawn = False  # taken to our tree by another tree's vacancy notice
         # a tree's firmware in a forest notices labels never held too (robots to spare may be in another tree)
         self._inner_params = dataclasses.replace(params, notice_never_held=True)
         self._set_layout(layout_of(forest, self._off, params.graft_reach_cm))
@@ -182,9 +183,9 @@ class ForestFirmware:
         )
 
     def _toward_vacancy(self, out: TickOutputs, t: int) -> TickOutputs:
-        """A Free robot that heard of a vacancy of its tree and hears no Joined robot of that tree drives toward the
-        robot that passed the notice on with the most hops left (upstream, toward the vacancy), keeping clear of
-        Joined robots; once it hears its tree, its tree's firmware orbits it and applies for the label."""
+        """A Free robot drawn to its tree by a vacancy notice, which does not hear the vacant label's predecessor
+        Joined, drives toward the robot that passed the notice on with the most hops left (upstream, toward the
+        vacancy), keeping clear of Joined robots; in earshot of the predecessor, its tree's firmware applies."""
         follow = self._follow
         assert follow is not None
         label, bearing_rad, _, heard_tick = follow
@@ -196,8 +197,9 @@ class ForestFirmware:
         if local is None:
             return out
         s, p = self._inner.state_value, self.params
-        if any(n.label >= 0 and n.state == State.JOINED for n in s.neighbours.by_id.values()):
-            return out  # it hears its tree: its firmware orbits the tree's robots and applies
+        pred = self._inner.setup.tree.pred(local)
+        if not self._drawn or any(n.label == pred and n.state == State.JOINED for n in s.neighbours.by_id.values()):
+            return out  # not drawn here by a notice, or in earshot: its tree's firmware applies for the label
         ux, uy = nav.polar(p.orbit_distance_cm, bearing_rad)
         rx, ry = nav.repulsion(obstacles(s), p.safety_distance_cm, p.repulsion_gain)
         left, right = nav.wheel_speeds(
@@ -271,12 +273,16 @@ class ForestFirmware:
         current = self._tree
         if not usable:
             return sends
+        follow = self._follow
+        if self._drawn and follow is not None and t - follow[3] <= 2 * p.vacancy_notice_period:
+            return sends  # on our way to a vacancy of our tree: no other tree draws us away meanwhile
         drawn = {tree: r for tree, r in usable.items() if tree != current and tree in noticed}
         others = {tree: r for tree, r in usable.items() if tree != current}
         if current < 0:
             self._take(_nearest(usable), t)
         elif drawn:
             self._take(_nearest(drawn), t)
+            self._drawn = True
         elif t - self._free_since >= p.forest_rebind_wait:
             if others:  # the tree we tried longest ago (or never), the nearest of those
                 tried = self._tried
@@ -329,7 +335,7 @@ class ForestFirmware:
 
     def _take(self, tree: int, t: int) -> None:
         """Serve ``tree`` from now (-1: none), as a fresh Free robot: labels mean another tree's positions now."""
-        self._tree, self._free_since, self._was_free = tree, t, True
+        self._tree, self._free_since, self._was_free, self._drawn = tree, t, True, False
         self._switches += 1
         self._tried[tree] = t
         start = free_robot_state(self.params)

@@ -343,16 +343,21 @@ def test_a_robot_looking_for_a_label_orbits_the_robots_of_other_trees_too() -> N
     assert robot.tree == 0 and robot.state is State.FREE  # it applies for no label of the tree it hears
 
 
-def test_a_free_robot_that_hears_a_vacancy_of_its_tree_but_none_of_its_robots_drives_upstream() -> None:
+def test_a_free_robot_drawn_to_a_vacancy_it_cannot_hear_drives_upstream_and_stays_drawn() -> None:
     forest = line_forest()
     robot = ForestFirmware(25, forest, FirmwareParams())
-    robot.tick(TickInputs(0, (frame(6, beacon(State.JOINED, forest.labels(1)[2]), 250.0),), 0.9))
-    robot._take(0, 1)  # private: bound to tree 0, whose robots it does not hear
+    tree1 = beacon(State.JOINED, forest.labels(1)[2])
+    robot.tick(TickInputs(0, (RadioFrame(6, 250.0, -math.pi / 2, tree1),), 0.9))
+    assert robot.tree == 1
     vacant = forest.labels(0)[3]
-    heard = (  # a robot of tree 1 to the left passes tree 0's notice on; one ahead has it from further away
-        RadioFrame(6, 250.0, math.pi / 2, radio.encode(radio.VacancyNotice(vacant, 2))),
-        RadioFrame(7, 250.0, 0.0, radio.encode(radio.VacancyNotice(vacant, 1))),
-        RadioFrame(6, 250.0, math.pi / 2, beacon(State.JOINED, forest.labels(1)[2])),
+    heard = (  # robots of tree 1 pass tree 0's notice on: the one to the left heard it nearer the vacancy
+        RadioFrame(6, 250.0, -math.pi / 2, tree1),
+        RadioFrame(6, 250.0, -math.pi / 2, radio.encode(radio.VacancyNotice(vacant, 1))),
+        RadioFrame(7, 250.0, math.pi / 2, radio.encode(radio.VacancyNotice(vacant, 2))),
     )
-    out = robot.tick(TickInputs(2, heard, 0.9))
+    out = robot.tick(TickInputs(1, heard, 0.9))
+    assert robot.tree == 0  # drawn
     assert out.wheel_right_cm_s > out.wheel_left_cm_s  # turning left, toward the notice with more hops left
+    for t in range(2, 400):  # the notices go on: no rebinding meanwhile, however long
+        robot.tick(TickInputs(t, heard, 0.9))
+    assert robot.tree == 0 and robot.switches == 2

@@ -223,18 +223,19 @@ class ForestFirmware:
         """Read what every tree says this tick; a Free robot may take another tree (module docstring). Returns the
         notices that a station is off this robot sends this tick."""
         p, off_until, tree_of = self.params, self._off_until, self._tree_of
+        infos = _INFO.setdefault(self.forest.n_stations, {})
         free = self._inner.state is State.FREE
         nearest: dict[int, float] = {}  # tree -> range of the nearest robot heard announcing one of its labels
         noticed: list[int] = []  # trees whose vacancy notices we heard
         sends: list[bytes] = []
         for frame in frames:
             payload = frame.payload
-            info = _INFO.get(payload)
+            info = infos.get(payload)
             if info is None:
                 info = _info(payload, self.forest.n_stations)
-                if len(_INFO) >= MEMO_SIZE:
-                    _INFO.clear()
-                _INFO[payload] = info
+                if len(infos) >= MEMO_SIZE:
+                    infos.clear()
+                infos[payload] = info
             label, code = info
             if code == STATION_OFF:
                 off_until[label] = t + p.station_off_memory
@@ -387,8 +388,9 @@ UNSEEN = b"unseen"
 MEMO_SIZE = 8192
 """Payloads a memo keeps before it forgets them all (beacons and guidance repeat byte for byte)."""
 
-_INFO: dict[bytes, tuple[int, int]] = {}
-"""payload -> (its forest label, what it says): the same for every robot of the process."""
+_INFO: dict[int, dict[bytes, tuple[int, int]]] = {}
+"""station count -> payload -> (its forest label, what it says): the same for every robot of a process's forests
+of that many stations (what a label below S means depends on S)."""
 
 
 def _info(payload: bytes, n_stations: int) -> tuple[int, int]:

@@ -15,10 +15,13 @@ Every frame type carries its one label at a fixed place (:data:`LABEL_AT`), so t
 **Which tree.** A station serves its own tree for ever. A robot chooses while it is Free (it holds no label), and
 keeps its choice from then on:
 
-- it takes the tree of the nearest robot or station it hears announcing a label, and keeps it while Free (a Free
-  robot orbits the robots of its tree and applies for the lowest free label whose predecessor it hears Joined);
-- a vacancy notice of another tree (a tree short of robots, :mod:`agent.healing`) draws a Free robot to that tree:
-  so notices cross tree borders, and robots to spare move across;
+- it takes the tree of the nearest robot or station it hears announcing a label, and keeps it while Free; it applies
+  for the lowest free label of that tree whose predecessor it hears Joined, and orbits the robots of every tree (it
+  hears the other trees' beacons without their labels), so it comes within earshot of the tree it looks for;
+- a vacancy notice of another tree (a tree short of robots, :mod:`agent.healing`; in a forest a label never held
+  counts too) draws a Free robot to that tree, and every robot passes other trees' notices on with a hop less: so
+  notices cross tree borders, and robots to spare move across. A Free robot that hears a notice of its tree but
+  none of its robots drives toward the robot that passed it on with the most hops left, upstream to the vacancy;
 - a robot Free for ``forest_rebind_wait`` ticks in one tree (it found no free label there) takes the nearest other
   tree it hears (and never one whose station is off, below).
 
@@ -41,6 +44,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from agent import navigation as nav
+from agent.act import obstacles
 from agent.firmware import Firmware, make_firmware
 from agent.forest import Forest, Layout
 from agent.fsm import NO_LABEL, State
@@ -113,6 +118,8 @@ class ForestFirmware:
         self._switches = 0  # trees taken since start (the first one included)
         self._tried: dict[int, int] = {}  # tree -> when we last took it
         self._relayed_notices: dict[int, int] = {}  # label -> when we last passed another tree's notice on
+        self._follow: tuple[int, float, int, int] | None = None  # a notice to follow: label, bearing, hops, tick
+        self._drawn = False  # taken to our tree by another tree's vacancy notice
         # a tree's firmware in a forest notices labels never held too (robots to spare may be in another tree)
         self._inner_params = dataclasses.replace(params, notice_never_held=True)
         self._set_layout(layout_of(forest, self._off, params.graft_reach_cm))
@@ -136,13 +143,15 @@ class ForestFirmware:
         frames = inputs.frames
         notices = self._read(frames, inputs.tick) if not self.station else []
         translation = translation_of(self._layout, self._tree)
-        inbound, to_local = translation.inbound, translation.to_local
+        looking = not self.station and self._inner.state_value.label == NO_LABEL
+        inbound = translation.inbound_looking if looking else translation.inbound
+        to_local = translation.to_local
         local: list[RadioFrame] = []
         for frame in frames:
             payload = frame.payload
             moved = inbound.get(payload, UNSEEN)
             if moved is UNSEEN:
-                moved = self._translate_in(payload, to_local)
+                moved = self._translate_in(payload, to_local, looking)
                 if len(inbound) >= MEMO_SIZE:
                     inbound.clear()
                 inbound[payload] = moved
@@ -151,6 +160,8 @@ class ForestFirmware:
             elif moved is not None:
                 local.append(RadioFrame(frame.sender, frame.range_cm, frame.bearing_rad, moved))
         out = self._inner.tick(TickInputs(inputs.tick, tuple(local), inputs.battery_soc))
+        if looking and self._follow is not None and self._inner.state is State.FREE:
+            out = self._toward_vacancy(out, inputs.tick)
         if self._tree < 0 and not notices:  # no tree chosen: a Free robot's frames carry no label
             return out
         translation = translation_of(self._layout, self._tree)  # the tick may not change it, but says so here
@@ -171,29 +182,60 @@ class ForestFirmware:
             out.wheel_left_cm_s, out.wheel_right_cm_s, tuple(sent + notices), out.processing_load, telemetry
         )
 
-    def _translate_in(self, payload: bytes, to_local: dict[int, int]) -> bytes | None:
-        """A frame in the labels of the tree served (module docstring); never a notice that a station is off."""
+    def _toward_vacancy(self, out: TickOutputs, t: int) -> TickOutputs:
+        """A Free robot drawn to its tree by a vacancy notice, which does not hear the vacant label's predecessor
+        Joined, drives toward the robot that passed the notice on with the most hops left (upstream, toward the
+        vacancy), keeping clear of Joined robots; in earshot of the predecessor, its tree's firmware applies."""
+        follow = self._follow
+        assert follow is not None
+        label, bearing_rad, _, heard_tick = follow
+        if t - heard_tick > self.params.vacancy_notice_period * 2 or self._tree < 0:
+            self._follow = None
+            return out
+        to_local = translation_of(self._layout, self._tree).to_local
+        local = to_local.get(label)
+        if local is None:
+            return out
+        s, p = self._inner.state_value, self.params
+        pred = self._inner.setup.tree.pred(local)
+        if not self._drawn or any(n.label == pred and n.state == State.JOINED for n in s.neighbours.by_id.values()):
+            return out  # not drawn here by a notice, or in earshot: its tree's firmware applies for the label
+        ux, uy = nav.polar(p.orbit_distance_cm, bearing_rad)
+        rx, ry = nav.repulsion(obstacles(s), p.safety_distance_cm, p.repulsion_gain)
+        left, right = nav.wheel_speeds(
+            (ux + rx, uy + ry), p.max_speed_cm_s, p.wheel_base_cm, p.heading_gain, p.distance_gain
+        )
+        return TickOutputs(left, right, out.broadcasts, out.processing_load, out.telemetry)
+
+    def _translate_in(self, payload: bytes, to_local: dict[int, int], looking: bool) -> bytes | None:
+        """A frame in the labels of the tree served (module docstring); never a notice that a station is off. A
+        robot looking for a label (it holds none) hears another tree's beacons too, without their labels: it orbits
+        the whole pattern, and so comes within earshot of the tree it looks for, as a Free robot does in one tree."""
         if payload and payload[0] == VACANCY_NOTICE and label_of(payload) < self.forest.n_stations:
             return None
-        return relabel(payload, to_local)
+        moved = relabel(payload, to_local)
+        if moved is None and looking and payload[0] == BEACON:
+            return relabel(payload, {label_of(payload): NO_LABEL_WIRE})
+        return moved
 
     # ------------------------------------------------------------------ which tree
     def _read(self, frames: tuple[RadioFrame, ...], t: int) -> list[bytes]:
         """Read what every tree says this tick; a Free robot may take another tree (module docstring). Returns the
         notices that a station is off this robot sends this tick."""
         p, off_until, tree_of = self.params, self._off_until, self._tree_of
+        infos = _INFO.setdefault(self.forest.n_stations, {})
         free = self._inner.state is State.FREE
         nearest: dict[int, float] = {}  # tree -> range of the nearest robot heard announcing one of its labels
         noticed: list[int] = []  # trees whose vacancy notices we heard
         sends: list[bytes] = []
         for frame in frames:
             payload = frame.payload
-            info = _INFO.get(payload)
+            info = infos.get(payload)
             if info is None:
                 info = _info(payload, self.forest.n_stations)
-                if len(_INFO) >= MEMO_SIZE:
-                    _INFO.clear()
-                _INFO[payload] = info
+                if len(infos) >= MEMO_SIZE:
+                    infos.clear()
+                infos[payload] = info
             label, code = info
             if code == STATION_OFF:
                 off_until[label] = t + p.station_off_memory
@@ -204,10 +246,15 @@ class ForestFirmware:
                 off_until[label] = max(off_until[label], t + p.station_off_memory)
                 self._relay(label, payload[3], t, sends)
                 continue
-            elif code == NOTICE and tree_of[label] >= 0 and tree_of[label] != self._tree:
-                if free:
-                    noticed.append(tree_of[label])
-                self._relay_across(label, payload[3], t, sends)
+            elif code == NOTICE and tree_of[label] >= 0:
+                if tree_of[label] != self._tree:
+                    if free:
+                        noticed.append(tree_of[label])
+                    self._relay_across(label, payload[3], t, sends)
+                if free:  # the notice with the most hops left came from nearest the vacancy: follow it
+                    follow = self._follow
+                    if follow is None or t - follow[3] > 1 or payload[3] > follow[2]:
+                        self._follow = (label, frame.bearing_rad, payload[3], t)
             if free and label >= 0:
                 tree = tree_of[label]
                 if tree >= 0 and frame.range_cm < nearest.get(tree, 1e18):
@@ -227,12 +274,16 @@ class ForestFirmware:
         current = self._tree
         if not usable:
             return sends
+        follow = self._follow
+        if self._drawn and follow is not None and t - follow[3] <= 2 * p.vacancy_notice_period:
+            return sends  # on our way to a vacancy of our tree: no other tree draws us away meanwhile
         drawn = {tree: r for tree, r in usable.items() if tree != current and tree in noticed}
         others = {tree: r for tree, r in usable.items() if tree != current}
         if current < 0:
             self._take(_nearest(usable), t)
         elif drawn:
             self._take(_nearest(drawn), t)
+            self._drawn = True
         elif t - self._free_since >= p.forest_rebind_wait:
             if others:  # the tree we tried longest ago (or never), the nearest of those
                 tried = self._tried
@@ -285,7 +336,7 @@ class ForestFirmware:
 
     def _take(self, tree: int, t: int) -> None:
         """Serve ``tree`` from now (-1: none), as a fresh Free robot: labels mean another tree's positions now."""
-        self._tree, self._free_since, self._was_free = tree, t, True
+        self._tree, self._free_since, self._was_free, self._drawn = tree, t, True, False
         self._switches += 1
         self._tried[tree] = t
         start = free_robot_state(self.params)
@@ -337,8 +388,9 @@ UNSEEN = b"unseen"
 MEMO_SIZE = 8192
 """Payloads a memo keeps before it forgets them all (beacons and guidance repeat byte for byte)."""
 
-_INFO: dict[bytes, tuple[int, int]] = {}
-"""payload -> (its forest label, what it says): the same for every robot of the process."""
+_INFO: dict[int, dict[bytes, tuple[int, int]]] = {}
+"""station count -> payload -> (its forest label, what it says): the same for every robot of a process's forests
+of that many stations (what a label below S means depends on S)."""
 
 
 def _info(payload: bytes, n_stations: int) -> tuple[int, int]:
@@ -359,12 +411,13 @@ class Translation:
     """The label tables of one tree of one layout and the memos of frames translated with them (shared by the
     robots of a process that serve that tree)."""
 
-    __slots__ = ("inbound", "outbound", "to_forest", "to_local")
+    __slots__ = ("inbound", "inbound_looking", "outbound", "to_forest", "to_local")
 
     def __init__(self, labels: tuple[int, ...]) -> None:
         self.to_local: dict[int, int] = {g: j for j, g in enumerate(labels)}
         self.to_forest: dict[int, int] = dict(enumerate(labels))
         self.inbound: dict[bytes, bytes | None] = {}
+        self.inbound_looking: dict[bytes, bytes | None] = {}  # for a robot that holds no label
         self.outbound: dict[bytes, bytes | None] = {}
 
 

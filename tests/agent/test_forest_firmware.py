@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 
 import pytest
@@ -325,3 +326,38 @@ def test_a_free_robot_moving_on_tries_the_tree_it_tried_longest_ago() -> None:
         if not taken or taken[-1] != robot.tree:
             taken.append(robot.tree)
     assert taken[:4] == [0, 1, 2, 0]
+
+
+def test_a_robot_looking_for_a_label_orbits_the_robots_of_other_trees_too() -> None:
+    """Drawn to a tree out of earshot, a Free robot still moves: it hears the others' beacons without labels."""
+    forest = line_forest()
+    robot = ForestFirmware(24, forest, FirmwareParams())
+    robot.tick(TickInputs(0, (frame(6, beacon(State.JOINED, forest.labels(1)[2]), 250.0),), 0.9))
+    assert robot.tree == 1
+    robot._take(0, 1)  # private: bound to tree 0, whose robots it does not hear
+    foreign = (frame(6, beacon(State.JOINED, forest.labels(1)[2]), 250.0),)
+    out = robot.tick(TickInputs(2, foreign, 0.9))
+    assert (out.wheel_left_cm_s, out.wheel_right_cm_s) != (0.0, 0.0)
+    heard = robot.inner.state_value.neighbours.get(6)
+    assert heard is not None and heard.label == NO_LABEL
+    assert robot.tree == 0 and robot.state is State.FREE  # it applies for no label of the tree it hears
+
+
+def test_a_free_robot_drawn_to_a_vacancy_it_cannot_hear_drives_upstream_and_stays_drawn() -> None:
+    forest = line_forest()
+    robot = ForestFirmware(25, forest, FirmwareParams())
+    tree1 = beacon(State.JOINED, forest.labels(1)[2])
+    robot.tick(TickInputs(0, (RadioFrame(6, 250.0, -math.pi / 2, tree1),), 0.9))
+    assert robot.tree == 1
+    vacant = forest.labels(0)[3]
+    heard = (  # robots of tree 1 pass tree 0's notice on: the one to the left heard it nearer the vacancy
+        RadioFrame(6, 250.0, -math.pi / 2, tree1),
+        RadioFrame(6, 250.0, -math.pi / 2, radio.encode(radio.VacancyNotice(vacant, 1))),
+        RadioFrame(7, 250.0, math.pi / 2, radio.encode(radio.VacancyNotice(vacant, 2))),
+    )
+    out = robot.tick(TickInputs(1, heard, 0.9))
+    assert robot.tree == 0  # drawn
+    assert out.wheel_right_cm_s > out.wheel_left_cm_s  # turning left, toward the notice with more hops left
+    for t in range(2, 400):  # the notices go on: no rebinding meanwhile, however long
+        robot.tick(TickInputs(t, heard, 0.9))
+    assert robot.tree == 0 and robot.switches == 2

@@ -227,6 +227,7 @@ class ForestFirmware:
         free = self._inner.state is State.FREE
         nearest: dict[int, float] = {}  # tree -> range of the nearest robot heard announcing one of its labels
         noticed: list[int] = []  # trees whose vacancy notices we heard
+        heard_notices: dict[int, tuple[int, float, int, int]] = {}  # tree -> the notice to follow
         sends: list[bytes] = []
         for frame in frames:
             payload = frame.payload
@@ -251,10 +252,10 @@ class ForestFirmware:
                     if free:
                         noticed.append(tree_of[label])
                     self._relay_across(label, payload[3], t, sends)
-                if free:  # the notice with the most hops left came from nearest the vacancy: follow it
-                    follow = self._follow
-                    if follow is None or t - follow[3] > 1 or payload[3] > follow[2]:
-                        self._follow = (label, frame.bearing_rad, payload[3], t)
+                if free:  # per tree, the notice with the most hops left came from nearest the vacancy
+                    best = heard_notices.get(tree_of[label])
+                    if best is None or payload[3] > best[2]:
+                        heard_notices[tree_of[label]] = (label, frame.bearing_rad, payload[3], t)
             if free and label >= 0:
                 tree = tree_of[label]
                 if tree >= 0 and frame.range_cm < nearest.get(tree, 1e18):
@@ -270,8 +271,9 @@ class ForestFirmware:
             return sends
         if not self._was_free:
             self._was_free, self._free_since = True, t
-        usable = {tree: r for tree, r in nearest.items() if tree not in off}
         current = self._tree
+        self._keep_following(heard_notices.get(current), t)
+        usable = {tree: r for tree, r in nearest.items() if tree not in off}
         if not usable:
             return sends
         follow = self._follow
@@ -284,6 +286,7 @@ class ForestFirmware:
         elif drawn:
             self._take(_nearest(drawn), t)
             self._drawn = True
+            self._keep_following(heard_notices.get(self._tree), t)
         elif t - self._free_since >= p.forest_rebind_wait:
             if others:  # the tree we tried longest ago (or never), the nearest of those
                 tried = self._tried
@@ -291,6 +294,13 @@ class ForestFirmware:
             else:
                 self._free_since = t
         return sends
+
+    def _keep_following(self, heard: tuple[int, float, int, int] | None, t: int) -> None:
+        """The notice of our tree to follow: this tick's, if it has more hops left than the one we follow or that
+        one is older than a tick."""
+        follow = self._follow
+        if heard is not None and (follow is None or t - follow[3] > 1 or heard[2] > follow[2]):
+            self._follow = heard
 
     def _relay_across(self, label: int, hops: int, t: int, sends: list[bytes]) -> None:
         """Pass another tree's vacancy notice on, with one hop less (once a period): robots to spare in the trees
@@ -336,7 +346,7 @@ class ForestFirmware:
 
     def _take(self, tree: int, t: int) -> None:
         """Serve ``tree`` from now (-1: none), as a fresh Free robot: labels mean another tree's positions now."""
-        self._tree, self._free_since, self._was_free, self._drawn = tree, t, True, False
+        self._tree, self._free_since, self._was_free, self._drawn, self._follow = tree, t, True, False, None
         self._switches += 1
         self._tried[tree] = t
         start = free_robot_state(self.params)

@@ -9,8 +9,9 @@ run in process, and the two trajectory hashes must be equal. A fuzz section feed
 robots, ``--realtime-steps``, seed 17): pauses past the Zenoh lease must resume as scheduled, and no robot whose process
 lives may be lost; ``--realtime-only`` runs just these and replaces that section of the report. The figures and
 verdicts go into a markdown report (``--out``, default docs/RELIABILITY.md), and every summary into a JSON file beside
-it. A chaos batch (:mod:`deploy.tools.chaos`: ``--chaos`` random schedules, in process on every core) adds its count of
-violations, its worst run and the schedules chaos found that the firmware now survives (:data:`CHAOS_FOUND`). The
+it. A chaos batch (:mod:`deploy.tools.chaos`: ``--chaos`` random schedules on each ``--chaos-scenario``, in process on
+every core, resumed from ``--work``) adds its count of violations, its worst run and the schedules chaos found that the
+firmware now survives (:data:`CHAOS_FOUND`); ``--chaos-only`` runs just the batch and replaces that section. The
 command prints one line per run as it goes, and exits 1 if any check failed.
 """
 
@@ -202,6 +203,15 @@ def _parser() -> argparse.ArgumentParser:
         "--chaos", metavar="N", type=int, default=100, help="random fault schedules on c9 in process (0: none)"
     )
     parser.add_argument("--chaos-seed", type=int, default=1, help="the chaos batch's seed (default 1)")
+    parser.add_argument(
+        "--chaos-scenario",
+        metavar="NAME",
+        action="append",
+        help="the chaos batch's scenarios (name or file; again for more; default: c9)",
+    )
+    parser.add_argument(
+        "--chaos-only", action="store_true", help="run only the chaos batch and replace its section in --out"
+    )
     return parser
 
 
@@ -268,9 +278,10 @@ def _by_robot(steps: dict[str, list[int]]) -> str:
     return ", ".join(f"R{robot}@{'/'.join(map(str, at))}" for robot, at in steps.items()) or "none"
 
 
-def _replace_section(text: str, section: str) -> str:
-    """``text`` with its real-time section replaced by ``section`` (added before the fuzz section if it has none)."""
-    start = text.find(REALTIME_HEADING)
+def _replace_section(text: str, section: str, heading: str = REALTIME_HEADING) -> str:
+    """``text`` with its section under ``heading`` (the real-time one by default) replaced by ``section`` (added
+    before the fuzz section if it has none)."""
+    start = text.find(heading)
     if start < 0:
         start = end = text.find("\n## Hostile input") + 1 if "\n## Hostile input" in text else len(text)
     else:
@@ -294,6 +305,16 @@ def main(argv: list[str]) -> int:
         args.out.write_text(_replace_section(old, _realtime_section(realtime, args)), encoding="utf-8")
         print(f"  {args.out}")
         return 0 if all(ok for row in realtime for _, ok in row.verdicts) else 1
+    if args.chaos_only:
+        if args.chaos <= 0:
+            raise SwarmfwError(f"--chaos-only with --chaos {args.chaos}: nothing to run")
+        only_args, only_results = _run_chaos(args)
+        old = args.out.read_text(encoding="utf-8") if args.out.exists() else ""
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        section = _chaos_section(only_args, only_results)
+        args.out.write_text(_replace_section(old, section, CHAOS_HEADING), encoding="utf-8")
+        print(f"  {args.out}")
+        return 0 if not any(r["broken"] for r in only_results) else 1
     rows: list[_Done] = []
     chosen = [(i, run) for i, run in enumerate(RUNS, 1) if not args.only or i in args.only]
     for index, run in chosen:
@@ -319,11 +340,7 @@ def main(argv: list[str]) -> int:
         print(f"fuzz: {fuzz_report.inputs:,} inputs, {fuzz_report.crashes} crashes ({fuzz_report.seconds:.0f} s)")
     chaos_args = chaos_results = None
     if args.chaos > 0:
-        batch = ["--schedules", str(args.chaos), "--seed", str(args.chaos_seed), "--steps", str(args.steps)]
-        chaos_args = chaos.parse_args([*batch, "--out", str(args.work / "chaos"), "--no-progress"])
-        chaos_results = chaos.run_batch(chaos_args)
-        broken = sum(bool(r["broken"]) for r in chaos_results)
-        print(f"chaos: {len(chaos_results)} random schedules, {broken} broke an invariant", flush=True)
+        chaos_args, chaos_results = _run_chaos(args)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     sections = [_report(rows, args), _realtime_section(realtime, args), _chaos_section(chaos_args, chaos_results)]
     sections += [_fuzz_section(fuzz_report), ROGUE_SECTION]
@@ -402,18 +419,41 @@ CHAOS_FOUND: tuple[tuple[str, str, str, str], ...] = (
 """Schedules ``swarmfw chaos`` found that broke the swarm, what broke, the fix and its tests (issue 22)."""
 
 
+def _run_chaos(args: argparse.Namespace) -> tuple[argparse.Namespace, list[dict[str, Any]]]:
+    """The chaos batch (resumed from ``--work``/chaos: runs finished there are not run again)."""
+    batch = ["--schedules", str(args.chaos), "--seed", str(args.chaos_seed), "--steps", str(args.steps)]
+    for scenario in args.chaos_scenario or ():
+        batch += ["--scenario", scenario]
+    chaos_args = chaos.parse_args([*batch, "--out", str(args.work / "chaos"), "--no-progress"])
+    chaos_results = chaos.run_batch(chaos_args)
+    broken = sum(bool(r["broken"]) for r in chaos_results)
+    print(f"chaos: {len(chaos_results)} random schedules, {broken} broke an invariant", flush=True)
+    return chaos_args, chaos_results
+
+
+CHAOS_HEADING = "## Chaos: random fault schedules"
+
+
 def _chaos_section(args: argparse.Namespace | None, results: list[dict[str, Any]] | None) -> str:
-    lines = ["## Chaos: random fault schedules", ""]
+    lines = [CHAOS_HEADING, ""]
     if args is not None and results is not None:
         broken = sum(bool(r["broken"]) for r in results)
         kinds = args.kinds.replace(",", ", ")
+        names = list(dict.fromkeys(r["scenario"] for r in results))
+        given = "".join(f" --chaos-scenario {name}" for name in names if names != ["c9"])
         lines += [
             f"`swarmfw chaos --schedules {args.schedules} --seed {args.seed} --steps {results[0]['steps']}` drew "
-            f"{len(results)} random schedules on c-9 ({args.faults} faults each of {kinds}; every step of them in "
-            f"{results[0]['window']}; at most {args.removed} robots removed for good) and ran them in process. Each "
-            f"run must show: it ran, a complete summary, 0 depleted, the survivors' min SoC >= {args.min_soc}, every "
-            "robot not removed for good Joined again after the last fault, and the tree's prefix held again within "
-            f"{args.heal_within} steps of it. **{broken} of {len(results)} runs broke an invariant.**",
+            f"{args.schedules} random schedules on each of {', '.join(names)} ({args.faults} faults each of "
+            f"{kinds}; every step of them in {results[0]['window']}; at most {args.removed} robots removed for "
+            f"good) and ran them in process. Each run must show: it ran, a complete summary, 0 depleted, the "
+            f"survivors' min SoC >= {args.min_soc}, every robot not removed for good Joined again after the last "
+            f"fault, and the tree's prefix held again within {args.heal_within} steps of it. **{broken} of "
+            f"{len(results)} runs broke an invariant.** Regenerate with:",
+            "",
+            "```sh",
+            f".venv/bin/swarmfw reliability --chaos-only --chaos {args.schedules} --chaos-seed {args.seed}"
+            f" --steps {results[0]['steps']}{given}",
+            "```",
             "",
             chaos.table(results),
         ]

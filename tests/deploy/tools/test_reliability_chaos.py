@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import argparse
+from pathlib import Path
 from typing import Any
 
+import pytest
+
+from base.errors import SwarmfwError
 from deploy.tools import chaos, reliability
 
 
@@ -38,3 +43,30 @@ def test_without_a_batch_the_section_still_lists_what_chaos_found() -> None:
     section = reliability._chaos_section(None, None)
     assert "broke an invariant" not in section
     assert section.count("| `swarmfw run --scenario ") == len(reliability.CHAOS_FOUND)
+
+
+def test_chaos_only_runs_the_batch_and_replaces_its_own_section(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    batches: list[argparse.Namespace] = []
+
+    def run_batch(args: argparse.Namespace) -> list[dict[str, Any]]:
+        batches.append(args)
+        return [result(0, 0.5, []), result(1, 0.4, [])]
+
+    monkeypatch.setattr(chaos, "run_batch", run_batch)
+    report = tmp_path / "RELIABILITY.md"
+    old = f"# Reliability\n\nrows\n\n{reliability.CHAOS_HEADING}\n\nold figures\n\n## Hostile input\n\nfuzz\n"
+    report.write_text(old, encoding="utf-8")
+    argv = ["--chaos-only", "--chaos", "2", "--chaos-scenario", "d9", "--out", str(report), "--work", str(tmp_path)]
+    assert reliability.main(argv) == 0
+    text = report.read_text(encoding="utf-8")
+    assert "old figures" not in text and text.count(reliability.CHAOS_HEADING) == 1
+    assert text.startswith("# Reliability\n\nrows\n\n") and text.endswith("## Hostile input\n\nfuzz\n")
+    assert "**0 of 2 runs broke an invariant.**" in text
+    assert batches[0].scenario == ["d9"] and batches[0].schedules == 2 and batches[0].out == tmp_path / "chaos"
+
+
+def test_chaos_only_without_a_batch_is_refused() -> None:
+    with pytest.raises(SwarmfwError, match="--chaos-only"):
+        reliability.main(["--chaos-only", "--chaos", "0"])

@@ -10,8 +10,9 @@ Joined robot sends or relays.
 Theory of operation. As a predecessor, a robot confirms one applicant per successor label, GoDown applicants first, then
 by id. It does so while it is Joined and not handing over its own place; a GoUp robot near the place it takes confirms
 its partner going down. It approves at most one exchange request per tick, the weakest requester's. It approves only
-while it is Joined, its successors hold still, someone can guide the robot going up, and no Free or Asking robot is
-about to take a free successor label. The station gives the same answers, but denies every exchange.
+while it is Joined, its successors hold still, someone can guide the robot going up (its own Joined predecessor: at
+label 1 the station, which a partition can cut off), and no Free or Asking robot is about to take a free successor
+label. The station gives the same answers, but denies every exchange.
 """
 
 from __future__ import annotations
@@ -236,7 +237,7 @@ def answer_exchange_requests(
     may_grant = (
         s.state is State.JOINED
         and not successors_busy(tree, s)
-        and (s.label == 1 or pred_neighbour(tree, s) is not None)  # someone must guide the robot going up
+        and pred_neighbour(tree, s) is not None  # someone must guide the robot going up (at label 1: the station)
         and not deployment_pending(tree, s)
     )
     replies: list[radio.Message] = []

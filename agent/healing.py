@@ -27,9 +27,9 @@ Theory of operation. The rules, as pure functions of the state value:
   finds a free label as any Free robot does. Two holders arise when a robot thought lost comes back (a pause, a
   partition, a burst of lost frames) after the pattern was healed around it.
 - **claimed twice, in any state** (condition 17 too): two robots that claim one label (:data:`CLAIMING`: Joining,
-  Joined, UpAsking, GoUp) leave it to one (:func:`keeps_label`): a robot in place before one on its way, at label 1 the
-  one with less energy, else the lower id; the other goes Free. A partition can leave two robots on their way to the
-  charger, each blocking the other's arrival (issue 22).
+  Joined, UpAsking, GoUp) leave it to one (:func:`keeps_label`): a robot in place before one on its way, then the one
+  with less energy (the nearer to the charger, the better for it), else the lower id; the other goes Free. A partition
+  can leave two robots on their way to the charger, each blocking the other's arrival (issue 22).
 - **blocked**: a robot that has not got ``progress_cm`` closer to its target for ``blocked_wait`` ticks is blocked (a
   dead robot's body may stand on the target). A Joining or GoUp robot blocked within ``blocked_arrive_cm`` of its target
   has arrived (conditions 5 and 11). As a Joined robot it closes in again only when pushed farther than where it came to
@@ -213,11 +213,12 @@ def duplicated(setup: Setup, s: FirmwareState, soc: float) -> bool:
 
 def keeps_label(label: int, a: tuple[bool, float, int], b: tuple[bool, float, int], margin_soc: float) -> bool:
     """Of two robots claiming ``label``, each (in place: Joined or UpAsking, SoC, id), whether ``a`` keeps it: a
-    robot in place before one on its way; at label 1, the charger's, the one with less energy, by more than
-    ``margin_soc``; else the lower id. Both robots judge alike from what they hear of each other."""
+    robot in place before one on its way; then the one with less energy, by more than ``margin_soc`` (it is the
+    nearer to the charger for it, and the other can afford to find a label again from the tail); else the lower
+    id. Both robots judge alike from what they hear of each other."""
     if a[0] != b[0]:
         return a[0]
-    if label == 1 and abs(a[1] - b[1]) > margin_soc:
+    if abs(a[1] - b[1]) > margin_soc:
         return a[1] < b[1]
     return a[2] < b[2]
 

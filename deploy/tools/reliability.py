@@ -407,6 +407,17 @@ CHAOS_FOUND: tuple[tuple[str, str, str, str], ...] = (
         "tests/agent/test_healing.py, tests/deploy/test_chaos_schedules.py",
     ),
     (
+        "swarmfw run --scenario c9 --steps 8000 --seed 38002 --faults partition=4399-4951:5+7+8+9,"
+        "pause=9@3479-3641,dup=0.24@2610-3229,delay=3:2@2833-3774",
+        "min SoC 0.22 (chaos, 1 of the first 159 schedules of seed 1): partitioned with robots 5, 7, 8, 9, robot 8 "
+        "on the charger approved robot 9's exchange though it could not hear the station, the only guide to label "
+        "1; robot 9 went Free, and after the heal, back at label 2, it yielded label 2 to a stronger robot by id",
+        "label 1's holder approves an exchange only while it hears the station (agent/decide.py); of two robots "
+        "that claim one label, the one with less energy keeps it at every label, not only at label 1 "
+        "(agent/healing.py)",
+        "tests/agent/test_decide.py, tests/agent/test_claims.py, tests/deploy/test_chaos_schedules.py",
+    ),
+    (
         "swarmfw run --scenario c9 --steps 8000 --seed 91155 --faults delay=2:3@2309-3060,kill=8@4966",
         "healed 1722 steps after the kill (5 more such of 500 schedules, 1583-2344): the hole ended at label 8, "
         "out of earshot of label 9's holder, which went Free on the vacancy notice and took label 9 back every "

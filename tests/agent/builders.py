@@ -70,6 +70,11 @@ def beacon(sender: int, state: State, label: int, soc: float = 1.0, **stamp: flo
     return heard(sender, radio.Beacon(int(state), label, soc), **stamp)
 
 
+def station_on_the_pad() -> RadioFrame:
+    """The station's beacon as label 1's holder hears it, on the pad (it guides a robot going up to label 1)."""
+    return beacon(STATION, State.JOINED, 0, range_cm=1.0)
+
+
 def tick(fw: Firmware, t: int, *frames: RadioFrame, soc: float = 1.0) -> TickOutputs:
     return fw.tick(TickInputs(t, tuple(frames), soc))
 

@@ -62,8 +62,19 @@ def test_a_robot_in_place_keeps_its_label_from_one_on_its_way_whatever_the_ids()
         assert conditions(in_place, 1.0) != DUPLICATE
 
 
-def test_below_label_1_or_with_energies_alike_the_higher_id_yields() -> None:
-    for label, other_soc in ((3, 0.2), (1, 1.0 - MARGIN / 2)):
+def test_at_any_label_the_one_with_less_energy_keeps_it() -> None:
+    # chaos, c-9 seed 38002: after a partition robot 9 (0.40, Joined at label 2, next in line for the charger) and
+    # robot 6 (Joined at label 2 outside) claimed label 2; by id robot 9 yielded and went to the tail (min SoC 0.21)
+    for label in (1, 2, 7):
+        weaker = claiming(State.JOINED, label, neighbour(ME - 1, State.JOINED, label, soc=0.6, heard_tick=T))
+        stronger = claiming(State.JOINED, label, neighbour(ME + 1, State.JOINED, label, soc=0.4, heard_tick=T))
+        assert conditions(weaker, 0.4) != DUPLICATE
+        assert conditions(stronger, 0.6) == DUPLICATE
+
+
+def test_with_energies_alike_the_higher_id_yields() -> None:
+    for label in (1, 3):
+        other_soc = 1.0 - MARGIN / 2
         higher = claiming(State.JOINING, label, neighbour(ME - 1, State.JOINING, label, soc=other_soc, heard_tick=T))
         lower = claiming(State.JOINING, label, neighbour(ME + 1, State.JOINING, label, soc=other_soc, heard_tick=T))
         assert conditions(higher, 1.0) == DUPLICATE

@@ -16,7 +16,7 @@ from agent.fsm import NO_LABEL, Condition, Conditions, State
 from agent.sense import Heard
 from agent.state import FirmwareState
 from protocol import radio
-from tests.agent.builders import PARAMS, TREE, joined, neighbour, setup, table
+from tests.agent.builders import PARAMS, STATION, TREE, joined, neighbour, setup, table
 
 T = 100
 
@@ -55,8 +55,11 @@ def test_free_robot_listens_first_and_respects_its_back_off() -> None:
 
 
 # ---------------------------------------------------------------------------------------- exchange requests
+ON_THE_PAD = neighbour(STATION, State.JOINED, 0, range_cm=5.0)  # the station label 1's holder hears: it guides
+
+
 def test_predecessor_approves_the_weakest_requester_and_denies_the_others() -> None:
-    s = joined(1, neighbour(8, State.UP_ASKING, 2, 0.4), neighbour(9, State.UP_ASKING, 3, 0.3))
+    s = joined(1, ON_THE_PAD, neighbour(8, State.UP_ASKING, 2, 0.4), neighbour(9, State.UP_ASKING, 3, 0.3))
     heard = Heard(exchange_requests=[(8, 2, 0.4), (9, 3, 0.3), (4, 7, 0.1)])  # label 7 is not our successor
     d = decide(setup(), s, heard, T, soc=0.95)
     assert d.conditions == Conditions.of(Condition.EXCHANGE_GRANTED)
@@ -94,12 +97,12 @@ def test_pending_deployment_denies_an_exchange_request() -> None:
     requester = neighbour(8, State.UP_ASKING, 2, 0.4)
     request = [(8, 2, 0.4)]
     for searching in (State.FREE, State.ASKING):
-        s = joined(1, requester, neighbour(9, searching, 3 if searching is State.ASKING else NO_LABEL))
+        s = joined(1, ON_THE_PAD, requester, neighbour(9, searching, 3 if searching is State.ASKING else NO_LABEL))
         replies, grant = answer_exchange_requests(setup(), s, request, 0.95)
         assert replies == (radio.ExchangeDeny(2, 8),) and grant is None, searching
     # nobody looking for a label, or no successor label free: the exchange goes ahead
-    no_one_searching = joined(1, requester)
-    all_held = joined(1, requester, neighbour(9, State.JOINED, 3), neighbour(10, State.FREE))
+    no_one_searching = joined(1, ON_THE_PAD, requester)
+    all_held = joined(1, ON_THE_PAD, requester, neighbour(9, State.JOINED, 3), neighbour(10, State.FREE))
     for s in (no_one_searching, all_held):
         replies, grant = answer_exchange_requests(setup(), s, request, 0.95)
         assert replies == (radio.ExchangeApprove(2, 8),) and grant is not None
@@ -134,12 +137,22 @@ def test_a_label_another_robot_announces_is_not_given_away() -> None:
     assert answer_applications(setup(), s, [(7, 2, True)], T, True)[0] == (radio.LabelConfirm(2, 7),)
 
 
+def test_label_1_cut_off_from_the_station_denies_an_exchange() -> None:
+    # chaos, c-9 seed 38002: partitioned with robot 8 on the pad but not the station, robot 9 went up to label 1
+    # unguided, went Free and had to find a label again from the tail after the heal (min SoC 0.22)
+    request = [(8, 2, 0.4)]
+    replies, grant = answer_exchange_requests(setup(), joined(1, neighbour(8, State.UP_ASKING, 2, 0.4)), request, 0.95)
+    assert replies == (radio.ExchangeDeny(2, 8),) and grant is None
+    s = joined(1, ON_THE_PAD, neighbour(8, State.UP_ASKING, 2, 0.4))
+    assert answer_exchange_requests(setup(), s, request, 0.95)[1] is not None
+
+
 def test_a_predecessor_that_is_not_accepting_rejects_every_application() -> None:
     s = joined(1)
     assert answer_applications(setup(), s, [(6, 2, False)], T, False) == ((radio.LabelReject(2, 6),), None)
     # in decide: a robot that approves an exchange this tick does not also confirm an application
     heard = Heard(applications=[(6, 3, False)], exchange_requests=[(8, 2, 0.4)])
-    d = decide(setup(), joined(1, neighbour(8, State.UP_ASKING, 2, 0.4)), heard, T, 0.95)
+    d = decide(setup(), joined(1, ON_THE_PAD, neighbour(8, State.UP_ASKING, 2, 0.4)), heard, T, 0.95)
     assert d.replies == (radio.ExchangeApprove(2, 8), radio.LabelReject(3, 6)) and d.granted is None
 
 

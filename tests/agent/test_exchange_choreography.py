@@ -16,7 +16,19 @@ from agent.fsm import State
 from agent.state import FirmwareState
 from base.hal import RadioFrame, TickOutputs
 from protocol import radio
-from tests.agent.builders import ME, PARAMS, TREE, beacon, firmware, heard, joined, sent, state_of, tick
+from tests.agent.builders import (
+    ME,
+    PARAMS,
+    TREE,
+    beacon,
+    firmware,
+    heard,
+    joined,
+    sent,
+    state_of,
+    station_on_the_pad,
+    tick,
+)
 
 PARTNER, SIBLING, GRANDPARENT = 8, 9, 3
 
@@ -25,7 +37,7 @@ def going_down_from_label_1() -> Firmware:
     """The robot on the station (label 1) approves robot 8 at label 2; robot 9 holds label 3, its other successor."""
     fw = firmware(joined(1))
     asker = beacon(PARTNER, State.UP_ASKING, 2, 0.5)
-    tick(fw, 100, asker, sibling(), heard(PARTNER, radio.ExchangeRequest(2, 0.5)), soc=0.95)
+    tick(fw, 100, asker, sibling(), station_on_the_pad(), heard(PARTNER, radio.ExchangeRequest(2, 0.5)), soc=0.95)
     assert fw.state is State.GO_DOWN and fw.state_value.old_label == 1
     return fw
 

@@ -25,6 +25,7 @@ from tests.agent.builders import (
     neighbour,
     sent,
     state_of,
+    station_on_the_pad,
     table,
     tick,
 )
@@ -141,7 +142,7 @@ def test_robot_on_the_station_grants_only_once_charged_and_then_goes_down() -> N
     fw = firmware(joined(1))
     out = tick(fw, 100, asker, heard(8, radio.ExchangeRequest(2, 0.5)), soc=0.70)
     assert radio.ExchangeDeny(2, 8) in sent(out) and fw.state is State.JOINED
-    out = tick(fw, 101, asker, heard(8, radio.ExchangeRequest(2, 0.5)), soc=0.90)
+    out = tick(fw, 101, asker, station_on_the_pad(), heard(8, radio.ExchangeRequest(2, 0.5)), soc=0.90)
     assert radio.ExchangeApprove(2, 8) in sent(out)
     assert state_of(fw) is State.GO_DOWN and fw.announced_label == 2
     # it holds its place until the robot going up is near, steps aside, and applies for the label it left free;
@@ -297,7 +298,8 @@ def go_down_next_to(obstacle_bearing_rad: float) -> tuple[Firmware, list[TickOut
     bearing; returns the firmware and its outputs while it steps aside (and the partner goes up to label 1)."""
     fw = firmware(joined(1))
     other = beacon(9, State.JOINED, 3, range_cm=50.0, bearing_rad=obstacle_bearing_rad)
-    tick(fw, 100, beacon(8, State.UP_ASKING, 2, 0.5), other, heard(8, radio.ExchangeRequest(2, 0.5)), soc=0.95)
+    request = heard(8, radio.ExchangeRequest(2, 0.5))
+    tick(fw, 100, beacon(8, State.UP_ASKING, 2, 0.5), other, station_on_the_pad(), request, soc=0.95)
     assert fw.state is State.GO_DOWN
     near = beacon(8, State.GO_UP, 1, 0.5, range_cm=50.0)  # near enough: it makes room at once
     outs = [tick(fw, t, near, other) for t in range(101, 101 + 2 * PARAMS.sidestep_ticks)]

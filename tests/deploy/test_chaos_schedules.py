@@ -12,6 +12,9 @@ With the claims fixed, seed 79091's schedule still ran a robot down to 0.13: its
 beside its target, never counted as blocked (:func:`agent.healing.progress`). On d-9 a robot going up to label 1
 waited for ever 11 cm from the pad, held back by a robot left beside it that only a Joined label 1 could guide
 away: now a robot blocked near label 1 takes it too (:func:`agent.healing.arrived_blocked`) and closes in.
+Seed 38002's partition cut the charger's robot off from the station: it let robot 9 go up to label 1 unguided, and
+after the heal robot 9, next in line at label 2, yielded by id to a stronger robot there; min SoC 0.22. Now label 1
+approves an exchange only while it hears the station, and of two claimants the one with less energy keeps a label.
 """
 
 from __future__ import annotations
@@ -42,7 +45,9 @@ def test_after_the_partition_one_robot_claims_label_1_and_the_charger_serves_it(
             claims.setdefault(row.step, set()).add(row.robot)
         if row.label == 1 and row.state == JOINED and math.dist((row.x_cm, row.y_cm), pad) <= tolerance_cm:
             served.append(row.step)
-    assert claims[HEAL] == {4, 9}  # the partition left two claimants of label 1 ...
+    # the partition left two claimants of label 1: robot 9 and robot 2, its holder outside (cut off from the
+    # station, robot 2 no longer lets robot 4 go up to label 1 unguided) ...
+    assert claims[HEAL] == {2, 9}
     assert max(len(robots) for step, robots in claims.items() if step >= HEAL + 10) == 1  # ... at once only one
     assert served and served[0] <= HEAL + 100  # and a robot is charging on the pad soon after
 
@@ -67,6 +72,7 @@ CHAOS_FOUND = [
     (8210, LIVELOCK),
     (71542, "kill=8@3862,restart=8@4171,pause=7@4335-4435,pause=5@3166-3615,corrupt=0.1@1643-2152,delay=2:2@4306-4663"),
     (79091, "dead=8@3379,dead=1@4101,pause=4@2170-2732,delay=4:2@2268-2689,corrupt=0.05@4018-4738"),
+    (38002, "partition=4399-4951:5+7+8+9,pause=9@3479-3641,dup=0.24@2610-3229,delay=3:2@2833-3774"),
 ]
 D9_FOUND = [
     (30724, "restart=7@2805,delay=2:2@3958-4861,dup=0.05@3508-3844,corrupt=0.07@1886-2870,partition=1815-2217:2+4"),

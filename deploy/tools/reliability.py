@@ -366,9 +366,9 @@ CHAOS_FOUND: tuple[tuple[str, str, str, str], ...] = (
         "swarmfw run --scenario c9 --steps 8000 --seed 8210 --faults partition=2921-3039:0+9",
         "5 depleted: the station, cut off with robot 9, confirmed it label 1 while robot 4 went up to label 1 "
         "outside; after the heal the two stood either side of the charger, neither arriving nor yielding",
-        "two robots that claim one label, in any state, leave it to one: in place before on its way, at label 1 "
-        "the one with less energy, else the lower id; a robot going up never yields to its partner's stale "
-        "beacon (agent/healing.py)",
+        "two robots that claim one label, in any state, leave it to one: in place before on its way, then the "
+        "one with less energy (at every label since seed 38002 below), else the lower id; a robot going up "
+        "never yields to its partner's stale beacon (agent/healing.py)",
         "tests/agent/test_claims.py, tests/deploy/test_chaos_schedules.py",
     ),
     (
@@ -451,10 +451,11 @@ def _chaos_section(args: argparse.Namespace | None, results: list[dict[str, Any]
         broken = sum(bool(r["broken"]) for r in results)
         kinds = args.kinds.replace(",", ", ")
         names = list(dict.fromkeys(r["scenario"] for r in results))
+        on = names[0] if len(names) == 1 else f"each of {', '.join(names)}"
         given = "".join(f" --chaos-scenario {name}" for name in names if names != ["c9"])
         lines += [
             f"`swarmfw chaos --schedules {args.schedules} --seed {args.seed} --steps {results[0]['steps']}` drew "
-            f"{args.schedules} random schedules on each of {', '.join(names)} ({args.faults} faults each of "
+            f"{args.schedules} random schedules on {on} ({args.faults} faults each of "
             f"{kinds}; every step of them in {results[0]['window']}; at most {args.removed} robots removed for "
             f"good) and ran them in process. Each run must show: it ran, a complete summary, 0 depleted, the "
             f"survivors' min SoC >= {args.min_soc}, every robot not removed for good Joined again after the last "
@@ -466,7 +467,8 @@ def _chaos_section(args: argparse.Namespace | None, results: list[dict[str, Any]
             f" --steps {results[0]['steps']}{given}",
             "```",
             "",
-            chaos.table(results),
+            chaos.table(results).rstrip("\n"),
+            "",
         ]
     lines += [
         "Found by chaos, and fixed (each schedule is a test; `swarmfw run` reproduces it):",

@@ -31,6 +31,8 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
+from worldsim.walls import Sight
+
 Pose = tuple[float, float, float]  # x_cm, y_cm, heading_rad in the world frame
 Link = tuple[int, float, float]  # receiver id, range_cm, bearing_rad of the sender in the receiver's frame
 Geometry = tuple[float, float, float, float]  # x_cm, y_cm, cos(heading), sin(heading)
@@ -44,14 +46,25 @@ GRID_CELL_SLACK = 1.001  # cells a little wider than the range: rounding at a ce
 class Poses:
     """Every live agent's pose at one step, with what the radio needs precomputed."""
 
-    __slots__ = ("_before", "_geometry", "_links", "_poses", "_still", "_use_grid")
+    __slots__ = ("_before", "_geometry", "_links", "_poses", "_sight", "_still", "_use_grid")
 
-    def __init__(self, poses: Mapping[int, Pose], *, grid: bool | None = None, previous: Poses | None = None) -> None:
+    def __init__(
+        self,
+        poses: Mapping[int, Pose],
+        *,
+        grid: bool | None = None,
+        previous: Poses | None = None,
+        sight: Sight | None = None,
+    ) -> None:
         """``grid``: find receivers through the grid (True), by scanning every pair (False), or by the number of
         agents (None, the default); all three give the same links. ``previous``: the poses of the step before,
-        whose links those of the agents that have not moved since are taken from (the same links, found faster)."""
+        whose links those of the agents that have not moved since are taken from (the same links, found faster).
+        ``sight``: the line of sight (occlusion by walls, and bodies); None: nothing blocks a link in range."""
         self._poses: dict[int, Pose] = dict(sorted(poses.items()))
-        self._before = None if previous is None else previous._reusable()
+        self._sight = sight
+        # bodies that move may block a link between two that do not: links are then never reused
+        reuse = previous is not None and not (sight is not None and sight.bodies)
+        self._before = previous._reusable() if reuse and previous is not None else None
         old_poses, old_geometry = (self._before[0], self._before[1]) if self._before is not None else ({}, {})
         cos, sin = math.cos, math.sin
         self._geometry: dict[int, Geometry] = {}
@@ -82,8 +95,31 @@ class Poses:
         for a range finds the links of every sender at once (each pair of agents once), later ones look them up."""
         every = self._links.get(range_cm)
         if every is None:
-            every = self._links[range_cm] = self._link_all(range_cm)
+            every = self._link_all(range_cm)
+            if self._sight is not None:
+                every = self._occlude(every, self._sight)
+            self._links[range_cm] = every
         return every[sender]
+
+    def _occlude(self, links: dict[int, list[Link]], sight: Sight) -> dict[int, list[Link]]:
+        """``links`` without those the line of sight blocks (each pair of agents is judged once)."""
+        geometry = self._geometry
+        bodies = sight.file_bodies((agent_id, g[0], g[1]) for agent_id, g in geometry.items())
+        verdicts: dict[tuple[int, int], bool] = {}
+        out: dict[int, list[Link]] = {}
+        for sender, sender_links in links.items():
+            kept = []
+            for link in sender_links:
+                receiver = link[0]
+                low, high = (sender, receiver) if sender < receiver else (receiver, sender)
+                blocked = verdicts.get((low, high))
+                if blocked is None:
+                    gl, gh = geometry[low], geometry[high]
+                    blocked = verdicts[low, high] = sight.blocked(low, gl[0], gl[1], high, gh[0], gh[1], bodies)
+                if not blocked:
+                    kept.append(link)
+            out[sender] = kept
+        return out
 
     def _reusable(self) -> tuple[dict[int, Pose], dict[int, Geometry], dict[float, dict[int, list[Link]]]] | None:
         """What the next step's poses may reuse: these poses and their links, or, while none have been asked for,

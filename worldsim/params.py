@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 from base.errors import SwarmfwError
 from protocol.radio import MTU_BYTES
+from worldsim.walls import OCCLUSIONS, Wall
 
 
 def _fail(owner: str, name: str, value: object, rule: str) -> SwarmfwError:
@@ -76,9 +77,12 @@ class RadioParams:
     burst_length: float = 10.0  # per link: the mean burst, in frames (>= 1)
     partitions: tuple[tuple[int, ...], ...] = ()
     channel_capacity: int = 0  # frames one receiver hears in one step at most, the rest collide (0: no limit)
+    occlusion: str = "none"  # what blocks a frame's line of sight: "none", "walls", "walls+bodies"
 
     def __post_init__(self) -> None:
         _check_positive(self, ("range_cm",))
+        if self.occlusion not in OCCLUSIONS:
+            raise _fail("RadioParams", "occlusion", self.occlusion, f"one of {', '.join(OCCLUSIONS)}")
         if not (isinstance(self.channel_capacity, int) and self.channel_capacity >= 0):
             raise _fail("RadioParams", "channel_capacity", self.channel_capacity, "an integer >= 0 (0: no limit)")
         _check_non_negative(self, ("range_noise_cm", "bearing_noise_rad"))
@@ -155,6 +159,8 @@ class WorldParams:
     # --- metrics ---
     in_place_tolerance_cm: float = 10.0  # a Joined robot this close to its label's position is in place
     network_tolerance_cm: float = 30.0  # a label is covered when some robot is this close to its position
+    # --- static obstacles: [[world.walls]] (worldsim.walls) ---
+    walls: tuple[Wall, ...] = ()
     # --- radio ---
     radio: RadioParams = field(default_factory=RadioParams)
 

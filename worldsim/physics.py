@@ -21,6 +21,10 @@ of nine driving into each other). A robot driving into another stops up to (clos
 pymunk's penetration bias pushes the predicted overlap apart. It pushes the other when it keeps driving; more
 ``physics_substeps`` shrink that gap. Contacts are frictionless, so they never spin a robot.
 
+Walls (the world's ``walls``, :mod:`worldsim.walls`) are static pymunk segments of no thickness, a box its four sides;
+robots collide with them as with a robot that never moves, and no start layout puts a robot inside a box or within
+its radius + clearance of a wall. The separation pass knows no walls (it only pushes robots apart).
+
 Dead bodies: by default (the world's ``dead_body``) a dead robot is a passive mass. Its wheels stop, so it never moves
 by itself, but a robot driving into it pushes it; one that dies on the charger's pad can be pushed off it. With
 ``dead_body = "static"`` it becomes a static body (:meth:`Physics.stop`) that no push moves. A robot brought back (a
@@ -52,6 +56,7 @@ from collections.abc import Callable, Sequence
 import pymunk
 
 from worldsim.params import WorldParams
+from worldsim.walls import distance2_to_segment, wall_segments
 
 ROBOT_MASS = 1.0  # every robot weighs the same, so a push shares the motion equally
 SEPARATION_PASSES = 4  # sweeps over all pairs to push apart robots still overlapping after a contact
@@ -214,9 +219,18 @@ class _Placed:
         self.min_gap_cm = 2.0 * params.robot_radius_cm + params.spawn_clearance_cm
         self.poses: list[tuple[float, float, float]] = []
         self._cells = _Cells(self.min_gap_cm)
+        self._walls = params.walls
+        self._wall_segments = wall_segments(params.walls)
+        self._wall_gap2 = (params.robot_radius_cm + params.spawn_clearance_cm) ** 2
 
     def offer(self, x: float, y: float, rng: random.Random) -> None:
-        """Place a robot at (x, y) with a random heading if it keeps its distance from every one placed."""
+        """Place a robot at (x, y) with a random heading if it keeps its distance from every one placed (and from
+        every wall, outside every box)."""
+        if self._walls and (
+            any(wall.inside(x, y) for wall in self._walls)
+            or any(distance2_to_segment(x, y, segment) < self._wall_gap2 for segment in self._wall_segments)
+        ):
+            return
         cell, poses, gap = self._cells.cell(x, y), self.poses, self.min_gap_cm
         if all(math.hypot(x - poses[i][0], y - poses[i][1]) >= gap for i in self._cells.near(cell)):
             self._cells.add(len(poses), cell)
@@ -238,6 +252,11 @@ class Physics:
         self.space.on_collision(post_solve=self._touched)
         moment = pymunk.moment_for_circle(ROBOT_MASS, 0.0, params.robot_radius_cm)
         self._mass, self._moment = ROBOT_MASS, moment
+        for x0, y0, x1, y1 in wall_segments(params.walls):  # static sides: robots collide with them
+            side = pymunk.Segment(self.space.static_body, (x0, y0), (x1, y1), 0.0)
+            side.friction = 0.0
+            side.elasticity = 0.0
+            self.space.add(side)
         self._bodies: list[pymunk.Body] = []
         for x, y, heading in starts:
             body = pymunk.Body(ROBOT_MASS, moment)

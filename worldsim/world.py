@@ -45,6 +45,7 @@ from worldsim.links import Pose, Poses
 from worldsim.params import WorldParams
 from worldsim.physics import Physics, spawn, spawn_forest
 from worldsim.radio import Delivery, RadioMedium
+from worldsim.walls import Sight, wall_segments
 
 ORIGIN = ((0.0, 0.0),)
 """The stations of a one-station world: station 0 at the origin."""
@@ -133,6 +134,17 @@ class World:
         self._inbox: dict[int, list[RadioFrame]] = {}
         self._charger2 = params.charger_radius_cm**2
         self._pads = _Pads(self.stations_cm, params.charger_radius_cm) if n_stations > 1 else None
+        occlusion = params.radio.occlusion
+        self._sight = (
+            None
+            if occlusion == "none"
+            else Sight(
+                wall_segments(params.walls),
+                occlusion == "walls+bodies",
+                params.robot_radius_cm,
+                frozenset(self.station_ids),  # a station is a pad robots drive onto: no body blocks there
+            )
+        )
         self._poses = self._live_poses(None)
         self._columns = self._make_columns()
 
@@ -308,7 +320,7 @@ class World:
         for index, robot_id in enumerate(self.robot_ids):
             if self._alive[index]:
                 poses[robot_id] = (physics.x_cm[index], physics.y_cm[index], physics.heading_rad[index])
-        return Poses(poses, previous=previous)
+        return Poses(poses, previous=previous, sight=self._sight)
 
     def _on_charger(self) -> int | None:
         """The index of the live robot on the station spot (the nearest one within the radius), if any."""

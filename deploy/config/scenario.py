@@ -6,7 +6,8 @@ A :class:`Scenario` is frozen data, read from a TOML file by :func:`load_scenari
     [firmware]       any field of agent.params.FirmwareParams, or entry = "package.module:factory" (a plug-in:
                      deploy.config.plugin), path = a directory searched first, and the plug-in's own params
     [world]          any field of worldsim.params.WorldParams but ``radio``
-    [world.radio]    any field of worldsim.params.RadioParams
+    [world.radio]    any field of worldsim.params.RadioParams (occlusion = "none" | "walls" | "walls+bodies")
+    [[world.walls]]  a static obstacle: from = [x, y], to = [x, y] (a segment) or min, max (a box), in cm
     [faults]         schedule = ["kill=3@2500", "loss=0.2", ...] (the grammar of deploy.config.faults), restart_lost
     [[robots]]       name, ids = "1-5", [robots.firmware], [robots.body]: a group (deploy.config.groups)
 
@@ -49,6 +50,7 @@ from deploy.config.patterns import BUILTIN_FORESTS, BUILTIN_PATTERNS, resolve_fo
 from deploy.config.plugin import check_entry, load_factory, plugin_firmware, plugin_params, robot_seed
 from protocol.radio import ROBOT_ID_MAX
 from worldsim.params import RadioParams, WorldParams
+from worldsim.walls import Wall
 
 if TYPE_CHECKING:
     from agent.forest import Forest
@@ -396,8 +398,13 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
         radio = world.pop("radio", {})
         if not isinstance(radio, dict):
             raise SwarmfwError(f"{source}: [world] radio must be a table [world.radio]")
+        walls = _walls(world.pop("walls", []), f"{source}: [[world.walls]]")
         values["world"] = _build(
-            WorldParams, world, f"{source}: [world]", radio=_build(RadioParams, radio, f"{source}: [world.radio]")
+            WorldParams,
+            world,
+            f"{source}: [world]",
+            radio=_build(RadioParams, radio, f"{source}: [world.radio]"),
+            walls=walls,
         )
         values.update(_faults_table(document.get("faults", {}), f"{source}: [faults]"))
         groups = document.get("robots", [])
@@ -411,6 +418,28 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
     except SwarmfwError as err:
         message = str(err)
         raise SwarmfwError(message if message.startswith(source) else f"{source}: {message}") from None
+
+
+WALL_KEYS = {"segment": ("from", "to"), "box": ("min", "max")}
+
+
+def _walls(tables: Any, where: str) -> tuple[Wall, ...]:
+    """``[[world.walls]]``: each a segment (``from = [x, y]``, ``to = [x, y]``) or a box (``min``, ``max``), in cm."""
+    if not (isinstance(tables, list) and all(isinstance(table, dict) for table in tables)):
+        raise SwarmfwError(f"{where}: walls must be an array of tables [[world.walls]]")
+    walls: list[Wall] = []
+    for number, table in enumerate(tables, 1):
+        at = f"{where} {number}"
+        kinds = [kind for kind, keys in WALL_KEYS.items() if set(table) == set(keys)]
+        if not kinds:
+            raise SwarmfwError(f"{at}: keys {sorted(table)}: expected from and to (a segment) or min and max (a box)")
+        kind = kinds[0]
+        first, second = (_coerce(table[key], tuple[float, float], f"{at} {key}") for key in WALL_KEYS[kind])
+        try:
+            walls.append(Wall(kind, first, second))
+        except SwarmfwError as err:
+            raise SwarmfwError(f"{at}: {err}") from None
+    return tuple(walls)
 
 
 def _firmware_table(table: Mapping[str, Any], where: str, base_dir: Path | None) -> dict[str, Any]:
@@ -540,7 +569,12 @@ def dump_scenario(scenario: Scenario) -> str:
         pattern = str(Path(pattern).resolve())
     run = {name: getattr(scenario, name) for name in RUN_KEYS}
     run["pattern"] = pattern
-    world = {f.name: getattr(scenario.world, f.name) for f in dataclasses.fields(WorldParams) if f.name != "radio"}
+    world: dict[str, Any] = {
+        f.name: getattr(scenario.world, f.name)
+        for f in dataclasses.fields(WorldParams)
+        if f.name not in ("radio", "walls")
+    }
+    world["walls"] = [dict(zip(WALL_KEYS[wall.kind], (wall.a, wall.b), strict=True)) for wall in scenario.world.walls]
     radio = {f.name: getattr(scenario.world.radio, f.name) for f in dataclasses.fields(RadioParams)}
     firmware: dict[str, Any] = {f.name: getattr(scenario.firmware, f.name) for f in dataclasses.fields(FirmwareParams)}
     if scenario.firmware_entry is not None:

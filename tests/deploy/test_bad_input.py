@@ -29,6 +29,11 @@ def run_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, s
         ('[faults]\nschedule = ["partition=10-20:1+42"]\n', "42"),
         ('[faults]\nschedule = "kill=1@2"\n', "expected an array"),
         ("[faults]\nwhen = 3\n", "unknown key 'when'"),
+        ("[[world.walls]]\nfrom = [1, 2]\nto = [1, 2]\n", "a wall must have a length > 0"),
+        ("[[world.walls]]\nmin = [0, 0]\nmax = [0, 5]\n", "min must be below max"),
+        ("[[world.walls]]\nfrom = [0, 0]\nmax = [1, 1]\n", "expected from and to (a segment) or min and max"),
+        ("[[world.walls]]\nfrom = [0, 0, 0]\nto = [1, 1]\n", "expected an array of 2 values"),
+        ('[world.radio]\nocclusion = "glass"\n', "occlusion = 'glass': must be one of none, walls, walls+bodies"),
     ],
 )
 def test_a_bad_scenario_value_is_one_line(

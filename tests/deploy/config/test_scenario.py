@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import tomllib
 import typing
 from pathlib import Path
 from typing import Any
@@ -19,8 +20,10 @@ from deploy.config.scenario import (
     dump_scenario,
     firmware_for,
     load_scenario,
+    scenario_from_document,
 )
 from worldsim.params import DEAD_BODIES, STARTS, RadioParams, WorldParams
+from worldsim.walls import OCCLUSIONS, Wall
 
 SCENARIOS = Path(__file__).resolve().parents[3] / "deploy" / "config" / "scenarios"
 
@@ -43,6 +46,21 @@ def test_shipped_scenarios(name: str, pattern: str, robots: int) -> None:
     assert scenario.world == dataclasses.replace(WorldParams(), battery_curve=True, current_jitter=(0.8, 1.2))
 
 
+def test_walls_are_segments_and_boxes_and_dump_back(tmp_path: Path) -> None:
+    text = (
+        '[world.radio]\nocclusion = "walls"\n'
+        "[[world.walls]]\nfrom = [100, -50]\nto = [100, 50.5]\n"
+        "[[world.walls]]\nmin = [-200, -200]\nmax = [-150, -100]\n"
+    )
+    scenario = load_scenario(write(tmp_path, text))
+    assert scenario.world.walls == (
+        Wall("segment", (100.0, -50.0), (100.0, 50.5)),
+        Wall("box", (-200.0, -200.0), (-150.0, -100.0)),
+    )
+    assert scenario.world.radio.occlusion == "walls"
+    assert scenario_from_document(tomllib.loads(dump_scenario(scenario)), "dumped") == scenario
+
+
 def changed(value: Any, hint: Any) -> tuple[Any, str]:
     """A valid value different from ``value`` for a field of type ``hint``, and how TOML spells it."""
     if hint is bool:
@@ -58,7 +76,7 @@ def changed(value: Any, hint: Any) -> tuple[Any, str]:
         return ((0.9, 1.1), "[0.9, 1.1]")
     if hint == tuple[tuple[int, ...], ...]:
         return (((1, 2), (3,)), "[[1, 2], [3]]")
-    for choices in (DEAD_BODIES, STARTS, POLICIES):
+    for choices in (DEAD_BODIES, STARTS, POLICIES, OCCLUSIONS):
         if hint is str and value in choices:
             other = next(choice for choice in choices if choice != value)
             return (other, f'"{other}"')
@@ -74,7 +92,7 @@ def test_every_field_of_every_section_can_be_set(tmp_path: Path) -> None:
         lines.append(f"[{section}]")
         expected[section] = {}
         for field in dataclasses.fields(defaults):
-            if field.name == "radio":
+            if field.name in ("radio", "walls"):  # tables of their own ([[world.walls]]: test_walls_*)
                 continue
             value, text = changed(getattr(defaults, field.name), hints[field.name])
             if field.name == "spawn_min_cm":  # must stay <= spawn_max_cm (which halves to 60)

@@ -66,6 +66,7 @@ class SceneRecord(NamedTuple):
     robot_ids: tuple[int, ...]
     targets: tuple[Target, ...]  # labels S..N (one station: 1..N)
     stations: tuple[tuple[float, float], ...] = ((0.0, 0.0),)  # (x_cm, y_cm) of stations 0..S-1 (labels 0..S-1)
+    walls: tuple[tuple[float, float, float, float], ...] = ()  # static wall sides (x0, y0, x1, y1), cm
 
 
 class LoggedEvent(NamedTuple):
@@ -118,6 +119,8 @@ def encode_scene(scene: SceneRecord) -> bytes:
         targets,
         [[float(x_cm), float(y_cm)] for x_cm, y_cm in scene.stations],
     ]
+    if scene.walls:  # a scene without walls keeps the 12 elements it had before walls
+        obj.append([[float(v) for v in side] for side in scene.walls])
     return pack(obj, f"telemetry {SCENE}")
 
 
@@ -209,8 +212,16 @@ def _ids(value: Any, name: str, length: int | None = None) -> tuple[int, ...]:
 def _scene(obj: tuple[Any, ...]) -> SceneRecord:
     if len(obj) == 11:  # a scene from before forests: its one station at the origin
         obj = (*obj, ((0.0, 0.0),))
-    _length(obj, 12, SCENE)
-    _, title, steps, step_s, robot_radius, charger_radius, tolerance, network, pattern_labels, robot_ids, rows, at = obj
+    if len(obj) == 12:  # a scene without walls
+        obj = (*obj, ())
+    _length(obj, 13, SCENE)
+    _, title, steps, step_s, robot_radius, charger_radius, tolerance, network, pattern_labels, robot_ids, rows, at = (
+        obj[:12]
+    )
+    walls = tuple(
+        (_float(x0, "wall x0_cm"), _float(y0, "wall y0_cm"), _float(x1, "wall x1_cm"), _float(y1, "wall y1_cm"))
+        for x0, y0, x1, y1 in (_array(side, "a wall", 4) for side in _array(obj[12], "walls"))
+    )
     stations = tuple(
         (_float(x_cm, "station x_cm"), _float(y_cm, "station y_cm"))
         for x_cm, y_cm in (_array(row, "a station", 2) for row in _array(at, "stations"))
@@ -240,6 +251,7 @@ def _scene(obj: tuple[Any, ...]) -> SceneRecord:
         _ids(robot_ids, "robot id"),
         tuple(targets),
         stations,
+        walls,
     )
 
 

@@ -20,6 +20,7 @@ from base.errors import SwarmfwError
 from deploy.config.scenario import Scenario, scenario_model
 from deploy.experiment.metrics import Metrics, pattern_labels
 from protocol.telemetry import LoggedEvent, SceneRecord, StepRecord, Target
+from worldsim.walls import wall_segments
 
 if TYPE_CHECKING:
     from worldsim.world import RobotColumns
@@ -66,6 +67,7 @@ def scene_of(scenario: Scenario, forest: Forest | None = None) -> SceneRecord:
         robot_ids=tuple(range(first, first + scenario.robots)),
         targets=targets,
         stations=forest.stations_cm,
+        walls=wall_segments(params.walls),
     )
 
 
@@ -127,6 +129,10 @@ def write_scene(path: Path, scene: SceneRecord) -> None:
     fields["targets"] = [list(target) for target in scene.targets]
     fields["robot_ids"] = list(scene.robot_ids)
     fields["stations"] = [list(station) for station in scene.stations]
+    if scene.walls:  # a scene without walls writes the file it wrote before walls
+        fields["walls"] = [list(side) for side in scene.walls]
+    else:
+        del fields["walls"]
     path.write_text(json.dumps(fields, indent=1) + "\n", encoding="utf-8")
 
 
@@ -138,6 +144,8 @@ def read_scene(path: Path) -> SceneRecord:
         fields["robot_ids"] = tuple(int(rid) for rid in fields["robot_ids"])
         if "stations" in fields:  # (a scene from before forests has one station, at the origin)
             fields["stations"] = tuple((float(x), float(y)) for x, y in fields["stations"])
+        if "walls" in fields:  # (a scene from before walls has none)
+            fields["walls"] = tuple((float(a), float(b), float(c), float(d)) for a, b, c, d in fields["walls"])
         return SceneRecord(**fields)
     except OSError as err:
         raise SwarmfwError(f"cannot read {path}: {err.strerror or err}") from None

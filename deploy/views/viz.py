@@ -19,6 +19,7 @@ Entity paths::
     swarm/target_labels         static: each label's name, just above its disc (robot labels hang below robots)
     swarm/target_rings          static: the rim of each disc, so an empty position stands out
     swarm/tree                  static: a line from every label to its predecessor
+    swarm/walls                 static: every wall's side (a box's four), only in a scene with walls
     swarm/robots                one point per robot (instance k is the k-th robot id), class = state,
                                 "R3 Joined L5 72%"
     swarm/serving               in a forest: a ring around every robot that serves a tree, in the tree's colour
@@ -149,6 +150,9 @@ RING_POINTS = 33
 SWARM_MARGIN_CM = 60.0  # the swarm view shows the pattern's extent and this much around it
 LINE_UI_POINTS = 1.0
 SOC_PATH = "soc"
+WALLS_PATH = "swarm/walls"
+WALL_COLOR = (90, 70, 50)  # dark brown: apart from the grey tree edges and every state colour
+WALL_UI_POINTS = 3.0  # thicker than a tree edge: a wall is what a robot cannot cross
 METRICS_PATH = "metrics"
 METRIC_NAMES = ("robots at their position", "all labels occupied")
 ROBOTS_PATH = "swarm/robots"
@@ -382,6 +386,17 @@ def _log_scene(rec: rerun.RecordingStream, scene: SceneRecord) -> None:
         ),
         static=True,
     )
+    if scene.walls:
+        rec.log(
+            WALLS_PATH,
+            rr.LineStrips2D(
+                [[(x0, y0), (x1, y1)] for x0, y0, x1, y1 in scene.walls],
+                radii=rr.Radius.ui_points(WALL_UI_POINTS),
+                colors=[WALL_COLOR],
+                draw_order=0.5,
+            ),
+            static=True,
+        )
     robots = len(scene.robot_ids)
     rec.log(
         SOC_PATH,

@@ -76,6 +76,7 @@ scenes = st.builds(
         max_size=12,
     ).map(tuple),
     stations=st.lists(st.tuples(floats, floats), min_size=1, max_size=4).map(tuple),
+    walls=st.lists(st.tuples(floats, floats, floats, floats), max_size=4).map(tuple),
 )
 
 
@@ -112,6 +113,17 @@ def test_golden_bytes() -> None:
 def test_a_scene_from_before_forests_has_one_station_at_the_origin() -> None:
     fields = list(msgpack.unpackb(encode_scene(SCENE._replace(stations=((5.0, 6.0),)))))
     assert decode(msgpack.packb(fields[:-1])) == SCENE
+
+
+def test_a_scene_without_walls_keeps_its_12_elements_and_bad_walls_are_refused() -> None:
+    assert len(msgpack.unpackb(encode_scene(SCENE))) == 12
+    walled = SCENE._replace(walls=((0.0, 1.0, 2.0, 3.0),))
+    fields = list(msgpack.unpackb(encode_scene(walled)))
+    assert len(fields) == 13 and decode(msgpack.packb(fields)) == walled
+    for bad, reason in (([[0.0, 1.0, 2.0]], checks.BAD_LENGTH), ([[0.0, 1.0, 2.0, math.nan]], checks.NOT_FINITE)):
+        with pytest.raises(EnvelopeError) as failed:
+            decode(msgpack.packb([*fields[:-1], bad]))
+        assert failed.value.reason == reason
 
 
 def test_a_scene_needs_a_station() -> None:

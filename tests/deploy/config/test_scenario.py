@@ -22,6 +22,7 @@ from deploy.config.scenario import (
     load_scenario,
     scenario_from_document,
 )
+from deploy.experiment.records import read_scene, scene_of, write_scene
 from worldsim.params import DEAD_BODIES, STARTS, RadioParams, WorldParams
 from worldsim.walls import OCCLUSIONS, Wall
 
@@ -59,6 +60,12 @@ def test_walls_are_segments_and_boxes_and_dump_back(tmp_path: Path) -> None:
     )
     assert scenario.world.radio.occlusion == "walls"
     assert scenario_from_document(tomllib.loads(dump_scenario(scenario)), "dumped") == scenario
+    scene = scene_of(scenario)  # what the views draw: every side, a box's four
+    assert scene.walls == ((100.0, -50.0, 100.0, 50.5), *Wall("box", (-200.0, -200.0), (-150.0, -100.0)).segments())
+    write_scene(tmp_path / "scene.json", scene)
+    assert read_scene(tmp_path / "scene.json") == scene
+    write_scene(tmp_path / "open.json", scene._replace(walls=()))
+    assert "walls" not in (tmp_path / "open.json").read_text(encoding="utf-8")  # the file of a run before walls
 
 
 def changed(value: Any, hint: Any) -> tuple[Any, str]:

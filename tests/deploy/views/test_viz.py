@@ -368,6 +368,22 @@ def test_an_exchange_in_flight_is_a_line_between_the_two_partners_and_ends_with_
     assert exchanges["LineStrips2D:strips"][1] == []  # done: the line goes
 
 
+def test_walls_are_one_static_line_strip_each_side_and_absent_without_walls(tmp_path: Path) -> None:
+    sides = ((100.0, -50.0, 100.0, 50.0), (-20.0, 0.0, -20.0, 30.0))
+    scene = SceneRecord("walls", 1, 0.1, 8.5, 8.0, 10.0, 30.0, 1, (1,), (Target(1, 0, 0.0, 0.0),), walls=sides)
+    for name, drawn in (("walled", scene), ("open", scene._replace(walls=()))):
+        rrd = tmp_path / f"{name}.rrd"
+        viz = Viz(f"save:{rrd}")
+        viz.start(drawn)
+        viz.close()
+        static = read_rrd(rrd)[0]
+        if drawn.walls:
+            strips = [[[100.0, -50.0], [100.0, 50.0]], [[-20.0, 0.0], [-20.0, 30.0]]]
+            assert static["/swarm/walls"]["LineStrips2D:strips"] == [strips]  # one row, logged once
+        else:
+            assert "/swarm/walls" not in static
+
+
 @pytest.mark.parametrize(
     ("state", "alive", "paused", "silent", "drawn"),
     [

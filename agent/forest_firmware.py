@@ -121,7 +121,7 @@ class ForestFirmware:
         self._follow: tuple[int, float, int, int] | None = None  # a notice to follow: label, bearing, hops, tick
         self._drawn = False  # taken to our tree by another tree's vacancy notice
         # a tree's firmware in a forest notices labels never held too (robots to spare may be in another tree)
-        self._inner_params = dataclasses.replace(params, notice_never_held=True)
+        self._inner_params = dataclasses.replace(params, notice_never_held=True, notice_beside_free=True)
         self._set_layout(layout_of(forest, self._off, params.graft_reach_cm))
         if station:
             if not 0 <= robot_id < n:

@@ -173,7 +173,7 @@ def notices_due(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int, int
     listened = (
         stale
         and t - s.label_tick > p.vacancy_notice_after
-        and not any(n.state == FREE or n.state == ASKING for n in s.neighbours.by_id.values())
+        and (p.notice_beside_free or not any(n.state == FREE or n.state == ASKING for n in s.neighbours.by_id.values()))
     )
     due: dict[int, int] = dict.fromkeys(stale, p.vacancy_notice_hops) if listened else {}
     for label, hops in notices:

@@ -45,6 +45,7 @@ class FirmwareParams:
     vacancy_notice_period: int = 20
     vacancy_notice_hops: int = 3
     notice_never_held: bool = False  # a successor label never held is noticed too (a forest's robots set it)
+    notice_beside_free: bool = False  # ... and noticed beside Free robots (in a forest they may look in another tree)
     # ... and leaves its label alone this long: time to orbit into earshot of the vacant label's predecessor (with
     # refused_label_wait it took its label back again and again, and the hole stayed open for 1500 steps and more)
     noticed_leave_wait: int = 600

@@ -112,17 +112,16 @@ class ForestFirmware:
         n = forest.n_stations
         self._off_until = [-1] * n  # tick until which a station's charger counts as off
         self._off: frozenset[int] = frozenset()  # the stations believed off now
-        self._relayed = [-(10**9)] * n  # when we last sent a notice that a station is off
         self._free_since = 0  # when the robot last became Free
         self._was_free = True
         self._switches = 0  # trees taken since start (the first one included)
         self._tried: dict[int, int] = {}  # tree -> when we last took it
-        self._relayed_notices: dict[int, int] = {}  # label -> when we last passed another tree's notice on
+        self._passed_on: dict[int, int] = {}  # label -> when we last sent a notice of it (a station's: it is off)
         self._follow: tuple[int, float, int, int] | None = None  # a notice to follow: label, bearing, hops, tick
         self._drawn = False  # taken to our tree by another tree's vacancy notice
         # a tree's firmware in a forest notices labels never held too (robots to spare may be in another tree)
         self._inner_params = dataclasses.replace(params, notice_never_held=True, notice_beside_free=True)
-        self._set_layout(layout_of(forest, self._off, params.graft_reach_cm))
+        self._layout = layout_of(forest, self._off, params.graft_reach_cm)
         if station:
             if not 0 <= robot_id < n:
                 raise ValueError(f"station {robot_id} is not one of the forest's stations 0..{n - 1}")
@@ -133,10 +132,6 @@ class ForestFirmware:
         else:
             self._tree = -1  # none chosen yet
             self._inner = Firmware(robot_id, forest.tree(0), self._inner_params, decode_memo=self._memo)
-
-    def _set_layout(self, layout: Layout) -> None:
-        self._layout = layout
-        self._tree_of = layout.tree_of
 
     # ------------------------------------------------------------------ the tick
     def tick(self, inputs: TickInputs) -> TickOutputs:
@@ -164,8 +159,7 @@ class ForestFirmware:
             out = self._toward_vacancy(out, inputs.tick)
         if self._tree < 0 and not notices:  # no tree chosen: a Free robot's frames carry no label
             return out
-        translation = translation_of(self._layout, self._tree)  # the tick may not change it, but says so here
-        outbound, to_forest = translation.outbound, translation.to_forest
+        outbound, to_forest = translation.outbound, translation.to_forest  # only _read changes our tree
         sent: list[bytes] = []
         for payload in out.broadcasts:
             moved = outbound.get(payload, UNSEEN)
@@ -222,7 +216,7 @@ class ForestFirmware:
     def _read(self, frames: tuple[RadioFrame, ...], t: int) -> list[bytes]:
         """Read what every tree says this tick; a Free robot may take another tree (module docstring). Returns the
         notices that a station is off this robot sends this tick."""
-        p, off_until, tree_of = self.params, self._off_until, self._tree_of
+        p, off_until, tree_of = self.params, self._off_until, self._layout.tree_of
         infos = _INFO.setdefault(self.forest.n_stations, {})
         free = self._inner.state is State.FREE
         nearest: dict[int, float] = {}  # tree -> range of the nearest robot heard announcing one of its labels
@@ -240,18 +234,18 @@ class ForestFirmware:
             label, code = info
             if code == STATION_OFF:
                 off_until[label] = t + p.station_off_memory
-                self._relay(label, p.station_notice_hops + 1, t, sends)
+                self._pass_on(label, p.station_notice_hops + 1, p.station_notice_period, t, sends)
             elif code == STATION_ON:
                 off_until[label] = -1
             elif code == STATION_NOTICE:
                 off_until[label] = max(off_until[label], t + p.station_off_memory)
-                self._relay(label, payload[3], t, sends)
+                self._pass_on(label, payload[3], p.station_notice_period, t, sends)
                 continue
             elif code == NOTICE and tree_of[label] >= 0:
                 if tree_of[label] != self._tree:
                     if free:
                         noticed.append(tree_of[label])
-                    self._relay_across(label, payload[3], t, sends)
+                    self._pass_on(label, payload[3], p.vacancy_notice_period, t, sends)
                 if free:  # per tree, the notice with the most hops left came from nearest the vacancy
                     best = heard_notices.get(tree_of[label])
                     if best is None or payload[3] > best[2]:
@@ -302,25 +296,20 @@ class ForestFirmware:
         if heard is not None and (follow is None or t - follow[3] > 1 or heard[2] > follow[2]):
             self._follow = heard
 
-    def _relay_across(self, label: int, hops: int, t: int, sends: list[bytes]) -> None:
-        """Pass another tree's vacancy notice on, with one hop less (once a period): robots to spare in the trees
-        around hear of it. Our own tree's notices are its firmware's to relay."""
-        if hops > 0 and t - self._relayed_notices.get(label, -(10**9)) >= self.params.vacancy_notice_period:
-            self._relayed_notices[label] = t
+    def _pass_on(self, label: int, hops: int, period: int, t: int, sends: list[bytes]) -> None:
+        """Send a vacancy notice of ``label`` with one hop less than we heard, at most once every ``period`` ticks:
+        that a station is off (a station's label), or another tree's vacancy (robots to spare in the trees around
+        hear of it; our own tree's notices are its firmware's to relay)."""
+        if hops > 0 and t - self._passed_on.get(label, -(10**9)) >= period:
+            self._passed_on[label] = t
             sends.append(radio.encode(radio.VacancyNotice(label, hops - 1)))
-
-    def _relay(self, station: int, hops: int, t: int, sends: list[bytes]) -> None:
-        """Tell the robots in earshot that ``station`` is off, with one hop less than we heard (once a period)."""
-        if hops > 0 and t - self._relayed[station] >= self.params.station_notice_period:
-            self._relayed[station] = t
-            sends.append(radio.encode(radio.VacancyNotice(station, hops - 1)))
 
     def _relayout(self, off: frozenset[int], t: int) -> None:
         """The stations believed off have changed: serve the label we hold in the tree it now belongs to."""
         old_labels = self._layout.labels[self._tree] if self._tree >= 0 else ()
         self._off = off
         layout = layout_of(self.forest, off, self.params.graft_reach_cm)
-        self._set_layout(layout)
+        self._layout = layout
         if self._tree < 0:
             return
         s = self._inner.state_value

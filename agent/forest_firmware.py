@@ -43,9 +43,10 @@ keep their trajectories. Standard library only; no clock, no randomness.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from agent import navigation as nav
-from agent.act import obstacles
+from agent.act import IN_PATTERN, obstacles
 from agent.firmware import Firmware, make_firmware
 from agent.forest import Forest, Layout
 from agent.fsm import NO_LABEL, State
@@ -117,7 +118,7 @@ class ForestFirmware:
         self._switches = 0  # trees taken since start (the first one included)
         self._tried: dict[int, int] = {}  # tree -> when we last took it
         self._passed_on: dict[int, int] = {}  # label -> when we last sent a notice of it (a station's: it is off)
-        self._follow: tuple[int, float, int, int] | None = None  # a notice to follow: label, bearing, hops, tick
+        self._follow: Follow | None = None  # a notice to follow
         self._drawn = False  # taken to our tree by another tree's vacancy notice
         # a tree's firmware in a forest notices labels never held too (robots to spare may be in another tree)
         self._inner_params = dataclasses.replace(params, notice_never_held=True, notice_beside_free=True)
@@ -155,8 +156,9 @@ class ForestFirmware:
             elif moved is not None:
                 local.append(RadioFrame(frame.sender, frame.range_cm, frame.bearing_rad, moved))
         out = self._inner.tick(TickInputs(inputs.tick, tuple(local), inputs.battery_soc))
-        if looking and self._follow is not None and self._inner.state is State.FREE:
-            out = self._toward_vacancy(out, inputs.tick)
+        if looking and self._inner.state is State.FREE:
+            steered = self._toward_vacancy(out, inputs.tick) if self._follow is not None else None
+            out = steered if steered is not None else self._walk(out, inputs.tick)
         if self._tree < 0 and not notices:  # no tree chosen: a Free robot's frames carry no label
             return out
         outbound, to_forest = translation.outbound, translation.to_forest  # only _read changes our tree
@@ -176,25 +178,56 @@ class ForestFirmware:
             out.wheel_left_cm_s, out.wheel_right_cm_s, tuple(sent + notices), out.processing_load, telemetry
         )
 
-    def _toward_vacancy(self, out: TickOutputs, t: int) -> TickOutputs:
+    def _toward_vacancy(self, out: TickOutputs, t: int) -> TickOutputs | None:
         """A Free robot drawn to its tree by a vacancy notice, which does not hear the vacant label's predecessor
         Joined, drives toward the robot that passed the notice on with the most hops left (upstream, toward the
-        vacancy), keeping clear of Joined robots; in earshot of the predecessor, its tree's firmware applies."""
+        vacancy), keeping clear of Joined robots; in earshot of the predecessor, its tree's firmware applies. None
+        when it does not steer."""
         follow = self._follow
         assert follow is not None
-        label, bearing_rad, _, heard_tick = follow
+        label, bearing_rad, _, heard_tick, sender = follow
         if t - heard_tick > self.params.vacancy_notice_period * 2 or self._tree < 0:
             self._follow = None
-            return out
+            return None
         to_local = translation_of(self._layout, self._tree).to_local
         local = to_local.get(label)
         if local is None:
-            return out
+            return None
         s, p = self._inner.state_value, self.params
         pred = self._inner.setup.tree.pred(local)
         if not self._drawn or any(n.label == pred and n.state == State.JOINED for n in s.neighbours.by_id.values()):
             return out  # not drawn here by a notice, or in earshot: its tree's firmware applies for the label
+        relay = s.neighbours.get(sender)
+        if relay is not None:  # where the robot that passed the notice on is now (the notice's bearing is old)
+            bearing_rad = relay.bearing_rad
         ux, uy = nav.polar(p.orbit_distance_cm, bearing_rad)
+        rx, ry = nav.repulsion(obstacles(s), p.safety_distance_cm, p.repulsion_gain)
+        left, right = nav.wheel_speeds(
+            (ux + rx, uy + ry), p.max_speed_cm_s, p.wheel_base_cm, p.heading_gain, p.distance_gain
+        )
+        return TickOutputs(left, right, out.broadcasts, out.processing_load, out.telemetry)
+
+    def _walk(self, out: TickOutputs, t: int) -> TickOutputs:
+        """A robot looking for a label that hears pattern robots all around it (no gap between their bearings wider
+        than ``walk_gap_deg``) is inside the forest, where the orbit field of Section IV-B cancels and holds it in
+        place: it walks instead, straight ahead and clear of Joined robots, turning at the start of every leg by an
+        angle drawn from its id and the leg, until it comes out or within earshot of a free label. Outside, the
+        orbit field applies."""
+        s, p = self._inner.state_value, self.params
+        bearings = sorted(n.bearing_rad % TAU for n in s.neighbours.by_id.values() if n.state in IN_PATTERN)
+        if len(bearings) < 3:
+            return out
+        gap = bearings[0] + TAU - bearings[-1]
+        for i in range(1, len(bearings)):
+            gap = max(gap, bearings[i] - bearings[i - 1])
+        if gap > math.radians(p.walk_gap_deg):
+            return out
+        clock = t + self.robot_id * WALK_STAGGER
+        turn = 0.0
+        if clock % p.walk_leg_ticks < p.walk_turn_ticks:
+            leg = clock // p.walk_leg_ticks
+            turn = math.radians((self.robot_id * 7919 + leg * 104729) % 360 - 180)
+        ux, uy = nav.polar(p.orbit_distance_cm, turn)
         rx, ry = nav.repulsion(obstacles(s), p.safety_distance_cm, p.repulsion_gain)
         left, right = nav.wheel_speeds(
             (ux + rx, uy + ry), p.max_speed_cm_s, p.wheel_base_cm, p.heading_gain, p.distance_gain
@@ -221,7 +254,8 @@ class ForestFirmware:
         free = self._inner.state is State.FREE
         nearest: dict[int, float] = {}  # tree -> range of the nearest robot heard announcing one of its labels
         noticed: list[int] = []  # trees whose vacancy notices we heard
-        heard_notices: dict[int, tuple[int, float, int, int]] = {}  # tree -> the notice to follow
+        heard_notices: dict[int, Follow] = {}  # tree -> the notice to follow
+        followed = self._follow[4] if self._follow is not None else -1
         sends: list[bytes] = []
         for frame in frames:
             payload = frame.payload
@@ -248,8 +282,8 @@ class ForestFirmware:
                     self._pass_on(label, payload[3], p.vacancy_notice_period, t, sends)
                 if free:  # per tree, the notice with the most hops left came from nearest the vacancy
                     best = heard_notices.get(tree_of[label])
-                    if best is None or payload[3] > best[2]:
-                        heard_notices[tree_of[label]] = (label, frame.bearing_rad, payload[3], t)
+                    if best is None or payload[3] > best[2] or (payload[3] == best[2] and frame.sender == followed):
+                        heard_notices[tree_of[label]] = (label, frame.bearing_rad, payload[3], t, frame.sender)
             if free and label >= 0:
                 tree = tree_of[label]
                 if tree >= 0 and frame.range_cm < nearest.get(tree, 1e18):
@@ -289,11 +323,17 @@ class ForestFirmware:
                 self._free_since = t
         return sends
 
-    def _keep_following(self, heard: tuple[int, float, int, int] | None, t: int) -> None:
-        """The notice of our tree to follow: this tick's, if it has more hops left than the one we follow or that
-        one is older than a tick."""
+    def _keep_following(self, heard: Follow | None, t: int) -> None:
+        """The notice of our tree to follow: this tick's if it has more hops left than the one we follow, or comes
+        from the robot we follow, or that one has not repeated its notice for a period (relays repeat once a
+        period): a robot keeps driving to one relay, not to and fro between relays of as many hops."""
         follow = self._follow
-        if heard is not None and (follow is None or t - follow[3] > 1 or heard[2] > follow[2]):
+        if heard is not None and (
+            follow is None
+            or heard[2] > follow[2]
+            or heard[4] == follow[4]
+            or t - follow[3] > self.params.vacancy_notice_period
+        ):
             self._follow = heard
 
     def _pass_on(self, label: int, hops: int, period: int, t: int, sends: list[bytes]) -> None:
@@ -381,6 +421,10 @@ beacon with its charger off or on, a notice that a station is off."""
 STATION_OFF_WIRE = 128
 """A station's beacon whose SoC byte is below this (a supply below half) says its charger does not power."""
 
+TAU = 2.0 * math.pi
+WALK_STAGGER = 37
+"""Robots' walking legs start this many ticks apart per id (so they do not all turn at once)."""
+
 UNSEEN = b"unseen"
 """The memos' marker of a payload not translated yet (compared by identity)."""
 
@@ -434,6 +478,11 @@ def translation_of(layout: Layout, tree: int) -> Translation:
         _TRANSLATIONS.clear()
     _TRANSLATIONS[key] = (layout, translation)
     return translation
+
+
+Follow = tuple[int, float, int, int, int]
+"""A vacancy notice a Free robot follows: its label, the bearing it came from, its hops left, the tick it was heard,
+and the robot that passed it on."""
 
 
 def _tree(layout: Layout, tree: int) -> Tree:

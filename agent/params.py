@@ -85,6 +85,12 @@ class FirmwareParams:
     station_notice_period: int = 50  # a robot that hears that a station is off tells the others once a period ...
     station_notice_hops: int = 8  # ... relayed this many times (robots of the trees around need to know)
     graft_reach_cm: float = 230.0  # an off station's positions hang on a live tree's position this near (or drop)
+    # a robot looking for a label inside a forest (pattern robots heard all around it: the orbit field cancels) walks
+    # instead: straight ahead, turning every walk_leg_ticks by an angle drawn from its id (no gap wider than
+    # walk_gap_deg between the bearings of the pattern robots it hears counts as inside)
+    walk_leg_ticks: int = 100
+    walk_turn_ticks: int = 10
+    walk_gap_deg: float = 150.0
     # --- implementation ---
     decode_cache_size: int = 256  # decoded payloads remembered per robot (beacons and guidance repeat byte for byte)
 

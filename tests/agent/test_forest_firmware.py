@@ -361,3 +361,42 @@ def test_a_free_robot_drawn_to_a_vacancy_it_cannot_hear_drives_upstream_and_stay
     for t in range(2, 400):  # the notices go on: no rebinding meanwhile, however long
         robot.tick(TickInputs(t, heard, 0.9))
     assert robot.tree == 0 and robot.switches == 2
+
+
+def surrounded(forest: Forest, t: int, ring_cm: float = 120.0) -> tuple[RadioFrame, ...]:
+    """Eight Joined robots of tree 0 (not the tree the robot serves) in a ring around it."""
+    labels = forest.labels(0)
+    ring = tuple(
+        RadioFrame(100 + k, ring_cm, -math.pi + k * math.pi / 4, beacon(State.JOINED, labels[1 + k % 3]))
+        for k in range(8)
+    )
+    return ring
+
+
+def test_a_robot_looking_for_a_label_inside_the_forest_walks_out_where_the_orbit_field_holds_it() -> None:
+    """Pattern robots heard all around: the orbit field cancels; the robot walks instead (straight ahead, turning
+    at the start of each leg); with walking off (walk_gap_deg 0) it stands where it is."""
+    forest = line_forest()
+    outputs = {}
+    for gap_deg in (150.0, 0.0):
+        robot = ForestFirmware(24, forest, FirmwareParams(walk_gap_deg=gap_deg))
+        robot.tick(TickInputs(0, (frame(6, beacon(State.JOINED, forest.labels(1)[2]), 250.0),), 0.9))
+        assert robot.tree == 1
+        outputs[gap_deg] = [robot.tick(TickInputs(t, surrounded(forest, t), 0.9)) for t in range(20, 140)]
+        assert robot.tree == 1 and robot.state is State.FREE
+    walking, held = outputs[150.0], outputs[0.0]
+    assert all(abs(o.wheel_left_cm_s) + abs(o.wheel_right_cm_s) < 1.0 for o in held)
+    ahead = [o for o in walking if o.wheel_left_cm_s == o.wheel_right_cm_s]
+    assert len(ahead) >= 90 and all(o.wheel_left_cm_s > 20.0 for o in ahead)  # the leg: straight, near full speed
+    turning = [o for o in walking if o.wheel_left_cm_s != o.wheel_right_cm_s]
+    assert 1 <= len(turning) <= 20  # one turn of walk_turn_ticks at the leg's start
+
+
+def test_a_robot_looking_for_a_label_at_the_edge_of_the_forest_orbits_as_in_one_tree() -> None:
+    forest = line_forest()
+    one_side = tuple(f for f in surrounded(forest, 1) if f.sender in (100, 101, 102))  # bearings -180..-90 deg
+    walk, no_walk = (ForestFirmware(24, forest, FirmwareParams(walk_gap_deg=g)) for g in (150.0, 0.0))
+    for robot in (walk, no_walk):
+        robot.tick(TickInputs(0, (frame(6, beacon(State.JOINED, forest.labels(1)[2]), 250.0),), 0.9))
+    for t in range(20, 70):
+        assert walk.tick(TickInputs(t, one_side, 0.9)) == no_walk.tick(TickInputs(t, one_side, 0.9))

@@ -16,6 +16,13 @@ Two tolerances make the result reproducible:
 :func:`build_forest` grows the forest of several stations at once: the copies of every station come first, then the
 other points in order of distance to their nearest station. Each still hangs on the nearest labelled point it can
 see, of any tree, and so joins that point's tree (:class:`agent.forest.Forest`).
+
+Walls block sight too: given the scenario's walls as segments (``walls``, in cm in the world frame, station 0 at the
+origin), a point never hangs on a labelled point behind one, so a robot never navigates by a predecessor whose frames
+the walls stop. A segment blocks as the radio's occlusion does (:func:`worldsim.walls.crosses`: closed segments, a
+line that grazes a wall's end is blocked). Without walls the tree is the paper's, bit for bit. A point that sees no
+labelled point past the walls is a :class:`agent.tree.TreeError`; :func:`hidden_edge` finds an edge of a given tree
+(a tree table) that crosses a wall.
 """
 
 from __future__ import annotations
@@ -32,17 +39,22 @@ POINT_TOLERANCE_CM = 1e-6
 TIE_TOLERANCE_CM = 1e-9
 """Candidate predecessors whose distances differ by no more than this are tied; the lowest label wins."""
 
+Segment = tuple[float, float, float, float]
+"""A wall: x0, y0, x1, y1 in cm."""
 
-def build_tree(points: Sequence[Point]) -> Tree:
-    """Algorithm 1: the tree model of a point cloud whose first point is the charging station v0."""
+
+def build_tree(points: Sequence[Point], walls: Sequence[Segment] = ()) -> Tree:
+    """Algorithm 1: the tree model of a point cloud whose first point is the charging station v0, around ``walls``
+    (in the world frame: v0 at the origin)."""
     if not points:
         raise TreeError("a point cloud needs at least one point: the charging station v0")
-    return build_forest(points, (0,)).tree(0)
+    return build_forest(points, (0,), walls).tree(0)
 
 
-def build_forest(points: Sequence[Point], stations: Sequence[int]) -> Forest:
+def build_forest(points: Sequence[Point], stations: Sequence[int], walls: Sequence[Segment] = ()) -> Forest:
     """Algorithm 1 grown from every station at once: ``points`` is the cloud G, ``stations`` the indices of its
-    charging stations, in the order that numbers them (station k gets label k)."""
+    charging stations, in the order that numbers them (station k gets label k); ``walls`` block sight (in the world
+    frame: station 0 at the origin)."""
     cloud = [(float(x), float(y)) for x, y in points]
     if not stations:
         raise TreeError("a forest needs at least one charging station")
@@ -59,6 +71,9 @@ def build_forest(points: Sequence[Point], stations: Sequence[int]) -> Forest:
         first, second = duplicate
         raise TreeError(f"points {first} and {second} coincide at ({cloud[second][0]:g}, {cloud[second][1]:g})")
     roots = [cloud[station] for station in stations]
+    x0, y0 = roots[0]
+    # the walls moved into the cloud's own frame, so the points are compared as given (no rounding of theirs)
+    blocking = [(ax + x0, ay + y0, bx + x0, by + y0) for ax, ay, bx, by in walls]
     n_stations = len(roots)
     taken = set(stations)
     # Line 3: the copies of the stations (distance 0) come first, then the points by distance to their nearest
@@ -72,12 +87,13 @@ def build_forest(points: Sequence[Point], stations: Sequence[int]) -> Forest:
     vertices += [_record(n_stations + k, k, root, root) for k, root in enumerate(roots)]
     for candidate in unlabelled:
         label = len(labelled)
-        pred = _nearest_visible(candidate, labelled, cloud, first=n_stations)
-        if pred is None:  # impossible by Theorem 2; kept so a numerical surprise is an error, not a bad tree
-            raise TreeError(f"point ({candidate[0]:g}, {candidate[1]:g}) sees no labelled point")
+        pred = _nearest_visible(candidate, labelled, cloud, n_stations, blocking)
+        if pred is None:  # without walls impossible by Theorem 2: then a numerical surprise is an error, not a bad tree
+            x, y = candidate[0] - x0, candidate[1] - y0
+            why = ": a wall stands between it and every one (move the point or the wall)" if blocking else ""
+            raise TreeError(f"point ({x:g}, {y:g}) sees no labelled point{why}")
         vertices.append(_record(label, pred, labelled[pred], candidate))
         labelled.append(candidate)
-    x0, y0 = roots[0]
     return Forest([(x - x0, y - y0) for x, y in roots], vertices)
 
 
@@ -90,16 +106,65 @@ def find_duplicate(cloud: Sequence[Point]) -> tuple[int, int] | None:
     return None
 
 
-def _nearest_visible(candidate: Point, labelled: Sequence[Point], cloud: Sequence[Point], first: int) -> int | None:
+def hidden_edge(forest: Forest, walls: Sequence[Segment]) -> tuple[int, int] | None:
+    """The first (label, predecessor) of ``forest`` whose positions a wall stands between (``walls`` in the world
+    frame: station 0 at the origin), or None. A tree table is taken as given; this is how it is checked."""
+    for vertex in forest.vertices:
+        if vertex.pred < forest.n_stations:  # a station and its charging spot are one place
+            continue
+        (ax, ay), (bx, by) = forest.position_cm(vertex.label), forest.position_cm(vertex.pred)
+        if any(_crosses((ax, ay, bx, by), wall) for wall in walls):
+            return vertex.label, vertex.pred
+    return None
+
+
+def _nearest_visible(
+    candidate: Point, labelled: Sequence[Point], cloud: Sequence[Point], first: int, walls: Sequence[Segment]
+) -> int | None:
     """Lines 7-8: the label of the nearest labelled point that sees ``candidate``; ties go to the lowest. Labels
     below ``first`` are the stations, which take no successor but their charging spot (Section II-B)."""
     best: int | None = None
     best_dist_cm = math.inf
     for label in range(first, len(labelled)):
         dist_cm = math.dist(labelled[label], candidate)
-        if dist_cm < best_dist_cm - TIE_TOLERANCE_CM and _visible(labelled[label], candidate, cloud):
+        if (
+            dist_cm < best_dist_cm - TIE_TOLERANCE_CM
+            and _visible(labelled[label], candidate, cloud)
+            and not _behind_wall(labelled[label], candidate, walls)
+        ):
             best, best_dist_cm = label, dist_cm
     return best
+
+
+def _behind_wall(a: Point, b: Point, walls: Sequence[Segment]) -> bool:
+    line = (a[0], a[1], b[0], b[1])
+    return any(_crosses(line, wall) for wall in walls)
+
+
+def _orient(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+def _within(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> bool:
+    return min(ax, bx) <= cx <= max(ax, bx) and min(ay, by) <= cy <= max(ay, by)
+
+
+def _crosses(p: Segment, q: Segment) -> bool:
+    """The closed segments ``p`` and ``q`` share a point: the rule of :func:`worldsim.walls.crosses` (the radio's),
+    written again here because the firmware core imports no world (tests/agent/test_algorithm1_walls.py holds the
+    two to the same verdicts)."""
+    ax, ay, bx, by = p
+    cx, cy, dx, dy = q
+    d1, d2 = _orient(cx, cy, dx, dy, ax, ay), _orient(cx, cy, dx, dy, bx, by)
+    d3, d4 = _orient(ax, ay, bx, by, cx, cy), _orient(ax, ay, bx, by, dx, dy)
+    if ((d1 > 0 > d2) or (d1 < 0 < d2)) and ((d3 > 0 > d4) or (d3 < 0 < d4)):
+        return True
+    return (
+        (d1 == 0 and _within(cx, cy, dx, dy, ax, ay))
+        or (d2 == 0 and _within(cx, cy, dx, dy, bx, by))
+        or (d3 == 0 and _within(ax, ay, bx, by, cx, cy))
+        or (d4 == 0 and _within(ax, ay, bx, by, dx, dy))
+    )
 
 
 def _visible(a: Point, b: Point, cloud: Iterable[Point]) -> bool:

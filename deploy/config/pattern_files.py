@@ -5,7 +5,9 @@ A pattern file is CSV with a header. A tree table in the form of the paper's Tab
 station v0, and becomes a tree by Algorithm 1 (:func:`agent.algorithm1.build_tree`). A point cloud may carry a third
 column ``station`` (1: a charging station, 0 or empty: a position); a cloud of several stations is a forest
 (:func:`parse_forest_csv`), and the one-tree readers refuse it. :func:`parse_pattern_csv` and :func:`load_tree_file`
-tell tables and clouds apart by the header, never by the file name. Every bad input raises
+tell tables and clouds apart by the header, never by the file name. Given the scenario's walls (``walls``: segments in
+the world frame), a cloud's tree hangs no position on one behind a wall and a tree table with an edge through a wall
+is refused (:func:`agent.algorithm1.hidden_edge`). Every bad input raises
 :class:`agent.tree.TreeError` (a :class:`base.errors.SwarmfwError`) with one line naming the file and the line. On the
 way out, :func:`format_table` prints a tree as Table I and :func:`tree_to_json` as a JSON list (:func:`format_forest`,
 :func:`forest_to_json` and :func:`forest_to_points_csv` a forest), values rounded to 1e-6. This module owns file I/O,
@@ -18,10 +20,10 @@ import csv
 import io
 import json
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from agent.algorithm1 import build_forest, find_duplicate
+from agent.algorithm1 import Segment, build_forest, find_duplicate, hidden_edge
 from agent.forest import Forest
 from agent.tree import Row, Tree, TreeError, Vertex, first_problem
 
@@ -96,7 +98,7 @@ def _integer(values: dict[str, str], column: str, where: str) -> int:
     return int(value)
 
 
-def _points_forest(table: _Csv) -> Forest:
+def _points_forest(table: _Csv, walls: Sequence[Segment] = ()) -> Forest:
     lines: list[int] = []
     points: list[tuple[float, float]] = []
     stations: list[int] = []
@@ -129,7 +131,7 @@ def _points_forest(table: _Csv) -> Forest:
             f"({points[second][0]:g}, {points[second][1]:g}), same as line {lines[first]}"
         )
     try:
-        forest = build_forest(points, stations)
+        forest = build_forest(points, stations, walls)
     except TreeError as err:
         raise TreeError(f"{table.source}: {err}") from None
     if forest.n_stations > 1:
@@ -152,7 +154,7 @@ def _one_tree(forest: Forest, source: str) -> Tree:
     return forest.tree(0)
 
 
-def _table_tree(table: _Csv) -> Tree:
+def _table_tree(table: _Csv, walls: Sequence[Segment] = ()) -> Tree:
     line_of: dict[int, int] = {}
     vertices = []
     for line, values in _records(table, TREE_COLUMNS):
@@ -176,12 +178,20 @@ def _table_tree(table: _Csv) -> Tree:
     if problem is not None:
         label, message = problem
         raise TreeError(f"{table.source}: line {line_of[label]}: label {label}: {message}")
-    return Tree(vertices)
+    tree = Tree(vertices)
+    hidden = hidden_edge(Forest.of_tree(tree), walls) if walls else None
+    if hidden is not None:
+        label, pred = hidden
+        raise TreeError(
+            f"{table.source}: line {line_of[label]}: label {label} hangs on label {pred} across a wall "
+            "(give the pattern as a point cloud, swarmfw tree --points, and Algorithm 1 hangs it around the wall)"
+        )
+    return tree
 
 
-def parse_points_csv(text: str, source: str) -> Tree:
+def parse_points_csv(text: str, source: str, walls: Sequence[Segment] = ()) -> Tree:
     """The tree of a point cloud in CSV (header ``x_cm,y_cm``; the first row is the charging station v0)."""
-    return _one_tree(_points_forest(_read_csv(text, source)), source)
+    return _one_tree(_points_forest(_read_csv(text, source), walls), source)
 
 
 def parse_tree_csv(text: str, source: str) -> Tree:
@@ -189,16 +199,16 @@ def parse_tree_csv(text: str, source: str) -> Tree:
     return _table_tree(_read_csv(text, source))
 
 
-def parse_pattern_csv(text: str, source: str) -> Tree:
+def parse_pattern_csv(text: str, source: str, walls: Sequence[Segment] = ()) -> Tree:
     """A tree table or a point cloud of one station, told apart by the header."""
     table = _read_csv(text, source)
-    return _table_tree(table) if _is_tree_table(table) else _one_tree(_points_forest(table), source)
+    return _table_tree(table, walls) if _is_tree_table(table) else _one_tree(_points_forest(table, walls), source)
 
 
-def parse_forest_csv(text: str, source: str) -> Forest:
+def parse_forest_csv(text: str, source: str, walls: Sequence[Segment] = ()) -> Forest:
     """A point cloud of any number of stations, or a tree table (a forest of one tree), told apart by the header."""
     table = _read_csv(text, source)
-    return Forest.of_tree(_table_tree(table)) if _is_tree_table(table) else _points_forest(table)
+    return Forest.of_tree(_table_tree(table, walls)) if _is_tree_table(table) else _points_forest(table, walls)
 
 
 def _is_tree_table(table: _Csv) -> bool:
@@ -224,9 +234,9 @@ def read_pattern_file(path: str) -> str:
         raise TreeError(f"{path}: not a UTF-8 text file") from None
 
 
-def load_tree_file(path: str) -> Tree:
+def load_tree_file(path: str, walls: Sequence[Segment] = ()) -> Tree:
     """A tree table or point cloud of one station from a CSV file, told apart by its header (not its name)."""
-    return parse_pattern_csv(read_pattern_file(path), path)
+    return parse_pattern_csv(read_pattern_file(path), path, walls)
 
 
 # --- output -------------------------------------------------------------------------------------------------

@@ -10,8 +10,10 @@ forest files are read by :func:`resolve_forest` (what runs use); :func:`resolve_
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
+from agent.algorithm1 import Segment
 from agent.forest import Forest
 from agent.tree import Tree
 from base.errors import SwarmfwError
@@ -44,21 +46,23 @@ _BUILTIN_DIR = Path(__file__).resolve().parent / "patterns"
 _ALL_FILES = {**_BUILTIN_FILES, **_BUILTIN_FOREST_FILES}
 
 
-def resolve_pattern(spec: str) -> Tree:
-    """The tree of a built-in pattern name or of a CSV file (tree table or point cloud) of one station."""
+def resolve_pattern(spec: str, walls: Sequence[Segment] = ()) -> Tree:
+    """The tree of a built-in pattern name or of a CSV file (tree table or point cloud) of one station, around
+    ``walls`` (segments in the world frame)."""
     if spec in _ALL_FILES:
-        return parse_pattern_csv(_builtin_text(spec), f"built-in pattern {spec}")
+        return parse_pattern_csv(_builtin_text(spec), f"built-in pattern {spec}", walls)
     if os.path.exists(spec):
-        return load_tree_file(spec)
+        return load_tree_file(spec, walls)
     raise SwarmfwError(f"{spec!r} is neither a built-in pattern ({', '.join(BUILTIN_PATTERNS)}) nor an existing file")
 
 
-def resolve_forest(spec: str) -> Forest:
-    """The forest of a built-in name or of a CSV file, of any number of stations (a tree table: one tree)."""
+def resolve_forest(spec: str, walls: Sequence[Segment] = ()) -> Forest:
+    """The forest of a built-in name or of a CSV file, of any number of stations (a tree table: one tree), around
+    ``walls`` (segments in the world frame)."""
     if spec in _ALL_FILES:
-        return parse_forest_csv(_builtin_text(spec), f"built-in pattern {spec}")
+        return parse_forest_csv(_builtin_text(spec), f"built-in pattern {spec}", walls)
     if os.path.exists(spec):
-        return parse_forest_csv(read_pattern_file(spec), spec)
+        return parse_forest_csv(read_pattern_file(spec), spec, walls)
     names = ", ".join((*BUILTIN_PATTERNS, *BUILTIN_FORESTS))
     raise SwarmfwError(f"{spec!r} is neither a built-in pattern ({names}) nor an existing file")
 

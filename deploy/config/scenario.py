@@ -19,6 +19,7 @@ the forest runs, can be named instead of a file (``c9``: :data:`SCENARIOS_DIR`).
 A pattern of one station runs its tree (:func:`scenario_tree`): agent 0 is the station, robots are 1..N. A pattern of S
 stations is a forest (:func:`scenario_model` gives a :class:`agent.forest.Forest`): agents 0..S-1 are the stations,
 robots S..S+N-1, and the N robots form the forest's first N positions in label order (:meth:`Forest.prefix`).
+With ``[[world.walls]]`` the tree is hung around them (:func:`scenario_walls`): no position hangs on one behind a wall.
 
 :func:`apply_overrides` lays command-line flags over a scenario. :func:`dump_scenario` writes one back as TOML that
 loads to the same scenario; the Zenoh launcher hands its children the resolved scenario this way. :func:`firmware_for`
@@ -35,11 +36,12 @@ import os
 import sys
 import tomllib
 import types
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Union, get_args, get_origin, get_type_hints
 
+from agent.algorithm1 import Segment
 from agent.exchange import POLICIES
 from agent.params import FirmwareParams
 from agent.tree import Tree
@@ -50,7 +52,7 @@ from deploy.config.patterns import BUILTIN_FORESTS, BUILTIN_PATTERNS, resolve_fo
 from deploy.config.plugin import check_entry, load_factory, plugin_firmware, plugin_params, robot_seed
 from protocol.radio import ROBOT_ID_MAX
 from worldsim.params import RadioParams, WorldParams
-from worldsim.walls import Wall
+from worldsim.walls import Wall, wall_segments
 
 if TYPE_CHECKING:
     from agent.forest import Forest
@@ -134,23 +136,25 @@ def check_firmware(params: FirmwareParams) -> None:
         raise SwarmfwError(f"[firmware] exchange_below_soc = {params.exchange_below_soc!r}: must be in [0, 1]")
 
 
-def pattern_tree(pattern: str) -> Tree:
-    """The tree of a pattern, which must have a position besides the charging station (else: nothing to form)."""
-    tree = resolve_pattern(pattern)
+def pattern_tree(pattern: str, walls: Sequence[Segment] = ()) -> Tree:
+    """The tree of a pattern, which must have a position besides the charging station (else: nothing to form),
+    hung around ``walls`` (segments in the world frame: :func:`agent.algorithm1.build_forest`)."""
+    tree = resolve_pattern(pattern, walls)
     if tree.n_labels < 2 and tree.position_cm(1) == (0.0, 0.0):
         raise SwarmfwError(f"pattern {pattern!r} has no position besides the charging station: nothing to form")
     return tree
 
 
-def pattern_model(pattern: str) -> Tree | Forest:
-    """The tree of a pattern of one station (as :func:`pattern_tree` reads it), or the forest of several."""
-    forest = resolve_forest(pattern)
-    return pattern_tree(pattern) if forest.n_stations == 1 else forest
+def pattern_model(pattern: str, walls: Sequence[Segment] = ()) -> Tree | Forest:
+    """The tree of a pattern of one station (as :func:`pattern_tree` reads it), or the forest of several, hung
+    around ``walls``."""
+    forest = resolve_forest(pattern, walls)
+    return pattern_tree(pattern, walls) if forest.n_stations == 1 else forest
 
 
-def pattern_positions(pattern: str) -> int:
+def pattern_positions(pattern: str, walls: Sequence[Segment] = ()) -> int:
     """The positions robots fill (the robots a full pattern takes): a tree's labels 1..N, a forest's positions."""
-    model = pattern_model(pattern)
+    model = pattern_model(pattern, walls)
     return model.n_labels if isinstance(model, Tree) else model.n_positions
 
 
@@ -165,7 +169,12 @@ def fault_plan(scenario: Scenario) -> FaultPlan:
 def scenario_model(scenario: Scenario) -> Tree | Forest:
     """What the scenario's robots form: the tree's labels 1..robots, or the forest's first ``robots`` positions
     (all of them when there are at least as many robots as positions)."""
-    return pattern_model(scenario.pattern).prefix(scenario.robots)
+    return pattern_model(scenario.pattern, scenario_walls(scenario)).prefix(scenario.robots)
+
+
+def scenario_walls(scenario: Scenario) -> tuple[Segment, ...]:
+    """The scenario's walls as segments (every side of a box), which its tree is hung around."""
+    return wall_segments(scenario.world.walls)
 
 
 def scenario_tree(scenario: Scenario) -> Tree:
@@ -179,7 +188,7 @@ def scenario_tree(scenario: Scenario) -> Tree:
 
 def scenario_stations(scenario: Scenario) -> int:
     """S, the scenario's charging stations: agents 0..S-1; the robots are S..S+robots-1."""
-    model = pattern_model(scenario.pattern)
+    model = pattern_model(scenario.pattern, scenario_walls(scenario))
     return 1 if isinstance(model, Tree) else model.n_stations
 
 
@@ -314,7 +323,7 @@ def apply_overrides(
     if restart_lost is not None:
         changes["restart_lost"] = restart_lost
     if pattern is not None:
-        positions = pattern_positions(pattern)
+        positions = pattern_positions(pattern, scenario_walls(scenario))
         changes["pattern"] = pattern
         if robots is None and scenario.robots_from_pattern:
             changes["robots"] = positions
@@ -409,11 +418,12 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
         values.update(_faults_table(document.get("faults", {}), f"{source}: [faults]"))
         groups = document.get("robots", [])
         values["groups"] = tuple(_group(table, i, source, base_dir) for i, table in enumerate(groups))
+        segments = wall_segments(walls)
         if "robots" not in values:
-            values["robots"] = pattern_positions(values["pattern"])
+            values["robots"] = pattern_positions(values["pattern"], segments)
             values["robots_from_pattern"] = True
         else:
-            pattern_model(values["pattern"])
+            pattern_model(values["pattern"], segments)
         return Scenario(**values)
     except SwarmfwError as err:
         message = str(err)

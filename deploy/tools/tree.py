@@ -2,7 +2,8 @@
 
 A forest (a pattern of several charging stations) prints one Table I per tree, each with the energy budget of its
 charger (:mod:`deploy.config.energy_budget`, with the currents of ``--scenario``) and a warning line on stderr where a
-tree has more positions than that; ``--points`` prints the pattern as a point cloud. A bad pattern raises
+tree has more positions than that; ``--points`` prints the pattern as a point cloud. When the ``--scenario`` has walls,
+the tree is the one its run uses: hung around them (:func:`agent.algorithm1.build_forest`). A bad pattern raises
 :class:`base.errors.SwarmfwError`, which the ``swarmfw`` dispatcher prints as one line on stderr with exit status 2.
 """
 
@@ -17,6 +18,7 @@ from deploy.config.pattern_files import forest_to_json, forest_to_points_csv, fo
 from deploy.config.patterns import BUILTIN_FORESTS, BUILTIN_PATTERNS, resolve_forest
 from deploy.config.scenario import load_scenario
 from worldsim.params import WorldParams
+from worldsim.walls import wall_segments
 
 
 def main(argv: list[str]) -> int:
@@ -36,11 +38,15 @@ def main(argv: list[str]) -> int:
     output.add_argument("--json", action="store_true", help="print a JSON list of rows instead of the tables")
     output.add_argument("--points", action="store_true", help="print the pattern as a point cloud (x_cm,y_cm,station)")
     parser.add_argument(
-        "--scenario", metavar="FILE", help="take the currents of the energy budget from this scenario file or name"
+        "--scenario",
+        metavar="FILE",
+        help="take the currents of the energy budget and the walls (a tree never hangs a position behind one) from "
+        "this scenario file or name",
     )
     args = parser.parse_args(argv)
-    forest = resolve_forest(args.pattern)
-    budget = EnergyBudget.of_world(load_scenario(args.scenario).world if args.scenario else WorldParams())
+    world = load_scenario(args.scenario).world if args.scenario else WorldParams()
+    forest = resolve_forest(args.pattern, wall_segments(world.walls))
+    budget = EnergyBudget.of_world(world)
     if args.json:
         print(forest_to_json(forest))
     elif args.points:

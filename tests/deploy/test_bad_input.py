@@ -34,6 +34,7 @@ def run_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, s
         ("[[world.walls]]\nfrom = [0, 0]\nmax = [1, 1]\n", "expected from and to (a segment) or min and max"),
         ("[[world.walls]]\nfrom = [0, 0, 0]\nto = [1, 1]\n", "expected an array of 2 values"),
         ('[world.radio]\nocclusion = "glass"\n', "occlusion = 'glass': must be one of none, walls, walls+bodies"),
+        ("[[world.walls]]\nfrom = [50, -20]\nto = [50, 20]\n", "label 2 hangs on label 1 across a wall"),
     ],
 )
 def test_a_bad_scenario_value_is_one_line(

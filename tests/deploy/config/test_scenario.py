@@ -21,6 +21,7 @@ from deploy.config.scenario import (
     firmware_for,
     load_scenario,
     scenario_from_document,
+    scenario_tree,
 )
 from deploy.experiment.records import read_scene, scene_of, write_scene
 from worldsim.params import DEAD_BODIES, STARTS, RadioParams, WorldParams
@@ -48,20 +49,21 @@ def test_shipped_scenarios(name: str, pattern: str, robots: int) -> None:
 
 
 def test_walls_are_segments_and_boxes_and_dump_back(tmp_path: Path) -> None:
+    # away from pattern c's edges (a wall across one refuses the tree table: test_a_tree_table_edge_across_a_wall)
     text = (
         '[world.radio]\nocclusion = "walls"\n'
-        "[[world.walls]]\nfrom = [100, -50]\nto = [100, 50.5]\n"
-        "[[world.walls]]\nmin = [-200, -200]\nmax = [-150, -100]\n"
+        "[[world.walls]]\nfrom = [400, -50]\nto = [400, 50.5]\n"
+        "[[world.walls]]\nmin = [-400, -400]\nmax = [-350, -300]\n"
     )
     scenario = load_scenario(write(tmp_path, text))
     assert scenario.world.walls == (
-        Wall("segment", (100.0, -50.0), (100.0, 50.5)),
-        Wall("box", (-200.0, -200.0), (-150.0, -100.0)),
+        Wall("segment", (400.0, -50.0), (400.0, 50.5)),
+        Wall("box", (-400.0, -400.0), (-350.0, -300.0)),
     )
     assert scenario.world.radio.occlusion == "walls"
     assert scenario_from_document(tomllib.loads(dump_scenario(scenario)), "dumped") == scenario
     scene = scene_of(scenario)  # what the views draw: every side, a box's four
-    assert scene.walls == ((100.0, -50.0, 100.0, 50.5), *Wall("box", (-200.0, -200.0), (-150.0, -100.0)).segments())
+    assert scene.walls == ((400.0, -50.0, 400.0, 50.5), *Wall("box", (-400.0, -400.0), (-350.0, -300.0)).segments())
     write_scene(tmp_path / "scene.json", scene)
     assert read_scene(tmp_path / "scene.json") == scene
     write_scene(tmp_path / "open.json", scene._replace(walls=()))
@@ -254,3 +256,22 @@ def test_a_built_in_scenario_is_found_by_name_and_at_its_old_place(
     assert capsys.readouterr().err.count("deploy/scenarios/c9.toml is now") == 1  # said once
     with pytest.raises(SwarmfwError, match="cannot read scenario"):
         scenario_module.load_scenario("c10")
+
+
+CLOUD_BEHIND_A_WALL = "x_cm,y_cm\n0,0\n100,0\n150,80\n"  # the third point hangs on label 2 without the wall
+WALL_AT_Y_40 = "[[world.walls]]\nfrom = [100, 40]\nto = [200, 40]\n"
+
+
+def test_the_run_hangs_the_tree_around_the_scenarios_walls(tmp_path: Path) -> None:
+    (tmp_path / "cloud.csv").write_text(CLOUD_BEHIND_A_WALL, encoding="utf-8")
+    open_run = load_scenario(write(tmp_path, '[run]\npattern = "cloud.csv"\n'))
+    walled = load_scenario(write(tmp_path, '[run]\npattern = "cloud.csv"\n' + WALL_AT_Y_40))
+    assert scenario_tree(open_run).pred(3) == 2
+    assert scenario_tree(walled).pred(3) == 1
+    assert scenario_tree(walled).position_cm(3) == pytest.approx((150.0, 80.0))
+
+
+def test_a_tree_table_edge_across_a_wall_is_refused(tmp_path: Path) -> None:
+    # pattern c's label 2 at (100, 0) hangs on label 1 at the station: the wall at x = 50 stands between them
+    with pytest.raises(SwarmfwError, match="label 2 hangs on label 1 across a wall"):
+        load_scenario(write(tmp_path, "[[world.walls]]\nfrom = [50, -20]\nto = [50, 20]\n"))

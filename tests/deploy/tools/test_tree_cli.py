@@ -210,3 +210,23 @@ def _assert_one_line_error(result: subprocess.CompletedProcess[str], prefix: str
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith(f"swarmfw tree: error: {prefix}")
     assert message in lines[0]
+
+
+def test_the_tree_of_a_scenario_with_walls_hangs_no_position_behind_one(tmp_path: Path) -> None:
+    cloud = tmp_path / "cloud.csv"
+    cloud.write_text("x_cm,y_cm\n0,0\n100,0\n150,80\n", encoding="utf-8")
+    scenario = tmp_path / "walled.toml"
+    scenario.write_text("[[world.walls]]\nfrom = [100, 40]\nto = [200, 40]\n", encoding="utf-8")
+    rows = {row["label"]: row["pred"] for row in json.loads(_swarmfw_tree(str(cloud), "--json").stdout)}
+    walled = _swarmfw_tree(str(cloud), "--json", "--scenario", str(scenario))
+    assert (walled.returncode, walled.stderr) == (0, "")
+    assert rows[3] == 2 and {row["label"]: row["pred"] for row in json.loads(walled.stdout)}[3] == 1
+
+
+def test_a_position_walled_in_exits_2(tmp_path: Path) -> None:
+    cloud = tmp_path / "cloud.csv"
+    cloud.write_text("x_cm,y_cm\n0,0\n100,0\n300,0\n", encoding="utf-8")
+    scenario = tmp_path / "walled.toml"
+    scenario.write_text(f'[run]\npattern = "{cloud}"\n[[world.walls]]\nmin = [250, -50]\nmax = [350, 50]\n', "utf-8")
+    message = "point (300, 0) sees no labelled point: a wall stands between it and every one"
+    _assert_one_line_error(_swarmfw_tree(str(cloud), "--scenario", str(scenario)), "", message)

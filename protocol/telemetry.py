@@ -67,6 +67,7 @@ class SceneRecord(NamedTuple):
     targets: tuple[Target, ...]  # labels S..N (one station: 1..N)
     stations: tuple[tuple[float, float], ...] = ((0.0, 0.0),)  # (x_cm, y_cm) of stations 0..S-1 (labels 0..S-1)
     walls: tuple[tuple[float, float, float, float], ...] = ()  # static wall sides (x0, y0, x1, y1), cm
+    state_names: tuple[tuple[int, int, str], ...] = ()  # (robot id, state, name) a plug-in names; else the paper's
 
 
 class LoggedEvent(NamedTuple):
@@ -119,8 +120,10 @@ def encode_scene(scene: SceneRecord) -> bytes:
         targets,
         [[float(x_cm), float(y_cm)] for x_cm, y_cm in scene.stations],
     ]
-    if scene.walls:  # a scene without walls keeps the 12 elements it had before walls
+    if scene.walls or scene.state_names:  # a scene without walls keeps the 12 elements it had before walls
         obj.append([[float(v) for v in side] for side in scene.walls])
+    if scene.state_names:  # and one whose firmware names no state the 13 it had before names
+        obj.append([[robot, state, name] for robot, state, name in scene.state_names])
     return pack(obj, f"telemetry {SCENE}")
 
 
@@ -214,13 +217,19 @@ def _scene(obj: tuple[Any, ...]) -> SceneRecord:
         obj = (*obj, ((0.0, 0.0),))
     if len(obj) == 12:  # a scene without walls
         obj = (*obj, ())
-    _length(obj, 13, SCENE)
+    if len(obj) == 13:  # a scene whose firmware names no state
+        obj = (*obj, ())
+    _length(obj, 14, SCENE)
     _, title, steps, step_s, robot_radius, charger_radius, tolerance, network, pattern_labels, robot_ids, rows, at = (
         obj[:12]
     )
     walls = tuple(
         (_float(x0, "wall x0_cm"), _float(y0, "wall y0_cm"), _float(x1, "wall x1_cm"), _float(y1, "wall y1_cm"))
         for x0, y0, x1, y1 in (_array(side, "a wall", 4) for side in _array(obj[12], "walls"))
+    )
+    names = tuple(
+        (_int(robot, 0, ROBOT_ID_MAX, "named robot"), _int(state, 0, STATE_MAX, "named state"), _text(name, "name"))
+        for robot, state, name in (_array(row, "a state name", 3) for row in _array(obj[13], "state names"))
     )
     stations = tuple(
         (_float(x_cm, "station x_cm"), _float(y_cm, "station y_cm"))
@@ -252,6 +261,7 @@ def _scene(obj: tuple[Any, ...]) -> SceneRecord:
         tuple(targets),
         stations,
         walls,
+        names,
     )
 
 

@@ -11,6 +11,9 @@ At run time nothing a plug-in does crashes the world. :class:`CheckedFirmware` a
 (:func:`protocol.checks.check_outputs`) to every :class:`base.hal.TickOutputs` the plug-in returns: outputs of the
 wrong type, frames over the radio's 10 bytes, wheel speeds beyond the robot's limit, or a tick that raised, are
 dropped and counted by reason (``firmware_rejected`` in the summary), and the robot idles that tick.
+
+A module may name its states: ``STATE_NAMES = {0: "unreached", 1: "reached"}`` beside the factory
+(:func:`module_state_names`); the events, the Rerun view and the monitor then say those names instead of the paper's.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from typing import Any
 from base.errors import SwarmfwError
 from base.hal import IDLE_OUTPUTS, Controller, TickInputs, TickOutputs
 from protocol.checks import BAD_TYPE, check_outputs
+from protocol.radio import STATE_MAX
 
 ENTRY_KEYS = ("entry", "path")
 """The keys of ``[firmware]`` that name the plug-in; the rest of the table is its params."""
@@ -31,6 +35,10 @@ SEED_KEY = "seed"
 """The key the factory's params always carry: :func:`robot_seed` of the run's seed and the robot's id."""
 RAISED = "raised"
 """The rejection reason of a tick that raised an exception."""
+STATE_NAMES_ATTR = "STATE_NAMES"
+"""The module attribute that names a plug-in's states: a mapping of state (0..6) to name."""
+STATE_NAME_MAX = 40
+"""The longest state name (characters): it is written next to every robot in the view."""
 
 Factory = Callable[[int, bool, Mapping[str, object]], Controller]
 
@@ -69,6 +77,27 @@ def load_factory(entry: str, path: str | None) -> Factory:
         raise SwarmfwError(f"{where} {name!r} is a {type(factory).__name__}, not a callable factory")
     checked: Factory = factory
     return checked
+
+
+def module_state_names(entry: str, path: str | None) -> dict[int, str]:
+    """The names the module of ``entry`` gives its states (its :data:`STATE_NAMES_ATTR`), checked; empty when it
+    names none. A bad mapping is a one-line :class:`SwarmfwError`."""
+    load_factory(entry, path)  # imports the module (a bad entry: its one line) and leaves it in sys.modules
+    module_name, _ = check_entry(entry, "[firmware]")
+    names = getattr(sys.modules[module_name], STATE_NAMES_ATTR, None)
+    if names is None:
+        return {}
+    where = f"firmware {entry!r}: {module_name}.{STATE_NAMES_ATTR}"
+    if not isinstance(names, Mapping):
+        raise SwarmfwError(f"{where} is a {type(names).__name__}, not a mapping of state to name")
+    checked: dict[int, str] = {}
+    for state, name in names.items():
+        if type(state) is not int or not 0 <= state <= STATE_MAX:
+            raise SwarmfwError(f"{where}: state {state!r} is not an int in 0..{STATE_MAX} (the telemetry's states)")
+        if not isinstance(name, str) or not name.isprintable() or not 0 < len(name) <= STATE_NAME_MAX:
+            raise SwarmfwError(f"{where}: the name of state {state} must be 1..{STATE_NAME_MAX} printable characters")
+        checked[state] = name
+    return dict(sorted(checked.items()))
 
 
 def plugin_firmware(

@@ -49,7 +49,14 @@ from base.errors import SwarmfwError
 from deploy.config.faults import FaultPlan, parse_faults
 from deploy.config.groups import BODY_KEYS, GROUP_KEYS, RobotGroup, body_params, check_groups, parse_ids
 from deploy.config.patterns import BUILTIN_FORESTS, BUILTIN_PATTERNS, resolve_forest, resolve_pattern
-from deploy.config.plugin import check_entry, load_factory, plugin_firmware, plugin_params, robot_seed
+from deploy.config.plugin import (
+    check_entry,
+    load_factory,
+    module_state_names,
+    plugin_firmware,
+    plugin_params,
+    robot_seed,
+)
 from protocol.radio import ROBOT_ID_MAX
 from worldsim.params import RadioParams, WorldParams
 from worldsim.walls import Wall, wall_segments
@@ -276,6 +283,24 @@ def _one_firmware(
         return plugin_firmware(factory, entry, robot_id, station, params, max_speed)
 
     return build_plugin
+
+
+def state_names(scenario: Scenario) -> dict[int, dict[int, str]]:
+    """Robot id -> the names its firmware gives its states, for every robot whose plug-in names them
+    (:func:`deploy.config.plugin.module_state_names`); robots of the paper's firmware are not in it."""
+    stations = scenario_stations(scenario)
+    main: dict[int, str] = {}
+    if scenario.firmware_entry is not None:
+        main = module_state_names(scenario.firmware_entry, scenario.firmware_path)
+    names = dict.fromkeys(range(stations, stations + scenario.robots), main) if main else {}
+    for group in scenario.groups:
+        if group.own_firmware:
+            own = {} if group.firmware_entry is None else module_state_names(group.firmware_entry, group.firmware_path)
+            for robot_id in group.ids:
+                names.pop(robot_id, None)
+                if own:
+                    names[robot_id] = own
+    return names
 
 
 def check_plugin(scenario: Scenario) -> None:

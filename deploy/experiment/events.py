@@ -9,7 +9,7 @@ Joined -> UpAsking, L5``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from agent.fsm import NO_LABEL, STATE_NAMES, State
@@ -20,8 +20,11 @@ INFO = "INFO"
 WARN = "WARN"
 
 
-def state_name(state: int) -> str:
-    """The paper's name of a state value (``state N`` for a value no state has)."""
+def state_name(state: int, names: Mapping[int, str] | None = None) -> str:
+    """The name of a state value: the one ``names`` (a plug-in's) gives it, else the paper's (``state N`` for a value
+    no state has)."""
+    if names is not None and state in names:
+        return names[state]
     try:
         return STATE_NAMES[State(state)]
     except ValueError:
@@ -42,8 +45,16 @@ class Event:
 class EventLog:
     """Every event of a run, in order."""
 
-    def __init__(self, robot_ids: Sequence[int], states: Sequence[int], alive: Sequence[bool]) -> None:
+    def __init__(
+        self,
+        robot_ids: Sequence[int],
+        states: Sequence[int],
+        alive: Sequence[bool],
+        state_names: Mapping[int, Mapping[int, str]] | None = None,
+    ) -> None:
+        """``state_names``: robot id -> the names its firmware gives its states (robots not in it: the paper's)."""
         self.robot_ids = tuple(robot_ids)
+        self._names = [None if state_names is None else state_names.get(robot_id) for robot_id in self.robot_ids]
         self.events: list[Event] = []
         self._state = list(states)
         self._alive = list(alive)
@@ -63,7 +74,7 @@ class EventLog:
         silenced: frozenset[int] = frozenset(),
     ) -> None:
         """Compare the robots after ``step`` with the step before; ``silenced`` robots died by an injected fault."""
-        previous, was_alive, add = self._state, self._alive, self.events.append
+        previous, was_alive, add, named = self._state, self._alive, self.events.append, self._names
         for i, robot_id in enumerate(self.robot_ids):
             state = states[i]
             if state != previous[i]:
@@ -74,7 +85,7 @@ class EventLog:
                         step,
                         "transition",
                         robot_id,
-                        f"R{robot_id} {state_name(previous[i])} -> {state_name(state)}, {where}",
+                        f"R{robot_id} {state_name(previous[i], named[i])} -> {state_name(state, named[i])}, {where}",
                     )
                 )
                 previous[i] = state

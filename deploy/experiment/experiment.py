@@ -30,7 +30,7 @@ from agent.tree import Tree
 from base.errors import SwarmfwError
 from base.hal import RadioFrame, TickInputs, TickOutputs
 from deploy.config.groups import bodies, group_names
-from deploy.config.scenario import Scenario, scenario_model
+from deploy.config.scenario import Scenario, scenario_model, state_names
 from deploy.experiment import outputs, run_files
 from deploy.experiment.events import WARN, Event, EventLog
 from deploy.experiment.metrics import Metrics
@@ -66,7 +66,7 @@ class Experiment:
         self.world = make_world(scenario, self.tree)
         self.metrics = Metrics(self.forest, scenario.world, scenario.robots)
         columns = self.world.columns()
-        self.events = EventLog(self.world.robot_ids, columns.state, columns.alive)
+        self.events = EventLog(self.world.robot_ids, columns.state, columns.alive, state_names(scenario))
         self.removed: frozenset[int] = frozenset()  # robots killed or emptied by a fault (replaced, never mutated)
         self.paused: frozenset[int] = frozenset()  # robots whose firmware a fault froze (likewise replaced)
         self.silent: frozenset[int] = frozenset()  # robots whose agent process the world has not heard (over Zenoh)

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Protocol
 
 from agent.forest import Forest
 from base.errors import SwarmfwError
-from deploy.config.scenario import Scenario, scenario_model
+from deploy.config.scenario import Scenario, scenario_model, state_names
 from deploy.experiment.metrics import Metrics, pattern_labels
 from protocol.telemetry import LoggedEvent, SceneRecord, StepRecord, Target
 from worldsim.walls import wall_segments
@@ -68,6 +68,11 @@ def scene_of(scenario: Scenario, forest: Forest | None = None) -> SceneRecord:
         targets=targets,
         stations=forest.stations_cm,
         walls=wall_segments(params.walls),
+        state_names=tuple(
+            (robot, state, name)
+            for robot, names in sorted(state_names(scenario).items())
+            for state, name in names.items()
+        ),
     )
 
 
@@ -133,6 +138,10 @@ def write_scene(path: Path, scene: SceneRecord) -> None:
         fields["walls"] = [list(side) for side in scene.walls]
     else:
         del fields["walls"]
+    if scene.state_names:  # likewise a firmware that names no state
+        fields["state_names"] = [list(row) for row in scene.state_names]
+    else:
+        del fields["state_names"]
     path.write_text(json.dumps(fields, indent=1) + "\n", encoding="utf-8")
 
 
@@ -146,6 +155,8 @@ def read_scene(path: Path) -> SceneRecord:
             fields["stations"] = tuple((float(x), float(y)) for x, y in fields["stations"])
         if "walls" in fields:  # (a scene from before walls has none)
             fields["walls"] = tuple((float(a), float(b), float(c), float(d)) for a, b, c, d in fields["walls"])
+        if "state_names" in fields:
+            fields["state_names"] = tuple((int(r), int(k), str(name)) for r, k, name in fields["state_names"])
         return SceneRecord(**fields)
     except OSError as err:
         raise SwarmfwError(f"cannot read {path}: {err.strerror or err}") from None

@@ -59,6 +59,7 @@ import shutil
 import sys
 import time
 import uuid
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -306,10 +307,11 @@ class Viz:
 def _log_scene(rec: rerun.RecordingStream, scene: SceneRecord) -> None:
     import rerun as rr
 
+    names = legend_names(scene)
     rec.log(
         "swarm",
         rr.AnnotationContext(
-            [rr.AnnotationInfo(id=cls, label=CLASS_NAMES[cls], color=color) for cls, color in STATE_COLORS.items()]
+            [rr.AnnotationInfo(id=cls, label=names[cls], color=color) for cls, color in STATE_COLORS.items()]
         ),
         rr.Transform3D(scale=[1.0, -1.0, 1.0]),
         static=True,
@@ -489,6 +491,7 @@ class _Frames:
         self.pred = {target.label: target.pred for target in scene.targets}
         self.stations = dict(enumerate(scene.stations))
         self.trees = target_trees(scene) if len(scene.stations) > 1 else None  # label -> tree, in a forest only
+        self.names = robot_state_names(scene)
         self.steps: list[int] = []
         self.x_cm: list[float] = []
         self.y_cm: list[float] = []
@@ -517,8 +520,9 @@ class _Frames:
         self.y_cm.extend(record.y_cm)
         self.heading_rad.extend(record.heading_rad)
         self.classes.extend(classes)
+        names = self.names
         self.texts.extend(
-            robot_text(robot_id, cls, label, soc)
+            robot_text(robot_id, cls, label, soc, names.get(robot_id))
             for robot_id, cls, label, soc in zip(record.robot_id, classes, record.label, record.soc, strict=True)
         )
         self.soc.extend(record.soc)
@@ -659,13 +663,39 @@ def robot_class(state: int, alive: bool, paused: bool, silent: bool = False) -> 
     return PAUSED_CLASS if paused else state
 
 
-def robot_text(robot_id: int, cls: int, label: int, soc: float) -> str:
-    """'R3 Joined L5 72%' (no label part when the robot holds none; 'R3 Off' when no firmware runs on it). The SoC
-    is taken at the trace's 1e-5 resolution first, so that a replay of the trace writes the same text."""
+def robot_text(robot_id: int, cls: int, label: int, soc: float, names: Mapping[int, str] | None = None) -> str:
+    """'R3 Joined L5 72%' (no label part when the robot holds none; 'R3 Off' when no firmware runs on it), the
+    state named as ``names`` (the robot's plug-in's) names it, else as the paper does. The SoC is taken at the
+    trace's 1e-5 resolution first, so that a replay of the trace writes the same text."""
     if cls == OFF_CLASS:
         return f"R{robot_id} Off"
     held = "" if label == NO_LABEL else f" L{label}"
-    return f"R{robot_id} {CLASS_NAMES.get(cls, f'state {cls}')}{held} {round(soc, 5):.0%}"
+    name = names[cls] if names is not None and cls in names else CLASS_NAMES.get(cls, f"state {cls}")
+    return f"R{robot_id} {name}{held} {round(soc, 5):.0%}"
+
+
+def robot_state_names(scene: SceneRecord) -> dict[int, dict[int, str]]:
+    """Robot id -> the names its firmware gives its states (the scene's ``state_names``)."""
+    names: dict[int, dict[int, str]] = {}
+    for robot, state, name in scene.state_names:
+        names.setdefault(robot, {})[state] = name
+    return names
+
+
+def legend_names(scene: SceneRecord) -> dict[int, str]:
+    """The name of every annotation class in the legend: a state's names joined by " / " where robots name it
+    differently (a plug-in's and the paper's in a mixed swarm), else its one name."""
+    named = robot_state_names(scene)
+    legend = dict(CLASS_NAMES)
+    if not named:
+        return legend
+    paper_too = any(robot not in named for robot in scene.robot_ids)
+    for state in range(len(State)):
+        seen = [names.get(state, CLASS_NAMES[state]) for names in named.values()]
+        if paper_too:
+            seen.append(CLASS_NAMES[state])
+        legend[state] = " / ".join(dict.fromkeys(seen))
+    return legend
 
 
 def event_line(step: int, text: str) -> str:

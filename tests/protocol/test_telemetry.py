@@ -77,6 +77,7 @@ scenes = st.builds(
     ).map(tuple),
     stations=st.lists(st.tuples(floats, floats), min_size=1, max_size=4).map(tuple),
     walls=st.lists(st.tuples(floats, floats, floats, floats), max_size=4).map(tuple),
+    state_names=st.lists(st.tuples(ids, st.integers(0, STATE_MAX), st.text(max_size=40)), max_size=4).map(tuple),
 )
 
 
@@ -121,6 +122,20 @@ def test_a_scene_without_walls_keeps_its_12_elements_and_bad_walls_are_refused()
     fields = list(msgpack.unpackb(encode_scene(walled)))
     assert len(fields) == 13 and decode(msgpack.packb(fields)) == walled
     for bad, reason in (([[0.0, 1.0, 2.0]], checks.BAD_LENGTH), ([[0.0, 1.0, 2.0, math.nan]], checks.NOT_FINITE)):
+        with pytest.raises(EnvelopeError) as failed:
+            decode(msgpack.packb([*fields[:-1], bad]))
+        assert failed.value.reason == reason
+
+
+def test_a_scene_with_state_names_has_14_elements_and_bad_names_are_refused() -> None:
+    named = SCENE._replace(state_names=((1, 0, "unreached"), (1, 1, "reached")))
+    fields = list(msgpack.unpackb(encode_scene(named)))
+    assert len(fields) == 14 and fields[12] == [] and decode(msgpack.packb(fields)) == named
+    for bad, reason in (
+        ([[1, 7, "x"]], checks.OUT_OF_RANGE),
+        ([[1, 0]], checks.BAD_LENGTH),
+        ([[1, 0, 3]], checks.BAD_TYPE),
+    ):
         with pytest.raises(EnvelopeError) as failed:
             decode(msgpack.packb([*fields[:-1], bad]))
         assert failed.value.reason == reason

@@ -123,7 +123,8 @@ class Swarm:
         return 0 if self._summary is None else self._summary["steps"]
 
     def inject(self, *specs: str) -> None:
-        """Add faults to the schedule (their steps must not have run yet)."""
+        """Add faults to the schedule (their steps must not have run yet; a fault at the step the swarm is at
+        applies before that step runs, as a scheduled one would)."""
         if self._done or (self.scenario.transport == "zenoh" and self._summary is not None):
             raise SwarmfwError("the run is over: inject faults before it")
         for spec in specs:
@@ -131,9 +132,13 @@ class Swarm:
                 at = _first_step(item)
                 if at is not None and at < self.step:
                     raise SwarmfwError(f"fault {item!r}: step {at} has already run (the swarm is at step {self.step})")
+        added = fault_plan(dataclasses.replace(self.scenario, faults=tuple(specs)))
         self.scenario = dataclasses.replace(self.scenario, faults=(*self.scenario.faults, *specs))
         if self._run is not None:
             self._run.injector.plan = fault_plan(self.scenario)
+            # run_to(n) ran the boundary before step n on its way out (faults at a run's last step apply there):
+            # the faults just added for step n would never apply
+            self._run.injector.catch_up(self.step, added)
 
     def run_to(self, step: int) -> None:
         """Run until ``step`` steps are done. Over Zenoh this runs the whole swarm once, to ``step``."""

@@ -105,12 +105,21 @@ class FaultInjector:
     def __call__(self, step: int) -> None:
         """The boundary before ``step``."""
         self._watch(step)
-        if step not in self._boundaries:
-            return
+        if step in self._boundaries:
+            self._apply(step, self.plan)
+
+    def catch_up(self, step: int, added: FaultPlan) -> None:
+        """Apply the faults of ``added`` at boundary ``step``, which has run already (:meth:`plan` holds them now):
+        a fault injected for the very step a run stopped before, whose boundary the run passed on its way out."""
+        if any(step in (fault.start, fault.end) for fault in added.faults):
+            self._apply(step, added)
+
+    def _apply(self, step: int, events: FaultPlan) -> None:
+        """Boundary ``step``: the radio as the whole plan has it from ``step`` on, and the events of ``events``."""
         plan = self.plan
         if plan.radio_changes_at(step):
             self._exp.world.medium.set_faults(plan.radio_at(step, self._base))
-        for fault in plan.events_at(step):
+        for fault in events.events_at(step):
             if isinstance(fault, RobotEvent):
                 self._robot_event(fault.name, fault.robot, step)
             elif isinstance(fault, Pause):

@@ -66,17 +66,18 @@ class Column:
     figure: Figure
     higher_is_better: bool
     digits: int
+    pattern_only: bool = False  # a measure of the paper's firmware: n/a where every run's firmware is a plug-in
 
 
 COLUMNS = (
-    Column("formed at step", lambda summary: summary["formed_step"], False, 0),
+    Column("formed at step", lambda summary: summary["formed_step"], False, 0, True),
     Column("depleted", lambda summary: summary["depleted"], False, 0),
     Column("min SoC", lambda summary: summary["min_soc"], True, 3),
-    Column("Joined", settled_mean("joined"), True, 2),
-    Column("robots at position", settled_mean("robots_at_position"), True, 2),
-    Column("labels covered", settled_mean("labels_covered"), True, 2),
-    Column("all labels occupied", occupied_after_formation, True, 2),
-    Column("exchanges / 1000 steps", lambda summary: summary["exchanges_per_1000_steps"], False, 1),
+    Column("Joined", settled_mean("joined"), True, 2, True),
+    Column("robots at position", settled_mean("robots_at_position"), True, 2, True),
+    Column("labels covered", settled_mean("labels_covered"), True, 2, True),
+    Column("all labels occupied", occupied_after_formation, True, 2, True),
+    Column("exchanges / 1000 steps", lambda summary: summary["exchanges_per_1000_steps"], False, 1, True),
 )
 """The table's figures; Joined, robots at position and labels covered are means over steps 2000 on, all labels
 occupied the share of the steps after formation with every position occupied."""
@@ -117,9 +118,9 @@ def _tree_windows(summary: RunSummary) -> list[TreeWindow | None]:
 
 
 FOREST_COLUMNS = (
-    Column("worst tree: labels covered", worst_tree_mean("labels_covered"), True, 2),
-    Column("worst tree: at position", worst_tree_mean("at_position"), True, 2),
-    Column("worst tree: all occupied", worst_tree_occupied, True, 2),
+    Column("worst tree: labels covered", worst_tree_mean("labels_covered"), True, 2, True),
+    Column("worst tree: at position", worst_tree_mean("at_position"), True, 2, True),
+    Column("worst tree: all occupied", worst_tree_occupied, True, 2, True),
     Column("worst tree: min SoC", worst_tree_min_soc, True, 3),
     Column("worst tree: depleted", most_depleted_tree, False, 0),
 )
@@ -234,7 +235,11 @@ def markdown_table(found: Sequence[Group]) -> str:
         values = dict(group.point)
         cells = [group.entry, *(format_value(values[key]) if key in values else "" for key in grid_keys)]
         cells.append(str(len(group.summaries)))
-        cells += [cell(column, group.figures(column.figure)) for column in columns]
+        plugin = bool(group.summaries) and not any(summary.get("pattern_firmware", True) for summary in group.summaries)
+        cells += [
+            "n/a" if plugin and column.pattern_only else cell(column, group.figures(column.figure))
+            for column in columns
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -300,6 +305,8 @@ def results_section(
             " The *worst tree* columns take, in each run, the tree of one station that fares worst (its labels, its "
             "robots), over the same steps; min SoC, depleted and labels covered are the whole forest's."
         )
+    if any(not summary.get("pattern_firmware", True) for group in found for summary in group.summaries):
+        prose += " A pattern measure is n/a where every run of the row runs a plug-in firmware."
     lines = [
         "Written by",
         "",

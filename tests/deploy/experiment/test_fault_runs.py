@@ -106,6 +106,21 @@ def test_faults_injected_between_steps_and_declared_up_front_give_one_trajectory
     assert plain["trajectory_sha256"] != up_front["trajectory_sha256"]
 
 
+def test_a_fault_injected_at_the_step_the_swarm_is_at_applies_before_that_step(swarm: SwarmMaker, tiny: str) -> None:
+    # run_to(100) runs the boundary before step 100 on its way out; a fault for step 100 added then still applies
+    faults = ["kill=2@100", "partition=100-250:1+3"]
+    up_front = swarm(tiny, robots=3, steps=300, seed=2, faults=faults).finish()
+    stepped = swarm(tiny, robots=3, steps=300, seed=2)
+    stepped.run_to(100)
+    stepped.inject(*faults)
+    stepped.run_to(101)
+    assert 2 not in stepped.run.agents.controllers  # killed before step 100 ran
+    summary = stepped.finish()
+    assert summary["faults"]["applied"] == up_front["faults"]["applied"]
+    assert [e["step"] for e in summary["faults"]["applied"]] == [100, 100, 250]
+    assert summary["trajectory_sha256"] == up_front["trajectory_sha256"]
+
+
 def test_a_fault_in_the_past_is_refused(swarm: SwarmMaker, tiny: str) -> None:
     s = swarm(tiny, robots=3, steps=400)
     s.run_to(200)

@@ -297,3 +297,34 @@ def test_a_forest_sweep_shows_the_worst_tree_of_every_run() -> None:
     assert cells["worst tree: depleted"] == "1 (2)"
     assert cells["labels covered"] == "0.90 (0.90)"  # the forest's own columns stay
     assert single.count("|") == header.count("|")
+
+
+def test_a_sweep_of_a_plugin_firmware_passes_its_params_and_says_n_a_for_the_pattern(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    file = tmp_path / "gradient.toml"
+    file.write_text(
+        'seeds = [1]\nsteps = 30\n[grid]\n"firmware.max_hops" = [1, 12]\n'
+        f'[[scenario]]\nname = "gradient"\nfile = "{REPO / "examples" / "gradient" / "gradient.toml"}"\nrobots = 10\n',
+        encoding="utf-8",
+    )
+    out = tmp_path / "out"
+    code, _, err = sweep([str(file), "--out", str(out), "--jobs", "1"], capsys)
+    assert code == 0, err
+    rows = read_csv(out / "runs.csv")
+    assert [(r["firmware.max_hops"], r["firmware"], r["pattern_firmware"]) for r in rows] == [
+        ("1", "gradient:make", "false"),
+        ("12", "gradient:make", "false"),
+    ]
+    for hops in (1, 12):
+        assert f"max_hops = {hops}\n" in (out / "gradient" / f"max_hops={hops}" / "s1" / SCENARIO_FILE).read_text()
+    assert all(float(row["swarm.frames_sent"]) > 0 for row in rows)  # the measures of any firmware are there
+    lines = [line for line in (out / "results.md").read_text(encoding="utf-8").splitlines() if line.startswith("| gr")]
+    assert len(lines) == 2
+    for line in lines:
+        cells = line.strip("| ").split(" | ")
+        by_header = dict(zip(["scenario", "max_hops", "seeds", *(c.header for c in COLUMNS)], cells, strict=True))
+        assert by_header["formed at step"] == by_header["Joined"] == by_header["exchanges / 1000 steps"] == "n/a"
+        assert by_header["depleted"] == "0 (0)" and by_header["min SoC"].startswith("0.99")
+    prose = " ".join((out / "results.md").read_text(encoding="utf-8").split())  # (wrapped at 110 columns)
+    assert "n/a where every run of the row runs a plug-in firmware" in prose

@@ -154,7 +154,7 @@ class ForestFirmware:
                 local.append(frame)
             elif moved is not None:
                 local.append(RadioFrame(frame.sender, frame.range_cm, frame.bearing_rad, moved))
-        out = self._inner.tick(TickInputs(inputs.tick, tuple(local), inputs.battery_soc))
+        out = self._inner.tick(TickInputs(inputs.tick, tuple(local), inputs.battery_soc, inputs.proximity_cm))
         if looking and self._follow is not None and self._inner.state is State.FREE:
             out = self._toward_vacancy(out, inputs.tick)
         if self._tree < 0 and not notices:  # no tree chosen: a Free robot's frames carry no label

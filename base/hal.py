@@ -30,6 +30,9 @@ class TickInputs:
     tick: int
     frames: tuple[RadioFrame, ...]
     battery_soc: float  # battery gauge reading, 0..1; a station's gauge reads its charger's supply (1 on, 0 off)
+    # the proximity sensor's rays, cm from the rim to the nearest wall or body (ray 0 ahead, counter-clockwise);
+    # empty when the scenario has none ([world] proximity_rays = 0, the default) and for a station
+    proximity_cm: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)

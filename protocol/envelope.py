@@ -49,7 +49,7 @@ from protocol.checks import (
     TOO_MANY_FRAMES,
     UNENCODABLE,
 )
-from protocol.radio import MTU_BYTES, ROBOT_ID_MAX, STATE_MAX
+from protocol.radio import MTU_BYTES, PROXIMITY_RAYS_MAX, ROBOT_ID_MAX, STATE_MAX
 
 
 class EnvelopeError(ValueError):
@@ -179,21 +179,39 @@ def _bad_row(row: Any, kind: str) -> EnvelopeError:
 
 
 # --- sensor: world -> agent, once per step ------------------------------------------------------------------
-# [step, tick, battery_soc, [[sender, range_cm, bearing_rad, payload], ...]]
+# [step, tick, battery_soc, [[sender, range_cm, bearing_rad, payload], ...]{, [proximity_cm, ...]}]
+# (the proximity readings only when there are some: without the sensor the envelope is the 4 elements it was)
 
 
 def encode_sensor(step: int, inputs: TickInputs) -> bytes:
-    return pack([step, inputs.tick, float(inputs.battery_soc), _frame_rows(inputs.frames)], "sensor")
+    obj = [step, inputs.tick, float(inputs.battery_soc), _frame_rows(inputs.frames)]
+    if inputs.proximity_cm:
+        obj.append([float(v) for v in inputs.proximity_cm])
+    return pack(obj, "sensor")
 
 
 def decode_sensor(data: bytes) -> tuple[int, TickInputs]:
-    step, tick, battery_soc, rows = unpack(data, "sensor", 4)
+    obj = unpack(data, "sensor", None)
+    if len(obj) not in (4, 5):
+        raise _reject("sensor", BAD_LENGTH, f"a sensor array of {len(obj)} elements, not 4 or 5")
+    step, tick, battery_soc, rows = obj[:4]
     if type(step) is not int or type(tick) is not int or type(battery_soc) is not float:
         raise _bad_type("sensor")
     _check_step(step, "sensor")
     _check_step(tick, "sensor", "tick")
     _check_soc(battery_soc, "sensor")
-    return step, TickInputs(tick, _frames_from_rows(rows, "sensor"), battery_soc)
+    proximity = _proximity(obj[4]) if len(obj) == 5 else ()
+    return step, TickInputs(tick, _frames_from_rows(rows, "sensor"), battery_soc, proximity)
+
+
+def _proximity(value: Any) -> tuple[float, ...]:
+    if type(value) is not tuple or not all(type(v) is float for v in value):
+        raise _bad_type("sensor")
+    if not 0 < len(value) <= PROXIMITY_RAYS_MAX:
+        raise _reject("sensor", BAD_LENGTH, f"{len(value)} proximity readings, not 1..{PROXIMITY_RAYS_MAX}")
+    if not all(isfinite(v) and v >= 0.0 for v in value):
+        raise _reject("sensor", OUT_OF_RANGE, "a proximity reading that is not a finite distance >= 0")
+    return value
 
 
 # --- actuator: agent -> world, once per step ----------------------------------------------------------------

@@ -44,6 +44,8 @@ HOPS_MAX = 0xFF
 STATE_NAMES = ("FREE", "ASKING", "JOINING", "JOINED", "UP_ASKING", "GO_UP", "GO_DOWN")
 """The behaviour states by wire code: ``STATE_NAMES[code]`` (the members of ``agent.fsm.State``, in order)."""
 STATE_MAX = len(STATE_NAMES) - 1
+PROXIMITY_RAYS_MAX = 32
+"""The most proximity readings a robot's tick inputs carry (``[world] proximity_rays``)."""
 
 SOC_STEP = 1 / 255
 SOC_MAX_ERROR = SOC_STEP / 2

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field
 
 from base.errors import SwarmfwError
-from protocol.radio import MTU_BYTES
+from protocol.radio import MTU_BYTES, PROXIMITY_RAYS_MAX
 from worldsim.walls import OCCLUSIONS, Wall
 
 
@@ -161,6 +161,9 @@ class WorldParams:
     network_tolerance_cm: float = 30.0  # a label is covered when some robot is this close to its position
     # --- static obstacles: [[world.walls]] (worldsim.walls) ---
     walls: tuple[Wall, ...] = ()
+    # --- the proximity sensor (worldsim.proximity): TickInputs.proximity_cm, empty with 0 rays ---
+    proximity_rays: int = 0  # rays around each robot, ray 0 straight ahead; 0: no sensor
+    proximity_range_cm: float = 100.0  # a ray reads at most this, from the robot's rim
     # --- radio ---
     radio: RadioParams = field(default_factory=RadioParams)
 
@@ -199,6 +202,10 @@ class WorldParams:
         )
         if self.physics_substeps < 1:
             raise _fail("WorldParams", "physics_substeps", self.physics_substeps, "an integer >= 1")
+        if not 0 <= self.proximity_rays <= PROXIMITY_RAYS_MAX:
+            raise _fail("WorldParams", "proximity_rays", self.proximity_rays, f"an integer in 0..{PROXIMITY_RAYS_MAX}")
+        if not (math.isfinite(self.proximity_range_cm) and self.proximity_range_cm > 0.0):
+            raise _fail("WorldParams", "proximity_range_cm", self.proximity_range_cm, "a finite number > 0")
         if self.spawn_min_cm > self.spawn_max_cm:
             raise _fail("WorldParams", "spawn_min_cm", self.spawn_min_cm, "<= spawn_max_cm")
         if not 0.0 < self.initial_soc <= 1.0:

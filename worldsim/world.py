@@ -44,6 +44,7 @@ from worldsim.battery import Battery
 from worldsim.links import Pose, Poses
 from worldsim.params import WorldParams
 from worldsim.physics import Physics, spawn, spawn_forest
+from worldsim.proximity import Proximity
 from worldsim.radio import Delivery, RadioMedium
 from worldsim.walls import Sight, wall_segments
 
@@ -54,15 +55,20 @@ ORIGIN = ((0.0, 0.0),)
 # the slots directly, as the radio medium builds its frames (tests/worldsim/test_world.py pins that the result
 # equals TickInputs(...)).
 _new_inputs = object.__new__
-_set_tick, _set_frames, _set_soc = (vars(TickInputs)[name].__set__ for name in ("tick", "frames", "battery_soc"))
+_set_tick, _set_frames, _set_soc, _set_proximity = (
+    vars(TickInputs)[name].__set__ for name in ("tick", "frames", "battery_soc", "proximity_cm")
+)
 
 
-def make_inputs(tick: int, frames: tuple[RadioFrame, ...], battery_soc: float) -> TickInputs:
-    """``TickInputs(tick, frames, battery_soc)``, faster."""
+def make_inputs(
+    tick: int, frames: tuple[RadioFrame, ...], battery_soc: float, proximity_cm: tuple[float, ...] = ()
+) -> TickInputs:
+    """``TickInputs(tick, frames, battery_soc, proximity_cm)``, faster."""
     inputs: TickInputs = _new_inputs(TickInputs)
     _set_tick(inputs, tick)
     _set_frames(inputs, frames)
     _set_soc(inputs, battery_soc)
+    _set_proximity(inputs, proximity_cm)
     return inputs
 
 
@@ -145,6 +151,13 @@ class World:
                 frozenset(self.station_ids),  # a station is a pad robots drive onto: no body blocks there
             )
         )
+        self._proximity = (
+            Proximity(
+                wall_segments(params.walls), params.proximity_rays, params.proximity_range_cm, params.robot_radius_cm
+            )
+            if params.proximity_rays
+            else None
+        )
         self._poses = self._live_poses(None)
         self._columns = self._make_columns()
 
@@ -154,10 +167,27 @@ class World:
         """The inputs of the current step for every live agent, the stations included."""
         tick, inbox, empty, make = self.step, self._inbox, (), make_inputs
         inputs = {k: make(tick, tuple(inbox.get(k, empty)), supply) for k, supply in enumerate(self._supply)}
+        if self._proximity is not None:
+            readings = self.proximity()
+            for robot_id, is_alive, battery in zip(self.robot_ids, self._alive, self._batteries, strict=True):
+                if is_alive:
+                    inputs[robot_id] = make(tick, tuple(inbox.get(robot_id, empty)), battery.soc, readings[robot_id])
+            return inputs
         for robot_id, is_alive, battery in zip(self.robot_ids, self._alive, self._batteries, strict=True):
             if is_alive:
                 inputs[robot_id] = make(tick, tuple(inbox.get(robot_id, empty)), battery.soc)
         return inputs
+
+    def proximity(self) -> dict[int, tuple[float, ...]]:
+        """Every robot's proximity readings now (worldsim.proximity), dead bodies' too; empty without the sensor."""
+        if self._proximity is None:
+            return {}
+        physics = self._physics
+        bodies = [
+            (robot_id, physics.x_cm[index], physics.y_cm[index], physics.heading_rad[index])
+            for index, robot_id in enumerate(self.robot_ids)
+        ]
+        return self._proximity.read(bodies)
 
     def advance(self, outputs: Mapping[int, TickOutputs]) -> None:
         """Apply the agents' outputs and move the world on by one step."""

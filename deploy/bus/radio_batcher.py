@@ -299,7 +299,8 @@ class _Send(NamedTuple):
 def sensor_envelope(step: int, reading: TickInputs, frames: list[RadioFrame]) -> bytes:
     """A real-time sensor envelope: the world step's ``reading`` (its tick and battery), with ``frames`` (the newest
     MAX_FRAMES of them) in place of the frames the world held back for the proxy."""
-    return encode_sensor(step, TickInputs(reading.tick, tuple(frames[-MAX_FRAMES:]), reading.battery_soc))
+    frames_kept = tuple(frames[-MAX_FRAMES:])
+    return encode_sensor(step, TickInputs(reading.tick, frames_kept, reading.battery_soc, reading.proximity_cm))
 
 
 def _batch(frames: list[RadioFrame]) -> bytes:

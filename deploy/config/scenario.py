@@ -19,7 +19,8 @@ the forest runs, can be named instead of a file (``c9``: :data:`SCENARIOS_DIR`).
 A pattern of one station runs its tree (:func:`scenario_tree`): agent 0 is the station, robots are 1..N. A pattern of S
 stations is a forest (:func:`scenario_model` gives a :class:`agent.forest.Forest`): agents 0..S-1 are the stations,
 robots S..S+N-1, and the N robots form the forest's first N positions in label order (:meth:`Forest.prefix`).
-With ``[[world.walls]]`` the tree is hung around them (:func:`scenario_walls`): no position hangs on one behind a wall.
+With ``[[world.walls]]`` the tree is hung around them (:func:`scenario_walls`): no position hangs on one behind a wall
+(unless no agent runs the paper's firmware: then the pattern is only drawn).
 
 :func:`apply_overrides` lays command-line flags over a scenario. :func:`dump_scenario` writes one back as TOML that
 loads to the same scenario; the Zenoh launcher hands its children the resolved scenario this way. :func:`firmware_for`
@@ -180,8 +181,16 @@ def scenario_model(scenario: Scenario) -> Tree | Forest:
 
 
 def scenario_walls(scenario: Scenario) -> tuple[Segment, ...]:
-    """The scenario's walls as segments (every side of a box), which its tree is hung around."""
+    """The scenario's walls as segments (every side of a box), which its tree is hung around; none when no agent
+    runs the paper's firmware (a plug-in's run only draws the pattern: its walls must not refuse it)."""
+    if not paper_runs(scenario.firmware_entry, scenario.groups):
+        return ()
     return wall_segments(scenario.world.walls)
+
+
+def paper_runs(entry: str | None, groups: Sequence[RobotGroup]) -> bool:
+    """Some agent runs the paper's firmware: no plug-in entry (the station runs it at least), or a group of it."""
+    return entry is None or any(group.firmware is not None and group.firmware_entry is None for group in groups)
 
 
 def scenario_tree(scenario: Scenario) -> Tree:
@@ -443,7 +452,7 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
         values.update(_faults_table(document.get("faults", {}), f"{source}: [faults]"))
         groups = document.get("robots", [])
         values["groups"] = tuple(_group(table, i, source, base_dir) for i, table in enumerate(groups))
-        segments = wall_segments(walls)
+        segments = wall_segments(walls) if paper_runs(values.get("firmware_entry"), values["groups"]) else ()
         if "robots" not in values:
             values["robots"] = pattern_positions(values["pattern"], segments)
             values["robots_from_pattern"] = True

@@ -115,6 +115,7 @@ class AgentShell:
         self.report = AgentReport(robot_id, clock)
         self._failure: str | None = None
         self._soc = 0.0  # latest battery reading (real time)
+        self._proximity: tuple[float, ...] = ()  # and proximity readings
         self._powered = threading.Event()  # first sensor envelope seen
         self._cpu_start_s = 0.0
         # lockstep: every frame matters, so wait rather than drop; real time: a late frame is a lost frame
@@ -208,6 +209,7 @@ class AgentShell:
         if latest is None:
             return
         self._soc = latest.battery_soc
+        self._proximity = latest.proximity_cm
         self._power_on()
 
     def _drain_inbox(self) -> tuple[RadioFrame, ...]:
@@ -258,7 +260,7 @@ class AgentShell:
         frames = self._drain_inbox()
         try:
             started = time.perf_counter()
-            outputs = self._firmware.tick(TickInputs(tick, frames, self._soc))
+            outputs = self._firmware.tick(TickInputs(tick, frames, self._soc, self._proximity))
             self.report.firmware_s += time.perf_counter() - started
             self._actuator.put(encode_actuator(tick, outputs))  # its broadcasts ride inside: one message a tick
         except Exception:

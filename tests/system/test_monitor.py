@@ -7,11 +7,9 @@ Every process is started by the test and stopped by its pid.
 
 from __future__ import annotations
 
-import os
 import shlex
 import signal
 import subprocess
-import threading
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +28,7 @@ from deploy.processes.launcher import (
     write_scenario,
 )
 from deploy.testing import Swarm
+from tests.helpers.monitoring import WATCH, Lines, env, start_monitor, steps_done
 from tests.helpers.processes import children_of, wait_until
 from tests.helpers.recordings import read_rrd, read_trace
 
@@ -45,37 +44,6 @@ FAULT_EVENTS = {
     "radio partition=4500-4800:1+3 starts",
     "radio partition=4500-4800:1+3 ends",
 }
-WATCH = "swarmfw run: watch it live with: "
-
-
-class _Lines:
-    """A child's stderr, read line by line on a thread (so that it never fills its pipe)."""
-
-    def __init__(self, popen: subprocess.Popen[bytes]) -> None:
-        self.lines: list[str] = []
-        assert popen.stderr is not None
-        stream = popen.stderr
-        threading.Thread(target=lambda: self.lines.extend(line.decode() for line in stream), daemon=True).start()
-
-    def text(self) -> str:
-        return "".join(self.lines)
-
-
-def _env() -> dict[str, str]:
-    return {**os.environ, "RERUN_ANALYTICS": "0"}
-
-
-def _monitor(watch: list[str], rrd: Path) -> subprocess.Popen[bytes]:
-    argv = [*swarmfw_command(), *watch[1:-2], "--rerun", f"save:{rrd}"]  # the printed command, saving instead
-    return subprocess.Popen(argv, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
-
-
-def _steps_done(trace: Path) -> int:
-    """The steps in the trace so far (it is flushed at least twice a second)."""
-    if not trace.exists():
-        return 0
-    lines = trace.read_text(encoding="ascii").splitlines()
-    return int(lines[-1].split(",")[0]) + 1 if len(lines) > 1 and lines[-1][:1].isdigit() else 0
 
 
 def _fault_texts(events: dict[str, list[Any]]) -> set[str]:
@@ -90,22 +58,22 @@ def test_monitors_attached_to_a_running_swarm_draw_it_and_leave_it_unchanged(
     argv += ["--steps", str(STEPS), "--seed", "4", "--out", str(out), "--no-progress"]
     argv += [arg for fault in FAULTS for arg in ("--faults", fault)]
     launcher = subprocess.Popen(
-        argv, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
+        argv, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
     )
     reaper.append(launcher.pid)
-    run_err = _Lines(launcher)
+    run_err = Lines(launcher)
     assert wait_until(lambda: any(WATCH in line for line in run_err.lines), 60.0), run_err.text()
     reaper.extend(children_of(launcher.pid))
     watch = shlex.split(next(line for line in run_err.lines if WATCH in line).split(WATCH, 1)[1])
     assert watch[-2:] == ["--rerun", "spawn"] and "--credentials" in watch  # the run is authenticated
-    assert wait_until(lambda: _steps_done(out / "trace.csv") > 300, 60.0), run_err.text()  # it is well under way
+    assert wait_until(lambda: steps_done(out / "trace.csv") > 300, 60.0), run_err.text()  # it is well under way
 
-    first, second = _monitor(watch, first_rrd), _monitor(watch, second_rrd)
+    first, second = start_monitor(watch, first_rrd), start_monitor(watch, second_rrd)
     reaper += [first.pid, second.pid]
-    first_err, second_err = _Lines(first), _Lines(second)
+    first_err, second_err = Lines(first), Lines(second)
     assert wait_until(lambda: "attached at step" in second_err.text(), 60.0), second_err.text()
-    drawing_from = _steps_done(out / "trace.csv")
-    assert wait_until(lambda: _steps_done(out / "trace.csv") > drawing_from + 200, 60.0)  # it draws a while
+    drawing_from = steps_done(out / "trace.csv")
+    assert wait_until(lambda: steps_done(out / "trace.csv") > drawing_from + 200, 60.0)  # it draws a while
     second.send_signal(signal.SIGTERM)  # one monitor leaves while the run goes on
     assert second.wait(timeout=30.0) == 0, second_err.text()
     assert launcher.wait(timeout=180.0) == 0, run_err.text()
@@ -153,13 +121,13 @@ def test_a_monitor_waits_for_a_world_that_waits_for_its_agents_and_leaves_when_i
         argv = [*swarmfw_command(), "monitor", "--run", layout.run, "--connect", layout.endpoint]
         monitor = subprocess.Popen(
             [*argv, "--rerun", f"save:{tmp_path / 'm.rrd'}", "--attach-timeout-s", "1"],
-            env=_env(),
+            env=env(),
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             start_new_session=True,
         )
         reaper.append(monitor.pid)
-        err = _Lines(monitor)
+        err = Lines(monitor)
         with pytest.raises(subprocess.TimeoutExpired):
             monitor.wait(timeout=4.0)  # well past its attach timeout: the world is there, no agent yet
         world.popen.send_signal(signal.SIGTERM)

@@ -275,3 +275,12 @@ def test_a_tree_table_edge_across_a_wall_is_refused(tmp_path: Path) -> None:
     # pattern c's label 2 at (100, 0) hangs on label 1 at the station: the wall at x = 50 stands between them
     with pytest.raises(SwarmfwError, match="label 2 hangs on label 1 across a wall"):
         load_scenario(write(tmp_path, "[[world.walls]]\nfrom = [50, -20]\nto = [50, 20]\n"))
+
+
+def test_a_plug_in_run_only_draws_its_pattern_and_so_hangs_it_without_the_walls(tmp_path: Path) -> None:
+    examples = Path(__file__).resolve().parents[3] / "examples" / "gradient"
+    text = (
+        f'[firmware]\nentry = "gradient:make"\npath = "{examples}"\n[[world.walls]]\nfrom = [50, -20]\nto = [50, 20]\n'
+    )
+    scenario = load_scenario(write(tmp_path, text))  # the wall cuts pattern c's edge 1-2: no agent runs on it
+    assert scenario_tree(scenario) == scenario_tree(default_scenario("c"))

@@ -155,7 +155,7 @@ class ForestFirmware:
                 local.append(frame)
             elif moved is not None:
                 local.append(RadioFrame(frame.sender, frame.range_cm, frame.bearing_rad, moved))
-        out = self._inner.tick(TickInputs(inputs.tick, tuple(local), inputs.battery_soc))
+        out = self._inner.tick(TickInputs(inputs.tick, tuple(local), inputs.battery_soc, inputs.proximity_cm))
         if looking and self._inner.state is State.FREE:
             steered = self._toward_vacancy(out, inputs.tick) if self._follow is not None else None
             out = steered if steered is not None else self._walk(out, inputs.tick)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -162,3 +163,21 @@ def test_more_robots_than_positions_are_spares_dealt_to_the_trees(tmp_path: Path
     assert summary["robots"] == 30
     scene = json.loads((tmp_path / "run" / "scene.json").read_text(encoding="utf-8"))
     assert scene["robot_ids"] == list(range(7, 37)) and scene["pattern_labels"] == 25  # the whole forest, no more
+
+
+@pytest.mark.slow
+def test_a_forest_of_100_forms_with_no_robot_left_looking_and_keeps_its_floor(tmp_path: Path) -> None:
+    """forest100, seed 1: every robot finds a place. Robots drawn to a vacancy by notices once drove to and fro
+    between relays for thousands of steps, and robots inside the forest sat still in its cancelled orbit field
+    (formed never, min SoC 0.0 by step 12,000); now the pattern forms before step 1500, nobody is Free at the end,
+    and the floor holds above the forest scenarios' lower threshold."""
+    scenario = apply_overrides(load_scenario("forest100"), steps=1500)
+    summary = run_inproc(scenario, tmp_path / "run", progress=False)
+    assert summary["formed_step"] is not None and summary["depleted"] == 0
+    assert summary["min_soc"] > 0.6
+    free: Counter[str] = Counter()  # robot -> steps Free (state 0) from step 500 on
+    for row in (tmp_path / "run" / "trace.csv").read_text(encoding="utf-8").splitlines()[1:]:
+        step, robot, _, _, _, state = row.split(",")[:6]
+        if int(step) >= 500 and state == "0":
+            free[robot] += 1
+    assert max(free.values(), default=0) < 300  # nobody left looking for a label (a straggler was Free for 4,000)

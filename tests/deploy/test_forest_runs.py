@@ -174,7 +174,8 @@ def test_a_forest_of_100_forms_with_no_robot_left_looking_and_keeps_its_floor(tm
     scenario = apply_overrides(load_scenario("forest100"), steps=1500)
     summary = run_inproc(scenario, tmp_path / "run", progress=False)
     assert summary["formed_step"] is not None and summary["depleted"] == 0
-    assert summary["min_soc"] > 0.6
+    min_soc = summary["min_soc"]
+    assert min_soc is not None and min_soc > 0.6
     free: Counter[str] = Counter()  # robot -> steps Free (state 0) from step 500 on
     for row in (tmp_path / "run" / "trace.csv").read_text(encoding="utf-8").splitlines()[1:]:
         step, robot, _, _, _, state = row.split(",")[:6]

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 from agent import healing
 from agent.estimate import arrived, taking_place, target_shared
-from agent.exchange import grants_exchange, wants_exchange
+from agent.exchange import grants_exchange, queued_with, wants_exchange
 from agent.fsm import HOLDING, NO_LABEL, Condition, Conditions, State
 from agent.neighbours import Neighbour
 from agent.sense import Heard
@@ -31,6 +31,7 @@ from agent.tree import Tree
 from protocol import radio
 
 BUSY_SUCCESSOR = (State.JOINING, State.GO_UP, State.GO_DOWN)  # a successor in these blocks exchanges
+QUEUEING = (State.JOINED, State.UP_ASKING, State.GO_UP)  # a robot in these holds or climbs to a label: it queues
 
 Granted = Mapping[int, tuple[int, int]]  # successor label -> (applicant id, tick confirmed)
 
@@ -178,7 +179,15 @@ def asks_to_exchange(setup: Setup, s: FirmwareState, t: int, soc: float) -> bool
     if pred is None:
         return False
     hops = setup.tree.depth(s.label)
-    return wants_exchange(soc, pred.soc, hops, p) and grants_exchange(pred.label, pred.soc, soc, p)
+    queued = 0
+    if p.need_per_queued_soc > 0.0 and p.exchange_policy == "need":  # counted only where the gauge's tuning uses it
+        queued = queued_with(soc, pattern_socs(s), p)
+    return wants_exchange(soc, pred.soc, hops, p, queued) and grants_exchange(pred.label, pred.soc, soc, p)
+
+
+def pattern_socs(s: FirmwareState) -> list[float]:
+    """The SoC of every robot heard in the pattern below label 1 (the one on the station charges already)."""
+    return [n.soc for n in s.neighbours.by_id.values() if n.label >= 2 and n.state in QUEUEING]
 
 
 def successors_busy(tree: Tree, s: FirmwareState) -> bool:

@@ -19,6 +19,8 @@ _PARAMETERS: dict[str, tuple[str, ...]] = {
         "need_soc",
         "need_per_hop_soc",
         "need_margin_soc",
+        "need_per_queued_soc",
+        "need_queue_window_soc",
         "charged_soc",
         "refill_soc",
         "urgent_soc",
@@ -28,16 +30,18 @@ _PARAMETERS: dict[str, tuple[str, ...]] = {
 }
 
 
-def wants_exchange(own_soc: float, pred_soc: float, hops: int, params: FirmwareParams) -> bool:
+def wants_exchange(own_soc: float, pred_soc: float, hops: int, params: FirmwareParams, queued: int = 0) -> bool:
     """Condition (8) of the policy in force: should a Joined robot with ``own_soc``, ``hops`` exchanges away from
-    the station (the depth of its label below label 1), ask its predecessor?"""
+    the station (the depth of its label below label 1), ask its predecessor? ``queued`` (``"need"`` only): how many
+    robots it hears in the pattern need the charger about when it does (:func:`queued_with`)."""
     policy = params.exchange_policy
     if policy == "need":
         if own_soc <= params.lower_threshold_soc:
             return pred_soc > own_soc
         if pred_soc <= own_soc + params.need_margin_soc:
             return False
-        in_need = own_soc < params.need_soc + hops * params.need_per_hop_soc  # too little left to wait
+        # too little left to wait: for the climb, and for the charger to serve each robot in the same queue first
+        in_need = own_soc < params.need_soc + hops * params.need_per_hop_soc + queued * params.need_per_queued_soc
         refill = hops == 1 and pred_soc >= params.charged_soc and own_soc < params.refill_soc  # the charger idles
         return in_need or refill
     if policy == "paper":
@@ -45,6 +49,14 @@ def wants_exchange(own_soc: float, pred_soc: float, hops: int, params: FirmwareP
     if own_soc >= params.exchange_below_soc:
         return False
     return pred_soc > own_soc + exchange_margin(own_soc, params)
+
+
+def queued_with(own_soc: float, others_soc: list[float], params: FirmwareParams) -> int:
+    """How many of the robots heard in the pattern (their SoC ``others_soc``) queue for the charger with a robot that
+    has ``own_soc``: those within ``need_queue_window_soc`` of it, above or below. They need the charger about when
+    it does (robots that drain in step: all at once); one far below is served long before."""
+    window = params.need_queue_window_soc
+    return sum(1 for soc in others_soc if abs(soc - own_soc) <= window)
 
 
 def exchange_margin(own_soc: float, params: FirmwareParams) -> float:

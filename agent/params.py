@@ -7,12 +7,20 @@ Timeouts are in control ticks (``tick_s`` each). No constant that shapes behavio
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
+
+GAUGES = ("reference", "linear")
+"""The battery gauges the ``"need"`` policy's defaults are tuned for (``FirmwareParams.gauge``): the reference
+battery's voltage curve with per-robot current jitter, or the world's own linear gauge with every robot alike."""
 
 
 @dataclass(frozen=True, slots=True)
 class FirmwareParams:
     # --- energy (Section II-B, IV-C) ---
     exchange_policy: str = "need"  # the energy rule of condition (8), one of agent.exchange.POLICIES
+    # the gauge the "need" defaults are tuned for, one of GAUGES: the field defaults here are "reference"; "linear"
+    # lays GAUGE_DEFAULTS["linear"] over them (for_gauge). A scenario picks it from [world] battery_curve.
+    gauge: str = "reference"
     upper_threshold_soc: float = 0.80  # the robot on the station refuses exchanges until its SoC exceeds this
     lower_threshold_soc: float = 0.50  # at or below this a Joined robot asks once its predecessor has more energy
     # "margin" policy
@@ -22,6 +30,11 @@ class FirmwareParams:
     need_soc: float = 0.55  # a robot is in need below this plus need_per_hop_soc per exchange between it and the
     need_per_hop_soc: float = 0.02  # station (the depth of its label below label 1)
     need_margin_soc: float = 0.02  # lead the predecessor needs before a robot in need asks (none at the lower one)
+    # ... plus need_per_queued_soc for each robot heard in the pattern (below label 1) within need_queue_window_soc
+    # of its SoC: they need the charger about when it does, one visit each (robots that drain in step, as on the
+    # linear gauge); 0 (the reference battery's jitter spreads the robots out) skips the count
+    need_per_queued_soc: float = 0.0
+    need_queue_window_soc: float = 0.05
     charged_soc: float = 0.99  # the robot on the station gives way once charged to this ...
     urgent_soc: float = 0.53  # ... or, past the upper threshold, to a robot below this
     refill_soc: float = 0.65  # next to a station robot charged to charged_soc, a robot below this asks
@@ -92,3 +105,18 @@ class FirmwareParams:
     def sidestep_ticks(self) -> int:
         """How many ticks a GoDown robot steps aside: the sidestep at full speed, plus the slack."""
         return round(self.godown_sidestep_cm / self.max_speed_cm_s / self.tick_s) + self.godown_sidestep_slack_ticks
+
+
+GAUGE_DEFAULTS: dict[str, dict[str, Any]] = {
+    "reference": {},  # the field defaults: tuned on the reference battery (curve, currents jittered 80-120 %)
+    # the world's linear gauge, every robot alike: the robots drain in step and queue for the charger together, so a
+    # robot counts the robots it hears queueing with it, each worth a little more than what it drains while the
+    # charger serves one (0.04: a visit of some 250 steps at 1.2 A on 200 mAh); docs/exchange-rule.md, the gauge
+    "linear": {"need_per_queued_soc": 0.05, "need_queue_window_soc": 0.05},
+}
+"""Per gauge, the ``"need"`` defaults that differ from the field defaults."""
+
+
+def for_gauge(gauge: str, **fields: Any) -> FirmwareParams:
+    """The firmware parameters tuned for ``gauge`` (one of :data:`GAUGES`), with ``fields`` laid over them."""
+    return FirmwareParams(**{**GAUGE_DEFAULTS[gauge], "gauge": gauge, **fields})

@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Union, get_args, get_origin, get_type_hints
 
 from agent.exchange import POLICIES
-from agent.params import FirmwareParams
+from agent.params import GAUGE_DEFAULTS, GAUGES, FirmwareParams, for_gauge
 from agent.tree import Tree
 from base.errors import SwarmfwError
 from deploy.config.faults import FaultPlan, parse_faults
@@ -130,6 +130,8 @@ def check_firmware(params: FirmwareParams) -> None:
         raise SwarmfwError(
             f"[firmware] exchange_policy = {params.exchange_policy!r}: must be one of {', '.join(POLICIES)}"
         )
+    if params.gauge not in GAUGES:
+        raise SwarmfwError(f"[firmware] gauge = {params.gauge!r}: must be one of {', '.join(GAUGES)}")
     if not 0.0 <= params.exchange_below_soc <= 1.0:
         raise SwarmfwError(f"[firmware] exchange_below_soc = {params.exchange_below_soc!r}: must be in [0, 1]")
 
@@ -279,8 +281,16 @@ def check_plugin(scenario: Scenario) -> None:
 
 
 def default_scenario(pattern: str = DEFAULT_PATTERN) -> Scenario:
-    """The paper's setup on ``pattern``: one robot per position, 8000 steps, seed 1, every default."""
-    return Scenario(pattern=pattern, robots=pattern_positions(pattern), robots_from_pattern=True)
+    """The paper's setup on ``pattern``: one robot per position, 8000 steps, seed 1, every default (the world's
+    linear gauge, and the firmware tuned for it)."""
+    firmware = for_gauge(world_gauge(WorldParams()))
+    return Scenario(pattern=pattern, robots=pattern_positions(pattern), robots_from_pattern=True, firmware=firmware)
+
+
+def world_gauge(world: WorldParams) -> str:
+    """The gauge the world's batteries read (``FirmwareParams.gauge``): ``"reference"`` with the voltage curve,
+    ``"linear"`` without."""
+    return "reference" if world.battery_curve else "linear"
 
 
 # --- overrides --------------------------------------------------------------------------------------------------
@@ -393,7 +403,6 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
     pattern = str(values.get("pattern", DEFAULT_PATTERN))
     values["pattern"] = _locate_pattern(pattern, base_dir)
     try:
-        values.update(_firmware_table(document.get("firmware", {}), f"{source}: [firmware]", base_dir))
         world = dict(document.get("world", {}))
         radio = world.pop("radio", {})
         if not isinstance(radio, dict):
@@ -406,9 +415,11 @@ def scenario_from_document(document: Mapping[str, Any], source: str, base_dir: P
             radio=_build(RadioParams, radio, f"{source}: [world.radio]"),
             walls=walls,
         )
+        gauge = world_gauge(values["world"])  # the firmware's "need" defaults follow the world's gauge unless set
+        values.update(_firmware_table(document.get("firmware", {}), f"{source}: [firmware]", base_dir, gauge))
         values.update(_faults_table(document.get("faults", {}), f"{source}: [faults]"))
         groups = document.get("robots", [])
-        values["groups"] = tuple(_group(table, i, source, base_dir) for i, table in enumerate(groups))
+        values["groups"] = tuple(_group(table, i, source, base_dir, gauge) for i, table in enumerate(groups))
         if "robots" not in values:
             values["robots"] = pattern_positions(values["pattern"])
             values["robots_from_pattern"] = True
@@ -442,13 +453,17 @@ def _walls(tables: Any, where: str) -> tuple[Wall, ...]:
     return tuple(walls)
 
 
-def _firmware_table(table: Mapping[str, Any], where: str, base_dir: Path | None) -> dict[str, Any]:
-    """``[firmware]``: the paper's FirmwareParams overrides, or with ``entry`` a plug-in, its ``path`` (relative to
-    the scenario file; default: the scenario file's directory) and its params (the rest of the table)."""
+def _firmware_table(table: Mapping[str, Any], where: str, base_dir: Path | None, gauge: str) -> dict[str, Any]:
+    """``[firmware]``: the paper's FirmwareParams overrides over the defaults tuned for ``gauge`` (the world's, unless
+    the table names one), or with ``entry`` a plug-in, its ``path`` (relative to the scenario file; default: the
+    scenario file's directory) and its params (the rest of the table)."""
     if "entry" not in table:
         if "path" in table:
             raise SwarmfwError(f'{where} path: only with entry = "package.module:factory" (a plug-in)')
-        return {"firmware": _build(FirmwareParams, table, where)}
+        gauge = _coerce(table.get("gauge", gauge), str, f"{where} gauge")
+        if gauge not in GAUGES:
+            raise SwarmfwError(f"{where} gauge = {gauge!r}: must be one of {', '.join(GAUGES)}")
+        return {"firmware": _build(FirmwareParams, {**GAUGE_DEFAULTS[gauge], **table, "gauge": gauge}, where)}
     entry = _coerce(table["entry"], str, f"{where} entry")
     check_entry(entry, where)
     path = _coerce(table.get("path", "."), str, f"{where} path")
@@ -459,7 +474,7 @@ def _firmware_table(table: Mapping[str, Any], where: str, base_dir: Path | None)
     return {"firmware_entry": entry, "firmware_path": path, "firmware_params": plugin_params(table)}
 
 
-def _group(table: Mapping[str, Any], index: int, source: str, base_dir: Path | None) -> RobotGroup:
+def _group(table: Mapping[str, Any], index: int, source: str, base_dir: Path | None, gauge: str) -> RobotGroup:
     """One ``[[robots]]`` table: name (default ``group<N>``), ids, an optional firmware table and body table."""
     name = _coerce(table.get("name", f"group{index + 1}"), str, f"{source}: [[robots]] {index + 1} name")
     where = f"{source}: [[robots]] {name!r}"
@@ -480,7 +495,7 @@ def _group(table: Mapping[str, Any], index: int, source: str, base_dir: Path | N
         body[key] = _coerce(value, float, f"{where} [robots.body] {key}")
     own: dict[str, Any] = {}
     if firmware_table is not None:
-        own = _firmware_table(firmware_table, f"{where} [robots.firmware]", base_dir)
+        own = _firmware_table(firmware_table, f"{where} [robots.firmware]", base_dir, gauge)
     return RobotGroup(name, ids, spec, body=body, **own)
 
 

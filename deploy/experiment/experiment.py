@@ -187,6 +187,7 @@ class Experiment:
             "clock": scenario.clock,
             "exchange_policy": scenario.firmware.exchange_policy,
             "exchange_policy_parameters": policy_parameters(scenario.firmware),
+            "exchange_policy_gauge": scenario.firmware.gauge,
             **self.metrics.summary(),
             "radio_max_frame_bytes": stats.max_frame_bytes,
             "radio_frames": stats.sent,

@@ -129,6 +129,7 @@ class ExperimentSummary(MetricsSummary):
     clock: str
     exchange_policy: str
     exchange_policy_parameters: dict[str, float]
+    exchange_policy_gauge: str  # the gauge the policy's defaults are tuned for: "reference" or "linear"
     radio_max_frame_bytes: int
     radio_frames: int
     radio_oversize: int

@@ -13,6 +13,7 @@ from agent.decide import (
     deny_exchange_requests,
 )
 from agent.fsm import NO_LABEL, Condition, Conditions, State
+from agent.params import for_gauge
 from agent.sense import Heard
 from agent.state import FirmwareState
 from protocol import radio
@@ -169,6 +170,21 @@ def test_a_joined_robot_asks_only_with_a_joined_predecessor_that_would_agree() -
     assert not asks_to_exchange(setup(), joined(2, pred, neighbour(8, State.JOINING, 4)), T, IN_NEED)
     station_robot = joined(1, neighbour(0, State.JOINED, 0, 1.0))
     assert not asks_to_exchange(setup(), station_robot, T, 0.1)  # label 1 is where the charge is
+
+
+def test_on_the_linear_gauge_a_joined_robot_in_a_queue_for_the_charger_asks_sooner() -> None:
+    """Label 4 (2 hops) at 0.73 with a full predecessor is not in need alone; on the linear gauge, with the robots
+    it hears in the pattern as low as it, the charger has to serve them first, and it is. The reference battery's
+    tuning does not count the queue."""
+    soc, linear = 0.73, setup(params=for_gauge("linear"))
+    pred = neighbour(3, State.JOINED, 2, 0.99)
+    station_robot = neighbour(2, State.JOINED, 1, soc)  # on the station: it charges already, it does not count
+    assert not asks_to_exchange(linear, joined(4, pred, station_robot), T, soc)
+    queue = [neighbour(10 + i, State.JOINED, 5 + i, soc) for i in range(4)]
+    assert asks_to_exchange(linear, joined(4, pred, station_robot, *queue), T, soc)
+    assert not asks_to_exchange(setup(), joined(4, pred, station_robot, *queue), T, soc)
+    free = [replace(n, state=int(State.FREE), label=NO_LABEL) for n in queue]  # not in the pattern: no queue
+    assert not asks_to_exchange(linear, joined(4, pred, station_robot, *free), T, soc)
 
 
 def test_asking_and_up_asking_give_up_after_the_reply_timeout() -> None:

@@ -7,8 +7,15 @@ import random
 from hypothesis import given
 from hypothesis import strategies as st
 
-from agent.exchange import POLICIES, exchange_margin, grants_exchange, policy_parameters, wants_exchange
-from agent.params import FirmwareParams
+from agent.exchange import (
+    POLICIES,
+    exchange_margin,
+    grants_exchange,
+    policy_parameters,
+    queued_with,
+    wants_exchange,
+)
+from agent.params import GAUGE_DEFAULTS, GAUGES, FirmwareParams, for_gauge
 from agent.tree import Tree
 from deploy.config.patterns import resolve_pattern
 
@@ -142,6 +149,32 @@ def test_need_policy_asks_only_in_need_and_sooner_the_farther_from_the_station()
     assert wants_exchange(NEED.refill_soc - 0.01, NEED.charged_soc, 1, NEED)
     assert not wants_exchange(NEED.refill_soc + 0.01, NEED.charged_soc, 1, NEED)
     assert not wants_exchange(NEED.refill_soc - 0.01, NEED.charged_soc, 2, NEED)  # not next to it
+
+
+def test_need_policy_on_the_linear_gauge_asks_sooner_for_each_robot_queued_with_it() -> None:
+    """Robots that drain in step all need the charger at once: each one queued with a robot raises its need."""
+    linear = for_gauge("linear")
+    window, per_queued = linear.need_queue_window_soc, linear.need_per_queued_soc
+    own = 0.7
+    # those within the window of its energy, above or below, queue with it; one far below is served long before
+    assert queued_with(own, [0.5, own - window + 0.01, own, own + window - 0.01, own + window + 0.01], linear) == 3
+    hops, queued = 2, 4  # in need four visits sooner
+    threshold = linear.need_soc + hops * linear.need_per_hop_soc + queued * per_queued
+    below, above = threshold - 0.005, threshold + 0.005
+    assert wants_exchange(below, 0.99, hops, linear, queued) and not wants_exchange(below, 0.99, hops, linear)
+    assert not wants_exchange(above, 0.99, hops, linear, queued)
+    assert not wants_exchange(below, below + linear.need_margin_soc, hops, linear, queued)  # still needs the lead
+    assert not wants_exchange(below, 0.99, hops, NEED, queued)  # the reference tuning: no queue term
+
+
+def test_each_gauge_names_itself_and_only_fields_of_the_firmware() -> None:
+    assert for_gauge("reference") == FirmwareParams() == NEED
+    for gauge in GAUGES:
+        params = for_gauge(gauge, need_soc=0.6)
+        assert (params.gauge, params.need_soc) == (gauge, 0.6)  # a field given beats the gauge's default
+        tuned = {name: value for name, value in GAUGE_DEFAULTS[gauge].items() if name != "need_soc"}
+        assert {name: getattr(params, name) for name in tuned} == tuned
+    assert for_gauge("linear").need_per_queued_soc > 0.0 == NEED.need_per_queued_soc
 
 
 def test_need_policy_station_robot_charges_full_unless_a_requester_is_urgent() -> None:

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from agent.exchange import POLICIES
-from agent.params import FirmwareParams
+from agent.params import GAUGES, FirmwareParams, for_gauge
 from base.errors import SwarmfwError
 from deploy.config.scenario import (
     Scenario,
@@ -83,7 +83,7 @@ def changed(value: Any, hint: Any) -> tuple[Any, str]:
         return ((0.9, 1.1), "[0.9, 1.1]")
     if hint == tuple[tuple[int, ...], ...]:
         return (((1, 2), (3,)), "[[1, 2], [3]]")
-    for choices in (DEAD_BODIES, STARTS, POLICIES, OCCLUSIONS):
+    for choices in (DEAD_BODIES, STARTS, POLICIES, OCCLUSIONS, GAUGES):
         if hint is str and value in choices:
             other = next(choice for choice in choices if choice != value)
             return (other, f'"{other}"')
@@ -152,12 +152,28 @@ def test_unknown_keys_are_one_line_errors_naming_the_key(tmp_path: Path, text: s
         ("[run]\ntransport = 'carrier-pigeon'", "transport"),
         ("[run]\nsteps = 0", "steps"),
         ("[run]\npattern = 'zz'", "zz"),
+        ("[firmware]\ngauge = 'lead-acid'", "gauge"),
+        ("[firmware]\ngauge = 1", "gauge"),
     ],
 )
 def test_wrong_types_and_values_are_one_line_errors_naming_the_key(tmp_path: Path, text: str, key: str) -> None:
     with pytest.raises(SwarmfwError, match=key) as caught:
         load_scenario(write(tmp_path, text))
     assert "\n" not in str(caught.value)
+
+
+def test_the_firmware_is_tuned_for_the_worlds_gauge_unless_the_file_names_one(tmp_path: Path) -> None:
+    linear, reference = for_gauge("linear"), for_gauge("reference")
+    assert linear != reference
+    assert load_scenario(write(tmp_path, "")).firmware == linear == default_scenario().firmware  # the world's own
+    assert load_scenario(SCENARIOS / "c9.toml").firmware == reference  # battery_curve = true
+    curve = "[world]\nbattery_curve = true\n"
+    assert load_scenario(write(tmp_path, f'[firmware]\ngauge = "linear"\n{curve}')).firmware == linear
+    # a field the file sets beats the gauge's default; a group's own firmware follows the world's gauge too
+    text = '[firmware]\nneed_per_queued_soc = 0.03\n[[robots]]\nids = "1-2"\n[robots.firmware]\nneed_soc = 0.6\n'
+    scenario = load_scenario(write(tmp_path, text))
+    assert scenario.firmware == for_gauge("linear", need_per_queued_soc=0.03)
+    assert scenario.groups[0].firmware == for_gauge("linear", need_soc=0.6)
 
 
 def test_bad_toml_and_missing_files_are_user_errors(tmp_path: Path) -> None:

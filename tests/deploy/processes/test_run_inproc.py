@@ -46,6 +46,7 @@ def test_outputs_of_a_run(tmp_path: Path) -> None:
     params = scenario.firmware
     assert summary["exchange_policy"] == params.exchange_policy
     assert summary["exchange_policy_parameters"] == policy_parameters(params)
+    assert summary["exchange_policy_gauge"] == params.gauge == "linear"  # the world's own gauge
     assert summary["exchange_policy_parameters"]["lower_threshold_soc"] == params.lower_threshold_soc
     assert summary["radio_frames"] == 5 * 40  # every agent broadcasts one frame a step
     assert summary["radio_max_frame_bytes"] == 5

@@ -112,7 +112,7 @@ GAUGE_DEFAULTS: dict[str, dict[str, Any]] = {
     # the world's linear gauge, every robot alike: the robots drain in step and queue for the charger together, so a
     # robot counts the robots it hears queueing with it, each worth a little more than what it drains while the
     # charger serves one (0.04: a visit of some 250 steps at 1.2 A on 200 mAh); docs/exchange-rule.md, the gauge
-    "linear": {"need_per_queued_soc": 0.05, "need_queue_window_soc": 0.05},
+    "linear": {"need_per_queued_soc": 0.05, "need_queue_window_soc": 0.07},
 }
 """Per gauge, the ``"need"`` defaults that differ from the field defaults."""
 

@@ -32,15 +32,13 @@ from collections.abc import Iterable, Sequence
 
 from agent.forest import Forest
 from agent.tree import Point, Tree, TreeError, Vertex
+from base.geometry import Segment, crosses
 
 POINT_TOLERANCE_CM = 1e-6
 """Closer than this to a segment's line counts as on it; closer than this to another point is a duplicate."""
 
 TIE_TOLERANCE_CM = 1e-9
 """Candidate predecessors whose distances differ by no more than this are tied; the lowest label wins."""
-
-Segment = tuple[float, float, float, float]
-"""A wall: x0, y0, x1, y1 in cm."""
 
 
 def build_tree(points: Sequence[Point], walls: Sequence[Segment] = ()) -> Tree:
@@ -113,7 +111,7 @@ def hidden_edge(forest: Forest, walls: Sequence[Segment]) -> tuple[int, int] | N
         if vertex.pred < forest.n_stations:  # a station and its charging spot are one place
             continue
         (ax, ay), (bx, by) = forest.position_cm(vertex.label), forest.position_cm(vertex.pred)
-        if any(_crosses((ax, ay, bx, by), wall) for wall in walls):
+        if any(crosses((ax, ay, bx, by), wall) for wall in walls):
             return vertex.label, vertex.pred
     return None
 
@@ -138,33 +136,7 @@ def _nearest_visible(
 
 def _behind_wall(a: Point, b: Point, walls: Sequence[Segment]) -> bool:
     line = (a[0], a[1], b[0], b[1])
-    return any(_crosses(line, wall) for wall in walls)
-
-
-def _orient(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:
-    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-
-
-def _within(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> bool:
-    return min(ax, bx) <= cx <= max(ax, bx) and min(ay, by) <= cy <= max(ay, by)
-
-
-def _crosses(p: Segment, q: Segment) -> bool:
-    """The closed segments ``p`` and ``q`` share a point: the rule of :func:`worldsim.walls.crosses` (the radio's),
-    written again here because the firmware core imports no world (tests/agent/test_algorithm1_walls.py holds the
-    two to the same verdicts)."""
-    ax, ay, bx, by = p
-    cx, cy, dx, dy = q
-    d1, d2 = _orient(cx, cy, dx, dy, ax, ay), _orient(cx, cy, dx, dy, bx, by)
-    d3, d4 = _orient(ax, ay, bx, by, cx, cy), _orient(ax, ay, bx, by, dx, dy)
-    if ((d1 > 0 > d2) or (d1 < 0 < d2)) and ((d3 > 0 > d4) or (d3 < 0 < d4)):
-        return True
-    return (
-        (d1 == 0 and _within(cx, cy, dx, dy, ax, ay))
-        or (d2 == 0 and _within(cx, cy, dx, dy, bx, by))
-        or (d3 == 0 and _within(ax, ay, bx, by, cx, cy))
-        or (d4 == 0 and _within(ax, ay, bx, by, dx, dy))
-    )
+    return any(crosses(line, wall) for wall in walls)
 
 
 def _visible(a: Point, b: Point, cloud: Iterable[Point]) -> bool:

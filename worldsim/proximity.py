@@ -14,7 +14,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from worldsim.walls import CELL_CM, Segment, cells_near_segment
+from base.geometry import Segment
+from worldsim.walls import CELL_CM, cells_near_segment
 
 Body = tuple[int, float, float, float]  # agent id, x_cm, y_cm, heading_rad
 

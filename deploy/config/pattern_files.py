@@ -23,9 +23,10 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-from agent.algorithm1 import Segment, build_forest, find_duplicate, hidden_edge
+from agent.algorithm1 import build_forest, find_duplicate, hidden_edge
 from agent.forest import Forest
 from agent.tree import Row, Tree, TreeError, Vertex, first_problem
+from base.geometry import Segment
 
 TREE_COLUMNS = ("label", "pred", "dist_cm", "bearing_deg")
 POINT_COLUMNS = ("x_cm", "y_cm")

@@ -13,10 +13,10 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from agent.algorithm1 import Segment
 from agent.forest import Forest
 from agent.tree import Tree
 from base.errors import SwarmfwError
+from base.geometry import Segment
 from deploy.config.pattern_files import load_tree_file, parse_forest_csv, parse_pattern_csv, read_pattern_file
 
 _BUILTIN_FILES = {

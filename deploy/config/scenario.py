@@ -42,11 +42,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Union, get_args, get_origin, get_type_hints
 
-from agent.algorithm1 import Segment
 from agent.exchange import POLICIES
 from agent.params import GAUGE_DEFAULTS, GAUGES, FirmwareParams, for_gauge
 from agent.tree import Tree
 from base.errors import SwarmfwError
+from base.geometry import Segment
 from deploy.config.faults import FaultPlan, parse_faults
 from deploy.config.groups import BODY_KEYS, GROUP_KEYS, RobotGroup, body_params, check_groups, parse_ids
 from deploy.config.patterns import BUILTIN_FORESTS, BUILTIN_PATTERNS, resolve_forest, resolve_pattern

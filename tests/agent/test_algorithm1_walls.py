@@ -3,13 +3,10 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
 
-from agent.algorithm1 import _crosses, build_forest, build_tree, hidden_edge
+from agent.algorithm1 import build_forest, build_tree, hidden_edge
 from agent.forest import Forest
 from agent.tree import TreeError
-from worldsim.walls import crosses
 
 # v0 at the origin, label 2 at (100, 0); the third point is 94 cm from label 2 and 170 cm from the station, so without
 # walls it hangs on label 2. The wall at y = 40 stands between it and label 2, not between it and the station.
@@ -57,14 +54,3 @@ def test_hidden_edge_names_the_first_edge_a_wall_cuts() -> None:
     assert hidden_edge(forest, [(1000.0, 0.0, 1000.0, 10.0)]) is None
     # a station and its charging spot are one place: a wall through the station cuts no edge of theirs
     assert hidden_edge(Forest.of_tree(build_tree([(0.0, 0.0)])), [(-10.0, 0.0, 10.0, 0.0)]) is None
-
-
-coordinate = st.integers(-6, 6).map(float)
-segment = st.tuples(coordinate, coordinate, coordinate, coordinate)
-
-
-@given(segment, segment)
-def test_algorithm1_cuts_sight_as_the_radio_does(p: tuple[float, float, float, float], q: tuple[float, ...]) -> None:
-    # small integer grids make collinear and end-point cases common, where the two rules could part
-    wall = (q[0], q[1], q[2], q[3])
-    assert _crosses(p, wall) == crosses(p, wall)

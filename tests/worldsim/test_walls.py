@@ -13,10 +13,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from base.errors import SwarmfwError
+from base.geometry import crosses
 from base.hal import Telemetry, TickOutputs
 from tests.helpers.examples import examples
 from worldsim.params import RadioParams, WorldParams
-from worldsim.walls import Sight, Wall, crosses, wall_segments
+from worldsim.walls import Sight, Wall, wall_segments
 from worldsim.world import World
 
 WALL = Wall("segment", (100.0, -50.0), (100.0, 50.0))  # across the line from the station to (150, 0)

@@ -303,7 +303,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--faults", default="2-5", metavar="MIN-MAX", help="faults per schedule (default 2-5)")
     parser.add_argument("--kinds", default=",".join(KINDS), help=f"fault kinds to draw (default: {','.join(KINDS)})")
     parser.add_argument(
-        "--window", metavar="S-E", help="faults start and end at steps S..E (default: 3/16 to 5/8 of the steps)"
+        "--window",
+        metavar="S-E",
+        help="faults start and end at steps S..E (default: 3/16 to 5/8 of the run, --heal-within before its end)",
     )
     parser.add_argument("--removed", type=int, default=2, help="robots a schedule may remove for good (default 2)")
     parser.add_argument("--min-soc", type=float, default=MIN_SOC, help=f"lowest SoC allowed (default {MIN_SOC})")
@@ -357,9 +359,18 @@ def plan_runs(args: argparse.Namespace) -> list[ChaosRun]:
         base = apply_overrides(load_scenario(given), steps=args.steps, transport=args.transport, clock=args.clock)
         if base.steps < 2:
             raise SwarmfwError(f"--steps {base.steps}: must be at least 2")
-        window = _pair(args.window, "--window") if args.window else (base.steps * 3 // 16, base.steps * 5 // 8)
+        window = (
+            _pair(args.window, "--window")
+            if args.window  # by default the faults end early enough to see the swarm heal
+            else (base.steps * 3 // 16, min(base.steps * 5 // 8, base.steps - args.heal_within))
+        )
         if window[1] > base.steps or window[1] - window[0] < 200:
             raise SwarmfwError(f"--window {window[0]}-{window[1]}: needs 200 steps or more within the {base.steps}")
+        if window[1] + args.heal_within > base.steps:  # else a run that heals in time may end before it does
+            raise SwarmfwError(
+                f"--window {window[0]}-{window[1]}: a run of {base.steps} steps leaves {base.steps - window[1]} after "
+                f"the last fault, --heal-within {args.heal_within} needs {window[1] + args.heal_within} steps"
+            )
         if not 0 <= args.removed < base.robots:
             raise SwarmfwError(f"--removed {args.removed}: between 0 and {base.robots - 1} robots")
         nemesis = Nemesis(kinds, _pair(args.faults, "--faults"), window, args.removed)

@@ -426,6 +426,15 @@ CHAOS_FOUND: tuple[tuple[str, str, str, str], ...] = (
         "agent/entry.py)",
         "tests/agent/test_noticed_vacancy.py, tests/deploy/test_chaos_schedules.py",
     ),
+    (
+        "swarmfw run --scenario c9 --steps 2400 --seed 41246 --faults kill=1@503,loss=0.19@318-900",
+        "healed never (chaos --steps 2400 --window 300-900, faults during formation; 2 of 10): robot 1 died on the "
+        "charger, robot 9 healed up from label 8 to label 6, and nobody else had heard label 8 held, so nobody "
+        "noticed it empty; labels 1-7 and 9 held to the end",
+        "a robot that leaves its label by a healing move counts it as heard held (by itself) at that tick, so as "
+        "the new label's holder it notices the hole it left (agent/entry.py); the prefix held 828 steps after",
+        "tests/deploy/test_chaos_schedules.py",
+    ),
 )
 """Schedules ``swarmfw chaos`` found that broke the swarm, what broke, the fix and its tests (issue 22)."""
 

@@ -59,13 +59,37 @@ def test_a_robot_going_up_to_label_1_held_back_beside_the_charger_takes_it_and_r
     swarm: SwarmFactory,
 ) -> None:
     # chaos, d-9 seed 30724: robot 5, going up to label 1 from step 2361, stood 11 cm from the pad until step 5281,
-    # pushed back by robot 4, Joined at label 2 but left beside the pad, which only a Joined label 1 could guide
+    # pushed back by robot 4, Joined at label 2 but left beside the pad, which only a Joined label 1 could guide.
+    # Since a label left by a healing move counts as heard held (the early-kill test below) the partition's healing
+    # goes otherwise and the robot held back is robot 9: going up from step ~2100, beside the pad (7-8 cm from its
+    # centre, robot 4's body in the way) from step 2460, it takes label 1 at step ~2570 and closes in
     s = swarm(load_scenario("d9"), seed=30724, steps=2870, faults=[BESIDE_THE_CHARGER])
-    s.run_to(2700)
+    s.run_to(2870)
     pad = s.run.exp.metrics.label_positions[1]
-    rows = [row for row in s.trace() if row.robot == 5 and row.step in (2400, 2699)]
-    assert [(row.state, row.label) for row in rows] == [(GO_UP, 1), (JOINED, 1)]
-    assert math.dist((rows[1].x_cm, rows[1].y_cm), pad) <= s.scenario.world.in_place_tolerance_cm
+    rows = {row.step: row for row in s.trace() if row.robot == 9 and row.step >= 2400}
+    assert [(rows[step].state, rows[step].label) for step in (2400, 2520, 2600)] == [
+        (GO_UP, 1),
+        (GO_UP, 1),
+        (JOINED, 1),
+    ]
+    assert math.dist((rows[2520].x_cm, rows[2520].y_cm), pad) > 5.0  # held back, not on the pad's centre
+    closest = min(math.dist((row.x_cm, row.y_cm), pad) for step, row in rows.items() if step >= 2600)
+    assert closest <= s.scenario.world.in_place_tolerance_cm
+
+
+EARLY_KILL = "kill=1@503,loss=0.19@318-900"  # chaos --steps 2400 --window 300-900, seed 41246
+
+
+def test_a_label_left_by_a_healing_move_is_noticed_and_filled(swarm: SwarmFactory) -> None:
+    # robot 1 dies on the charger at step 503; robot 9 heals up from label 8 to label 6 at step ~880. Nobody else had
+    # heard label 8 held, so nobody noticed it empty: labels 1-7 and 9 held to the end, the prefix 1-8 never
+    # (healed: never). The label a robot leaves now counts as heard held by itself; label 9's holder is told and
+    # fills label 8
+    summary = swarm(load_scenario("c9"), seed=41246, steps=2400, faults=[EARLY_KILL]).finish()
+    assert summary["depleted"] == 0
+    healed, disrupted = summary["healed_step"], summary["disrupted_step"]
+    assert disrupted == 503
+    assert healed is not None and healed - disrupted <= 1000
 
 
 CHAOS_FOUND = [

@@ -13,7 +13,19 @@ def test_a_lockstep_batch_over_zenoh_passes_and_equals_its_twins(tiny_pattern: P
     scenario = tmp_path / "tiny.toml"
     scenario.write_text(f'[run]\npattern = "{tiny_pattern}"\nrobots = 3\nsteps = 600\n', encoding="utf-8")
     out = tmp_path / "chaos"
-    argv = ["chaos", "--scenario", str(scenario), "--schedules", "2", "--window", "150-400", "--removed", "1"]
+    argv = [
+        "chaos",
+        "--scenario",
+        str(scenario),
+        "--schedules",
+        "2",
+        "--window",
+        "150-400",
+        "--heal-within",
+        "200",
+        "--removed",
+        "1",
+    ]
     assert cli.main([*argv, "--transport", "zenoh", "--out", str(out), "--no-progress"]) == 0
     results = json.loads((out / RESULTS_FILE).read_text(encoding="utf-8"))
     assert [r["broken"] for r in results] == [[], []]

@@ -108,7 +108,18 @@ def test_a_small_batch_passes_resumes_and_every_violation_reproduces(
     scenario = tmp_path / "small.toml"
     scenario.write_text(SMALL, encoding="utf-8")
     out = tmp_path / "chaos"
-    batch = ["--scenario", str(scenario), "--schedules", "3", "--window", "300-700", "--removed", "1"]
+    batch = [
+        "--scenario",
+        str(scenario),
+        "--schedules",
+        "3",
+        "--window",
+        "300-700",
+        "--heal-within",
+        "500",
+        "--removed",
+        "1",
+    ]
     code, stdout, _ = chaos([*batch, "--jobs", "1", "--out", str(out)], capsys)
     assert code == 0, stdout
     assert "3 runs, 0 finished before, 3 to run" in stdout and "3 runs, 0 broke an invariant" in stdout
@@ -136,6 +147,7 @@ def test_a_small_batch_passes_resumes_and_every_violation_reproduces(
         (["--kinds", "kill,meteor"], "--kinds 'kill,meteor': expected some of"),
         (["--window", "500-400"], "--window '500-400': expected 0 <= MIN <= MAX"),
         (["--window", "100-9000"], "--window 100-9000: needs 200 steps or more within the 8000"),
+        (["--window", "1500-7000"], "--window 1500-7000: a run of 8000 steps leaves 1000 after the last fault"),
         (["--faults", "two"], "--faults 'two': expected MIN-MAX"),
         (["--schedules", "0"], "--schedules 0: must be at least 1"),
         (["--removed", "9"], "--removed 9: between 0 and 8 robots"),

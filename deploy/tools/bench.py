@@ -4,10 +4,12 @@ Five measurements, printed as they come and written together to ``DIR/bench.json
 what it measures and how (:mod:`deploy.tools.benchmarks.lockstep` makes the first three):
 
 1. **lockstep, in process**: c-9, ``--steps`` steps;
-2. **lockstep over Zenoh**: the same with the world and 10 agent processes, its ratio to in process, the
-   trajectory hash (the same), where a step's time goes, and the same run on an open bus (``--profile`` adds one
-   under cProfile);
-3. **memory** of every agent process during run 2 (sampled by :mod:`deploy.tools.proc_memory`);
+2. **lockstep over Zenoh**: the same with the world and 10 agent processes on an authenticated and on an open
+   bus, beside two ceilings: the same processes with a null firmware, and a bare Zenoh barrier of as many
+   processes; ``--repeats`` rounds (default 3, ``--quick`` 1) with the runs alternated, printed as medians with
+   their spread and as ratios of medians, the trajectory hash (the same), where a step's time goes
+   (``--profile`` adds a run under cProfile);
+3. **memory** of every agent process, sampled (:mod:`deploy.tools.proc_memory`) in one more run of its own;
 4. **real-time capacity**: how many agent processes the world holds at 10 Hz, from the start cluster and on the
    spread layout (:mod:`deploy.tools.benchmarks.realtime`);
 5. **scale, in process**: the cost of one robot-step from 10 to 1,000 robots (:mod:`deploy.tools.benchmarks.scale`).
@@ -33,6 +35,9 @@ from deploy.tools.benchmarks.lockstep import bench_lockstep
 from deploy.tools.benchmarks.realtime import QUICK_LEVELS, REALTIME_LEVELS, SPREAD_REALTIME_LEVELS, bench_realtime
 from deploy.tools.benchmarks.scale import bench_scale
 
+MAX_REPEATS = 20
+"""The most lockstep rounds ``--repeats`` takes (each round is five runs)."""
+
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="swarmfw bench", description="Benchmark the in-process and Zenoh modes.")
@@ -40,7 +45,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--steps", type=int, help="lockstep steps (default 3000; --quick: 500)")
     parser.add_argument("--realtime-steps", type=int, help="steps of each real-time level (default 300; --quick 50)")
     parser.add_argument("--levels", help="comma-separated agent counts for the real-time ramp")
-    parser.add_argument("--quick", action="store_true", help="short runs and two real-time levels")
+    parser.add_argument(
+        "--repeats", type=int, help="lockstep rounds, each of every variant, alternated (default 3; --quick 1)"
+    )
+    parser.add_argument("--quick", action="store_true", help="short runs, one lockstep round, two real-time levels")
     parser.add_argument("--profile", action="store_true", help="profile the Zenoh lockstep world and agent 1")
     parser.add_argument("--radio-flush-ms", type=float, help="real time: the world's --radio-flush-ms (default 5)")
     parser.add_argument(
@@ -57,6 +65,7 @@ def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     steps: int = (500 if args.quick else 3000) if args.steps is None else args.steps
     rt_steps: int = (50 if args.quick else 300) if args.realtime_steps is None else args.realtime_steps
+    repeats: int = (1 if args.quick else 3) if args.repeats is None else args.repeats
     if args.levels:
         try:
             levels = spread_levels = tuple(int(part) for part in args.levels.split(","))
@@ -67,6 +76,8 @@ def main(argv: list[str]) -> int:
         spread_levels = QUICK_LEVELS if args.quick else SPREAD_REALTIME_LEVELS
     if steps < 1 or rt_steps < 1 or any(n < 2 for n in levels):
         raise SwarmfwError("--steps and --realtime-steps must be positive, --levels at least 2 agents each")
+    if not 1 <= repeats <= MAX_REPEATS:
+        raise SwarmfwError(f"--repeats {repeats}: expected 1 to {MAX_REPEATS} rounds")
     if args.radio_flush_ms is not None and not 0.0 <= args.radio_flush_ms <= 1000.0:
         raise SwarmfwError(f"--radio-flush-ms {args.radio_flush_ms:g}: expected 0 to 1000 ms")
     out: Path = args.out
@@ -88,7 +99,7 @@ def main(argv: list[str]) -> int:
         },
     }
     if not args.skip_lockstep:
-        result["lockstep"] = bench_lockstep(out, steps, args.profile)
+        result["lockstep"] = bench_lockstep(out, steps, args.profile, repeats)
         result["memory"] = result["lockstep"].pop("memory")
     if not args.skip_realtime:
         for key, start, ramp in (("realtime", "cluster", levels), ("realtime_spread", "spread", spread_levels)):

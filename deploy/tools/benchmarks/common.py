@@ -1,8 +1,11 @@
-"""What the benchmarks of ``swarmfw bench`` share: how a figure is printed, a CPU share, a start layout."""
+"""What the benchmarks of ``swarmfw bench`` share: how a figure is printed, a CPU share, a start layout, and the
+statistics of repeated runs (median, min-max spread, ratio of medians)."""
 
 from __future__ import annotations
 
 import dataclasses
+import statistics
+from collections.abc import Sequence
 from typing import Any
 
 from deploy.config.scenario import Scenario
@@ -21,3 +24,29 @@ def cpu_share(cpu_s: Any, wall_s: Any) -> float:
 def with_start(scenario: Scenario, start: str) -> Scenario:
     """The scenario with the world's start layout ``start`` ("cluster" or "spread")."""
     return dataclasses.replace(scenario, world=dataclasses.replace(scenario.world, start=start))
+
+
+def median_spread(values: Sequence[float]) -> dict[str, float | int]:
+    """The median of repeated runs' figures, their spread (min and max) and how many there are (at least one)."""
+    if not values:
+        raise ValueError("median_spread of no values")
+    return {
+        "median": round(statistics.median(values), 1),
+        "min": round(min(values), 1),
+        "max": round(max(values), 1),
+        "runs": len(values),
+    }
+
+
+def ratio(numerator: float | None, denominator: float | None) -> float | None:
+    """``numerator / denominator`` to 3 decimals; None when either is missing or the denominator is not positive."""
+    if numerator is None or denominator is None or denominator <= 0:
+        return None
+    return round(numerator / denominator, 3)
+
+
+def spread_text(stats: dict[str, float | int]) -> str:
+    """A median and its spread as printed: ``412.3 (398.1-430.0)``; one run: its figure alone."""
+    if stats["runs"] == 1:
+        return f"{stats['median']}"
+    return f"{stats['median']} ({stats['min']}-{stats['max']})"

@@ -1,5 +1,6 @@
 """``swarmfw bench`` without running it: its bad input, the scale section's step budget, the real-time ramp's
-share of robot pairs in radio range."""
+share of robot pairs in radio range, the statistics of repeated runs, the lockstep rounds' order, and the null
+firmware."""
 
 from __future__ import annotations
 
@@ -7,10 +8,14 @@ from pathlib import Path
 
 import pytest
 
+from base.hal import RadioFrame, TickInputs
 from deploy import cli
+from deploy.config.plugin import load_factory, plugin_firmware
 from deploy.config.scenario import apply_overrides, default_scenario
 from deploy.tools import bench
-from deploy.tools.benchmarks.common import with_start
+from deploy.tools.benchmarks.common import median_spread, ratio, spread_text, with_start
+from deploy.tools.benchmarks.lockstep import ZENOH_VARIANTS, round_order
+from deploy.tools.benchmarks.null_firmware import ENTRY, NULL_OUTPUTS
 from deploy.tools.benchmarks.realtime import hearing_fraction
 from deploy.tools.benchmarks.scale import scale_steps
 
@@ -23,6 +28,8 @@ from deploy.tools.benchmarks.scale import scale_steps
         (["--steps", "0"], "--steps and --realtime-steps must be positive"),
         (["--realtime-steps", "-1"], "--steps and --realtime-steps must be positive"),
         (["--radio-flush-ms", "2000"], "--radio-flush-ms 2000: expected 0 to 1000 ms"),
+        (["--repeats", "0"], "--repeats 0: expected 1 to 20 rounds"),
+        (["--quick", "--repeats", "21"], "--repeats 21: expected 1 to 20 rounds"),
     ],
 )
 def test_bad_input_is_one_line_and_runs_nothing(
@@ -50,3 +57,37 @@ def test_the_cluster_hears_every_pair_and_the_spread_layout_few() -> None:
     scenario = apply_overrides(default_scenario("c"), robots=99, steps=1, seed=1)
     assert hearing_fraction(scenario) == 1.0
     assert 0.0 < hearing_fraction(with_start(scenario, "spread")) < 0.2
+
+
+def test_repeated_runs_give_their_median_and_spread() -> None:
+    assert median_spread([411.0, 645.0, 520.5]) == {"median": 520.5, "min": 411.0, "max": 645.0, "runs": 3}
+    assert median_spread([438.0, 734.0]) == {"median": 586.0, "min": 438.0, "max": 734.0, "runs": 2}
+    assert median_spread([100.04]) == {"median": 100.0, "min": 100.0, "max": 100.0, "runs": 1}
+    with pytest.raises(ValueError, match="no values"):
+        median_spread([])
+
+
+def test_a_median_prints_with_its_spread_and_a_single_run_alone() -> None:
+    assert spread_text(median_spread([3.0, 1.0, 2.0])) == "2.0 (1.0-3.0)"
+    assert spread_text(median_spread([7.0])) == "7.0"
+
+
+def test_a_ratio_of_medians_needs_a_positive_denominator() -> None:
+    assert ratio(520.5, 586.0) == 0.888
+    assert ratio(1.0, 0.0) is None and ratio(None, 2.0) is None and ratio(2.0, None) is None
+
+
+def test_the_lockstep_rounds_alternate_the_order_of_the_zenoh_runs() -> None:
+    assert round_order(0) == ZENOH_VARIANTS == ("authenticated", "open_bus", "null_firmware", "bare_zenoh")
+    assert round_order(1) == tuple(reversed(ZENOH_VARIANTS)) == round_order(3)
+    assert round_order(2) == ZENOH_VARIANTS
+
+
+def test_the_null_firmware_answers_every_tick_with_the_same_outputs_the_world_accepts() -> None:
+    factory = load_factory(ENTRY, None)
+    frame = RadioFrame(2, 50.0, 0.5, b"x")
+    for robot_id, station in ((0, True), (3, False)):
+        firmware = plugin_firmware(factory, ENTRY, robot_id, station, {"seed": 1}, max_speed_cm_s=25.0)
+        for tick in range(3):
+            assert firmware.tick(TickInputs(tick, (frame,) * tick, 0.5)) is NULL_OUTPUTS
+        assert firmware.rejected == {}  # the world's output check passes every tick

@@ -55,7 +55,7 @@ def _parser() -> argparse.ArgumentParser:
         "--radio-by-age", action="store_true", help="real time: the world's --radio-by-age (frames not timed to ticks)"
     )
     parser.add_argument("--all-levels", action="store_true", help="run every real-time level, even after one fails")
-    parser.add_argument("--skip-lockstep", action="store_true", help="no lockstep runs (c-9 in process, over Zenoh)")
+    parser.add_argument("--skip-lockstep", action="store_true", help="no lockstep runs (c-9, its ceilings, memory)")
     parser.add_argument("--skip-realtime", action="store_true", help="no real-time ramps")
     parser.add_argument("--skip-scale", action="store_true", help="no scale section (in process, 10 to 1000 robots)")
     return parser

@@ -69,13 +69,14 @@ def bench_lockstep(out: Path, steps: int, profile: bool, repeats: int = 3) -> di
     null = dataclasses.replace(over_zenoh, firmware_entry=NULL_ENTRY, firmware_path=None, firmware_params={})
     runs: dict[str, list[float]] = {name: [] for name in ("inproc", *ZENOH_VARIANTS)}
     summaries: list[ZenohSummary] = []  # the authenticated runs, for the costs of the median one
-    hashes: set[str] = set()
+    hashes: set[str] = set()  # of the c-9 runs over Zenoh
+    references: set[str] = set()  # of the runs in process
     barrier_clean = True
     say(f"lockstep c-9, {steps} steps, {repeats} round(s), Zenoh runs alternated (steps/s of each run):")
     for index in range(repeats):
         inproc = run_inproc(scenario, out / "inproc", progress=False)
         runs["inproc"].append(float(inproc["steps_per_s"] or 0.0))
-        reference = inproc["trajectory_sha256"]
+        references.add(str(inproc["trajectory_sha256"]))
         for variant in round_order(index):
             if variant == "bare_zenoh":
                 bare = bench_zenoh_barrier(len(agent_ids(scenario)), steps)
@@ -97,7 +98,7 @@ def bench_lockstep(out: Path, steps: int, profile: bool, repeats: int = 3) -> di
         )
     stats = {name: median_spread(values) for name, values in runs.items()}
     medians = {name: float(value["median"]) for name, value in stats.items()}
-    same = hashes == {reference}
+    same = len(references) == 1 and hashes == references
     shares = {
         ceiling: {name: ratio(medians[name], medians[ceiling]) for name in ("authenticated", "open_bus")}
         for ceiling in CEILINGS

@@ -90,6 +90,8 @@ def _open(listen: str, connect: list[str]) -> tuple[zenoh.Session, StopFlag]:
 
 def run_hub(run: str, port: int, agents: int, steps: int) -> dict[str, Any]:
     """Warm up, time ``steps`` barrier steps with ``agents`` agents, tell them to stop; the figures."""
+    import zenoh
+
     from base.hal import IDLE_OUTPUTS
     from deploy.bus.barrier import LockstepBarrier
     from deploy.bus.zenoh_config import close_session, direct_callback
@@ -126,7 +128,8 @@ def run_hub(run: str, port: int, agents: int, steps: int) -> dict[str, Any]:
 
     try:
         session.declare_subscriber(f"{pong}/*", direct_callback(on_pong))  # a callback's subscriber lives on
-        publishers = [session.declare_publisher(f"{ping}/{rid}") for rid in range(agents)]
+        block = zenoh.CongestionControl.BLOCK  # as swarmfw's lockstep: a frame is never dropped, it waits
+        publishers = [session.declare_publisher(f"{ping}/{rid}", congestion_control=block) for rid in range(agents)]
         if not step(0, WARMUP_S, resend=True):
             raise SwarmfwError(_failed(stop, f"agents {sorted(barrier.pending)} did not answer in {WARMUP_S:g} s"))
         print(READY_LINE, flush=True)
@@ -154,6 +157,8 @@ def _failed(stop: StopFlag, what: str) -> str:
 
 def run_agent(run: str, port: int, robot_id: int) -> None:
     """Answer every frame on this agent's key at once, until told to stop, signalled, or left alone."""
+    import zenoh
+
     from deploy.bus.zenoh_config import close_session, direct_callback
 
     ping, pong, stop_key = _keys(run)
@@ -162,7 +167,7 @@ def run_agent(run: str, port: int, robot_id: int) -> None:
     answer = bytearray(PONG_BYTES)
     struct.pack_into("<xxxxH", answer, 0, robot_id)
     try:
-        publisher = session.declare_publisher(f"{pong}/{robot_id}")
+        publisher = session.declare_publisher(f"{pong}/{robot_id}", congestion_control=zenoh.CongestionControl.BLOCK)
 
         def on_ping(sample: zenoh.Sample) -> None:
             answer[: _STEP.size] = sample.payload.to_bytes()[: _STEP.size]  # the step number, echoed

@@ -10,6 +10,11 @@ its own session (``start_new_session``), the last line once for every robot K = 
     swarmfw agent --id 0 --station --run RUN --connect tcp/127.0.0.1:PORT --scenario ... [--credentials FILE] --clock C
     swarmfw agent --id K           --run RUN --connect tcp/127.0.0.1:PORT --scenario ... [--credentials FILE] --clock C
 
+On Linux the agents are not started as fresh interpreters but forked, with exactly those command lines, by one warm
+zygote process (:mod:`deploy.processes.zygote`) that imported the firmware and the bus code once; they are still this
+process's children, signalled and waited for by pid (``swarmfw run --no-zygote`` or ``SWARMFW_ZYGOTE=0``: fresh
+interpreters).
+
 Theory of operation. A :class:`Supervisor` watches the children. The world's exit ends the run (0: outputs written). An
 agent that dies does not: it is logged, the world stops its robot and goes on, and with ``restart_lost``
 (``--restart-lost``) a fresh process takes its place. The supervisor also carries out the schedule's process faults
@@ -50,6 +55,8 @@ from deploy.bus.bus_auth import RunCredentials, create_credentials
 from deploy.config.scenario import Scenario, agent_ids, check_plugin, dump_scenario
 from deploy.experiment import outputs, run_files
 from deploy.experiment.summary import AgentExit, AgentReports, LauncherCounts, ZenohSummary, read_summary, zenoh_world
+from deploy.processes import zygote as zygotes
+from deploy.processes.zygote import ForkedProcess, Zygote, ZygoteError
 from protocol.contract import AgentReport, ProcessExit, loopback_endpoint, parse_fault_request, parse_report
 
 GRACE_S = 3.0
@@ -164,7 +171,7 @@ class RunLayout:
 @dataclass
 class Child:
     name: str
-    popen: subprocess.Popen[bytes]
+    popen: subprocess.Popen[bytes] | ForkedProcess  # an agent the zygote forked is a ForkedProcess
     stdout_lines: list[str] = field(default_factory=list)
     reader: threading.Thread | None = None
     on_line: Callable[[str], None] | None = None  # called with each stdout line as it comes (reader thread)
@@ -184,11 +191,17 @@ class Child:
 
 
 class ProcessGroup:
-    """The processes of one run. :meth:`stop_all` (also on leaving the ``with``) leaves none of them running."""
+    """The processes of one run. :meth:`stop_all` (also on leaving the ``with``) leaves none of them running.
 
-    def __init__(self, grace_s: float = GRACE_S) -> None:
+    ``zygote`` (None: :func:`deploy.processes.zygote.wanted`, i.e. unless ``SWARMFW_ZYGOTE=0``): the agents
+    (``spawn(..., fork=True)``) are forked by one warm zygote process instead of each starting an interpreter. They
+    are this process's children either way, waited for and signalled by pid."""
+
+    def __init__(self, grace_s: float = GRACE_S, *, zygote: bool | None = None) -> None:
         self.children: list[Child] = []
         self._grace_s = grace_s
+        self._use_zygote = zygotes.wanted() if zygote is None else zygote and zygotes.available()
+        self.zygote: Zygote | None = None
 
     def __enter__(self) -> ProcessGroup:
         return self
@@ -210,23 +223,74 @@ class ProcessGroup:
         env: dict[str, str] | None = None,
         on_line: Callable[[str], None] | None = None,
         pipe_stdin: bool = False,
+        fork: bool = False,
     ) -> Child:
         """Start ``argv`` in its own session; with ``capture_stdout`` its stdout lines are kept in memory (and
-        handed to ``on_line`` as they come); with ``pipe_stdin`` its stdin is a pipe (:meth:`Child.tell`)."""
-        popen = subprocess.Popen(
-            list(argv),
-            stdin=subprocess.PIPE if pipe_stdin else subprocess.DEVNULL,
-            stdout=subprocess.PIPE if capture_stdout else subprocess.DEVNULL,
-            stderr=stderr,
-            start_new_session=True,
-            env=env,
-        )
+        handed to ``on_line`` as they come); with ``pipe_stdin`` its stdin is a pipe (:meth:`Child.tell`).
+
+        ``fork``: ``argv`` is a ``swarmfw agent`` command line, which the zygote forks when there is one."""
+        popen: subprocess.Popen[bytes] | ForkedProcess | None = None
+        if fork and self._use_zygote and (stderr is None or (isinstance(stderr, int) and stderr >= 0)):
+            popen = self._forked(argv, capture_stdout=capture_stdout, stderr=stderr, env=env, pipe_stdin=pipe_stdin)
+        if popen is None:
+            popen = subprocess.Popen(
+                list(argv),
+                stdin=subprocess.PIPE if pipe_stdin else subprocess.DEVNULL,
+                stdout=subprocess.PIPE if capture_stdout else subprocess.DEVNULL,
+                stderr=stderr,
+                start_new_session=True,
+                env=env,
+            )
         child = Child(name, popen, on_line=on_line)
         if capture_stdout:
             child.reader = threading.Thread(target=_read_lines, args=(child,), name=f"{name}-stdout", daemon=True)
             child.reader.start()
         self.children.append(child)
         return child
+
+    def start_zygote(self, env: Mapping[str, str] | None = None) -> None:
+        """Start the zygote now, if this group forks its agents (its imports then overlap the world's start-up)."""
+        if self._use_zygote and self.zygote is None:
+            self.zygote = Zygote(env)
+
+    def _forked(
+        self,
+        argv: Sequence[str],
+        *,
+        capture_stdout: bool,
+        stderr: int | None,
+        env: Mapping[str, str] | None,
+        pipe_stdin: bool,
+    ) -> ForkedProcess | None:
+        """An agent forked by the zygote, with the pipes Popen would give it; None if the zygote is gone (then this
+        group starts fresh interpreters, and says so once)."""
+        command = list(argv)[len(swarmfw_command()) :]
+        try:
+            self.start_zygote(env)
+        except OSError as err:
+            print(f"swarmfw: cannot start the zygote ({err}); agents start as fresh interpreters", file=sys.stderr)
+            self._use_zygote = False
+            return None
+        assert self.zygote is not None
+        with contextlib.ExitStack() as theirs:  # the child's ends: closed here once the zygote has passed them on
+            stdin_r, stdin_w = os.pipe() if pipe_stdin else (os.open(os.devnull, os.O_RDONLY), -1)
+            theirs.callback(os.close, stdin_r)
+            stdout_r, stdout_w = os.pipe() if capture_stdout else (-1, os.open(os.devnull, os.O_WRONLY))
+            theirs.callback(os.close, stdout_w)
+            try:
+                pid = self.zygote.spawn(
+                    argv, command, stdin=stdin_r, stdout=stdout_w, stderr=2 if stderr is None else stderr, env=env
+                )
+            except ZygoteError as err:
+                for fd in (stdin_w, stdout_r):
+                    if fd >= 0:
+                        os.close(fd)
+                print(f"swarmfw: {err}; agents start as fresh interpreters", file=sys.stderr, flush=True)
+                self._use_zygote = False
+                return None
+        stdin = os.fdopen(stdin_w, "wb") if stdin_w >= 0 else None
+        stdout = os.fdopen(stdout_r, "rb") if stdout_r >= 0 else None
+        return ForkedProcess(pid, argv, stdin, stdout)
 
     def first_failed(self, among: Sequence[Child] | None = None) -> Child | None:
         """A child that has exited with a non-zero status or by a signal (an agent told to stop exits with 0)."""
@@ -270,6 +334,9 @@ class ProcessGroup:
                 child.reader.join(timeout=1.0)
             if child.popen.stdout is not None:
                 child.popen.stdout.close()
+        if self.zygote is not None:  # last: it forks restarts until the end
+            self.zygote.close(self._grace_s)
+            self.zygote = None
 
     def reports(self) -> list[AgentReport]:
         found = []
@@ -324,12 +391,15 @@ def start_run(
     world_stderr: IO[bytes] | int | None = None,
     agent_extra: Mapping[int, Sequence[str]] | None = None,
     restart_lost: bool = False,
+    marks: dict[str, float] | None = None,
 ) -> tuple[Child, list[Child], Supervisor]:
     """Start the world, then the stations 0..S-1 (S: ``layout.stations``) and the ``robots`` robots after them;
     return (world, agents, their supervisor).
 
     ``agent_extra`` maps a robot id to arguments appended to that agent's command line. The supervisor carries
     out the fault requests the world prints on stdout and watches the agents (``restart_lost``: restart the dead).
+    ``marks`` gets the ``time.monotonic()`` at which the world listened (``listening``) and every agent was started
+    (``started``).
     """
     env = dict(os.environ)
     env.setdefault("RERUN_ANALYTICS", "0")
@@ -343,9 +413,13 @@ def start_run(
         pipe_stdin=True,
     )
     supervisor.world = world
+    group.start_zygote(env)  # it imports the firmware while the world opens its router
     wait_listening(world, layout.port)
+    marks = {} if marks is None else marks
+    marks["listening"] = time.monotonic()
     extra = agent_extra or {}
     agents = [supervisor.spawn_agent(rid, extra.get(rid, ())) for rid in range(layout.stations + robots)]
+    marks["started"] = time.monotonic()
     return world, agents, supervisor
 
 
@@ -398,6 +472,7 @@ class Supervisor:
             self._layout.agent_argv(robot_id, extra),
             capture_stdout=True,
             env=self._env,
+            fork=True,
         )
         self.agents[robot_id] = child
         return child
@@ -505,6 +580,8 @@ def run_zenoh(
     rerun_every: int = 1,
     agent_extra: Mapping[int, Sequence[str]] | None = None,
     secure: bool = True,
+    zygote: bool | None = None,
+    timings: dict[str, float] | None = None,
 ) -> ZenohSummary:
     """Run ``scenario`` with every robot its own process over Zenoh; return the summary (also in summary.json).
 
@@ -514,8 +591,12 @@ def run_zenoh(
     ``clock`` overrides the scenario's; ``world_extra`` is appended to the world's command line; ``on_start`` is
     called with the pids of every process of the run once they are all started. ``rerun`` (a ``--rerun`` SPEC)
     has the world process show the run in Rerun, every ``rerun_every`` steps; ``agent_extra`` maps a robot id to
-    arguments appended to that agent's command line.
+    arguments appended to that agent's command line. ``zygote`` False starts every agent as a fresh interpreter
+    (None: unless ``SWARMFW_ZYGOTE=0``, a zygote forks them; :mod:`deploy.processes.zygote`). ``timings`` gets the
+    seconds from this call until the world listened (``listening_s``; its first step follows once every agent is
+    alive, ``start_wait_s`` later) and until every agent process was started (``started_s``).
     """
+    called = time.monotonic()
     out_dir = Path(out_dir)
     agents = agent_ids(scenario)
     check_capacity(len(agents) + 1)
@@ -539,7 +620,8 @@ def run_zenoh(
     world_extra = ["--start-timeout-s", f"{start_timeout_s:g}", *viz_args, *world_extra]
     summary_path = out_dir / run_files.SUMMARY_FILE
     summary_path.unlink(missing_ok=True)
-    with _sigterm_raises(), ProcessGroup() as group:
+    marks: dict[str, float] = {}
+    with _sigterm_raises(), ProcessGroup(zygote=zygote) as group:
         world, _, supervisor = start_run(
             group,
             layout,
@@ -548,7 +630,10 @@ def run_zenoh(
             world_extra=world_extra,
             agent_extra=agent_extra,
             restart_lost=scenario.restart_lost,
+            marks=marks,
         )
+        if timings is not None:
+            timings.update({f"{name}_s": round(mark - called, 3) for name, mark in marks.items()})
         print(f"swarmfw run: watch it live with: {layout.monitor_command()}", file=sys.stderr, flush=True)
         if on_start is not None:
             on_start(group.pids)

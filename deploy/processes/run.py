@@ -71,6 +71,11 @@ def _parser() -> argparse.ArgumentParser:
         "--restart-lost", action="store_true", default=None, help="zenoh: restart an agent process that dies"
     )
     parser.add_argument(
+        "--no-zygote",
+        action="store_true",
+        help="zenoh: start every agent as a fresh interpreter, not forked from a warm zygote (SWARMFW_ZYGOTE=0)",
+    )
+    parser.add_argument(
         "--firmware",
         metavar="MODULE:FACTORY",
         help="run a firmware of your own: factory(robot_id, station, params) -> Controller (docs/firmware-api.md)",
@@ -188,7 +193,14 @@ def main(argv: list[str]) -> int:
     if scenario.transport == "zenoh":
         from deploy.processes.launcher import run_zenoh
 
-        summary: RunSummary = run_zenoh(scenario, out_dir, progress, rerun=args.rerun, rerun_every=args.rerun_every)
+        summary: RunSummary = run_zenoh(
+            scenario,
+            out_dir,
+            progress,
+            rerun=args.rerun,
+            rerun_every=args.rerun_every,
+            zygote=False if args.no_zygote else None,
+        )
     else:
         summary = run_inproc(scenario, out_dir, progress, rerun=rerun, rerun_every=args.rerun_every)
     _report(summary, out_dir)

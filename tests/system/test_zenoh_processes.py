@@ -15,6 +15,7 @@ import pytest
 
 from deploy.bus.zenoh_config import close_session, open_session, session_config
 from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.processes import zygote
 from deploy.processes.launcher import (
     ProcessGroup,
     RunLayout,
@@ -45,9 +46,9 @@ def _start_launcher(tmp_path: Path, reaper: list[int]) -> tuple[subprocess.Popen
     reaper.append(launcher.pid)
     children: list[int] = []
 
-    def all_started() -> bool:
+    def all_started() -> bool:  # the world, the zygote that forks the agents (unless SWARMFW_ZYGOTE=0), 4 agents
         children[:] = children_of(launcher.pid)
-        return len(children) == 1 + 1 + 3
+        return len(children) == 1 + int(zygote.wanted()) + 1 + 3
 
     started = wait_until(all_started, 30.0)
     reaper.extend(children)

@@ -1,0 +1,350 @@
+"""The zygote: a warm parent that forks ``swarmfw agent`` processes with the firmware and the bus code imported once.
+
+A fresh interpreter per agent imports the compiled firmware, Zenoh's bindings, msgpack and the shell on its own, and
+holds a private copy of every module object it made. The zygote (as Android's starts its apps) imports them once,
+freezes its heap out of the garbage collector's reach (:func:`gc.freeze`, so that collections and refcount updates of
+old objects do not write to the pages the children share), and forks each agent from there: the children share those
+pages copy-on-write, and an agent starts without importing anything.
+
+Theory of operation. The launcher (:class:`Zygote`, in the launcher's process) starts ``python -m
+deploy.processes.zygote`` with one end of a ``SOCK_SEQPACKET`` socket pair. It asks for an agent with one message: the
+``swarmfw agent`` arguments, the command line to show, the environment and the working directory, and the three file
+descriptors that become the child's stdin, stdout and stderr (``SCM_RIGHTS``), so the launcher reads the agent's
+stdout from a pipe of its own exactly as from a :class:`subprocess.Popen`. The zygote forks twice: the middle process
+exits at once, so the agent is orphaned and the launcher, a child subreaper (``PR_SET_CHILD_SUBREAPER``), becomes
+its parent. The launcher therefore waits for its agents, reads their exit status and signals them by pid as it does
+the processes it starts itself (:class:`ForkedProcess`), and ``ps`` shows them as its children. The agent starts a
+session of its own (``setsid``, as ``start_new_session``), takes the environment and directory it was given, shows
+the ``swarmfw agent --id K ...`` command line it would have had (written over the zygote's argument area, which the
+zygote is started with room for), and runs :func:`deploy.processes.agent.main` as ``swarmfw agent`` does; when it
+returns, the interpreter exits normally (``atexit``, flushing, the same exit status).
+
+Zenoh's runtime threads must never be forked: the zygote imports Zenoh's bindings (which start no thread) but never
+opens a session, and stays single-threaded; each agent opens its own session after the fork. Forking needs Linux
+(the subreaper, ``/proc``); elsewhere, or with ``SWARMFW_ZYGOTE=0`` or ``swarmfw run --no-zygote``, agents start as
+fresh interpreters. The zygote exits when the launcher closes its end of the socket (or dies).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import ctypes
+import gc
+import json
+import os
+import select
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+from base.errors import SwarmfwError
+
+ENV = "SWARMFW_ZYGOTE"
+"""``SWARMFW_ZYGOTE=0`` starts every agent as a fresh interpreter."""
+TITLE_ROOM = 4096
+"""Bytes of command line the zygote is started with, so that each agent can show its own ``swarmfw agent ...``."""
+MESSAGE_MAX = 1 << 20
+PR_SET_CHILD_SUBREAPER = 36
+PRELOAD = ("deploy.processes.agent", "agent.firmware", "agent.forest_firmware")
+"""What an agent process imports: the shell (Zenoh's bindings, msgpack, the bus code) and both firmwares."""
+START_TIMEOUT_S = 60.0
+"""How long the zygote may take to import everything and answer its first request."""
+STOP_GRACE_S = 3.0
+
+
+def available() -> bool:
+    """Whether this platform can fork agents from a zygote (Linux: fork, SCM_RIGHTS, a subreaper, ``/proc``)."""
+    return sys.platform == "linux" and hasattr(os, "fork") and hasattr(socket, "send_fds")
+
+
+def wanted(env: Mapping[str, str] | None = None) -> bool:
+    """The default: the zygote where :func:`available`, unless ``SWARMFW_ZYGOTE=0``."""
+    return (os.environ if env is None else env).get(ENV, "1").strip() != "0" and available()
+
+
+class ZygoteError(RuntimeError):
+    """The zygote is gone or refused a request (the launcher then starts agents as fresh interpreters)."""
+
+
+# --- the launcher's side ---------------------------------------------------------------------------------------------
+
+
+class ForkedProcess:
+    """An agent the zygote forked, now a child of this process: the part of :class:`subprocess.Popen` the launcher
+    uses (``pid``, ``returncode``, ``poll``, ``wait``, ``send_signal``, the pipes)."""
+
+    def __init__(self, pid: int, argv: Sequence[str], stdin: IO[bytes] | None, stdout: IO[bytes] | None) -> None:
+        self.pid = pid
+        self.args = list(argv)
+        self.stdin = stdin
+        self.stdout = stdout
+        self.stderr: IO[bytes] | None = None
+        self.returncode: int | Any = None  # None while it runs; typed as Popen's, so callers treat both alike
+        self._lock = threading.Lock()
+        self._pidfd: int | None = None
+        with contextlib.suppress(OSError, AttributeError):  # no pidfd: wait() polls instead
+            self._pidfd = os.pidfd_open(pid)
+
+    def poll(self) -> int | None:
+        with self._lock:
+            if self.returncode is None:
+                try:
+                    done, status = os.waitpid(self.pid, os.WNOHANG)
+                except ChildProcessError:  # not ours to wait for: it was never reparented here
+                    done, status = self.pid, 255 << 8
+                if done == self.pid:
+                    self.returncode = os.waitstatus_to_exitcode(status)
+                    if self._pidfd is not None:
+                        os.close(self._pidfd)
+                        self._pidfd = None
+            return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while (code := self.poll()) is None:
+            left = 0.05 if deadline is None else min(deadline - time.monotonic(), 0.05)
+            if left <= 0.0:
+                raise subprocess.TimeoutExpired(self.args, timeout or 0.0)
+            pidfd = self._pidfd
+            if pidfd is None:
+                time.sleep(min(left, 0.01))
+            else:
+                with contextlib.suppress(OSError, ValueError):  # closed by a concurrent poll: look again
+                    select.select([pidfd], [], [], left)
+        return code
+
+    def send_signal(self, signum: int) -> None:
+        if self.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signum)
+
+
+_subreaper_lock = threading.Lock()
+_subreaper_users = 0
+
+
+def _subreaper(on: bool) -> None:
+    """Make this process the parent of the zygote's orphans while any :class:`Zygote` is up (counted)."""
+    global _subreaper_users
+    with _subreaper_lock:
+        _subreaper_users += 1 if on else -1
+        if _subreaper_users == (1 if on else 0):
+            libc = ctypes.CDLL(None, use_errno=True)
+            if libc.prctl(PR_SET_CHILD_SUBREAPER, int(on), 0, 0, 0) != 0:
+                raise OSError(ctypes.get_errno(), "prctl(PR_SET_CHILD_SUBREAPER)")
+
+
+class Zygote:
+    """The launcher's handle of one zygote process: :meth:`spawn` an agent, :meth:`close` to stop it."""
+
+    def __init__(self, env: Mapping[str, str] | None = None) -> None:
+        self._lock = threading.Lock()
+        ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        self._sock: socket.socket | None = ours
+        _subreaper(True)
+        self._subreaper = True
+        fd = str(theirs.fileno())
+        argv = [sys.executable, "-P", "-m", "deploy.processes.zygote", "--fd", fd, " " * TITLE_ROOM]
+        try:
+            self.popen = subprocess.Popen(
+                argv,
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                pass_fds=[theirs.fileno()],
+                start_new_session=True,
+                env=None if env is None else dict(env),
+            )
+        except BaseException:
+            self.close()
+            raise
+        finally:
+            theirs.close()
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def spawn(
+        self,
+        argv: Sequence[str],
+        command: Sequence[str],
+        *,
+        stdin: int,
+        stdout: int,
+        stderr: int,
+        env: Mapping[str, str] | None = None,
+    ) -> int:
+        """Fork an agent that runs ``swarmfw`` ``command`` (``["agent", ...]``), shows ``argv`` as its command line
+        and has the three descriptors as its stdin, stdout and stderr; its pid (by then a child of this process)."""
+        request = {
+            "command": list(command),
+            "title": list(argv),
+            "env": dict(os.environ if env is None else env),
+            "cwd": os.getcwd(),
+        }
+        with self._lock:
+            sock = self._sock
+            if sock is None:
+                raise ZygoteError("the zygote is stopped")
+            try:
+                socket.send_fds(sock, [json.dumps(request).encode("utf-8")], [stdin, stdout, stderr])
+                sock.settimeout(START_TIMEOUT_S)  # the first answer waits for the zygote's imports
+                reply = sock.recv(MESSAGE_MAX)
+            except OSError as err:
+                raise ZygoteError(f"the zygote is gone ({err})") from None
+        if not reply:
+            code = self.popen.poll()
+            raise ZygoteError(f"the zygote is gone (exit status {code})")
+        answer: dict[str, Any] = json.loads(reply)
+        if "pid" not in answer:
+            raise ZygoteError(f"the zygote could not start an agent: {answer.get('error')}")
+        return int(answer["pid"])
+
+    def close(self, grace_s: float = STOP_GRACE_S) -> None:
+        """Stop the zygote (its agents run on): close its socket, SIGKILL it by pid after ``grace_s``, reap it."""
+        with self._lock:
+            if self._sock is not None:
+                self._sock.close()
+                self._sock = None
+        popen = getattr(self, "popen", None)
+        if popen is not None:
+            try:
+                popen.wait(grace_s)
+            except subprocess.TimeoutExpired:
+                popen.kill()
+                popen.wait()
+        if self._subreaper:
+            self._subreaper = False
+            _subreaper(False)
+
+
+# --- the zygote's side -----------------------------------------------------------------------------------------------
+
+
+def set_title(argv: Sequence[str]) -> None:
+    """Show ``argv`` as this process's command line (``/proc/PID/cmdline``, ``ps``), cut to the room there is.
+
+    The kernel reads the command line from the process's argument area (``arg_start``..``arg_end`` in
+    ``/proc/self/stat``); the interpreter has copied its arguments out of it, so it may be written over. The area
+    keeps its last byte 0, so that the kernel shows exactly the area (the rest is padding: empty arguments)."""
+    try:
+        fields = Path("/proc/self/stat").read_text(encoding="ascii").rsplit(")", 1)[1].split()
+        start, end = int(fields[45]), int(fields[46])  # fields 48 and 49 of proc(5), counted from the state (3)
+    except (OSError, ValueError, IndexError):
+        return
+    size = end - start
+    if size <= 1:
+        return
+    text = "\0".join(argv).encode("utf-8", errors="replace")[: size - 1]
+    ctypes.memmove(start, text.ljust(size, b"\0"), size)
+
+
+def _become(request: Mapping[str, Any], fds: Sequence[int]) -> None:
+    """In the forked agent: its own session, descriptors, environment, directory and command line."""
+    os.setsid()
+    for target, fd in enumerate(fds):
+        os.dup2(fd, target)
+    for fd in fds:
+        if fd > 2:
+            os.close(fd)
+    os.chdir(request["cwd"])
+    os.environ.clear()
+    os.environ.update(request["env"])
+    title: list[str] = request["title"]
+    set_title(title)
+    sys.argv = title[1:]
+    # the import path of `python SCRIPT` (its real directory first) or `python -m MODULE` (the working directory);
+    # the zygote itself runs with -P, so that no directory of its own start leads the path
+    if len(title) > 1:
+        sys.path.insert(0, os.getcwd() if title[1] == "-m" else os.path.dirname(os.path.realpath(title[1])))
+
+
+def serve(sock: socket.socket) -> Mapping[str, Any] | None:
+    """Fork an agent for each request until the launcher closes the socket (None); in a forked agent, its request."""
+    while True:
+        try:
+            message, fds, _flags, _address = socket.recv_fds(sock, MESSAGE_MAX, 3)
+        except ConnectionError:
+            return None
+        if not message:
+            return None
+        request = json.loads(message)
+        if len(fds) != 3 or request.get("command", [None])[0] != "agent":
+            for fd in fds:
+                os.close(fd)
+            sock.send(json.dumps({"error": "a request is an agent command line and three descriptors"}).encode())
+            continue
+        pid_r, pid_w = os.pipe()
+        middle = os.fork()
+        if middle == 0:
+            os.close(pid_r)
+            try:
+                child = os.fork()
+                if child == 0:
+                    os.close(pid_w)
+                    sock.close()
+                    _become(request, fds)
+                    result: Mapping[str, Any] = request
+                    return result
+                os.write(pid_w, str(child).encode("ascii"))
+            except BaseException:
+                traceback.print_exc()
+                os._exit(1)
+            os._exit(0)
+        os.close(pid_w)
+        for fd in fds:
+            os.close(fd)
+        with os.fdopen(pid_r, "rb") as pipe:
+            pid_text = pipe.read()
+        os.waitpid(middle, 0)  # once it is reaped, its orphan is the launcher's child
+        reply = {"pid": int(pid_text)} if pid_text else {"error": "the fork failed"}
+        sock.send(json.dumps(reply).encode("utf-8"))
+
+
+def run_agent(command: Sequence[str]) -> int:
+    """``swarmfw agent ARGS`` as :func:`deploy.cli.main` runs it: a user error is one line and exit status 2."""
+    from deploy.processes import agent
+
+    name = command[0]
+    try:
+        return agent.main(list(command[1:]))
+    except SwarmfwError as err:
+        print(f"swarmfw {name}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"swarmfw {name}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        sys.stderr.close()
+        return 141
+
+
+def main(argv: Sequence[str]) -> int:
+    parser = argparse.ArgumentParser(prog="python -m deploy.processes.zygote", description=__doc__)
+    parser.add_argument("--fd", type=int, required=True, help="this end of the launcher's socket pair")
+    parser.add_argument("room", nargs="?", help="padding: room for the agents' command lines")
+    args = parser.parse_args(argv)
+    sock = socket.socket(fileno=args.fd)
+    set_title(["swarmfw", "zygote"])
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the launcher's to handle; it closes the socket
+    for module in PRELOAD:
+        __import__(module)
+    gc.collect()
+    gc.freeze()  # every object so far is shared with the agents: the collector must not touch (write) it
+    request = serve(sock)
+    if request is None:
+        return 0
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # an agent's own, as in a fresh interpreter
+    return run_agent(request["command"])
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,196 @@
+"""The start-up benchmark: agents forked by the zygote against agents that each start a fresh interpreter.
+
+For each number of agents, :func:`bench_startup` runs the same short lockstep run over Zenoh twice, one start after the
+other (pattern c; robots beyond its 9 labels stay Free), and prints, side by side: the seconds from the launcher's call
+until the world's first step (the world listening, then every agent alive: ``start_wait_s``), until every agent
+process was started, and each agent's memory once the run steps (``/proc``: resident, proportional, private MiB;
+the zygote's own proportional share is counted apart, and once more spread over the agents). The machine is shared:
+compare the two starts of one run rather than figures across runs.
+
+``python -m deploy.tools.benchmarks.startup [--agents 10,100] [--out DIR]`` writes ``DIR/startup.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from base.errors import SwarmfwError
+from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.processes import zygote as zygotes
+from deploy.processes.launcher import run_zenoh
+from deploy.tools.benchmarks.common import say
+from deploy.tools.proc_memory import FIGURES, MIB, rollup_bytes, status_bytes
+
+ROBOT_STEPS = 6000
+"""Each run has this many agent-steps (10 agents: 600 steps, 100: 60), a few seconds of stepping at either size."""
+SETTLE_S = 0.5
+"""How long after the world's first trace rows the memory is read (every agent has ticked by then)."""
+
+
+def _children_of(pid: int) -> list[int]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                found.append(int(entry.name))
+    return found
+
+
+def _memory(pid: int) -> dict[str, int]:
+    try:
+        return status_bytes(Path(f"/proc/{pid}/status").read_text()) | rollup_bytes(
+            Path(f"/proc/{pid}/smaps_rollup").read_text()
+        )
+    except OSError:
+        return {}
+
+
+class _Reader:
+    """Reads every agent's memory (and the zygote's) once, ``SETTLE_S`` after the run's trace has its first rows."""
+
+    def __init__(self, trace: Path) -> None:
+        self._trace = trace
+        self.agents: list[dict[str, int]] = []
+        self.zygote: dict[str, int] = {}
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+
+    def watch(self, pids: Sequence[int]) -> None:
+        self._thread = threading.Thread(target=self._read, args=(list(pids),), daemon=True)
+        self._thread.start()
+
+    def _read(self, pids: list[int]) -> None:
+        while not self._stepping():
+            if self._stop.wait(0.05):
+                return
+        if self._stop.wait(SETTLE_S):
+            return
+        world, agents = pids[0], set(pids[1:])
+        self.agents = [sample for pid in agents if (sample := _memory(pid))]
+        for pid in _children_of(os.getpid()):
+            if pid not in agents and pid != world and b"zygote" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                self.zygote = _memory(pid)
+
+    def _stepping(self) -> bool:
+        try:
+            with self._trace.open("rb") as file:
+                return len(file.read(4096).splitlines()) > 1  # a header and rows: the world steps
+        except OSError:
+            return False
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+
+
+def bench_start(agents: int, out: Path, zygote: bool) -> dict[str, Any]:
+    """One lockstep run of ``agents`` agent processes (the station and agents - 1 robots), started one way."""
+    steps = max(ROBOT_STEPS // agents, 10)
+    scenario = apply_overrides(default_scenario("c"), robots=agents - 1, steps=steps, seed=1)
+    timings: dict[str, float] = {}
+    run_dir = out / f"agents{agents}-{'zygote' if zygote else 'fresh'}"
+    reader = _Reader(run_dir / "trace.csv")
+    try:
+        summary = run_zenoh(
+            dataclasses.replace(scenario, transport="zenoh", clock="lockstep"),
+            run_dir,
+            progress=False,
+            on_start=reader.watch,
+            zygote=zygote,
+            timings=timings,
+            secure=True,
+        )
+    finally:
+        reader.stop()
+    result: dict[str, Any] = {
+        "agents": agents,
+        "zygote": zygote,
+        "steps": steps,
+        "to_first_step_s": round(timings["listening_s"] + float(summary["start_wait_s"]), 2),
+        "world_listening_s": timings["listening_s"],
+        "agents_started_s": timings["started_s"],
+        "agents_alive_after_listening_s": round(float(summary["start_wait_s"]), 2),
+        "steps_per_s": summary["steps_per_s"],
+        "trajectory_sha256": summary["trajectory_sha256"],
+        "agents_sampled": len(reader.agents),
+    }
+    for figure in FIGURES:
+        values = [sample[figure] / MIB for sample in reader.agents if figure in sample]
+        result[f"agent_{figure}_mib_mean"] = round(sum(values) / len(values), 1) if values else None
+    zygote_pss = reader.zygote.get("pss", 0) / MIB
+    result["zygote_pss_mib"] = round(zygote_pss, 1) if reader.zygote else None
+    if result["agent_pss_mib_mean"] is not None and reader.agents:
+        result["agent_pss_mib_with_zygote_share"] = round(result["agent_pss_mib_mean"] + zygote_pss / agents, 1)
+    return result
+
+
+def bench_startup(out: Path, agent_counts: Sequence[int]) -> dict[str, Any]:
+    """Both starts for each count in ``agent_counts``; the figures of each run and the ratios zygote / fresh."""
+    if not zygotes.available():
+        raise SwarmfwError("this platform cannot fork agents from a zygote (Linux only)")
+    levels = []
+    for agents in agent_counts:
+        pair = {}
+        for zygote in (True, False):
+            level = pair[zygote] = bench_start(agents, out, zygote)
+            levels.append(level)
+            say(
+                f"start-up, {agents:>3} agents, {'zygote' if zygote else 'fresh '}: first step after "
+                f"{level['to_first_step_s']} s (world listening {level['world_listening_s']} s, agents alive "
+                f"{level['agents_alive_after_listening_s']} s later); per agent resident {level['agent_rss_mib_mean']}"
+                f", proportional {level['agent_pss_mib_mean']}, private {level['agent_private_mib_mean']} MiB"
+                + (f" (zygote {level['zygote_pss_mib']} MiB proportional)" if zygote else "")
+            )
+        same = pair[True]["trajectory_sha256"] == pair[False]["trajectory_sha256"]
+        say(
+            f"  zygote / fresh, {agents} agents: first step {_ratio(pair, 'to_first_step_s')}, proportional "
+            f"{_ratio(pair, 'agent_pss_mib_mean')}, private {_ratio(pair, 'agent_private_mib_mean')}; "
+            f"same trajectory: {same}"
+        )
+    return {"levels": levels}
+
+
+def _ratio(pair: dict[bool, dict[str, Any]], key: str) -> float | None:
+    forked, fresh = pair[True].get(key), pair[False].get(key)
+    return round(float(forked) / float(fresh), 2) if forked and fresh else None
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m deploy.tools.benchmarks.startup", description=__doc__)
+    parser.add_argument("--agents", default="10,100", help="agent process counts, comma-separated (default 10,100)")
+    parser.add_argument("--out", type=Path, default=Path("out/bench-startup"), help="output directory")
+    args = parser.parse_args(argv)
+    try:
+        counts = [int(part) for part in args.agents.split(",")]
+        if any(count < 2 for count in counts):
+            raise ValueError
+    except ValueError:
+        print(f"startup: error: --agents {args.agents!r}: counts of 2 or more, comma-separated", file=sys.stderr)
+        return 2
+    try:
+        result = bench_startup(args.out, counts)
+    except SwarmfwError as err:
+        print(f"startup: error: {err}", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / "startup.json"
+    path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    say(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,43 @@
+"""Whether agents are forked by the zygote: the environment, the flag of ``swarmfw run``, and the fallback."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from deploy.processes import launcher, run, zygote
+from deploy.processes.launcher import ProcessGroup
+
+
+@pytest.mark.parametrize(("value", "forks"), [("0", False), (" 0 ", False), ("1", True), (None, True)])
+def test_swarmfw_zygote_0_turns_the_zygote_off(value: str | None, forks: bool) -> None:
+    env = {} if value is None else {zygote.ENV: value}
+    assert zygote.wanted(env) is (forks and zygote.available())
+
+
+def test_a_group_without_the_zygote_starts_none() -> None:
+    with ProcessGroup(zygote=False) as group:
+        group.start_zygote()
+        assert group.zygote is None
+
+
+class _Stop(Exception):
+    pass
+
+
+@pytest.mark.parametrize(("flags", "expected"), [(["--no-zygote"], False), ([], None)])
+def test_no_zygote_reaches_the_launcher(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, flags: list[str], expected: bool | None
+) -> None:
+    seen: dict[str, Any] = {}
+
+    def fake_run_zenoh(*_args: object, **kwargs: Any) -> None:
+        seen.update(kwargs)
+        raise _Stop
+
+    monkeypatch.setattr(launcher, "run_zenoh", fake_run_zenoh)
+    with pytest.raises(_Stop):
+        run.main(["--transport", "zenoh", "--steps", "5", "--out", str(tmp_path / "out"), *flags])
+    assert seen["zygote"] is expected

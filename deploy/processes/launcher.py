@@ -56,7 +56,7 @@ from deploy.config.scenario import Scenario, agent_ids, check_plugin, dump_scena
 from deploy.experiment import outputs, run_files
 from deploy.experiment.summary import AgentExit, AgentReports, LauncherCounts, ZenohSummary, read_summary, zenoh_world
 from deploy.processes import zygote as zygotes
-from deploy.processes.zygote import ForkedProcess, Zygote, ZygoteError
+from deploy.processes.zygote import AgentStart, ForkedProcess, Zygote, ZygoteError
 from protocol.contract import AgentReport, ProcessExit, loopback_endpoint, parse_fault_request, parse_report
 
 GRACE_S = 3.0
@@ -228,19 +228,46 @@ class ProcessGroup:
         """Start ``argv`` in its own session; with ``capture_stdout`` its stdout lines are kept in memory (and
         handed to ``on_line`` as they come); with ``pipe_stdin`` its stdin is a pipe (:meth:`Child.tell`).
 
-        ``fork``: ``argv`` is a ``swarmfw agent`` command line, which the zygote forks when there is one."""
-        popen: subprocess.Popen[bytes] | ForkedProcess | None = None
-        if fork and self._use_zygote and (stderr is None or (isinstance(stderr, int) and stderr >= 0)):
-            popen = self._forked(argv, capture_stdout=capture_stdout, stderr=stderr, env=env, pipe_stdin=pipe_stdin)
-        if popen is None:
-            popen = subprocess.Popen(
-                list(argv),
-                stdin=subprocess.PIPE if pipe_stdin else subprocess.DEVNULL,
-                stdout=subprocess.PIPE if capture_stdout else subprocess.DEVNULL,
-                stderr=stderr,
-                start_new_session=True,
-                env=env,
-            )
+        ``fork``: ``argv`` is a ``swarmfw agent`` command line, which the zygote forks when there is one (an agent
+        has no stdin and no ``on_line``: with either, it starts as a fresh interpreter)."""
+        if fork and not pipe_stdin and on_line is None:
+            return self.spawn_agents([(name, argv)], capture_stdout=capture_stdout, stderr=stderr, env=env)[0]
+        popen = subprocess.Popen(
+            list(argv),
+            stdin=subprocess.PIPE if pipe_stdin else subprocess.DEVNULL,
+            stdout=subprocess.PIPE if capture_stdout else subprocess.DEVNULL,
+            stderr=stderr,
+            start_new_session=True,
+            env=env,
+        )
+        return self._add(name, popen, capture_stdout, on_line)
+
+    def spawn_agents(
+        self,
+        agents: Sequence[tuple[str, Sequence[str]]],
+        *,
+        capture_stdout: bool = False,
+        stderr: IO[bytes] | int | None = None,
+        env: dict[str, str] | None = None,
+    ) -> list[Child]:
+        """Start each (name, ``swarmfw agent`` argv) as :meth:`spawn` does, stdin ``/dev/null``: forked by the zygote,
+        all asked for at once, when there is one (else, or for those it did not start, fresh interpreters)."""
+        forked: list[ForkedProcess] = []
+        if self._use_zygote and (stderr is None or (isinstance(stderr, int) and stderr >= 0)):
+            forked = self._forked([argv for _, argv in agents], capture_stdout, -1 if stderr is None else stderr, env)
+        started = zip(agents, forked, strict=False)  # the zygote may have forked only the first ones
+        children = [self._add(name, popen, capture_stdout, None) for (name, _), popen in started]
+        for name, argv in agents[len(forked) :]:
+            children.append(self.spawn(name, argv, capture_stdout=capture_stdout, stderr=stderr, env=env))
+        return children
+
+    def _add(
+        self,
+        name: str,
+        popen: subprocess.Popen[bytes] | ForkedProcess,
+        capture_stdout: bool,
+        on_line: Callable[[str], None] | None,
+    ) -> Child:
         child = Child(name, popen, on_line=on_line)
         if capture_stdout:
             child.reader = threading.Thread(target=_read_lines, args=(child,), name=f"{name}-stdout", daemon=True)
@@ -254,43 +281,41 @@ class ProcessGroup:
             self.zygote = Zygote(env)
 
     def _forked(
-        self,
-        argv: Sequence[str],
-        *,
-        capture_stdout: bool,
-        stderr: int | None,
-        env: Mapping[str, str] | None,
-        pipe_stdin: bool,
-    ) -> ForkedProcess | None:
-        """An agent forked by the zygote, with the pipes Popen would give it; None if the zygote is gone (then this
-        group starts fresh interpreters, and says so once)."""
-        command = list(argv)[len(swarmfw_command()) :]
+        self, argvs: Sequence[Sequence[str]], capture_stdout: bool, stderr: int, env: Mapping[str, str] | None
+    ) -> list[ForkedProcess]:
+        """Agents forked by the zygote, in order, with the pipes Popen would give them (``stderr`` -1: this
+        process's). Fewer if the zygote is gone: this group then starts fresh interpreters, and says so once."""
         try:
             self.start_zygote(env)
         except OSError as err:
             print(f"swarmfw: cannot start the zygote ({err}); agents start as fresh interpreters", file=sys.stderr)
             self._use_zygote = False
-            return None
+            return []
         assert self.zygote is not None
-        with contextlib.ExitStack() as theirs:  # the child's ends: closed here once the zygote has passed them on
-            stdin_r, stdin_w = os.pipe() if pipe_stdin else (os.open(os.devnull, os.O_RDONLY), -1)
-            theirs.callback(os.close, stdin_r)
-            stdout_r, stdout_w = os.pipe() if capture_stdout else (-1, os.open(os.devnull, os.O_WRONLY))
-            theirs.callback(os.close, stdout_w)
+        starts: list[AgentStart] = []
+        ours: list[int] = []  # this process's end of each agent's stdout pipe (-1: /dev/null)
+        with contextlib.ExitStack() as theirs:  # the agents' ends: closed here once the zygote has them
+            for argv in argvs:
+                stdin = os.open(os.devnull, os.O_RDONLY)
+                theirs.callback(os.close, stdin)
+                stdout_r, stdout_w = os.pipe() if capture_stdout else (-1, os.open(os.devnull, os.O_WRONLY))
+                theirs.callback(os.close, stdout_w)
+                ours.append(stdout_r)
+                command = list(argv)[len(swarmfw_command()) :]
+                starts.append(AgentStart(argv, command, stdin, stdout_w, 2 if stderr < 0 else stderr, env))
             try:
-                pid = self.zygote.spawn(
-                    argv, command, stdin=stdin_r, stdout=stdout_w, stderr=2 if stderr is None else stderr, env=env
-                )
+                pids = self.zygote.spawn(starts)
             except ZygoteError as err:
-                for fd in (stdin_w, stdout_r):
-                    if fd >= 0:
-                        os.close(fd)
+                pids = err.started
                 print(f"swarmfw: {err}; agents start as fresh interpreters", file=sys.stderr, flush=True)
                 self._use_zygote = False
-                return None
-        stdin = os.fdopen(stdin_w, "wb") if stdin_w >= 0 else None
-        stdout = os.fdopen(stdout_r, "rb") if stdout_r >= 0 else None
-        return ForkedProcess(pid, argv, stdin, stdout)
+        for fd in ours[len(pids) :]:
+            if fd >= 0:
+                os.close(fd)
+        return [
+            ForkedProcess(pid, argv, None, os.fdopen(fd, "rb") if fd >= 0 else None)
+            for pid, argv, fd in zip(pids, argvs, ours, strict=False)
+        ]
 
     def first_failed(self, among: Sequence[Child] | None = None) -> Child | None:
         """A child that has exited with a non-zero status or by a signal (an agent told to stop exits with 0)."""
@@ -418,7 +443,7 @@ def start_run(
     marks = {} if marks is None else marks
     marks["listening"] = time.monotonic()
     extra = agent_extra or {}
-    agents = [supervisor.spawn_agent(rid, extra.get(rid, ())) for rid in range(layout.stations + robots)]
+    agents = supervisor.spawn_agents({rid: extra.get(rid, ()) for rid in range(layout.stations + robots)})
     marks["started"] = time.monotonic()
     return world, agents, supervisor
 
@@ -467,15 +492,14 @@ class Supervisor:
         self.requests: Counter[str] = Counter()
 
     def spawn_agent(self, robot_id: int, extra: Sequence[str] = ()) -> Child:
-        child = self._group.spawn(
-            f"agent {robot_id}",
-            self._layout.agent_argv(robot_id, extra),
-            capture_stdout=True,
-            env=self._env,
-            fork=True,
-        )
-        self.agents[robot_id] = child
-        return child
+        return self.spawn_agents({robot_id: extra})[0]
+
+    def spawn_agents(self, extras: Mapping[int, Sequence[str]]) -> list[Child]:
+        """Start the agents ``extras`` names (each with those extra arguments), all asked for at once."""
+        batch = [(f"agent {rid}", self._layout.agent_argv(rid, extra)) for rid, extra in extras.items()]
+        children = self._group.spawn_agents(batch, capture_stdout=True, env=self._env)
+        self.agents.update(zip(extras, children, strict=True))
+        return children
 
     def on_world_line(self, line: str) -> None:
         """A line of the world's stdout (reader thread): carry out a fault request."""

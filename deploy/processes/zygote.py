@@ -28,6 +28,7 @@ fresh interpreters. The zygote exits when the launcher closes its end of the soc
 from __future__ import annotations
 
 import argparse
+import array
 import contextlib
 import ctypes
 import gc
@@ -41,7 +42,9 @@ import sys
 import threading
 import time
 import traceback
+from collections import deque
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
@@ -70,8 +73,31 @@ def wanted(env: Mapping[str, str] | None = None) -> bool:
     return (os.environ if env is None else env).get(ENV, "1").strip() != "0" and available()
 
 
+WINDOW = 32
+"""Requests the launcher sends before it reads their answers: the zygote forks the next agents while the earlier
+ones start (one request at a time, each waited for, took 15-25 ms an agent on a loaded machine)."""
+
+
 class ZygoteError(RuntimeError):
-    """The zygote is gone or refused a request (the launcher then starts agents as fresh interpreters)."""
+    """The zygote is gone or refused a request (the launcher then starts agents as fresh interpreters); ``started``:
+    the pids of the agents of the batch it did fork."""
+
+    def __init__(self, message: str, started: Sequence[int] = ()) -> None:
+        super().__init__(message)
+        self.started = list(started)
+
+
+@dataclass(frozen=True)
+class AgentStart:
+    """One agent to fork: it runs ``swarmfw`` ``command`` (``["agent", ...]``), shows ``argv`` as its command line
+    and has the three descriptors as its stdin, stdout and stderr (``env`` None: this process's environment)."""
+
+    argv: Sequence[str]
+    command: Sequence[str]
+    stdin: int
+    stdout: int
+    stderr: int
+    env: Mapping[str, str] | None = None
 
 
 # --- the launcher's side ---------------------------------------------------------------------------------------------
@@ -172,40 +198,31 @@ class Zygote:
     def pid(self) -> int:
         return self.popen.pid
 
-    def spawn(
-        self,
-        argv: Sequence[str],
-        command: Sequence[str],
-        *,
-        stdin: int,
-        stdout: int,
-        stderr: int,
-        env: Mapping[str, str] | None = None,
-    ) -> int:
-        """Fork an agent that runs ``swarmfw`` ``command`` (``["agent", ...]``), shows ``argv`` as its command line
-        and has the three descriptors as its stdin, stdout and stderr; its pid (by then a child of this process)."""
-        request = {
-            "command": list(command),
-            "title": list(argv),
-            "env": dict(os.environ if env is None else env),
-            "cwd": os.getcwd(),
-        }
+    def spawn(self, starts: Sequence[AgentStart]) -> list[int]:
+        """Fork an agent for each of ``starts``; their pids in order, each by then a child of this process."""
+        pids: list[int] = []
         with self._lock:
             sock = self._sock
             if sock is None:
                 raise ZygoteError("the zygote is stopped")
-            try:
-                socket.send_fds(sock, [json.dumps(request).encode("utf-8")], [stdin, stdout, stderr])
-                sock.settimeout(START_TIMEOUT_S)  # the first answer waits for the zygote's imports
-                reply = sock.recv(MESSAGE_MAX)
-            except OSError as err:
-                raise ZygoteError(f"the zygote is gone ({err})") from None
+            sock.settimeout(START_TIMEOUT_S)  # the first answer waits for the zygote's imports
+            for first in range(0, len(starts), WINDOW):
+                window = starts[first : first + WINDOW]
+                try:
+                    for start in window:
+                        socket.send_fds(sock, [_request(start)], [start.stdin, start.stdout, start.stderr])
+                    for _ in window:
+                        pids.append(self._answer(sock.recv(MESSAGE_MAX), pids))
+                except OSError as err:
+                    raise ZygoteError(f"the zygote is gone ({err})", pids) from None
+        return pids
+
+    def _answer(self, reply: bytes, pids: list[int]) -> int:
         if not reply:
-            code = self.popen.poll()
-            raise ZygoteError(f"the zygote is gone (exit status {code})")
+            raise ZygoteError(f"the zygote is gone (exit status {self.popen.poll()})", pids)
         answer: dict[str, Any] = json.loads(reply)
         if "pid" not in answer:
-            raise ZygoteError(f"the zygote could not start an agent: {answer.get('error')}")
+            raise ZygoteError(f"the zygote could not start an agent: {answer.get('error')}", pids)
         return int(answer["pid"])
 
     def close(self, grace_s: float = STOP_GRACE_S) -> None:
@@ -224,6 +241,12 @@ class Zygote:
         if self._subreaper:
             self._subreaper = False
             _subreaper(False)
+
+
+def _request(start: AgentStart) -> bytes:
+    env = dict(os.environ if start.env is None else start.env)
+    request = {"command": list(start.command), "title": list(start.argv), "env": env, "cwd": os.getcwd()}
+    return json.dumps(request).encode("utf-8")
 
 
 # --- the zygote's side -----------------------------------------------------------------------------------------------
@@ -268,45 +291,87 @@ def _become(request: Mapping[str, Any], fds: Sequence[int]) -> None:
 
 
 def serve(sock: socket.socket) -> Mapping[str, Any] | None:
-    """Fork an agent for each request until the launcher closes the socket (None); in a forked agent, its request."""
+    """Fork an agent for each request until the launcher closes the socket (None); in a forked agent, its request.
+
+    Requests that wait are read and forked before the earlier ones are answered, so that the middle processes run
+    side by side; the answers go back in the order of the requests."""
+    pending: deque[tuple[int, int] | str] = deque()  # (middle pid, its pid pipe) or an error, in request order
     while True:
+        if len(pending) >= WINDOW:
+            _answer(sock, pending.popleft())
+            continue
         try:
-            message, fds, _flags, _address = socket.recv_fds(sock, MESSAGE_MAX, 3)
+            flags = socket.MSG_DONTWAIT if pending else 0
+            message, fds = _receive(sock, flags)
+        except BlockingIOError:
+            _answer(sock, pending.popleft())
+            continue
         except ConnectionError:
-            return None
+            message, fds = b"", []
         if not message:
+            while pending:
+                with contextlib.suppress(OSError):
+                    _answer(sock, pending.popleft())
             return None
         request = json.loads(message)
         if len(fds) != 3 or request.get("command", [None])[0] != "agent":
             for fd in fds:
                 os.close(fd)
-            sock.send(json.dumps({"error": "a request is an agent command line and three descriptors"}).encode())
+            pending.append("a request is an agent command line and three descriptors")
             continue
-        pid_r, pid_w = os.pipe()
-        middle = os.fork()
-        if middle == 0:
-            os.close(pid_r)
-            try:
-                child = os.fork()
-                if child == 0:
-                    os.close(pid_w)
-                    sock.close()
-                    _become(request, fds)
-                    result: Mapping[str, Any] = request
-                    return result
-                os.write(pid_w, str(child).encode("ascii"))
-            except BaseException:
-                traceback.print_exc()
-                os._exit(1)
-            os._exit(0)
-        os.close(pid_w)
-        for fd in fds:
-            os.close(fd)
-        with os.fdopen(pid_r, "rb") as pipe:
-            pid_text = pipe.read()
-        os.waitpid(middle, 0)  # once it is reaped, its orphan is the launcher's child
-        reply = {"pid": int(pid_text)} if pid_text else {"error": "the fork failed"}
-        sock.send(json.dumps(reply).encode("utf-8"))
+        forked = _fork(sock, request, fds)
+        if isinstance(forked, tuple):
+            pending.append(forked)
+        else:
+            return forked
+
+
+def _receive(sock: socket.socket, flags: int) -> tuple[bytes, list[int]]:
+    """One request and its descriptors (``socket.recv_fds`` would drop ``flags``: Python 3.11 does not pass them on)."""
+    fds = array.array("i")
+    message, ancillary, _flags, _address = sock.recvmsg(MESSAGE_MAX, socket.CMSG_LEN(3 * fds.itemsize), flags)
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == socket.SCM_RIGHTS:
+            fds.frombytes(data[: len(data) - len(data) % fds.itemsize])
+    return message, list(fds)
+
+
+def _fork(sock: socket.socket, request: Mapping[str, Any], fds: Sequence[int]) -> tuple[int, int] | Mapping[str, Any]:
+    """Fork the middle process, which forks the agent and exits: (the middle's pid, the pipe it writes the agent's
+    pid to) in the zygote; the request in the agent."""
+    pid_r, pid_w = os.pipe()
+    middle = os.fork()
+    if middle == 0:
+        os.close(pid_r)
+        try:
+            child = os.fork()
+            if child == 0:
+                os.close(pid_w)
+                sock.close()
+                _become(request, fds)
+                return request
+            os.write(pid_w, str(child).encode("ascii"))
+        except BaseException:
+            traceback.print_exc()
+            os._exit(1)
+        os._exit(0)
+    os.close(pid_w)
+    for fd in fds:
+        os.close(fd)
+    return middle, pid_r
+
+
+def _answer(sock: socket.socket, forked: tuple[int, int] | str) -> None:
+    """Reap the middle process (its agent is then the launcher's child) and send the agent's pid back."""
+    if isinstance(forked, str):
+        sock.send(json.dumps({"error": forked}).encode("utf-8"))
+        return
+    middle, pid_r = forked
+    os.waitpid(middle, 0)
+    pid_text = os.read(pid_r, 32)  # written before the middle exited (no waiting for the agent to close its end)
+    os.close(pid_r)
+    reply = {"pid": int(pid_text)} if pid_text else {"error": "the fork failed"}
+    sock.send(json.dumps(reply).encode("utf-8"))
 
 
 def run_agent(command: Sequence[str]) -> int:

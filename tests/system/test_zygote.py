@@ -59,7 +59,8 @@ def test_forked_agents_and_a_restarted_one_give_the_in_process_run(tmp_path: Pat
         reaper.append(group.zygote.pid)
         assert all(isinstance(agent.popen, ForkedProcess) for agent in agents)
         assert set(children_of(os.getpid())) >= {*group.pids, group.zygote.pid}  # the agents are ours to wait for
-        assert _cmdline(agents[1].pid) == layout.agent_argv(1)  # ps shows what a fresh interpreter would
+        # asked for at once, each answered with its own pid; ps shows what a fresh interpreter would
+        assert [_cmdline(agent.pid) for agent in agents] == [layout.agent_argv(rid) for rid in range(4)]
         assert _cmdline(group.zygote.pid) == ["swarmfw", "zygote"]
         supervise(world, supervisor)
         group.wait_all(10.0)

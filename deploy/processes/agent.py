@@ -34,11 +34,15 @@ envelopes and radio frames rejected by reason.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
+import io
+import os
 import sys
 import threading
 import time
 import traceback
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -332,13 +336,47 @@ def build_firmware(scenario: Scenario, robot_id: int, station: bool) -> Controll
     return firmware_for(scenario, robot_id, station=station)
 
 
+_preloaded: tuple[str, str, bytes, Scenario] | None = None
+"""The scenario the zygote read before forking this process (its path as given, the working directory, the file's
+bytes, the scenario), or None (:func:`preload_scenario`)."""
+
+
+def preload_scenario(path: Path) -> None:
+    """Read ``path`` now, in the zygote: an agent forked from it whose ``--scenario`` is the same path, in the same
+    working directory, with the same bytes, takes that scenario instead of reading it again (most of a forked agent's
+    start-up CPU). A scenario that does not load, or says anything on stderr while it does, is not kept: each agent
+    then reads it as a fresh one does, errors and notes included."""
+    global _preloaded
+    said = io.StringIO()
+    try:
+        data = path.read_bytes()
+        with contextlib.redirect_stderr(said), warnings.catch_warnings(record=True) as warned:
+            warnings.simplefilter("always")
+            scenario = load_scenario(path)
+    except (OSError, SwarmfwError):
+        return
+    if not said.getvalue() and not warned:
+        _preloaded = (str(path), os.getcwd(), data, scenario)
+
+
+def _scenario(path: Path) -> Scenario:
+    """``load_scenario(path)``, or the zygote's copy of exactly that file (:func:`preload_scenario`)."""
+    if _preloaded is not None:
+        given, cwd, data, scenario = _preloaded
+        if str(path) == given and os.getcwd() == cwd:
+            with contextlib.suppress(OSError):
+                if path.read_bytes() == data:
+                    return scenario
+    return load_scenario(path)
+
+
 def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     robot_id: int = args.robot_id
     if not 0 <= robot_id <= ROBOT_ID_MAX:
         raise SwarmfwError(f"--id {robot_id}: must be in 0..{ROBOT_ID_MAX}")
     run = keys.validate_run_id(args.run)
-    scenario = load_scenario(args.scenario)
+    scenario = _scenario(args.scenario)
     station = bool(args.station) or robot_id < scenario_stations(scenario)
     clock: str = args.clock or scenario.clock
     firmware = build_firmware(scenario, robot_id, station)

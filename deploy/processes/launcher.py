@@ -275,10 +275,11 @@ class ProcessGroup:
         self.children.append(child)
         return child
 
-    def start_zygote(self, env: Mapping[str, str] | None = None) -> None:
-        """Start the zygote now, if this group forks its agents (its imports then overlap the world's start-up)."""
+    def start_zygote(self, env: Mapping[str, str] | None = None, scenario: Path | None = None) -> None:
+        """Start the zygote now, if this group forks its agents (its imports then overlap the world's start-up);
+        ``scenario``: the run's scenario file, which it reads once for all agents."""
         if self._use_zygote and self.zygote is None:
-            self.zygote = Zygote(env)
+            self.zygote = Zygote(env, scenario)
 
     def _forked(
         self, argvs: Sequence[Sequence[str]], capture_stdout: bool, stderr: int, env: Mapping[str, str] | None
@@ -438,7 +439,7 @@ def start_run(
         pipe_stdin=True,
     )
     supervisor.world = world
-    group.start_zygote(env)  # it imports the firmware while the world opens its router
+    group.start_zygote(env, layout.scenario_path)  # it imports the firmware while the world opens its router
     wait_listening(world, layout.port)
     marks = {} if marks is None else marks
     marks["listening"] = time.monotonic()

@@ -171,14 +171,16 @@ def _subreaper(on: bool) -> None:
 class Zygote:
     """The launcher's handle of one zygote process: :meth:`spawn` an agent, :meth:`close` to stop it."""
 
-    def __init__(self, env: Mapping[str, str] | None = None) -> None:
+    def __init__(self, env: Mapping[str, str] | None = None, scenario: Path | None = None) -> None:
         self._lock = threading.Lock()
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         self._sock: socket.socket | None = ours
         _subreaper(True)
         self._subreaper = True
         fd = str(theirs.fileno())
-        argv = [sys.executable, "-P", "-m", "deploy.processes.zygote", "--fd", fd, " " * TITLE_ROOM]
+        argv = [sys.executable, "-P", "-m", "deploy.processes.zygote", "--fd", fd]
+        argv += [] if scenario is None else ["--scenario", str(scenario)]
+        argv.append(" " * TITLE_ROOM)
         try:
             self.popen = subprocess.Popen(
                 argv,
@@ -395,6 +397,7 @@ def run_agent(command: Sequence[str]) -> int:
 def main(argv: Sequence[str]) -> int:
     parser = argparse.ArgumentParser(prog="python -m deploy.processes.zygote", description=__doc__)
     parser.add_argument("--fd", type=int, required=True, help="this end of the launcher's socket pair")
+    parser.add_argument("--scenario", type=Path, help="the run's scenario file, read once for every agent")
     parser.add_argument("room", nargs="?", help="padding: room for the agents' command lines")
     args = parser.parse_args(argv)
     sock = socket.socket(fileno=args.fd)
@@ -402,6 +405,10 @@ def main(argv: Sequence[str]) -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the launcher's to handle; it closes the socket
     for module in PRELOAD:
         __import__(module)
+    if args.scenario is not None:
+        from deploy.processes import agent
+
+        agent.preload_scenario(args.scenario)
     gc.collect()
     gc.freeze()  # every object so far is shared with the agents: the collector must not touch (write) it
     request = serve(sock)

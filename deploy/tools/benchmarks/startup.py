@@ -2,7 +2,7 @@
 
 For each number of agents, :func:`bench_startup` runs the same short lockstep run over Zenoh twice, one start after the
 other (pattern c; robots beyond its 9 labels stay Free), and prints, side by side: the seconds from the launcher's call
-until the world's first step (the world listening, then every agent alive: ``start_wait_s``), until every agent
+until the world's first step (when the world says every agent is alive), until the world listened, until every agent
 process was started, and each agent's memory once the run steps (``/proc``: resident, proportional, private MiB;
 the zygote's own proportional share is counted apart, and once more spread over the agents). The machine is shared:
 compare the two starts of one run rather than figures across runs.
@@ -13,12 +13,15 @@ compare the two starts of one run rather than figures across runs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
+import re
 import sys
 import threading
-from collections.abc import Sequence
+import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -96,6 +99,39 @@ class _Reader:
             self._thread.join()
 
 
+ALIVE = re.compile(r"swarmfw world: \d+ agents alive after")
+"""The world's line (``--progress``) the moment every agent is alive, just before its first step."""
+CHATTER = re.compile(rb"swarmfw world: (step \d|outputs in|\d+ agents alive)|swarmfw run: watch it live")
+"""Progress lines of the runs, kept out of the benchmark's output (anything else on stderr is passed on)."""
+
+
+@contextlib.contextmanager
+def _stderr_marks(marks: dict[str, float]) -> Iterator[None]:
+    """While inside, this process's fd 2 (which the world inherits) goes through a pipe: ``marks["alive"]`` is the
+    ``time.monotonic()`` of the world's every-agent-alive line; every line is passed on to the real stderr."""
+    saved = os.dup(2)
+    read_fd, write_fd = os.pipe()
+    os.dup2(write_fd, 2)
+    os.close(write_fd)
+
+    def pump() -> None:
+        with os.fdopen(read_fd, "rb") as stream:
+            for line in stream:
+                if "alive" not in marks and ALIVE.search(line.decode(errors="replace")):
+                    marks["alive"] = time.monotonic()
+                if not CHATTER.match(line):
+                    os.write(saved, line)
+
+    reader = threading.Thread(target=pump, daemon=True)
+    reader.start()
+    try:
+        yield
+    finally:
+        os.dup2(saved, 2)  # the pipe's last writer here is gone; the reader ends once the children's copies are
+        os.close(saved)
+        reader.join(timeout=5.0)
+
+
 def bench_start(agents: int, out: Path, zygote: bool) -> dict[str, Any]:
     """One lockstep run of ``agents`` agent processes (the station and agents - 1 robots), started one way."""
     steps = max(ROBOT_STEPS // agents, 10)
@@ -103,23 +139,28 @@ def bench_start(agents: int, out: Path, zygote: bool) -> dict[str, Any]:
     timings: dict[str, float] = {}
     run_dir = out / f"agents{agents}-{'zygote' if zygote else 'fresh'}"
     reader = _Reader(run_dir / "trace.csv")
+    marks: dict[str, float] = {}
+    called = time.monotonic()
     try:
-        summary = run_zenoh(
-            dataclasses.replace(scenario, transport="zenoh", clock="lockstep"),
-            run_dir,
-            progress=False,
-            on_start=reader.watch,
-            zygote=zygote,
-            timings=timings,
-            secure=True,
-        )
+        with _stderr_marks(marks):
+            summary = run_zenoh(
+                dataclasses.replace(scenario, transport="zenoh", clock="lockstep"),
+                run_dir,
+                progress=True,  # the world says when every agent is alive
+                on_start=reader.watch,
+                zygote=zygote,
+                timings=timings,
+                secure=True,
+            )
     finally:
         reader.stop()
+    if "alive" not in marks:
+        raise SwarmfwError("the world never said that every agent was alive")
     result: dict[str, Any] = {
         "agents": agents,
         "zygote": zygote,
         "steps": steps,
-        "to_first_step_s": round(timings["listening_s"] + float(summary["start_wait_s"]), 2),
+        "to_first_step_s": round(marks["alive"] - called, 2),
         "world_listening_s": timings["listening_s"],
         "agents_started_s": timings["started_s"],
         "agents_alive_after_listening_s": round(float(summary["start_wait_s"]), 2),

@@ -7,7 +7,7 @@ process was started, and each agent's memory once the run steps (``/proc``: resi
 the zygote's own proportional share is counted apart, and once more spread over the agents). The machine is shared:
 compare the two starts of one run rather than figures across runs.
 
-``python -m deploy.tools.benchmarks.startup [--agents 10,100] [--out DIR]`` writes ``DIR/startup.json``.
+``python -m deploy.tools.benchmarks.startup [--agents 10,100] [--repeat K] [--out DIR]`` writes ``DIR/startup.json``.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import dataclasses
 import json
 import os
 import re
+import statistics
 import sys
 import threading
 import time
@@ -163,7 +164,7 @@ def bench_start(agents: int, out: Path, zygote: bool) -> dict[str, Any]:
         "to_first_step_s": round(marks["alive"] - called, 2),
         "world_listening_s": timings["listening_s"],
         "agents_started_s": timings["started_s"],
-        "agents_alive_after_listening_s": round(float(summary["start_wait_s"]), 2),
+        "world_start_wait_s": round(float(summary["start_wait_s"]), 2),
         "steps_per_s": summary["steps_per_s"],
         "trajectory_sha256": summary["trajectory_sha256"],
         "agents_sampled": len(reader.agents),
@@ -178,40 +179,61 @@ def bench_start(agents: int, out: Path, zygote: bool) -> dict[str, Any]:
     return result
 
 
-def bench_startup(out: Path, agent_counts: Sequence[int]) -> dict[str, Any]:
-    """Both starts for each count in ``agent_counts``; the figures of each run and the ratios zygote / fresh."""
+def bench_startup(out: Path, agent_counts: Sequence[int], repeat: int = 1) -> dict[str, Any]:
+    """Both starts, ``repeat`` times in turn, for each count in ``agent_counts``: the figures of each run, and for
+    each count the medians and the ratios of the medians, zygote / fresh."""
     if not zygotes.available():
         raise SwarmfwError("this platform cannot fork agents from a zygote (Linux only)")
-    levels = []
+    levels: list[dict[str, Any]] = []
+    medians: list[dict[str, Any]] = []
     for agents in agent_counts:
-        pair = {}
-        for zygote in (True, False):
-            level = pair[zygote] = bench_start(agents, out, zygote)
-            levels.append(level)
-            say(
-                f"start-up, {agents:>3} agents, {'zygote' if zygote else 'fresh '}: first step after "
-                f"{level['to_first_step_s']} s (world listening {level['world_listening_s']} s, agents alive "
-                f"{level['agents_alive_after_listening_s']} s later); per agent resident {level['agent_rss_mib_mean']}"
-                f", proportional {level['agent_pss_mib_mean']}, private {level['agent_private_mib_mean']} MiB"
-                + (f" (zygote {level['zygote_pss_mib']} MiB proportional)" if zygote else "")
-            )
-        same = pair[True]["trajectory_sha256"] == pair[False]["trajectory_sha256"]
+        runs: dict[bool, list[dict[str, Any]]] = {True: [], False: []}
+        for _ in range(repeat):
+            for zygote in (True, False):
+                level = bench_start(agents, out, zygote)
+                runs[zygote].append(level)
+                levels.append(level)
+                say(
+                    f"start-up, {agents:>3} agents, {'zygote' if zygote else 'fresh '}: first step after "
+                    f"{level['to_first_step_s']} s (world listening {level['world_listening_s']} s); per agent "
+                    f"resident {level['agent_rss_mib_mean']}, proportional {level['agent_pss_mib_mean']}, private "
+                    f"{level['agent_private_mib_mean']} MiB"
+                    + (f" (zygote {level['zygote_pss_mib']} MiB proportional)" if zygote else "")
+                )
+        row: dict[str, Any] = {"agents": agents, "runs": repeat}
+        for key in MEDIANS:
+            for zygote, name in ((True, "zygote"), (False, "fresh")):
+                row[f"{name}_{key}"] = _median([run[key] for run in runs[zygote]])
+            row[f"ratio_{key}"] = _ratio(row[f"zygote_{key}"], row[f"fresh_{key}"])
+        row["same_trajectory"] = len({run["trajectory_sha256"] for run in runs[True] + runs[False]}) == 1
+        medians.append(row)
         say(
-            f"  zygote / fresh, {agents} agents: first step {_ratio(pair, 'to_first_step_s')}, proportional "
-            f"{_ratio(pair, 'agent_pss_mib_mean')}, private {_ratio(pair, 'agent_private_mib_mean')}; "
-            f"same trajectory: {same}"
+            f"  {agents} agents, median of {repeat}: first step {row['zygote_to_first_step_s']} s with the zygote, "
+            f"{row['fresh_to_first_step_s']} s fresh ({row['ratio_to_first_step_s']}); proportional "
+            f"{row['zygote_agent_pss_mib_mean']} / {row['fresh_agent_pss_mib_mean']} MiB, private "
+            f"{row['zygote_agent_private_mib_mean']} / {row['fresh_agent_private_mib_mean']} MiB; same trajectory: "
+            f"{row['same_trajectory']}"
         )
-    return {"levels": levels}
+    return {"medians": medians, "levels": levels}
 
 
-def _ratio(pair: dict[bool, dict[str, Any]], key: str) -> float | None:
-    forked, fresh = pair[True].get(key), pair[False].get(key)
-    return round(float(forked) / float(fresh), 2) if forked and fresh else None
+MEDIANS = ("to_first_step_s", "agent_pss_mib_mean", "agent_private_mib_mean", "agent_rss_mib_mean")
+"""The figures compared, zygote against fresh."""
+
+
+def _median(values: Sequence[Any]) -> float | None:
+    known = sorted(float(value) for value in values if value is not None)
+    return round(statistics.median(known), 2) if known else None
+
+
+def _ratio(forked: float | None, fresh: float | None) -> float | None:
+    return round(forked / fresh, 2) if forked and fresh else None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m deploy.tools.benchmarks.startup", description=__doc__)
     parser.add_argument("--agents", default="10,100", help="agent process counts, comma-separated (default 10,100)")
+    parser.add_argument("--repeat", type=int, default=1, help="runs of each start, in turn (default 1)")
     parser.add_argument("--out", type=Path, default=Path("out/bench-startup"), help="output directory")
     args = parser.parse_args(argv)
     try:
@@ -221,8 +243,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError:
         print(f"startup: error: --agents {args.agents!r}: counts of 2 or more, comma-separated", file=sys.stderr)
         return 2
+    if args.repeat < 1:
+        print(f"startup: error: --repeat {args.repeat}: at least 1", file=sys.stderr)
+        return 2
     try:
-        result = bench_startup(args.out, counts)
+        result = bench_startup(args.out, counts, args.repeat)
     except SwarmfwError as err:
         print(f"startup: error: {err}", file=sys.stderr)
         return 2

@@ -24,6 +24,10 @@ Theory of operation. Two clocks:
   starts more than half a period late is counted late; a tick more than a whole period behind is skipped (and counted
   late), never replayed.
 
+On Linux the launcher has the process forked by a warm zygote (:mod:`deploy.processes.zygote`) rather than started as
+a fresh interpreter: everything above is the same, except that the modules are imported already and the scenario may
+be the zygote's copy of the same file (:func:`preload_scenario`).
+
 The process ends on the world's stop announcement, on SIGTERM/SIGINT, or when the world's liveliness token has been gone
 for ``WORLD_GONE_GRACE_S``. A process frozen past the Zenoh lease sees the token go and come back when it resumes, and
 carries on. It always closes its session (a Zenoh session left open hangs the interpreter at exit). It prints one report

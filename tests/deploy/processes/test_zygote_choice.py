@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -41,3 +44,18 @@ def test_no_zygote_reaches_the_launcher(
     with pytest.raises(_Stop):
         run.main(["--transport", "zenoh", "--steps", "5", "--out", str(tmp_path / "out"), *flags])
     assert seen["zygote"] is expected
+
+
+def test_the_zygote_preloads_nothing_an_agent_would_not_load() -> None:
+    # what the zygote imports is in every agent it forks: no physics, no world, no secrets, no profiler
+    watched = ("pymunk", "numpy", "matplotlib", "rerun", "worldsim.world", "worldsim.physics", "secrets", "cProfile")
+    probe = (
+        "import json, sys\n"
+        "from deploy.processes import zygote\n"
+        "for module in zygote.PRELOAD:\n"
+        "    __import__(module)\n"
+        f"print(json.dumps([m for m in {watched!r} if m in sys.modules]))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, check=False)
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout) == []

@@ -140,12 +140,12 @@ RUNS: tuple[Run, ...] = (
     ),
     Run(
         "dead=4@2500",
-        "robot 4's battery emptied at step 2500 (it holds label 7 then)",
+        "robot 4's battery emptied at step 2500 (it is going up to label 1, the charger, then)",
         (Check("0 depleted", _depleted_none), _healed_by(3500)),
     ),
     Run(
         "dead=7@2500",
-        "robot 7's battery emptied at step 2500, on the charging station",
+        "robot 7's battery emptied at step 2500 (it holds label 8 then)",
         (Check("0 depleted", _depleted_none), _healed_by(3500)),
     ),
     Run(

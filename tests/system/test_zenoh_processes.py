@@ -3,6 +3,7 @@ noticed through liveliness; the world's telemetry reaches an outside subscriber.
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import signal
@@ -42,7 +43,9 @@ def _start_launcher(tmp_path: Path, reaper: list[int]) -> tuple[subprocess.Popen
     argv = [*swarmfw_command(), "run", "--transport", "zenoh", "--robots", "3", "--steps", "1000000"]
     argv += ["--out", str(tmp_path / "out"), "--no-progress"]
     env = {**os.environ, "RERUN_ANALYTICS": "0"}
-    launcher = subprocess.Popen(argv, start_new_session=True, env=env, stderr=subprocess.PIPE)
+    # a shell's background job inherits SIGINT ignored, and Python then installs no handler for it: restore it
+    restore = functools.partial(signal.signal, signal.SIGINT, signal.SIG_DFL)
+    launcher = subprocess.Popen(argv, start_new_session=True, env=env, stderr=subprocess.PIPE, preexec_fn=restore)
     reaper.append(launcher.pid)
     children: list[int] = []
 

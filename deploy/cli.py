@@ -9,7 +9,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-from base.errors import SwarmfwError
+from base.errors import run_command
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "tree": ("deploy.tools.tree", "build and print the tree model of a pattern (Algorithm 1, Table I)"),
@@ -52,18 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"swarmfw: error: unknown command {name!r} (try: {', '.join(SUBCOMMANDS)})", file=sys.stderr)
         return 2
     module = importlib.import_module(SUBCOMMANDS[name][0])
-    try:
-        code: int = module.main(rest)
-    except SwarmfwError as err:
-        print(f"swarmfw {name}: error: {err}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"swarmfw {name}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # e.g. `swarmfw tree c | head -3`: the reader has gone, nothing is lost
-        sys.stderr.close()
-        return 141
-    return code
+    return run_command(name, module.main, rest)
 
 
 if __name__ == "__main__":

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from base.errors import SwarmfwError
+from base.errors import run_command
 
 ENV = "SWARMFW_ZYGOTE"
 """``SWARMFW_ZYGOTE=0`` starts every agent as a fresh interpreter."""
@@ -380,18 +380,7 @@ def run_agent(command: Sequence[str]) -> int:
     """``swarmfw agent ARGS`` as :func:`deploy.cli.main` runs it: a user error is one line and exit status 2."""
     from deploy.processes import agent
 
-    name = command[0]
-    try:
-        return agent.main(list(command[1:]))
-    except SwarmfwError as err:
-        print(f"swarmfw {name}: error: {err}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"swarmfw {name}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        sys.stderr.close()
-        return 141
+    return run_command(command[0], agent.main, command[1:])
 
 
 def main(argv: Sequence[str]) -> int:

@@ -22,6 +22,21 @@ ROLLUP_EVERY = 20
 """``smaps_rollup`` is read every this many samples (at 200 agents, reading it 4 times a second took a core)."""
 
 
+def children_of(pid: int) -> list[int]:
+    """The pids whose parent is ``pid`` (read from /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+            found.append(int(entry.name))
+    return found
+
+
 def status_bytes(text: str) -> dict[str, int]:
     """The resident memory (``rss``) in a ``/proc/PID/status`` text, in bytes (none if it has no ``VmRSS``)."""
     sample: dict[str, int] = {}

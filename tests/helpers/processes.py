@@ -13,6 +13,10 @@ import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from deploy.tools.proc_memory import children_of
+
+__all__ = ["children_of", "kill_all", "pid_running", "wait_gone", "wait_until"]
+
 
 def pid_running(pid: int) -> bool:
     """True while ``pid`` is a process that has not exited (a zombie counts as exited)."""
@@ -27,21 +31,6 @@ def pid_running(pid: int) -> bool:
     except OSError:
         return False
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
-
-
-def children_of(pid: int) -> list[int]:
-    """The pids whose parent is ``pid`` (read from /proc)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-        except OSError:
-            continue
-        if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-            found.append(int(entry.name))
-    return found
 
 
 def wait_gone(pids: Iterable[int], timeout_s: float) -> list[int]:

@@ -31,25 +31,12 @@ from deploy.config.scenario import apply_overrides, default_scenario
 from deploy.processes import zygote as zygotes
 from deploy.processes.launcher import run_zenoh
 from deploy.tools.benchmarks.common import say
-from deploy.tools.proc_memory import FIGURES, MIB, rollup_bytes, status_bytes
+from deploy.tools.proc_memory import FIGURES, MIB, children_of, rollup_bytes, status_bytes
 
 ROBOT_STEPS = 6000
 """Each run has this many agent-steps (10 agents: 600 steps, 100: 60), a few seconds of stepping at either size."""
 SETTLE_S = 0.5
 """How long after the world's first trace rows the memory is read (every agent has ticked by then)."""
-
-
-def _children_of(pid: int) -> list[int]:
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                found.append(int(entry.name))
-    return found
 
 
 def _memory(pid: int) -> dict[str, int]:
@@ -83,7 +70,7 @@ class _Reader:
             return
         world, agents = pids[0], set(pids[1:])
         self.agents = [sample for pid in agents if (sample := _memory(pid))]
-        for pid in _children_of(os.getpid()):
+        for pid in children_of(os.getpid()):
             if pid not in agents and pid != world and b"zygote" in Path(f"/proc/{pid}/cmdline").read_bytes():
                 self.zygote = _memory(pid)
 

@@ -7,13 +7,14 @@ state needs set up. :data:`ENTRY_ACTIONS` is the table, one pure function per st
 Theory of operation. What each state's entry action does:
 
 - Asking: from Free, apply for the proper label found. After losing the predecessor (Joining, GoUp), apply again for the
-  label we were heading to. From Joined (healing), apply for the vacant label found, our own kept aside.
+  label we were heading to; going up, with the label we came from kept aside. From Joined (healing), apply for the
+  vacant label found, our own kept aside.
 - Joining: take the confirmed label; the old fix is for another target.
 - Free: drop the label and back off (staggered by id). A label refused to us, or one given up for a vacancy noticed
   farther off (healing), is left alone for a while.
 - Joined: after a denied exchange, back off. After an arrival blocked short of the target, rest there. After an aborted
-  GoDown, take our old label back. After a refused healing move, take our label back, back off, and leave the refused
-  label alone for a while.
+  GoDown, take our old label back. After a refused healing move or a refused return to the label we went up to, take
+  our label back, back off, and leave the refused label alone for a while.
 - GoUp: take our predecessor's label, and remember that predecessor: it guides us while the new one is not heard.
 - GoDown: give our label up and apply for the approved successor's. Hold our place until the successor is near, then
   step aside on the side with more room.
@@ -56,7 +57,12 @@ def _enter_asking(setup: Setup, s: FirmwareState, old: State, decision: Decision
             # nobody else heard it held: chaos found label 8 unheld for ever after its holder moved to label 6)
             s.neighbours.held_tick[s.label] = t
         return replace(s, target_label=decision.candidate_label, old_label=s.label, label=NO_LABEL)
-    # lost the predecessor while Joining or going up: apply again for the same label
+    if old is State.GO_UP:
+        # lost the predecessor while going up: apply again for the label, keeping the one we came from aside. Refused
+        # or unanswered, we go back to it, as our partner keeps its place (chaos: label 1's holder paused while the
+        # weakest robot went up to label 2; it went Free, lost label 4 to healing and ran down to 0.10 looking for one)
+        return replace(s, target_label=s.label, label=NO_LABEL)
+    # lost the predecessor while Joining: apply again for the same label
     return replace(s, target_label=s.label, label=NO_LABEL, old_label=NO_LABEL)
 
 
@@ -103,8 +109,8 @@ def _enter_up_asking(setup: Setup, s: FirmwareState, old: State, decision: Decis
 
 
 def _enter_go_up(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
-    pred = setup.tree.pred(s.label)
-    return replace(s, label=pred, fix=None, last_guidance_tick=t, partner_id=decision.partner_id)
+    pred = setup.tree.pred(s.label)  # (the label we leave is kept aside in case we lose our way)
+    return replace(s, label=pred, old_label=s.label, fix=None, last_guidance_tick=t, partner_id=decision.partner_id)
 
 
 def _enter_go_down(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:

@@ -39,7 +39,8 @@ Five healing rows handle a lost robot, which the paper leaves to future work (:m
   predecessor is Joined;
 - Joined + ``LOWER_LABEL_VACANT`` (15) -> Asking: a leaf fills a lower vacant label, so the hole drifts to the highest
   label and the swarm holds the tree's prefix;
-- Asking + ``MOVE_REFUSED`` (16) -> Joined: that application was rejected or unanswered, so we keep the label we hold;
+- Asking + ``MOVE_REFUSED`` (16) -> Joined: that application was rejected or unanswered, so we keep the label we hold
+  (or, having lost our way going up, take back the label we came from);
 - Joined + ``DUPLICATE_LABEL`` (17) -> Free: another robot is Joined at our label too (after a partition or a pause,
   say) and keeps it (it has less energy, or as much and a lower id), so we give it up and look for a free label;
   (condition 17 also takes a Joining, UpAsking or GoUp robot to Free: of two robots that claim one label, in any

@@ -435,6 +435,17 @@ CHAOS_FOUND: tuple[tuple[str, str, str, str], ...] = (
         "the new label's holder it notices the hole it left (agent/entry.py); the prefix held 828 steps after",
         "tests/deploy/test_chaos_schedules.py",
     ),
+    (
+        "swarmfw run --scenario c9 --steps 8000 --seed 99416 --faults delay=2@2781-3138,"
+        "partition=1932-2348:0+1+2+6,pause=9@3445-3522,burst=0.11:15@2904-3657",
+        "min SoC 0.10 (chaos, 1 of 500 schedules of seed 1): label 1's holder paused while robot 8, the weakest, went "
+        "up from label 4 to label 2; it lost its guidance, applied again for label 2 (its partner had gone back "
+        "there), was refused and went Free; healing closed label 4 behind it and it found a label only at a leaf, "
+        "400 cm from the charger",
+        "a robot that loses its way going up keeps the label it came from aside while it applies again, and takes "
+        "it back when refused or unanswered (agent/entry.py): min SoC 0.27 (other moves of the schedule remain)",
+        "tests/agent/test_entry.py",
+    ),
 )
 """Schedules ``swarmfw chaos`` found that broke the swarm, what broke, the fix and its tests (issue 22)."""
 

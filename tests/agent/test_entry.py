@@ -76,7 +76,20 @@ def test_joined_after_a_denial_backs_off_and_after_an_aborted_go_down_takes_its_
 def test_go_up_takes_the_predecessors_label() -> None:
     s = replace(joined(4), state=State.UP_ASKING, fix=FIX)
     after = enter(setup(), s, State.GO_UP, NOTHING, T)
-    assert (after.label, after.fix, after.last_guidance_tick) == (2, None, T)
+    assert (after.label, after.fix, after.last_guidance_tick, after.old_label) == (2, None, T, 4)
+
+
+def test_a_robot_that_loses_its_way_going_up_goes_back_to_the_label_it_came_from_when_refused() -> None:
+    # chaos, c-9 seed 99416: label 1's holder paused while robot 8 went up from label 4 to label 2; it lost its
+    # guidance, applied again for label 2 (its partner had gone back to it), was refused and went Free, and healing
+    # closed label 4 behind it: the weakest robot of the swarm had to find a leaf 400 cm from the charger (min SoC
+    # 0.10). Now it keeps label 4 aside while it applies, and takes it back when refused
+    going_up = enter(setup(), replace(joined(4), state=State.UP_ASKING, fix=FIX), State.GO_UP, NOTHING, T)
+    asking = enter(setup(), going_up, State.ASKING, NOTHING, T + 60)
+    assert (asking.label, asking.target_label, asking.old_label, asking.announced_label) == (NO_LABEL, 2, 4, 2)
+    back = enter(setup(), asking, State.JOINED, Decision(Conditions.of(Condition.MOVE_REFUSED)), T + 80)
+    assert (back.label, back.target_label, back.announced_label) == (4, NO_LABEL, 4)
+    assert back.refused_until == {2: T + 80 + PARAMS.refused_label_wait}
 
 
 def test_go_down_gives_its_label_up_for_the_approved_successors_and_steps_aside_toward_room() -> None:

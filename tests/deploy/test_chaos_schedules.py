@@ -55,26 +55,28 @@ def test_after_the_partition_one_robot_claims_label_1_and_the_charger_serves_it(
 BESIDE_THE_CHARGER = "corrupt=0.07@1886-2870,partition=1815-2217:2+4"  # d-9 #54's faults before step 2700
 
 
-def test_a_robot_going_up_to_label_1_held_back_beside_the_charger_takes_it_and_reaches_the_pad(
-    swarm: SwarmFactory,
-) -> None:
+def test_no_robot_going_up_to_label_1_waits_beside_the_charger(swarm: SwarmFactory) -> None:
     # chaos, d-9 seed 30724: robot 5, going up to label 1 from step 2361, stood 11 cm from the pad until step 5281,
     # pushed back by robot 4, Joined at label 2 but left beside the pad, which only a Joined label 1 could guide.
-    # Since a label left by a healing move counts as heard held (the early-kill test below) the partition's healing
-    # goes otherwise and the robot held back is robot 9: going up from step ~2100, beside the pad (7-8 cm from its
-    # centre, robot 4's body in the way) from step 2460, it takes label 1 at step ~2570 and closes in
+    # A robot blocked near label 1 now takes it and closes in (tests/agent/test_healing.py has the rule). Later fixes
+    # (a label left by a healing move counts as heard held; a robot lost going up goes back) change how this
+    # partition heals, so what the run keeps is the property: every robot going up to label 1 gets there (Joined
+    # on the pad) within 300 steps, six times in this stretch
     s = swarm(load_scenario("d9"), seed=30724, steps=2870, faults=[BESIDE_THE_CHARGER])
     s.run_to(2870)
     pad = s.run.exp.metrics.label_positions[1]
-    rows = {row.step: row for row in s.trace() if row.robot == 9 and row.step >= 2400}
-    assert [(rows[step].state, rows[step].label) for step in (2400, 2520, 2600)] == [
-        (GO_UP, 1),
-        (GO_UP, 1),
-        (JOINED, 1),
-    ]
-    assert math.dist((rows[2520].x_cm, rows[2520].y_cm), pad) > 5.0  # held back, not on the pad's centre
-    closest = min(math.dist((row.x_cm, row.y_cm), pad) for step, row in rows.items() if step >= 2600)
-    assert closest <= s.scenario.world.in_place_tolerance_cm
+    tolerance_cm = s.scenario.world.in_place_tolerance_cm
+    since: dict[int, int] = {}
+    climbs: list[tuple[int, int, float]] = []  # (steps going up, state after, distance to the pad after)
+    for row in s.trace():
+        if row.state == GO_UP and row.label == 1:
+            since.setdefault(row.robot, row.step)
+        elif row.robot in since:
+            climbs.append((row.step - since.pop(row.robot), row.state, math.dist((row.x_cm, row.y_cm), pad)))
+    assert all(2870 - step <= 300 for step in since.values())  # nobody on the way for longer at the end
+    arrived = [(steps, d) for steps, state, d in climbs if state == JOINED]
+    assert len(arrived) >= 5 and all(steps <= 300 and d <= tolerance_cm for steps, d in arrived)
+    assert all(steps <= 300 for steps, _, _ in climbs)
 
 
 EARLY_KILL = "kill=1@503,loss=0.19@318-900"  # chaos --steps 2400 --window 300-900, seed 41246

@@ -52,7 +52,7 @@ def _enter_asking(setup: Setup, s: FirmwareState, old: State, decision: Decision
     if old is State.FREE:
         return replace(s, target_label=decision.candidate_label, old_label=NO_LABEL)
     if old is State.JOINED:  # healing: apply for a vacant label, keeping ours aside in case we are refused
-        if not setup.params.notice_never_held:  # (where a label never heard held counts as held, nothing to add)
+        if setup.params.record_label_left:
             # we held ours until now: should we move, the label we leave is a vacancy we know of (its holder gone,
             # nobody else heard it held: chaos found label 8 unheld for ever after its holder moved to label 6)
             s.neighbours.held_tick[s.label] = t

@@ -18,7 +18,7 @@ keeps its choice from then on:
 - it takes the tree of the nearest robot or station it hears announcing a label, and keeps it while Free; it applies
   for the lowest free label of that tree whose predecessor it hears Joined, and orbits the robots of every tree (it
   hears the other trees' beacons without their labels), so it comes within earshot of the tree it looks for;
-- a vacancy notice of another tree (a tree short of robots, :mod:`agent.healing`; in a forest a label never held
+- a vacancy notice of another tree (a tree short of robots, :mod:`agent.healing`; a label never held
   counts too) draws a Free robot to that tree, and every robot passes other trees' notices on with a hop less: so
   notices cross tree borders, and robots to spare move across. A Free robot that hears a notice of its tree but
   none of its robots drives toward the robot that passed it on with the most hops left, upstream to the vacancy;
@@ -120,8 +120,8 @@ class ForestFirmware:
         self._passed_on: dict[int, int] = {}  # label -> when we last sent a notice of it (a station's: it is off)
         self._follow: Follow | None = None  # a notice to follow
         self._drawn = False  # taken to our tree by another tree's vacancy notice
-        # a tree's firmware in a forest notices labels never held too (robots to spare may be in another tree)
-        self._inner_params = dataclasses.replace(params, notice_never_held=True, notice_beside_free=True)
+        # a tree's firmware in a forest notices beside Free robots too (they may be looking in another tree)
+        self._inner_params = dataclasses.replace(params, record_label_left=False, notice_beside_free=True)
         self._layout = layout_of(forest, self._off, params.graft_reach_cm)
         if station:
             if not 0 <= robot_id < n:

@@ -39,7 +39,8 @@ Theory of operation. The rules, as pure functions of the state value:
   and fro against a body on its target is blocked all the same.
 - **vacancy notice** (condition 18): knowledge of a vacancy is carried beyond earshot. A Joined robot notices a vacant
   successor label when it has held its own label for more than ``vacancy_notice_after`` ticks and has not heard that
-  successor label held for that long. Local healing has had its chance by then, and the predecessor is the one that
+  successor label held for that long (or never: a robot that died while the pattern formed leaves a label nobody
+  held). Local healing has had its chance by then, and the predecessor is the one that
   would confirm an application for the label. It waits at its own label because what it heard held before it came there
   was heard from elsewhere. While it hears no Free or Asking robot (one looking for a label fills it), it sends a
   :class:`protocol.radio.VacancyNotice` naming the label every ``vacancy_notice_period`` ticks, with
@@ -154,15 +155,16 @@ def vacancy_noticed(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int,
 
 def notices_due(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int, int]], t: int) -> dict[int, int]:
     """The vacancy notices a Joined robot sends at tick ``t``, label -> hops left: its own, for every successor
-    label once heard held but not for more than ``vacancy_notice_after`` ticks, having held its own label that long
-    and hearing no robot that looks for a label (with ``vacancy_notice_hops``), and a relay, with one hop less, of
-    every notice heard with hops left for a label it does not hear held; a label at most once every
-    ``vacancy_notice_period`` ticks (``s.noticed``)."""
+    label not heard held (or never, since we took ours) for more than ``vacancy_notice_after`` ticks, having held
+    its own label that long and hearing no robot that looks for a label (with ``vacancy_notice_hops``), and a relay,
+    with one hop less, of every notice heard with hops left for a label it does not hear held; a label at most once
+    every ``vacancy_notice_period`` ticks (``s.noticed``)."""
     p, tree, own = setup.params, setup.tree, s.label
     held_tick = s.neighbours.held_tick
-    # in a forest a label never held is a vacancy too (robots to spare may be Free in another tree): it counts as
-    # held when we took our own label
-    never_held = s.label_tick if p.notice_never_held else None
+    # a label never held is a vacancy too, counted as held when we took our own label: in a forest robots to spare
+    # may be Free in another tree; with one station a robot that died while the pattern formed leaves the label the
+    # last robot would have taken (chaos: labels 1-7 and 9 held for ever, never 8, after a death at step 551)
+    never_held = s.label_tick
     # our successor labels (we would confirm an application for one: we know best) once held, unheld for long
     stale = [
         label

@@ -57,10 +57,13 @@ class FirmwareParams:
     vacancy_notice_after: int = 200
     vacancy_notice_period: int = 20
     vacancy_notice_hops: int = 3
-    notice_never_held: bool = False  # a successor label never held is noticed too (a forest's robots set it)
-    notice_beside_free: bool = False  # ... and noticed beside Free robots (in a forest they may look in another tree)
-    # ... and leaves its label alone this long: time to orbit into earshot of the vacant label's predecessor (with
-    # refused_label_wait it took its label back again and again, and the hole stayed open for 1500 steps and more)
+    # a robot leaving its label for a vacancy counts it held until then, so the hole it leaves is noticed from its new
+    # label (chaos: label 8 unheld for ever after its holder moved up to label 6); a forest's robots do not
+    record_label_left: bool = True
+    notice_beside_free: bool = False  # a vacancy noticed beside Free robots too (in a forest they may look elsewhere)
+    # a leaf gone Free for a notice leaves its label alone this long: time to orbit into earshot of the vacant label's
+    # predecessor (with refused_label_wait it took its label back again and again, and the hole stayed open for 1500
+    # steps and more)
     noticed_leave_wait: int = 600
     duplicate_margin_soc: float = 0.05  # two robots claim label 1: the one with less energy by this much keeps it
     blocked_wait: int = 100  # ticks without getting closer to the target that count as blocked

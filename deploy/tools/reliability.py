@@ -446,6 +446,15 @@ CHAOS_FOUND: tuple[tuple[str, str, str, str], ...] = (
         "it back when refused or unanswered (agent/entry.py): min SoC 0.27 (other moves of the schedule remain)",
         "tests/agent/test_entry.py",
     ),
+    (
+        "swarmfw run --scenario c9 --steps 2400 --seed 41246 --faults kill=1@551,loss=0.19@468-900",
+        "healed: never (chaos over Zenoh in real time, 1 of 10 schedules of seed 1, and in process alike): robot 1 "
+        "died at label 2 while the pattern formed; healing filled label 2, but label 8 had never been held (label 9 "
+        "was taken first), and only a label once heard held was noticed, so labels 1-7 and 9 stayed held, never 8",
+        "a successor label never held counts as held from when its predecessor took its own label (agent/healing.py): "
+        "noticed, it draws label 9's holder",
+        "tests/deploy/test_chaos_schedules.py",
+    ),
 )
 """Schedules ``swarmfw chaos`` found that broke the swarm, what broke, the fix and its tests (issue 22)."""
 

@@ -286,7 +286,7 @@ def test_a_predecessor_long_settled_sends_a_notice_for_a_successor_label_long_va
     assert healing.notices_due(setup(), sent_now, [], T + PARAMS.vacancy_notice_period) == {8: HOPS}
     not_yet = settled(6, joined_neighbour(6, 4), held={8: T - NOTICE_AFTER})
     assert healing.notices_due(setup(), not_yet, [], T) == {}  # local healing gets its chance first
-    not_its_predecessor = settled(2, held={8: LONG_VACANT})  # label 2 (100, 0) is in earshot of label 8, no more
+    not_its_predecessor = settled(2, held={8: LONG_VACANT, 4: T})  # label 2 (100, 0) is in earshot of 8, no more
     assert healing.notices_due(setup(), not_its_predecessor, [], T) == {}
     someone_looking = settled(6, neighbour(9, State.FREE, NO_LABEL, heard_tick=T), held={8: LONG_VACANT})
     assert healing.notices_due(setup(), someone_looking, [], T) == {}  # a robot looking for a label will fill it
@@ -303,12 +303,12 @@ def test_a_robot_new_at_its_label_sends_no_notice_of_its_own() -> None:
 
 
 def test_a_notice_is_relayed_with_one_hop_less_until_none_is_left_or_the_label_is_heard_held() -> None:
-    s = settled(3, joined_neighbour(6, 1))
+    s = settled(3, joined_neighbour(6, 1), held={5: T})  # (label 5 held: we send none of our own)
     assert healing.notices_due(setup(), s, [(8, 2)], T) == {8: 1}
     assert healing.notices_due(setup(), s, [(8, 1), (8, 2)], T) == {8: 1}  # the best of several copies
     assert healing.notices_due(setup(), s, [(8, 0)], T) == {}
     assert healing.notices_due(setup(), s, [(3, 2)], T) == {}  # never for our own label
-    held_here = settled(3, joined_neighbour(6, 1), held={8: JUST_NOW})
+    held_here = settled(3, joined_neighbour(6, 1), held={8: JUST_NOW, 5: T})
     assert healing.notices_due(setup(), held_here, [(8, 2)], T) == {}  # stale: the label is held again
 
 
@@ -333,7 +333,7 @@ def test_a_notice_moves_no_robot_with_a_successor_held_a_lower_label_or_one_that
 
 
 def test_notices_go_out_on_the_air() -> None:
-    fw = firmware(settled(3, joined_neighbour(6, 1)))
+    fw = firmware(settled(3, joined_neighbour(6, 1), held={5: T}))
     out = tick(fw, T, beacon(6, State.JOINED, 1), heard(7, radio.VacancyNotice(8, 2)))
     assert radio.VacancyNotice(8, 1) in sent(out)
     assert fw.state_value.noticed == {8: T}
@@ -341,11 +341,13 @@ def test_notices_go_out_on_the_air() -> None:
     assert not any(isinstance(m, radio.VacancyNotice) for m in sent(again))
 
 
-def test_in_a_forest_a_successor_label_never_held_is_noticed_too() -> None:
-    # robot at 6, long settled; label 8 never heard held: a vacancy only where robots may be Free in another tree
+def test_a_successor_label_never_held_is_noticed_too() -> None:
+    # robot at 6, long settled; label 8 never heard held. In a forest robots to spare may be Free in another tree;
+    # with one station a robot that died while the pattern formed leaves the label the last robot would have taken
+    # (chaos, c-9 seed 41246 kill=1@551: labels 1-7 and 9 held for ever, never 8)
     s = settled(6, joined_neighbour(6, 4))
-    assert healing.notices_due(setup(), s, [], T) == {}
-    forest = setup(params=replace(PARAMS, notice_never_held=True))
-    assert healing.notices_due(forest, s, [], T) == {8: HOPS}
+    assert healing.notices_due(setup(), s, [], T) == {8: HOPS}
     just_came = replace(s, label_tick=T - NOTICE_AFTER)
-    assert healing.notices_due(forest, just_came, [], T) == {}  # counted from when we took our label
+    assert healing.notices_due(setup(), just_came, [], T) == {}  # counted from when we took our label
+    held = settled(6, joined_neighbour(6, 4), held={8: JUST_NOW})
+    assert healing.notices_due(setup(), held, [], T) == {}

@@ -94,6 +94,21 @@ def test_a_label_left_by_a_healing_move_is_noticed_and_filled(swarm: SwarmFactor
     assert healed is not None and healed - disrupted <= 1000
 
 
+KILLED_DURING_FORMATION = "kill=1@551,loss=0.19@468-900"  # chaos --transport zenoh --clock realtime, seed 41246
+
+
+def test_a_label_never_held_after_a_death_during_formation_is_noticed_and_filled(swarm: SwarmFactory) -> None:
+    # robot 1 dies at label 2 at step 551 while the pattern still forms; healing fills label 2, but label 8 was never
+    # held (label 9 was taken first), and only labels once heard held were noticed: labels 1-7 and 9 held to the
+    # end, never the prefix (healed: never). Label 8's predecessor now notices it never held once it has held its
+    # own long enough, and label 9's holder is told and fills it
+    summary = swarm(load_scenario("c9"), seed=41246, steps=2400, faults=[KILLED_DURING_FORMATION]).finish()
+    assert summary["depleted"] == 0
+    healed, disrupted = summary["healed_step"], summary["disrupted_step"]
+    assert disrupted == 551
+    assert healed is not None and healed - disrupted <= 1000
+
+
 CHAOS_FOUND = [
     (8210, LIVELOCK),
     (71542, "kill=8@3862,restart=8@4171,pause=7@4335-4435,pause=5@3166-3615,corrupt=0.1@1643-2152,delay=2:2@4306-4663"),

@@ -20,8 +20,8 @@ from tests.golden.trajectory import first_difference, trajectory_sha256
 
 GOLDEN: dict[str, tuple[str, int]] = {  # name -> (trajectory_sha256, frames delivered)
     "c9": ("5128ff7423be232622a0ced628edf4b8770085c6083b91621def365a6fff58ea", 64879),
-    "kill": ("e038ef18946948de2d41c6999d2dbacc9c74de12a54fe1a834f6f6f4311f1c20", 24616),
-    "kill_static": ("441ce1fd29c02d24a83788486fc5110a77ece9fe063ce330fd9c7b6742f6472e", 24383),
+    "kill": ("e038ef18946948de2d41c6999d2dbacc9c74de12a54fe1a834f6f6f4311f1c20", 25020),
+    "kill_static": ("441ce1fd29c02d24a83788486fc5110a77ece9fe063ce330fd9c7b6742f6472e", 24832),
     "spread": ("942ea9ac24bdc4dd20c7738e0d20b990c64f5486fce076b09d378874e9759cad", 41782),
     "capacity": ("9a86bc6bfab8823a41df2c465cf5a58ec65cac8f4eff7eab1b8d3a08c671eb6f", 24000),
     "faulty": ("5722cd8122cbb2926b36b9b4c9150246cbbb2422cd0624a10b7401eab37f8b88", 27734),

@@ -61,7 +61,12 @@ def _enter_asking(setup: Setup, s: FirmwareState, old: State, decision: Decision
         # lost the predecessor while going up: apply again for the label, keeping the one we came from aside. Refused
         # or unanswered, we go back to it, as our partner keeps its place (chaos: label 1's holder paused while the
         # weakest robot went up to label 2; it went Free, lost label 4 to healing and ran down to 0.10 looking for one)
-        return replace(s, target_label=s.label, label=NO_LABEL)
+        return replace(
+            s,
+            target_label=s.label,
+            label=NO_LABEL,
+            old_label=s.old_label if setup.params.back_when_lost_going_up else NO_LABEL,
+        )
     # lost the predecessor while Joining: apply again for the same label
     return replace(s, target_label=s.label, label=NO_LABEL, old_label=NO_LABEL)
 
@@ -110,7 +115,8 @@ def _enter_up_asking(setup: Setup, s: FirmwareState, old: State, decision: Decis
 
 def _enter_go_up(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
     pred = setup.tree.pred(s.label)  # (the label we leave is kept aside in case we lose our way)
-    return replace(s, label=pred, old_label=s.label, fix=None, last_guidance_tick=t, partner_id=decision.partner_id)
+    kept = s.label if setup.params.back_when_lost_going_up else s.old_label
+    return replace(s, label=pred, old_label=kept, fix=None, last_guidance_tick=t, partner_id=decision.partner_id)
 
 
 def _enter_go_down(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:

@@ -60,6 +60,9 @@ class FirmwareParams:
     # a robot leaving its label for a vacancy counts it held until then, so the hole it leaves is noticed from its new
     # label (chaos: label 8 unheld for ever after its holder moved up to label 6); a forest's robots do not
     record_label_left: bool = True
+    # a robot that loses its way going up keeps the label it came from aside and takes it back when refused (chaos:
+    # the weakest robot went Free and healing closed its label); a forest's robots do not, yet (not measured there)
+    back_when_lost_going_up: bool = True
     notice_beside_free: bool = False  # a vacancy noticed beside Free robots too (in a forest they may look elsewhere)
     # a leaf gone Free for a notice leaves its label alone this long: time to orbit into earshot of the vacant label's
     # predecessor (with refused_label_wait it took its label back again and again, and the hole stayed open for 1500

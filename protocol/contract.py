@@ -7,7 +7,8 @@ rejected radio frames by reason (:func:`radio_rejected`); an in-process run adds
 ``codec_rejected``. Also here are the default wall-clock length of a real-time tick and the loopback endpoint a launched
 run listens on. So are the request lines the world prints for the launcher to carry out a fault on an agent process
 (kill, restart, pause, resume), and the lines the launcher writes on the world's stdin when an agent process it started
-has exited by itself (robot, pid, exit status): only then is a robot whose liveliness went away gone. The launcher takes
+has exited by itself (robot, pid, exit status): only then is a robot whose liveliness went away gone. An agent that
+lost its bus session exits with :data:`EXIT_BUS_LOST`, and the world then ends the run. The launcher takes
 these from here, never from the process modules, so importing it loads no Zenoh (tests/test_layers.py).
 """
 
@@ -31,6 +32,11 @@ FAULT_ACTIONS = ("kill", "restart", "pause", "resume")
 
 AGENT_EXIT_PREFIX = "swarmfw-agent-exit "
 """A line on the world's stdin: an agent process the launcher started has exited (robot, pid, exit status)."""
+
+EXIT_BUS_LOST = 3
+"""The exit status of a process whose bus session lost the run: an agent that gave up on the world's liveliness
+token before the world said stop, and the world, which then ends the run (summary marked incomplete). On one machine
+that is overload (processes starved past the Zenoh lease); a robot's death is a fault of the schedule, never this."""
 
 REPORT_PREFIX = "swarmfw-agent-report "
 """An agent's last stdout line starts with this, followed by its :class:`AgentReport` as JSON."""

@@ -6,13 +6,15 @@ arrives, keeps who is live, and steps the experiment with the one step driver
 (:class:`deploy.experiment.stepper.StepDriver`). Its two clocks are its subclasses: lockstep
 (:class:`deploy.bus.lockstep.LockstepShell`) and real time (:class:`deploy.bus.realtime.RealtimeShell`).
 
-Theory of operation: the shell waits until the station and every robot have been alive once, then steps. A robot
-whose liveliness token goes away unscheduled is **silent** (logged on stderr as ``agent K silent at
-T=<time.monotonic()>``): from the next step boundary it gets no readings and sends no commands, so its motors stop and
-its radio says nothing, but its body stays and its battery keeps draining. It is **gone** (``lost``) only once its
-process is known to have exited: the launcher says so on the world's stdin (:meth:`WorldShell.agent_exited`), or, for
-agents no launcher of this run watches (a world started by hand, agents behind a ``swarmfw router`` on another
-host), once it has been silent ``gone_after_s``. At the next boundary a gone robot's body stops for good. A silent
+Theory of operation: the shell waits until the station and every robot have been alive once, then steps. A robot whose
+liveliness token goes away unscheduled is **silent** (logged on stderr as ``agent K silent at T=<time.monotonic()>``):
+from the next step boundary it gets no readings and sends no commands, so its motors stop and its radio says nothing,
+but its body stays and its battery keeps draining. It is **gone** (``lost``) only once its process is known to have
+exited (unless it exited because its own session lost the world, :data:`protocol.contract.EXIT_BUS_LOST`: then the run
+ends, its summary marked incomplete, as the machine cannot hold it; processes starved past the Zenoh lease under
+overload do that): the launcher says so on the world's stdin (:meth:`WorldShell.agent_exited`), or, for agents no
+launcher of this run watches (a world started by hand, agents behind a ``swarmfw router`` on another host), once it has
+been silent ``gone_after_s``. At the next boundary a gone robot's body stops for good. A silent
 robot whose token comes back carries on where it is, whichever incarnation of its process that is; a gone robot's
 process that comes back boots anew on a revived body. The world trusts nothing it decodes: every actuator envelope is
 checked (types, lengths, finite values, wheel speeds within the robot's limit, the sender known by its key) and a
@@ -26,6 +28,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import math
+import os
 import sys
 import threading
 import time
@@ -41,7 +44,7 @@ from deploy.experiment.progress import Progress
 from deploy.experiment.stepper import BoundaryHook, StepDriver
 from protocol import keys
 from protocol.checks import check_outputs
-from protocol.contract import STOP_PAYLOAD
+from protocol.contract import EXIT_BUS_LOST, STOP_PAYLOAD
 from protocol.envelope import EnvelopeError, decode_actuator
 
 Subscription = tuple[str, Callable[[zenoh.Sample], None]]
@@ -95,6 +98,12 @@ class WorldStats:
     phase_s: dict[str, float] = dataclasses.field(default_factory=dict)  # the step loop's wall time, by phase
 
 
+def _cores() -> int:
+    """The cores this process may run on (all the machine's where affinity is unknown)."""
+    getaffinity = getattr(os, "sched_getaffinity", None)
+    return len(getaffinity(0)) if getaffinity is not None else os.cpu_count() or 1
+
+
 def log(message: str) -> None:
     print(f"swarmfw world: {message}", file=sys.stderr, flush=True)
 
@@ -132,6 +141,7 @@ class WorldShell(abc.ABC):
         self._stop = stop
         self._progress = progress
         self.stats = WorldStats(clock=self.CLOCK)
+        self.bus_lost: int | None = None  # the first robot whose agent lost its bus session: the run ends
         self.lock = threading.RLock()  # guards the liveness sets and what each clock adds to them
         self.live: set[int] = set()
         self._ever_live: set[int] = set()
@@ -211,11 +221,19 @@ class WorldShell(abc.ABC):
 
     def agent_exited(self, rid: int, pid: int, status: int) -> None:
         """The launcher says robot ``rid``'s process ``pid`` has exited (``status``; negative: the signal): a silent
-        robot is gone now, a live one as soon as its token goes."""
+        robot is gone now, a live one as soon as its token goes. An agent that lost its bus session
+        (``EXIT_BUS_LOST``) ends the run: what it did next is the machine's doing, not the robot's."""
         if rid not in self._robot_ids:
             return
         with self.lock:
             if rid in self.expected_exit or self._stopping or self._stop.is_set():
+                return
+            if status == EXIT_BUS_LOST:  # the emulator failed, not the robot: the run ends, marked incomplete
+                self.bus_lost = rid
+                self._stop.set(
+                    f"bus lost: agent {rid} lost its Zenoh session with the world and gave up "
+                    f"({len(self._robot_ids)} agent processes on {_cores()} cores: overloaded?)"
+                )
                 return
             if rid in self._silent:
                 del self._silent[rid]

@@ -30,9 +30,11 @@ be the zygote's copy of the same file (:func:`preload_scenario`).
 
 The process ends on the world's stop announcement, on SIGTERM/SIGINT, or when the world's liveliness token has been gone
 for ``WORLD_GONE_GRACE_S``. A process frozen past the Zenoh lease sees the token go and come back when it resumes, and
-carries on. It always closes its session (a Zenoh session left open hangs the interpreter at exit). It prints one report
-line for the launcher on stdout, ``swarmfw-agent-report {json}``: ticks, late ticks, CPU and firmware seconds, and
-envelopes and radio frames rejected by reason.
+carries on; one that gave up exits with :data:`protocol.contract.EXIT_BUS_LOST` (3): its session lost the run, which the
+world then ends (a machine that holds fewer agents than it was given starves their sessions past the lease). It always
+closes its session (a Zenoh session left open hangs the interpreter at exit). It prints one report line for the launcher
+on stdout, ``swarmfw-agent-report {json}``: ticks, late ticks, CPU and firmware seconds, and envelopes and radio frames
+rejected by reason.
 """
 
 from __future__ import annotations
@@ -67,7 +69,7 @@ from deploy.config.plugin import firmware_rejected
 from deploy.config.scenario import CLOCKS, Scenario, firmware_for, load_scenario, scenario_stations
 from deploy.experiment.pacing import Pacer
 from protocol import keys
-from protocol.contract import PERIOD_S, STOP_PAYLOAD, AgentReport, radio_rejected
+from protocol.contract import EXIT_BUS_LOST, PERIOD_S, STOP_PAYLOAD, AgentReport, radio_rejected
 from protocol.envelope import EnvelopeError, decode_radio_rx_batch, decode_sensor, encode_actuator
 from protocol.radio import ROBOT_ID_MAX
 
@@ -81,6 +83,8 @@ RADIO_QUEUE_BATCHES = 1024
 POWER_POLL_S = 0.1
 """Real time: how often an agent not yet powered on looks for its first sensor envelope (a robot powers on when it
 will; hundreds of agents looking every 10 ms while a run starts took most of a core from the starting ones)."""
+WORLD_GONE = "world gone"
+"""The stop reason of an agent whose bus session lost the world (it exits with ``EXIT_BUS_LOST``)."""
 WORLD_GONE_GRACE_S = 3.0
 """How long the world's liveliness token may be gone before the agent gives up (a frozen agent reconnects)."""
 
@@ -290,7 +294,7 @@ class AgentShell:
                 self._world_timer.cancel()
                 self._world_timer = None
             if sample.kind == zenoh.SampleKind.DELETE:
-                self._world_timer = threading.Timer(WORLD_GONE_GRACE_S, self._stop.set, args=("world gone",))
+                self._world_timer = threading.Timer(WORLD_GONE_GRACE_S, self._stop.set, args=(WORLD_GONE,))
                 self._world_timer.daemon = True
                 self._world_timer.start()
 
@@ -409,7 +413,7 @@ def main(argv: list[str]) -> int:
     if profiler is not None:
         profiler.dump_stats(args.profile)
     print(report.line(), flush=True)
-    return 0
+    return EXIT_BUS_LOST if report.stop_reason == WORLD_GONE else 0
 
 
 if __name__ == "__main__":

@@ -57,7 +57,14 @@ from deploy.experiment import outputs, run_files
 from deploy.experiment.summary import AgentExit, AgentReports, LauncherCounts, ZenohSummary, read_summary, zenoh_world
 from deploy.processes import zygote as zygotes
 from deploy.processes.zygote import AgentStart, ForkedProcess, Zygote, ZygoteError
-from protocol.contract import AgentReport, ProcessExit, loopback_endpoint, parse_fault_request, parse_report
+from protocol.contract import (
+    EXIT_BUS_LOST,
+    AgentReport,
+    ProcessExit,
+    loopback_endpoint,
+    parse_fault_request,
+    parse_report,
+)
 
 GRACE_S = 3.0
 """How long a child has between SIGTERM and SIGKILL."""
@@ -535,6 +542,8 @@ class Supervisor:
                 if code == 0:  # told to stop (the world is done): not news
                     continue
                 self.exited.append({"robot": robot_id, "status": code})
+                if code == EXIT_BUS_LOST:  # its session lost the world: the world ends the run, the launcher says why
+                    continue
                 what = f"signal {-code}" if code < 0 else f"status {code}"
                 print(f"swarmfw: agent {robot_id} exited ({what}); the run goes on", file=sys.stderr, flush=True)
                 if self._restart_lost:
@@ -549,16 +558,17 @@ class Supervisor:
         }
 
 
-def supervise(world: Child, supervisor: Supervisor) -> None:
-    """Return when the world has exited with status 0; raise :class:`SwarmfwError` if the world failed. Agents
-    that die do not end the run."""
+def supervise(world: Child, supervisor: Supervisor) -> int:
+    """Return the world's exit status once it has exited with 0, or with ``EXIT_BUS_LOST`` (it ended the run, its
+    summary marked incomplete, as an agent lost its bus session); raise :class:`SwarmfwError` if the world failed.
+    Agents that die do not end the run."""
     while True:
         code = world.popen.poll()
         if code is not None:
             supervisor.poll()
-            if code != 0:
+            if code not in (0, EXIT_BUS_LOST):
                 raise SwarmfwError(f"the world process failed (exit status {code}); see its messages above")
-            return
+            return code
         supervisor.poll()
         time.sleep(POLL_S)
 
@@ -662,7 +672,7 @@ def run_zenoh(
         print(f"swarmfw run: watch it live with: {layout.monitor_command()}", file=sys.stderr, flush=True)
         if on_start is not None:
             on_start(group.pids)
-        supervise(world, supervisor)
+        world_status = supervise(world, supervisor)
         group.wait_all(GRACE_S)  # agents leave on the world's stop; give them time to report
     if not summary_path.exists():
         raise SwarmfwError(f"the world process wrote no {summary_path}")
@@ -673,4 +683,9 @@ def run_zenoh(
         "bus_auth": secure,
     }
     outputs.write_summary(summary_path, summary)
+    if world_status == EXIT_BUS_LOST:
+        raise SwarmfwError(
+            f"the run stopped at step {summary['steps_done']} of {scenario.steps}: {summary.get('stop_reason')}; "
+            f"what was recorded is in {out_dir} (summary marked incomplete)"
+        )
     return summary

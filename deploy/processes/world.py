@@ -5,8 +5,9 @@ and opens the Zenoh **router** session every agent connects to. It hands both to
 :class:`deploy.bus.lockstep.LockstepShell` or :class:`deploy.bus.realtime.RealtimeShell`, which waits for the agents and
 steps the experiment with the one step driver. When the steps are done, the world announces stop on ``keys.control`` and
 writes summary, trace, events and plots (``Experiment.finish``). SIGTERM/SIGINT end the run early (exit status 130) with
-a summary marked ``"complete": false``. A SIGKILL loses at most the last second of the trace, which is flushed as the
-run goes. The session is always closed.
+a summary marked ``"complete": false``; so does an agent that lost its bus session (exit status 3,
+:data:`protocol.contract.EXIT_BUS_LOST`: an overloaded machine). A SIGKILL loses at most the last second of the trace,
+which is flushed as the run goes. The session is always closed.
 
 The run's fault schedule is applied at the step boundaries (:class:`deploy.experiment.injector.FaultInjector`); what it
 does to agent processes goes to the launcher as request lines on stdout
@@ -56,7 +57,7 @@ from deploy.experiment.injector import FaultInjector
 from deploy.experiment.summary import WorldCounts, WorldEnd, ZenohWorldSummary
 from deploy.views.viz import SPEC_HELP, Viz, parse_spec
 from protocol import keys
-from protocol.contract import parse_agent_exit
+from protocol.contract import EXIT_BUS_LOST, parse_agent_exit
 
 DEFAULT_START_TIMEOUT_S = 60.0
 DEFAULT_GONE_AFTER_S = 60.0
@@ -263,6 +264,8 @@ def main(argv: list[str]) -> int:
             **end,
         }
         exp.write_summary(summary)
+        if shell.bus_lost is not None:  # (told by the launcher, which says so in one line)
+            return EXIT_BUS_LOST
         if stopped:
             log(f"stopped early ({stop.reason}) after {shell.stats.steps_done} steps; summary marked incomplete")
             return 130

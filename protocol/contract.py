@@ -7,9 +7,10 @@ rejected radio frames by reason (:func:`radio_rejected`); an in-process run adds
 ``codec_rejected``. Also here are the default wall-clock length of a real-time tick and the loopback endpoint a launched
 run listens on. So are the request lines the world prints for the launcher to carry out a fault on an agent process
 (kill, restart, pause, resume), and the lines the launcher writes on the world's stdin when an agent process it started
-has exited by itself (robot, pid, exit status): only then is a robot whose liveliness went away gone. An agent that
-lost its bus session exits with :data:`EXIT_BUS_LOST`, and the world then ends the run. The launcher takes
-these from here, never from the process modules, so importing it loads no Zenoh (tests/test_layers.py).
+has exited by itself (robot, pid, exit status): only then is a robot whose liveliness went away gone. An agent that lost
+its bus session exits with :data:`EXIT_BUS_LOST`, and the world then ends the run. While it steps, the world prints the
+step it is at about once a second (:func:`world_step_line`): the launcher stops a world that has stalled. The launcher
+takes these from here, never from the process modules, so importing it loads no Zenoh (tests/test_layers.py).
 """
 
 from __future__ import annotations
@@ -37,6 +38,13 @@ EXIT_BUS_LOST = 3
 """The exit status of a process whose bus session lost the run: an agent that gave up on the world's liveliness
 token before the world said stop, and the world, which then ends the run (summary marked incomplete). On one machine
 that is overload (processes starved past the Zenoh lease); a robot's death is a fault of the schedule, never this."""
+
+WORLD_STEP_PREFIX = "swarmfw-world-step "
+"""A line on the world's stdout while it steps, about once a second: the step it is at (the launcher's sign of life
+from the step loop itself: a world that prints none for long has stalled). ``swarmfw-world-step done`` once the steps
+are over (it then writes its outputs, which may take a while)."""
+
+WORLD_STEPS_DONE = "done"
 
 REPORT_PREFIX = "swarmfw-agent-report "
 """An agent's last stdout line starts with this, followed by its :class:`AgentReport` as JSON."""
@@ -101,6 +109,21 @@ class ProcessExit:
     def line(self) -> str:
         """``swarmfw-agent-exit {"pid": 4242, "robot": 3, "status": -9}``."""
         return AGENT_EXIT_PREFIX + json.dumps(dataclasses.asdict(self), sort_keys=True)
+
+
+def world_step_line(step: int | None) -> str:
+    """``swarmfw-world-step 120``; ``swarmfw-world-step done`` for None (the steps are over)."""
+    return WORLD_STEP_PREFIX + (WORLD_STEPS_DONE if step is None else str(step))
+
+
+def parse_world_step(line: str) -> int | str | None:
+    """The step in a world step line, ``"done"`` once the steps are over, or None if the line is not one."""
+    if not line.startswith(WORLD_STEP_PREFIX):
+        return None
+    value = line[len(WORLD_STEP_PREFIX) :].strip()
+    if value == WORLD_STEPS_DONE:
+        return value
+    return int(value) if value.isdigit() else None
 
 
 def parse_agent_exit(line: str) -> ProcessExit | None:

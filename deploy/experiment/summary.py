@@ -272,7 +272,8 @@ class TelemetryCounts(TypedDict):
 
 
 class WorldEnd(TypedDict):
-    """Whether the Zenoh world ran every step, and if not, what stopped it (a signal, the launcher gone)."""
+    """Whether the Zenoh world ran every step, and if not, what stopped it (a signal, the launcher gone, an agent
+    whose bus session lost the world, a stall)."""
 
     complete: bool
     stop_reason: NotRequired[str | None]  # only when not complete

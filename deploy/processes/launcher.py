@@ -5,7 +5,7 @@ picks a free loopback port and a fresh run id, so two runs on one machine never 
 writes the run's bus credentials too (:mod:`deploy.bus.bus_auth`). It then starts each process as its own OS process, in
 its own session (``start_new_session``), the last line once for every robot K = 1..N::
 
-    swarmfw world --run RUN --listen tcp/127.0.0.1:PORT --exit-with-parent --agent-exits-on-stdin
+    swarmfw world --run RUN --listen tcp/127.0.0.1:PORT --exit-with-parent --agent-exits-on-stdin --step-lines
                   --scenario OUT/scenario.toml --out OUT --clock C [--credentials FILE] [--rerun SPEC --rerun-every N]
     swarmfw agent --id 0 --station --run RUN --connect tcp/127.0.0.1:PORT --scenario ... [--credentials FILE] --clock C
     swarmfw agent --id K           --run RUN --connect tcp/127.0.0.1:PORT --scenario ... [--credentials FILE] --clock C
@@ -48,7 +48,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import IO
+from typing import IO, Any, cast
 
 from base.errors import SwarmfwError
 from deploy.bus.bus_auth import RunCredentials, create_credentials
@@ -64,12 +64,18 @@ from protocol.contract import (
     loopback_endpoint,
     parse_fault_request,
     parse_report,
+    parse_world_step,
 )
 
 GRACE_S = 3.0
 """How long a child has between SIGTERM and SIGKILL."""
 
 POLL_S = 0.05
+WORLD_STOP_S = 20.0
+"""How long a world told to stop (a stalled run) has to write its outputs before it is killed."""
+STALL_S = 60.0
+"""A world that has said no step for this long while it steps has stalled: the run is stopped (lockstep waits at most
+``--deadline-s`` for a lagging agent, real time steps ten times a second)."""
 START_S_PER_AGENT = 0.5
 """The world waits at least 60 s, and this long per agent, for every agent to come alive."""
 LISTEN_TIMEOUT_S = 60.0
@@ -151,7 +157,7 @@ class RunLayout:
 
     def world_argv(self, *, progress: bool = False, extra: Sequence[str] = ()) -> list[str]:
         argv = [*swarmfw_command(), "world", "--run", self.run, "--listen", self.endpoint, "--exit-with-parent"]
-        argv.append("--agent-exits-on-stdin")
+        argv += ["--agent-exits-on-stdin", "--step-lines"]
         argv += ["--scenario", str(self.scenario_path), "--out", str(self.out_dir), "--clock", self.clock]
         if progress:
             argv.append("--progress")
@@ -498,6 +504,9 @@ class Supervisor:
         self.exited: list[AgentExit] = []  # unscheduled exits: robot, exit status
         self.restarted_lost = 0
         self.requests: Counter[str] = Counter()
+        self.world_step: int | None = None  # the step the world last said it was at
+        self._world_step_s = 0.0  # when (time.monotonic)
+        self.world_done = False  # its steps are over: it writes its outputs
 
     def spawn_agent(self, robot_id: int, extra: Sequence[str] = ()) -> Child:
         return self.spawn_agents({robot_id: extra})[0]
@@ -510,7 +519,15 @@ class Supervisor:
         return children
 
     def on_world_line(self, line: str) -> None:
-        """A line of the world's stdout (reader thread): carry out a fault request."""
+        """A line of the world's stdout (reader thread): carry out a fault request, or note the step it is at."""
+        step = parse_world_step(line)
+        if step is not None:
+            with self._lock:
+                if isinstance(step, int):
+                    self.world_step, self._world_step_s = step, time.monotonic()
+                else:
+                    self.world_done = True
+            return
         request = parse_fault_request(line)
         if request is None:
             return
@@ -550,6 +567,14 @@ class Supervisor:
                     self.spawn_agent(robot_id)
                     self.restarted_lost += 1
 
+    def stalled(self, stall_s: float) -> int | None:
+        """The step the world has been at for more than ``stall_s`` while stepping; None if it is not stalled
+        (or has not started stepping, or is done)."""
+        with self._lock:
+            if self.world_step is None or self.world_done or time.monotonic() - self._world_step_s <= stall_s:
+                return None
+            return self.world_step
+
     def summary(self) -> LauncherCounts:
         return {
             "agents_exited": self.exited,
@@ -558,10 +583,19 @@ class Supervisor:
         }
 
 
-def supervise(world: Child, supervisor: Supervisor) -> int:
+class WorldStalled(SwarmfwError):
+    """The world said no step for longer than the stall bound while stepping (:meth:`Supervisor.stalled`)."""
+
+    def __init__(self, step: int, stall_s: float) -> None:
+        super().__init__(f"stalled: the world said no step for {stall_s:g} s after step {step}")
+        self.step = step
+
+
+def supervise(world: Child, supervisor: Supervisor, stall_s: float = STALL_S) -> int:
     """Return the world's exit status once it has exited with 0, or with ``EXIT_BUS_LOST`` (it ended the run, its
-    summary marked incomplete, as an agent lost its bus session); raise :class:`SwarmfwError` if the world failed.
-    Agents that die do not end the run."""
+    summary marked incomplete, as an agent lost its bus session); raise :class:`SwarmfwError` if the world failed,
+    :class:`WorldStalled` if it stalled while stepping (it is still running then). Agents that die do not end the
+    run."""
     while True:
         code = world.popen.poll()
         if code is not None:
@@ -570,7 +604,37 @@ def supervise(world: Child, supervisor: Supervisor) -> int:
                 raise SwarmfwError(f"the world process failed (exit status {code}); see its messages above")
             return code
         supervisor.poll()
+        step = supervisor.stalled(stall_s)
+        if step is not None:
+            raise WorldStalled(step, stall_s)
         time.sleep(POLL_S)
+
+
+def stop_world(world: Child, wait_s: float = WORLD_STOP_S) -> None:
+    """SIGTERM (and SIGCONT: a paused process handles it only once it runs) to the world, and wait up to ``wait_s``
+    for it to write its outputs and exit; the group's teardown kills it after that."""
+    if world.popen.poll() is None:
+        _signal(world.pid, signal.SIGTERM)
+        _signal(world.pid, signal.SIGCONT)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            world.popen.wait(wait_s)
+
+
+def stalled_summary(
+    path: Path, stall: WorldStalled, reports: Sequence[AgentReport], launcher: LauncherCounts, secure: bool
+) -> None:
+    """After a stall: the summary the world wrote when told to stop, with the agents' and the launcher's counts as
+    any run's and marked with the stall; or, if it wrote none (it was killed), what the launcher knows: incomplete,
+    why, the last step the world said it was at."""
+    try:
+        world = zenoh_world(read_summary(path))
+    except SwarmfwError:  # none, or not a whole one
+        summary: dict[str, Any] = {"complete": False, "stop_reason": str(stall), "steps_done": stall.step}
+        outputs.write_summary(path, cast(ZenohSummary, summary))
+        return
+    whole: ZenohSummary = {**world, **agent_reports(reports), "launcher": launcher, "bus_auth": secure}
+    whole["complete"], whole["stop_reason"] = False, str(stall)
+    outputs.write_summary(path, whole)
 
 
 def write_scenario(scenario: Scenario, path: Path) -> None:
@@ -617,6 +681,7 @@ def run_zenoh(
     secure: bool = True,
     zygote: bool | None = None,
     timings: dict[str, float] | None = None,
+    stall_s: float = STALL_S,
 ) -> ZenohSummary:
     """Run ``scenario`` with every robot its own process over Zenoh; return the summary (also in summary.json).
 
@@ -629,7 +694,8 @@ def run_zenoh(
     arguments appended to that agent's command line. ``zygote`` False starts every agent as a fresh interpreter
     (None: unless ``SWARMFW_ZYGOTE=0``, a zygote forks them; :mod:`deploy.processes.zygote`). ``timings`` gets the
     seconds from this call until the world listened (``listening_s``; its first step follows once every agent is
-    alive, ``start_wait_s`` later) and until every agent process was started (``started_s``).
+    alive, ``start_wait_s`` later) and until every agent process was started (``started_s``). A world that says no
+    step for ``stall_s`` while it steps is stopped, and the run ends with one line (:class:`WorldStalled`).
     """
     called = time.monotonic()
     out_dir = Path(out_dir)
@@ -672,7 +738,16 @@ def run_zenoh(
         print(f"swarmfw run: watch it live with: {layout.monitor_command()}", file=sys.stderr, flush=True)
         if on_start is not None:
             on_start(group.pids)
-        world_status = supervise(world, supervisor)
+        try:
+            world_status = supervise(world, supervisor, stall_s)
+        except WorldStalled as stall:
+            stop_world(world)  # told to stop, it writes what it recorded if it still can
+            group.stop_all()
+            stalled_summary(summary_path, stall, group.reports(), supervisor.summary(), secure)
+            raise SwarmfwError(
+                f"the run stopped at step {stall.step} of {scenario.steps}: {stall}; what was recorded is in "
+                f"{out_dir} (summary marked incomplete)"
+            ) from None
         group.wait_all(GRACE_S)  # agents leave on the world's stop; give them time to report
     if not summary_path.exists():
         raise SwarmfwError(f"the world process wrote no {summary_path}")

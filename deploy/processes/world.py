@@ -54,14 +54,18 @@ from deploy.config.groups import bodies
 from deploy.config.scenario import CLOCKS, fault_plan, load_scenario
 from deploy.experiment.experiment import Experiment
 from deploy.experiment.injector import FaultInjector
+from deploy.experiment.stepper import BoundaryHook
 from deploy.experiment.summary import WorldCounts, WorldEnd, ZenohWorldSummary
 from deploy.views.viz import SPEC_HELP, Viz, parse_spec
 from protocol import keys
-from protocol.contract import EXIT_BUS_LOST, parse_agent_exit
+from protocol.contract import EXIT_BUS_LOST, parse_agent_exit, world_step_line
 
 DEFAULT_START_TIMEOUT_S = 60.0
 DEFAULT_GONE_AFTER_S = 60.0
 """With no launcher telling the world of agent exits, a robot silent this long counts as gone."""
+
+STEP_LINE_EVERY_S = 1.0
+"""``--step-lines``: how often the world says which step it is at."""
 
 REALTIME_SWITCH_INTERVAL_S = 0.002
 """The interpreter's switch interval in a real-time world (``sys.setswitchinterval``; CPython's default: 5 ms)."""
@@ -126,6 +130,11 @@ def _parser() -> argparse.ArgumentParser:
         help="read the launcher's agent exit lines on stdin: a robot is lost only once its process has exited",
     )
     parser.add_argument(
+        "--step-lines",
+        action="store_true",
+        help="print the step it is at on stdout about once a second, for the launcher (swarmfw-world-step K)",
+    )
+    parser.add_argument(
         "--gone-after-s",
         type=float,
         metavar="S",
@@ -144,6 +153,21 @@ def _watch_parent(stop: StopFlag) -> None:
                 stop.set("launcher gone")
 
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+class StepLines:
+    """A step boundary hook: the step on stdout (:func:`protocol.contract.world_step_line`) at most once every
+    ``every_s``, from the step loop itself, so that the launcher hears it stall."""
+
+    def __init__(self, every_s: float = STEP_LINE_EVERY_S) -> None:
+        self._every_s = every_s
+        self._due_s = 0.0
+
+    def __call__(self, step: int) -> None:
+        now = time.monotonic()
+        if now >= self._due_s:
+            self._due_s = now + self._every_s
+            print(world_step_line(step), flush=True)
 
 
 def _read_exits(shell: WorldShell) -> None:
@@ -245,12 +269,15 @@ def main(argv: list[str]) -> int:
         shell.wait_for_agents(args.start_timeout_s)
         gc.freeze()  # the start-up heap (modules, physics, scenario) is never walked by a collection again
         cpu_start_s = time.process_time()
+        hooks: list[BoundaryHook] = [injector, StepLines()] if args.step_lines else [injector]
         if args.profile is None:
-            driver = shell.run(scenario.steps, [injector])
+            driver = shell.run(scenario.steps, hooks)
         else:
             profiler = cProfile.Profile()
-            driver = profiler.runcall(shell.run, scenario.steps, [injector])
+            driver = profiler.runcall(shell.run, scenario.steps, hooks)
             profiler.dump_stats(args.profile)
+        if args.step_lines:
+            print(world_step_line(None), flush=True)  # the outputs next, however long they take
         shell.stats.loop_cpu_s = round(time.process_time() - cpu_start_s, 3)
         telemetry.close()  # the last records reach the monitors before the world says stop
         shell.announce_stop()

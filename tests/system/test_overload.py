@@ -1,12 +1,14 @@
 """Overload fails cleanly: more agent processes than the machine holds in real time end the run with one line, a
 summary marked incomplete and the trace kept, never a hang or a run that reports robots lost to the machine as if
-they had died (issue 23)."""
+they had died; a world that stalls is stopped the same way (issue 23)."""
 
 from __future__ import annotations
 
 import csv
 import json
 import os
+import signal
+import threading
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -16,7 +18,7 @@ from base.errors import SwarmfwError
 from deploy.config.scenario import apply_overrides, default_scenario
 from deploy.processes.launcher import run_zenoh
 from protocol.contract import EXIT_BUS_LOST
-from tests.helpers.processes import wait_gone
+from tests.helpers.processes import wait_gone, wait_until
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 
@@ -75,3 +77,39 @@ def test_more_agents_than_the_machine_holds_end_the_run_with_one_line_and_what_w
     with (out / "trace.csv").open(encoding="utf-8") as trace:
         steps = {int(row["step"]) for row in csv.DictReader(trace)}
     assert steps and max(steps) >= summary["steps_done"] - 10  # the trace holds the run up to its end
+
+
+def _trace_steps(out: Path) -> set[int]:
+    with (out / "trace.csv").open(encoding="utf-8") as trace:
+        return {int(row["step"]) for row in csv.DictReader(trace)}
+
+
+def test_a_world_that_stalls_while_stepping_is_stopped_and_the_run_ends_with_one_line(tmp_path: Path) -> None:
+    # the world is frozen (SIGSTOP) once it steps: it says no step for 3 s, the launcher tells it to stop (it
+    # resumes and writes what it recorded) and the run ends with one line instead of waiting for ever
+    scenario = apply_overrides(default_scenario("c"), robots=3, steps=1_000_000, seed=1, transport="zenoh")
+    out = tmp_path / "out"
+    pids: list[int] = []
+    frozen: list[int] = []
+
+    def freeze_the_world() -> None:
+        def stepping() -> bool:
+            return (out / "trace.csv").exists() and len(_trace_steps(out)) > 20
+
+        if wait_until(lambda: pids, 60.0) and wait_until(stepping, 60.0):
+            world = next(pid for pid in pids if b"world" in Path(f"/proc/{pid}/cmdline").read_bytes())
+            os.kill(world, signal.SIGSTOP)
+            frozen.append(world)
+
+    threading.Thread(target=freeze_the_world, daemon=True).start()
+    with pytest.raises(SwarmfwError) as stopped:
+        run_zenoh(scenario, out, on_start=pids.extend, stall_s=3.0)
+    message = str(stopped.value)
+    assert frozen, "the world was never frozen"
+    assert "\n" not in message and message.startswith("the run stopped at step ")
+    assert ": stalled: the world said no step for 3 s after step " in message
+    assert wait_gone(pids, 10.0) == []
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["complete"] is False and summary["stop_reason"].startswith("stalled: the world said no step")
+    assert summary["min_soc"] is not None  # the world's own summary, written once it was told to stop
+    assert 20 < summary["steps_done"] < scenario.steps and max(_trace_steps(out)) >= summary["steps_done"] - 10

@@ -122,7 +122,11 @@ class ForestFirmware:
         self._drawn = False  # taken to our tree by another tree's vacancy notice
         # a tree's firmware in a forest notices beside Free robots too (they may be looking in another tree)
         self._inner_params = dataclasses.replace(
-            params, record_label_left=False, back_when_lost_going_up=False, notice_beside_free=True
+            params,
+            record_label_left=False,
+            back_when_lost_going_up=False,
+            predecessor_gone_timeout=0,
+            notice_beside_free=True,
         )
         self._layout = layout_of(forest, self._off, params.graft_reach_cm)
         if station:

@@ -32,7 +32,7 @@ Three recovery rows are not in Table II; without them a robot could wait forever
 
 The station never leaves Joined: it takes no FSM step at all (:mod:`agent.firmware`).
 
-Five healing rows handle a lost robot, which the paper leaves to future work (:mod:`agent.healing` says when a label is
+Six healing rows handle a lost robot, which the paper leaves to future work (:mod:`agent.healing` says when a label is
 *vacant*):
 
 - Joined + ``PREDECESSOR_VACANT`` (14) -> Asking: move up, applying for the nearest vacant label above us whose own
@@ -47,6 +47,9 @@ Five healing rows handle a lost robot, which the paper leaves to future work (:m
   state, one keeps it, :func:`agent.healing.keeps_label`);
 - Joined + ``VACANCY_NOTICED`` (18) -> Free: a leaf hears a vacancy notice for a label lower than its own, out of its
   earshot. It gives its label up, and as a Free robot finds the lowest free label.
+- Joined + ``PREDECESSOR_LOST`` (4) -> Free: nobody has been heard holding our predecessor's label for
+  ``predecessor_gone_timeout`` ticks (60 s; a Joining robot waits 5 s). A robot in place always hears its
+  predecessor, so we are not where we think we are (we arrived by a displaced guide, say): we find a label again.
 
 Conditions (5) and (11), "arrived", also hold for a robot blocked short of its target, say by a dead robot's body
 (:mod:`agent.healing`).
@@ -143,6 +146,7 @@ TRANSITIONS: tuple[tuple[State, Condition, State], ...] = (
     (State.ASKING, Condition.MOVE_REFUSED, State.JOINED),
     (State.JOINED, Condition.DUPLICATE_LABEL, State.FREE),
     (State.JOINED, Condition.VACANCY_NOTICED, State.FREE),
+    (State.JOINED, Condition.PREDECESSOR_LOST, State.FREE),
     # healing: two robots that claim one label, whatever their states, leave it to one (agent.healing.keeps_label)
     (State.JOINING, Condition.DUPLICATE_LABEL, State.FREE),
     (State.UP_ASKING, Condition.DUPLICATE_LABEL, State.FREE),

@@ -98,6 +98,18 @@ def heard_joined(s: FirmwareState, label: int) -> bool:
     return any(n.label == label and n.state == JOINED for n in s.neighbours.by_id.values())
 
 
+def predecessor_gone(setup: Setup, s: FirmwareState, t: int) -> bool:
+    """A Joined robot has heard nobody hold its predecessor's label for ``predecessor_gone_timeout`` ticks (or, never
+    having heard it, since it took its own label; condition 4 for a Joined robot): it is not where it thinks it is.
+    (A robot gets to its label guided by its predecessor, so it has heard it; ``label_tick`` starts afresh at every
+    refused healing move, so it is no bound for one that has.)"""
+    timeout = setup.params.predecessor_gone_timeout
+    if not timeout or s.label < 1:
+        return False
+    heard = s.neighbours.held_tick.get(setup.tree.pred(s.label))
+    return t - (s.label_tick if heard is None else heard) > timeout
+
+
 def move(
     setup: Setup, s: FirmwareState, t: int, notices: Sequence[tuple[int, int]] = ()
 ) -> tuple[Condition, int] | None:

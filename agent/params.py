@@ -63,6 +63,10 @@ class FirmwareParams:
     # a robot that loses its way going up keeps the label it came from aside and takes it back when refused (chaos:
     # the weakest robot went Free and healing closed its label); a forest's robots do not, yet (not measured there)
     back_when_lost_going_up: bool = True
+    # a Joined robot that has heard its predecessor's label held by nobody for this long is not where it thinks it is
+    # (chaos: a robot Joined 330 cm from its label, out of its predecessor's range, ran empty there): it goes Free
+    # and finds a label again (0: never; a forest's robots do not, yet: not measured there)
+    predecessor_gone_timeout: int = 600
     notice_beside_free: bool = False  # a vacancy noticed beside Free robots too (in a forest they may look elsewhere)
     # a leaf gone Free for a notice leaves its label alone this long: time to orbit into earshot of the vacant label's
     # predecessor (with refused_label_wait it took its label back again and again, and the hole stayed open for 1500

@@ -455,6 +455,16 @@ CHAOS_FOUND: tuple[tuple[str, str, str, str], ...] = (
         "noticed, it draws label 9's holder",
         "tests/deploy/test_chaos_schedules.py",
     ),
+    (
+        "swarmfw run --scenario c9 --steps 8000 --seed 85854 --faults partition=2370-2439:1+6+8,delay=3@2296-2426,"
+        "delay=3@3090-3963,partition=3224-3616:3+4+9,corrupt=0.02@4644-5000",
+        "1 depleted (chaos, 1 of 500 schedules of seed 1, once a robot lost going up went back to its label): delayed "
+        "frames displaced a branch; robot 6 Joined label 9 guided by a label 7 that stood 330 cm from its place, "
+        "stayed there when label 7 moved back out of its range, never exchanged, and ran empty at step 7284",
+        "a Joined robot that has heard nobody hold its predecessor's label for 60 s goes Free and finds a label "
+        "again (agent/healing.py, predecessor_gone_timeout): min SoC 0.38",
+        "tests/agent/test_healing.py, tests/deploy/test_chaos_schedules.py",
+    ),
 )
 """Schedules ``swarmfw chaos`` found that broke the swarm, what broke, the fix and its tests (issue 22)."""
 

@@ -8,7 +8,7 @@ The tree is pattern c: label 1 on the station; 2 and 3 hang on 1 at 0 and 180 de
 from __future__ import annotations
 
 from agent.firmware import Firmware
-from agent.fsm import NO_LABEL, State
+from agent.fsm import HOLDING, NO_LABEL, State
 from agent.neighbours import Neighbour, NeighbourTable
 from agent.params import FirmwareParams
 from agent.sense import quantised_soc
@@ -52,8 +52,12 @@ def table(*neighbours: Neighbour, params: FirmwareParams = PARAMS) -> NeighbourT
 
 def joined(label: int, *neighbours: Neighbour, held: dict[int, int] | None = None) -> FirmwareState:
     """A Joined robot at ``label`` that has been guided before (error angle 0), hearing ``neighbours``; ``held``:
-    label -> the last tick it heard some robot holding that label (besides the neighbours heard now)."""
+    label -> the last tick it heard some robot holding that label (besides the neighbours heard now, whose labels
+    count as heard held when they were heard, as agent.sense records them)."""
     s = FirmwareState(neighbours=table(*neighbours), state=State.JOINED, label=label, error_angle_rad=0.0)
+    for n in neighbours:
+        if n.label >= 0 and State(n.state) in HOLDING:
+            s.neighbours.held_tick[n.label] = max(s.neighbours.held_tick.get(n.label, n.heard_tick), n.heard_tick)
     s.neighbours.held_tick.update(held or {})
     return s
 

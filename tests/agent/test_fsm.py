@@ -68,6 +68,7 @@ HEALING_ROWS = {
     (State.UP_ASKING, Condition.DUPLICATE_LABEL, State.FREE),
     (State.GO_UP, Condition.DUPLICATE_LABEL, State.FREE),
     (State.JOINED, Condition.VACANCY_NOTICED, State.FREE),  # a leaf hears of a lower label vacant far off
+    (State.JOINED, Condition.PREDECESSOR_LOST, State.FREE),  # nobody holds our predecessor's label: we are lost
 }
 
 

@@ -351,3 +351,21 @@ def test_a_successor_label_never_held_is_noticed_too() -> None:
     assert healing.notices_due(setup(), just_came, [], T) == {}  # counted from when we took our label
     held = settled(6, joined_neighbour(6, 4), held={8: JUST_NOW})
     assert healing.notices_due(setup(), held, [], T) == {}
+
+
+def test_a_joined_robot_that_has_not_heard_its_predecessors_label_held_for_a_minute_goes_free() -> None:
+    # chaos, c-9 seed 85854: robot 6 Joined label 9 guided by a label 7 that stood 330 cm from its place (delayed
+    # frames displaced that branch); label 7 moved to its place, out of robot 6's range, and robot 6 stayed Joined
+    # there, never exchanging, until it ran empty. Nobody holds our predecessor's label within our range: lost
+    gone = PARAMS.predecessor_gone_timeout
+    s = joined(9, joined_neighbour(6, 5), held={7: T - gone})
+    assert not healing.predecessor_gone(setup(), s, T)
+    assert healing.predecessor_gone(setup(), s, T + 1)
+    d = decide(setup(), s, Heard(), T + 1, 1.0)
+    assert d.conditions == Conditions.of(Condition.PREDECESSOR_LOST)
+    assert enter(setup(), s, State.FREE, d, T + 1).label == NO_LABEL
+    never_heard = replace(joined(9), label_tick=T)  # counted from when we took our label
+    assert not healing.predecessor_gone(setup(), never_heard, T + gone)
+    assert healing.predecessor_gone(setup(), never_heard, T + gone + 1)
+    off = setup(params=replace(PARAMS, predecessor_gone_timeout=0))  # as in a forest, for now
+    assert not healing.predecessor_gone(off, s, T + 10 * gone)

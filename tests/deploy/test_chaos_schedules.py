@@ -109,6 +109,22 @@ def test_a_label_never_held_after_a_death_during_formation_is_noticed_and_filled
     assert healed is not None and healed - disrupted <= 1000
 
 
+DISPLACED = "partition=2370-2439:1+6+8,delay=3@2296-2426,delay=3@3090-3963,partition=3224-3616:3+4+9"  # c-9 #363
+
+
+def test_a_robot_joined_out_of_its_predecessors_range_finds_a_label_again(swarm: SwarmFactory) -> None:
+    # chaos, c-9 seed 85854: delayed frames displaced a branch; robot 6 Joined label 9 by a label 7 330 cm from its
+    # place, at (54, 216), and stayed there when label 7 moved back out of its range: never exchanging, it ran empty
+    # at step 7284 (the schedule's last fault, corrupt=0.02@4644-5000, does not matter). Now, a minute without
+    # hearing label 7 held, it goes Free and finds a label again: from step 5500 every Joined robot is at its label
+    s = swarm(load_scenario("c9"), seed=85854, steps=5600, faults=[DISPLACED])
+    s.run_to(5600)
+    positions = s.run.exp.metrics.label_positions
+    joined = [row for row in s.trace() if row.step >= 5500 and row.state == JOINED]
+    assert {row.robot for row in joined} == set(range(1, 10))
+    assert all(math.dist((row.x_cm, row.y_cm), positions[row.label]) < 30.0 for row in joined)
+
+
 CHAOS_FOUND = [
     (8210, LIVELOCK),
     (71542, "kill=8@3862,restart=8@4171,pause=7@4335-4435,pause=5@3166-3615,corrupt=0.1@1643-2152,delay=2:2@4306-4663"),

@@ -52,6 +52,12 @@ Theory of operation. The rules, as pure functions of the state value:
   robot it finds the lowest free label, and a leaf's going still leaves the swarm a prefix. In pattern c a hole at label
   8 is filled this way by label 9's holder, 400 cm away.
 
+- **lost in place** (condition 4 for a Joined robot): a Joined robot that has heard nobody hold its predecessor's label
+  for ``predecessor_gone_timeout`` ticks (:func:`predecessor_gone`) is not where it thinks it is: a robot in place
+  hears its predecessor, which guided it there. Chaos found one Joined 330 cm from its label, guided by a branch that
+  delayed frames had displaced and that moved back out of its range: it never exchanged and ran empty. It goes Free
+  and finds a label again.
+
 Lost predecessors while moving are handled by the recovery rows already: Joining/GoUp + (4) -> Asking -> Free, and a
 Free robot then finds the lowest free label. A restarted robot boots Free and does the same. None of these rules fires
 in the paper's runs without faults, whose trajectories are unchanged. What healing cannot do: a dead robot's body on the

@@ -23,7 +23,8 @@ Most robots stand still most of the time, and the link between two agents depend
 the world hands each step's :class:`Poses` the one before (``previous``): an agent whose pose is the same as then
 keeps its cos/sin, two such agents keep the link they had (the same range and bearing), and only the pairs with an
 agent that moved, came or went are computed again (``tests/worldsim/test_links.py`` checks that this gives the
-links computed from scratch, step after step).
+links computed from scratch, step after step). An agent none of whose links changed keeps the very list of the step
+before (the radio then reuses its frames, :mod:`worldsim.radio`); a list that changes is a new one.
 """
 
 from __future__ import annotations
@@ -156,10 +157,19 @@ class Poses:
         still = self._still
         if len(still) == len(old_links) == len(self._geometry):  # nobody moved, came or went
             return old_links  # never changed once made: shared
-        links = {
-            agent_id: [link for link in old_links[agent_id] if link[0] in still] if agent_id in still else []
-            for agent_id in self._geometry
-        }
+        # a still agent loses the links to the agents that moved or went; links come in pairs (both directions, or
+        # neither), so those are exactly the still agents an agent that moved or went had a link to
+        losing = {link[0] for agent_id, old in old_links.items() if agent_id not in still for link in old}
+        links: dict[int, list[Link]] = {}
+        shared: set[int] = set()  # still agents whose list is the one of the step before, unchanged so far
+        for agent_id in self._geometry:
+            if agent_id not in still:
+                links[agent_id] = []
+            elif agent_id in losing:
+                links[agent_id] = [link for link in old_links[agent_id] if link[0] in still]
+            else:
+                links[agent_id] = old_links[agent_id]
+                shared.add(agent_id)
         range2 = range_cm * range_cm
         members = list(self._geometry.items())
         grid = self._grid(range_cm) if self._use_grid else None
@@ -169,9 +179,10 @@ class Poses:
                 continue
             near = members if grid is None else _around(grid, mover[1], range_cm)
             # each pair once: with an agent that has not moved, or with a later mover (never with itself)
-            _link_pairs((mover,), [m for m in near if m[0] in still or m[0] > mover_id], range2, links)
-        for sender_links in links.values():
-            sender_links.sort()  # ascending receiver id (ids are unique: the floats are never compared)
+            _link_pairs((mover,), [m for m in near if m[0] in still or m[0] > mover_id], range2, links, shared)
+        for agent_id, agent_links in links.items():
+            if agent_id not in shared:  # a list of the step before is sorted already
+                agent_links.sort()  # ascending receiver id (ids are unique: the floats are never compared)
         return links
 
     def _grid(self, range_cm: float) -> dict[tuple[int, int], list[tuple[int, Geometry]]]:
@@ -198,8 +209,11 @@ def _link_pairs(
     second: Sequence[tuple[int, Geometry]],
     range2: float,
     links: dict[int, list[Link]],
+    shared: set[int] | None = None,
 ) -> None:
-    """Append to ``links`` both directions of every pair (one agent of ``first``, one of ``second``) in range.
+    """Append to ``links`` both directions of every pair (one agent of ``first``, one of ``second``) in range. A list
+    of an agent of ``second`` in ``shared`` (a list of the step before) is copied before it gains a link, and the
+    agent leaves ``shared``.
 
     Range and bearing are those a sender-by-sender scan computes: the sender's position minus the receiver's,
     turned into the receiver's frame; the distance is computed once, as the square of a difference does not
@@ -221,4 +235,7 @@ def _link_pairs(
             bearing = atan2(ci * dy - si * dx, ci * dx + si * dy)
             if bearing >= pi:
                 bearing -= TWO_PI
+            if shared is not None and j in shared:
+                shared.discard(j)
+                links[j] = links[j].copy()
             links[j].append((i, dist, bearing))

@@ -108,6 +108,7 @@ def test_links_reused_from_the_step_before_are_the_links_from_scratch(
     }
     alive = set(poses)
     previous: Poses | None = None
+    previous_live: dict[int, Pose] = {}
     for _ in range(12):
         for agent_id in poses:
             if rng.random() < moving_share:
@@ -121,4 +122,21 @@ def test_links_reused_from_the_step_before_are_the_links_from_scratch(
             current = Poses(live, grid=grid, previous=current)
         ids = sorted(live)
         assert every_link(current, ids, range_cm) == every_link(Poses(live, grid=grid), ids, range_cm)
-        previous = current
+        if previous is not None:
+            moved = {i for i in ids if previous_live.get(i) != live[i]}
+            assert_unchanged_lists_are_kept(previous, current, ids, moved, range_cm)
+        previous, previous_live = current, live
+
+
+def assert_unchanged_lists_are_kept(
+    previous: Poses, current: Poses, ids: list[int], moved: set[int], range_cm: float
+) -> None:
+    """A sender that stood still, with the same links as the step before to agents that stood still too, keeps the
+    very list of the step before (the radio reuses its frames); a list that changed is a new one."""
+    for sender in ids:
+        now = current.links(sender, range_cm)
+        if sender not in previous:
+            continue
+        before = previous.links(sender, range_cm)
+        unchanged = sender not in moved and now == before and not moved.intersection(link[0] for link in now)
+        assert (now is before) == unchanged, (sender, now, before)

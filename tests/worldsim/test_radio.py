@@ -35,6 +35,27 @@ def test_make_frame_is_a_radio_frame() -> None:
     assert repr(frame) == repr(RadioFrame(3, 12.5, -0.25, b"abc"))
 
 
+def inboxes_after(medium: RadioMedium, poses: Poses, payload: bytes) -> dict[int, list[RadioFrame]]:
+    inboxes: dict[int, list[RadioFrame]] = {agent_id: [] for agent_id in poses.ids}
+    medium.deliver_into(0, payload, poses, inboxes)
+    return inboxes
+
+
+def test_a_repeated_broadcast_over_the_same_links_hands_over_the_frames_of_the_step_before() -> None:
+    still = {0: (0.0, 0.0, 0.0), 1: (100.0, 0.0, 1.0), 2: (0.0, 50.0, -2.0)}
+    moved = {**still, 2: (0.0, 60.0, -2.0)}
+    reused, fresh = medium(), medium()
+    previous = Poses(still)
+    before = inboxes_after(reused, previous, b"x")
+    # nobody moved and the same payload; a new payload; a receiver moved (the other one keeps its link)
+    for layout, payload, same in ((still, b"x", True), (still, b"y", False), (moved, b"y", False)):
+        poses = Poses(layout, previous=previous)
+        got = inboxes_after(reused, poses, payload)
+        assert got == inboxes_after(fresh, Poses(layout), payload)
+        assert (got[1][0] is before[1][0]) == same
+        before, previous = got, poses
+
+
 def test_default_mtu_is_the_protocols() -> None:
     assert RadioParams().mtu_bytes == MTU_BYTES == 10
 

@@ -13,7 +13,7 @@ export RERUN_ANALYTICS := 0
 .PHONY: install run test test-fast test-deep lint typecheck pytest bench clean
 
 NATIVE := build/native/manifest.json
-FIRMWARE_SOURCES := $(wildcard agent/*.py base/*.py protocol/*.py)
+FIRMWARE_SOURCES := $(wildcard agent/*.py base/*.py protocol/*.py worldsim/*.py)
 
 install: $(STAMP) $(NATIVE)
 
@@ -23,8 +23,8 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
-# the firmware compiled with mypyc (agent/native.py runs it only while it matches these sources); when the build
-# fails the firmware runs pure Python, so install goes on
+# the firmware and the world's hot modules compiled with mypyc (base/native.py runs them only while they match these
+# sources); when the build fails everything runs pure Python, so install goes on
 $(NATIVE): $(STAMP) $(FIRMWARE_SOURCES)
 	-$(BIN)/python -m deploy.tools.build_native
 

@@ -1,91 +1,46 @@
 """The compiled firmware: this package's modules built with mypyc, used only while they are exactly today's source.
 
 ``make install`` compiles every module of ``agent`` but this one and the package itself with mypyc
-(:mod:`deploy.tools.build_native`) into ``build/native/`` at the repository root. Compiled and pure-Python modules of
-the package are never mixed.
-
-Theory of operation. The build has a manifest naming the interpreter it is for, and a copy of every source it read
-(``agent/``, ``base/``, ``protocol/``). When ``agent`` is imported, before any of its modules, :func:`use_compiled` puts
-the compiled modules first on the package's search path. It does so only if the build is complete, for this interpreter,
-and built from exactly the files in the tree now, byte for byte, none added or removed. Otherwise it warns, once per
-process, and the pure-Python modules run: they are the reference (tests/agent/test_native.py compares both trajectories)
-and the fallback. A tree that was never built runs pure Python without a word, and so does a process with
-``SWARMFW_PURE_PYTHON`` set (non-empty).
+(:mod:`deploy.tools.build_native`) into ``build/native/`` at the repository root, with the world's hot modules.
+:mod:`base.native` decides, when ``agent`` is imported, whether the build is exactly the tree's source and may be used
+(and warns when it is not); this module names the firmware's part of it and tells whether it runs.
 """
 
 from __future__ import annotations
 
-import json
-import os
-import sys
-import warnings
 from collections.abc import MutableSequence
-from importlib.machinery import EXTENSION_SUFFIXES
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-NATIVE_DIR = REPO / "build" / "native"
-MANIFEST = "manifest.json"
-SOURCES = "sources"  # the copies of the sources a build read, under the native directory
-SOURCE_PACKAGES = ("agent", "base", "protocol")  # what compiled firmware code may have taken in (types, constants)
-NOT_COMPILED = frozenset({"__init__", "native"})
-PURE_ENV = "SWARMFW_PURE_PYTHON"
+from base import native as _build
+from base.native import MANIFEST, NATIVE_DIR, NOT_COMPILED, PURE_ENV, REPO, SOURCE_PACKAGES, SOURCES, why_not
+
+__all__ = [
+    "MANIFEST",
+    "NATIVE_DIR",
+    "NOT_COMPILED",
+    "PURE_ENV",
+    "REPO",
+    "SOURCES",
+    "SOURCE_PACKAGES",
+    "compiled_modules",
+    "running_compiled",
+    "source_files",
+    "use_compiled",
+    "why_not",
+]
+
+source_files = _build.source_files
 
 
 def compiled_modules(repo: Path = REPO) -> list[str]:
     """The modules of ``agent`` a build compiles (names without the package), sorted."""
-    return sorted(path.stem for path in (repo / "agent").glob("*.py") if path.stem not in NOT_COMPILED)
-
-
-def source_files(repo: Path = REPO) -> list[str]:
-    """Every source a build reads, as paths relative to ``repo``, sorted."""
-    return sorted(str(path.relative_to(repo)) for package in SOURCE_PACKAGES for path in (repo / package).glob("*.py"))
+    return _build.compiled_modules("agent", repo)
 
 
 def use_compiled(package_path: MutableSequence[str], native_dir: Path = NATIVE_DIR, repo: Path = REPO) -> bool:
-    """Put the compiled modules first on ``package_path`` (the package's ``__path__``) when they may be used; True if
-    they were. Warns when a build is there but cannot be used."""
-    if os.environ.get(PURE_ENV) or not (native_dir / MANIFEST).exists():
-        return False
-    problem = why_not(native_dir, repo)
-    if problem is not None:
-        warnings.warn(
-            f"compiled firmware in {native_dir} not used ({problem}): running pure Python; `make install` rebuilds it",
-            RuntimeWarning,
-            stacklevel=2,
-        )
-        return False
-    if str(native_dir) not in sys.path:
-        sys.path.append(str(native_dir))  # the modules' shared library is a top-level module there
-    package_path.insert(0, str(native_dir / "agent"))
-    return True
-
-
-def why_not(native_dir: Path, repo: Path = REPO) -> str | None:
-    """Why the build in ``native_dir`` may not be used for the tree at ``repo``; None when it may."""
-    try:
-        manifest = json.loads((native_dir / MANIFEST).read_text(encoding="utf-8"))
-        suffix, cache_tag = str(manifest["suffix"]), str(manifest["cache_tag"])
-        modules, sources = list(manifest["modules"]), list(manifest["sources"])
-    except (OSError, ValueError, KeyError, TypeError) as err:
-        return f"unreadable {MANIFEST}: {err}"
-    if cache_tag != sys.implementation.cache_tag or suffix != EXTENSION_SUFFIXES[0]:
-        return f"built for {cache_tag} ({suffix}), this is {sys.implementation.cache_tag} ({EXTENSION_SUFFIXES[0]})"
-    if modules != compiled_modules(repo):
-        return "the modules of agent/ changed since the build"
-    if sources != source_files(repo):
-        return f"the sources under {', '.join(SOURCE_PACKAGES)} changed since the build (files added or removed)"
-    for module in modules:
-        if not (native_dir / "agent" / f"{module}{suffix}").exists():
-            return f"agent.{module} is missing from the build"
-    for source in sources:
-        try:
-            built = (native_dir / SOURCES / source).read_bytes()
-        except OSError:
-            return f"the build has no copy of {source}"
-        if built != (repo / source).read_bytes():
-            return f"{source} was edited since the build"
-    return None
+    """Put the compiled firmware first on ``package_path`` (``agent.__path__``) when it may be used; True if it was.
+    Warns when a build is there but cannot be used."""
+    return _build.use_compiled("agent", package_path, native_dir, repo)
 
 
 def running_compiled() -> bool:

@@ -1,13 +1,16 @@
-"""``python -m deploy.tools.build_native``: compile the firmware with mypyc into ``build/native/``.
+"""``python -m deploy.tools.build_native``: compile the firmware and the world's hot modules with mypyc into
+``build/native/``.
 
 ``make install`` runs it. The firmware is ``mypy --strict`` clean, so mypyc can compile it to C extension modules, about
-1.5 times as fast as the same code interpreted. The sources (``agent/``, ``base/``, ``protocol/``) are copied to a
-temporary directory, and mypyc compiles every module of ``agent`` there but the package and its loader (gcc, a few tens
-of seconds). The extension modules land in ``build/native/`` with ``manifest.json`` (the interpreter they are for, the
-modules) and a copy of every source the build read. So :mod:`agent.native` can tell, byte for byte, whether they are
-still today's code, and uses them only then. The old build is removed first: a build that fails leaves none, and the
-firmware then runs pure Python. The command says why in one line and exits with status 1, and ``make install`` goes on:
-pure Python is always a working firmware.
+1.5 times as fast as the same code interpreted; so is the world, of which the modules that do not call pymunk and run
+for every frame or robot (:data:`base.native.WORLD_COMPILED`: the battery, the links, the radio medium) are compiled
+too. The sources (``agent/``, ``base/``, ``protocol/``, ``worldsim/``) are copied to a temporary directory, and mypyc
+compiles every module of ``agent`` there but the package and its loader, and those of ``worldsim``, in one build
+(gcc, a few tens of seconds). The extension modules land in ``build/native/`` with ``manifest.json`` (the interpreter
+they are for, the modules) and a copy of every source the build read. So :mod:`base.native` can tell, byte for byte,
+whether they are still today's code, and uses them only then. The old build is removed first: a build that fails
+leaves none, and everything then runs pure Python. The command says why in one line and exits with status 1, and
+``make install`` goes on: pure Python is always a working firmware and world.
 """
 
 from __future__ import annotations
@@ -23,8 +26,9 @@ from pathlib import Path
 
 os.environ["SWARMFW_PURE_PYTHON"] = "1"  # importing agent must not load (nor warn about) the build being replaced
 
-from agent.native import (
+from base.native import (
     MANIFEST,
+    MANIFEST_KEYS,
     NATIVE_DIR,
     REPO,
     SOURCE_PACKAGES,
@@ -37,29 +41,33 @@ from agent.native import (
 def build(repo: Path = REPO, native_dir: Path = NATIVE_DIR) -> None:
     """Compile ``repo``'s firmware into ``native_dir``; raise RuntimeError (one line) when mypyc fails."""
     shutil.rmtree(native_dir, ignore_errors=True)
-    modules, sources = compiled_modules(repo), source_files(repo)
+    modules = {package: compiled_modules(package, repo) for package in MANIFEST_KEYS}
+    sources = source_files(repo)
     suffix = EXTENSION_SUFFIXES[0]
     with tempfile.TemporaryDirectory(prefix="swarmfw-native-") as tmp:
         work = Path(tmp)
         for package in SOURCE_PACKAGES:
             shutil.copytree(repo / package, work / package, ignore=shutil.ignore_patterns("__pycache__", "*.so"))
-        command = [sys.executable, "-m", "mypyc", *(f"agent/{module}.py" for module in modules)]
+        targets = [f"{package}/{module}.py" for package, names in modules.items() for module in names]
+        command = [sys.executable, "-m", "mypyc", *targets]
         done = subprocess.run(command, cwd=work, capture_output=True, text=True, check=False)
         if done.returncode != 0:
             lines = (done.stdout + done.stderr).strip().splitlines()
             raise RuntimeError(f"mypyc failed: {lines[-1] if lines else f'exit status {done.returncode}'}")
         staging = native_dir.with_name(native_dir.name + ".partial")
         shutil.rmtree(staging, ignore_errors=True)
-        (staging / "agent").mkdir(parents=True)
-        for module in modules:
-            shutil.copy2(work / "agent" / f"{module}{suffix}", staging / "agent")
+        for package, names in modules.items():
+            (staging / package).mkdir(parents=True)
+            for module in names:
+                shutil.copy2(work / package / f"{module}{suffix}", staging / package)
         for shared in work.glob(f"*__mypyc{suffix}"):  # the runtime and code the modules share
             shutil.copy2(shared, staging)
         for source in sources:
             copy = staging / SOURCES / source
             copy.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(work / source, copy)
-        manifest = {"cache_tag": sys.implementation.cache_tag, "suffix": suffix, "modules": modules, "sources": sources}
+        manifest: dict[str, object] = {"cache_tag": sys.implementation.cache_tag, "suffix": suffix, "sources": sources}
+        manifest.update({key: modules[package] for package, key in MANIFEST_KEYS.items()})
         (staging / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
         staging.rename(native_dir)  # complete or absent, never half there
 
@@ -70,7 +78,8 @@ def main() -> int:
     except (RuntimeError, OSError) as err:
         print(f"swarmfw build-native: {err}; the firmware runs pure Python", file=sys.stderr)
         return 1
-    print(f"compiled firmware in {NATIVE_DIR} ({len(compiled_modules())} modules)")
+    counts = ", ".join(f"{len(compiled_modules(package))} of {package}" for package in MANIFEST_KEYS)
+    print(f"compiled the firmware and the world's hot modules in {NATIVE_DIR} ({counts})")
     return 0
 
 

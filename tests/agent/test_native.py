@@ -13,39 +13,55 @@ from pathlib import Path
 import pytest
 
 from agent import native
+from base import native as build
 
 SUFFIX = EXTENSION_SUFFIXES[0]
 TRAJECTORY = """
-import json
+import json, sys
+import worldsim.radio
 from agent.native import running_compiled
 from deploy.processes.run import InProcessRun
 from deploy.config.scenario import apply_overrides, default_scenario
-scenario = apply_overrides(default_scenario("c"), robots=9, steps=600, seed=4)
+from deploy.tools.benchmarks.common import with_start
+robots, steps, start = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+scenario = with_start(apply_overrides(default_scenario("c"), robots=robots, steps=steps, seed=4), start)
 run = InProcessRun(scenario, None)
-run.run_to(600)
-print(json.dumps([running_compiled(), run.finish()["trajectory_sha256"]]))
+run.run_to(steps)
+world_compiled = not str(worldsim.radio.__file__).endswith(".py")
+print(json.dumps([running_compiled(), world_compiled, run.finish()["trajectory_sha256"]]))
 """
 
 
-def trajectory(pure: bool) -> tuple[bool, str]:
+def trajectory(pure: bool, robots: int, steps: int, start: str) -> tuple[bool, bool, str]:
     env = {key: value for key, value in os.environ.items() if key != native.PURE_ENV}
     if pure:
         env[native.PURE_ENV] = "1"
     done = subprocess.run(
-        [sys.executable, "-c", TRAJECTORY], env=env, capture_output=True, text=True, check=True, timeout=300
+        [sys.executable, "-c", TRAJECTORY, str(robots), str(steps), start],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
     )
-    compiled, sha = json.loads(done.stdout.strip().splitlines()[-1])
-    return bool(compiled), str(sha)
+    compiled, world_compiled, sha = json.loads(done.stdout.strip().splitlines()[-1])
+    return bool(compiled), bool(world_compiled), str(sha)
 
 
-def test_the_compiled_firmware_moves_the_robots_as_the_pure_python_one() -> None:
+@pytest.mark.parametrize(
+    ("robots", "steps", "start"),
+    [(9, 600, "cluster"), (60, 150, "spread")],  # the second finds its links through the grid, most robots still
+)
+def test_the_compiled_firmware_and_world_move_the_robots_as_the_pure_python_ones(
+    robots: int, steps: int, start: str
+) -> None:
     problem = native.why_not(native.NATIVE_DIR) if (native.NATIVE_DIR / native.MANIFEST).exists() else "not built"
     if problem is not None:
         pytest.skip(f"no usable compiled firmware ({problem}); make install builds it")
-    compiled, compiled_sha = trajectory(pure=False)
-    pure, pure_sha = trajectory(pure=True)
-    assert (compiled, pure) == (True, False)
-    assert compiled_sha == pure_sha
+    compiled = trajectory(pure=False, robots=robots, steps=steps, start=start)
+    pure = trajectory(pure=True, robots=robots, steps=steps, start=start)
+    assert compiled[:2] == (True, True) and pure[:2] == (False, False)
+    assert compiled[2] == pure[2]
 
 
 def fake_tree(root: Path) -> tuple[Path, Path]:
@@ -54,20 +70,22 @@ def fake_tree(root: Path) -> tuple[Path, Path]:
     for source, text in (("agent/__init__.py", ""), ("agent/native.py", ""), ("agent/fsm.py", "A = 1\n")):
         (repo / source).parent.mkdir(parents=True, exist_ok=True)
         (repo / source).write_text(text)
-    for source in ("agent/sense.py", "base/hal.py", "protocol/radio.py"):
+    for source in ("agent/sense.py", "base/hal.py", "protocol/radio.py", "worldsim/radio.py", "worldsim/world.py"):
         (repo / source).parent.mkdir(parents=True, exist_ok=True)
         (repo / source).write_text(f"# {source}\n")
     sources = native.source_files(repo)
     for source in sources:
         (built / native.SOURCES / source).parent.mkdir(parents=True, exist_ok=True)
         (built / native.SOURCES / source).write_bytes((repo / source).read_bytes())
-    (built / "agent").mkdir()
-    for module in native.compiled_modules(repo):
-        (built / "agent" / f"{module}{SUFFIX}").write_bytes(b"")
+    for package in ("agent", "worldsim"):
+        (built / package).mkdir()
+        for module in build.compiled_modules(package, repo):
+            (built / package / f"{module}{SUFFIX}").write_bytes(b"")
     manifest = {
         "cache_tag": sys.implementation.cache_tag,
         "suffix": SUFFIX,
         "modules": native.compiled_modules(repo),
+        "world_modules": build.compiled_modules("worldsim", repo),
         "sources": sources,
     }
     (built / native.MANIFEST).write_text(json.dumps(manifest))
@@ -77,9 +95,13 @@ def fake_tree(root: Path) -> tuple[Path, Path]:
 def test_a_build_of_todays_sources_goes_first_on_the_package_path(tmp_path: Path) -> None:
     repo, built = fake_tree(tmp_path)
     assert native.compiled_modules(repo) == ["fsm", "sense"]  # never the package nor its loader
+    assert build.compiled_modules("worldsim", repo) == ["radio"]  # only the world's hot modules that are there
     path = ["agent-source-dir"]
     assert native.use_compiled(path, built, repo)
     assert path == [str(built / "agent"), "agent-source-dir"]
+    world_path = ["worldsim-source-dir"]
+    assert build.use_compiled("worldsim", world_path, built, repo)
+    assert world_path == [str(built / "worldsim"), "worldsim-source-dir"]
 
 
 @pytest.mark.parametrize(
@@ -90,6 +112,9 @@ def test_a_build_of_todays_sources_goes_first_on_the_package_path(tmp_path: Path
         (lambda repo, built: (repo / "agent/extra.py").write_text(""), "modules of agent/ changed"),
         (lambda repo, built: (repo / "base/errors.py").write_text(""), "files added or removed"),
         (lambda repo, built: (built / "agent" / f"sense{SUFFIX}").unlink(), "agent.sense is missing"),
+        (lambda repo, built: (built / "worldsim" / f"radio{SUFFIX}").unlink(), "worldsim.radio is missing"),
+        (lambda repo, built: (repo / "worldsim/world.py").write_text("B = 1\n"), "worldsim/world.py was edited"),
+        (lambda repo, built: (repo / "worldsim/links.py").write_text(""), "modules of worldsim/ changed"),
         (lambda repo, built: (built / native.MANIFEST).write_text("{"), "unreadable"),
         (
             lambda repo, built: (built / native.MANIFEST).write_text(

@@ -32,7 +32,7 @@ MANIFEST = "manifest.json"
 SOURCES = "sources"  # the copies of the sources a build read, under the native directory
 SOURCE_PACKAGES = ("agent", "base", "protocol", "worldsim")  # what compiled code may have taken in (types, constants)
 NOT_COMPILED = frozenset({"__init__", "native"})  # of agent
-WORLD_COMPILED = ("battery", "links", "radio")  # of worldsim: pure Python without pymunk, hot in a large swarm
+WORLD_COMPILED = ("battery", "links", "radio", "world")  # of worldsim: what runs for every robot or frame of a step
 MANIFEST_KEYS = {"agent": "modules", "worldsim": "world_modules"}  # where the manifest lists each package's modules
 PURE_ENV = "SWARMFW_PURE_PYTHON"
 

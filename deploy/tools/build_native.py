@@ -2,11 +2,11 @@
 ``build/native/``.
 
 ``make install`` runs it. The firmware is ``mypy --strict`` clean, so mypyc can compile it to C extension modules, about
-1.5 times as fast as the same code interpreted; so is the world, of which the modules that do not call pymunk and run
-for every frame or robot (:data:`base.native.WORLD_COMPILED`: the battery, the links, the radio medium) are compiled
-too. The sources (``agent/``, ``base/``, ``protocol/``, ``worldsim/``) are copied to a temporary directory, and mypyc
-compiles every module of ``agent`` there but the package and its loader, and those of ``worldsim``, in one build
-(gcc, a few tens of seconds). The extension modules land in ``build/native/`` with ``manifest.json`` (the interpreter
+1.5 times as fast as the same code interpreted; so is the world, of which the modules that run for every robot or
+frame of a step (:data:`base.native.WORLD_COMPILED`: the world's step, the battery, the links, the radio medium) are
+compiled too. The sources (``agent/``, ``base/``, ``protocol/``, ``worldsim/``) are copied to a temporary directory,
+and mypyc compiles every module of ``agent`` there but the package and its loader, and those of ``worldsim``, in one
+build (gcc, about a minute). The extension modules land in ``build/native/`` with ``manifest.json`` (the interpreter
 they are for, the modules) and a copy of every source the build read. So :mod:`base.native` can tell, byte for byte,
 whether they are still today's code, and uses them only then. The old build is removed first: a build that fails
 leaves none, and everything then runs pure Python. The command says why in one line and exits with status 1, and

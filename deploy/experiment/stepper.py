@@ -21,13 +21,20 @@ this process (:class:`InProcessAgents`), agent processes behind a lockstep barri
 the latest commands of free-running agent processes in real time (:mod:`deploy.bus.realtime`). ``lock`` guards the
 experiment against other threads (the real-time radio proxy), and ``stop`` ends the loop before the next step.
 ``phase_s`` adds up the loop's wall time per phase.
+
+While the loop runs, the cyclic garbage collector's first threshold is :data:`LOOP_GC_THRESHOLD` instead of
+CPython's 700 (:func:`fewer_collections`; the thresholds before are restored after). A step makes and drops
+thousands of objects (inputs, outputs, frames, link tuples), nearly none of them in a cycle, and at 700 the collector
+ran about nine times a step with 1,000 robots, its older generations over every firmware and body, a quarter of the
+CPU time. Collections do not touch what a run computes, so no trajectory depends on them.
 """
 
 from __future__ import annotations
 
 import contextlib
+import gc
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Protocol
 
 from base.hal import Controller, TickInputs, TickOutputs
@@ -40,6 +47,21 @@ ControllerFactory = Callable[[int, bool], Controller]
 """Builds the controller of an agent: (robot_id, station) -> controller."""
 
 PHASES = ("pace", "boundary", "sense", "answer", "advance", "after")
+
+LOOP_GC_THRESHOLD = 10_000
+"""The garbage collector's first threshold (net allocations of tracked objects) while the step loop runs."""
+
+
+@contextlib.contextmanager
+def fewer_collections(threshold: int = LOOP_GC_THRESHOLD) -> Iterator[None]:
+    """Collect the youngest generation every ``threshold`` net allocations (not fewer than now), and restore the
+    thresholds after."""
+    before = gc.get_threshold()
+    gc.set_threshold(max(threshold, before[0]), *before[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*before)
 
 
 class Stepped(Protocol):
@@ -113,6 +135,10 @@ class StepDriver:
 
     def run(self, steps: int) -> int:
         """Step until ``steps`` steps are done or ``stop`` says so; return the number of steps done."""
+        with fewer_collections():
+            return self._run(steps)
+
+    def _run(self, steps: int) -> int:
         exp, agents, pacer, lock = self.experiment, self.agents, self.pacer, self._lock
         stop, progress, phase = self._stop, self._progress, self.phase_s
         clock = time.perf_counter

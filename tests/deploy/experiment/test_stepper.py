@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Mapping
 
 from base.hal import IDLE_OUTPUTS, TickInputs, TickOutputs
 from deploy.experiment.pacing import Pacer
-from deploy.experiment.stepper import StepDriver
+from deploy.experiment.stepper import LOOP_GC_THRESHOLD, StepDriver
 
 
 class Recorder:
@@ -97,3 +98,22 @@ def test_a_wait_that_is_told_to_stop_ends_the_pacing() -> None:
     pacer = Pacer(1000.0, wait=lambda seconds: True)
     pacer.start()
     assert pacer.wait_for(1) is None
+
+
+def thresholds_in_the_loop(steps: int) -> list[tuple[int, int, int]]:
+    rec, seen = Recorder(), []
+    StepDriver(rec, rec, hooks=[lambda step: seen.append(gc.get_threshold())]).run(steps)
+    return seen
+
+
+def test_the_loop_collects_garbage_less_often_and_restores_the_thresholds() -> None:
+    before = gc.get_threshold()
+    try:
+        gc.set_threshold(700, 10, 10)
+        assert thresholds_in_the_loop(2) == [(LOOP_GC_THRESHOLD, 10, 10)] * 3
+        assert gc.get_threshold() == (700, 10, 10)
+        gc.set_threshold(50_000, 5, 5)  # a process that collects less often already keeps its thresholds
+        assert thresholds_in_the_loop(1) == [(50_000, 5, 5)] * 2
+        assert gc.get_threshold() == (50_000, 5, 5)
+    finally:
+        gc.set_threshold(*before)

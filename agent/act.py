@@ -84,7 +84,7 @@ def broadcasts(
     state = s.state
     period = p.beacon_period_still if state in STILL else p.beacon_period
     if t == s.entered_tick or (t + setup.robot_id) % period == 0:  # staggered by id
-        out.append(radio.encode(radio.Beacon(int(state), s.announced_label, soc)))
+        out.append(radio.encode_beacon(int(state), s.announced_label, soc))
     resend = (t - s.entered_tick) % p.request_period == 0
     if state is State.ASKING and resend:
         out.append(radio.encode(radio.LabelApply(s.target_label)))

@@ -406,6 +406,27 @@ def encode(msg: Message) -> bytes:
     return body + _TRAILERS[crc8(body)]
 
 
+_BEACON_TYPE = int(FrameType.BEACON)
+_BEACON_FRAMES: dict[tuple[int, int, int], bytes] = {}  # encode_beacon's memo: wire (state, label, soc) -> frame
+_BEACON_MEMO_SIZE = 4096  # entries; emptied when full (a swarm beacons a few hundred distinct frames)
+
+
+def encode_beacon(state: int, label: int, soc: float) -> bytes:
+    """``encode(Beacon(state, label, soc))``, the frame every robot sends every beacon period, without building the
+    message: each frame is made once per wire value (state, label, SoC byte), as a robot repeats its beacon while its
+    gauge moves within one of the 256 SoC levels. The same checks in the same order, the same errors."""
+    if type(state) is not int or type(label) is not int or type(soc) is not float:
+        return encode(Beacon(state, label, soc))  # what encode makes of other types (bool, a float label, ...)
+    key = (_state_out(state), _label_out(label), _soc_out(soc))
+    frame = _BEACON_FRAMES.get(key)
+    if frame is None:
+        if len(_BEACON_FRAMES) >= _BEACON_MEMO_SIZE:
+            _BEACON_FRAMES.clear()
+        body = _BEACON.pack(_BEACON_TYPE, *key)
+        frame = _BEACON_FRAMES[key] = body + _TRAILERS[crc8(body)]
+    return frame
+
+
 def decode(data: bytes) -> Message:
     """The message in frame ``data``. Raises :class:`RemoteProtocolError`, and only that, for a bad frame.
 

@@ -24,6 +24,8 @@ from deploy.experiment.summary import RunSummary, dump_summary
 
 TRACE_HEADER = "step,robot,x_cm,y_cm,heading_rad,state,label,soc,alive\n"
 TRACE_ROW = "%d,%d,%.1f,%.1f,%.3f,%d,%d,%.5f,%d\n"
+_POSE_TEXT = "%.1f,%.1f,%.3f,%d,%d"  # TRACE_ROW's pose and telemetry, x_cm to label
+_ROW_AROUND_POSE = "%d,%d,%s,%.5f,%d\n"  # TRACE_ROW with that text in the middle: the same characters
 TRACE_BUFFER_BYTES = 1 << 20
 TRACE_FLUSH_S = 0.5
 """The trace's buffer goes to the operating system at least this often (checked after every step's rows)."""
@@ -38,8 +40,9 @@ class TraceWriter:
     def __init__(self, path: Path) -> None:
         self.path = path
         self.rows = 0
-        self._template = ""
-        self._template_rows = 0
+        # each robot's pose and telemetry as last written, with its text: a robot at rest (the same float objects,
+        # as the world hands them on) with the same state and label is not formatted again
+        self._pose_text: list[tuple[float, float, float, int, int, str] | None] = []
         self._file: TextIO = path.open("w", encoding="ascii", newline="", buffering=TRACE_BUFFER_BYTES)
         self._file.write(TRACE_HEADER)
         self._flush_due_s = time.monotonic() + TRACE_FLUSH_S
@@ -57,15 +60,20 @@ class TraceWriter:
         alive: Sequence[bool],
     ) -> None:
         """One row per robot (sequences indexed like ``robot_ids``): mm, mrad and 1e-5 SoC resolution."""
-        count = len(robot_ids)
-        if count != self._template_rows:
-            self._template = TRACE_ROW * count
-            self._template_rows = count
-        values: list[object] = []
-        for row in zip(robot_ids, x_cm, y_cm, heading_rad, states, labels, soc, alive, strict=True):
-            values.append(step)
-            values.extend(row)
-        self._file.write(self._template % tuple(values))
+        cache = self._pose_text
+        if len(cache) != len(robot_ids):
+            cache[:] = [None] * len(robot_ids)
+        rows: list[str] = []
+        for index, (robot, x, y, heading, state, label, level, alive_now) in enumerate(
+            zip(robot_ids, x_cm, y_cm, heading_rad, states, labels, soc, alive, strict=True)
+        ):
+            last = cache[index]
+            if last is None or not (
+                last[0] is x and last[1] is y and last[2] is heading and last[3] == state and last[4] == label
+            ):
+                last = cache[index] = (x, y, heading, state, label, _POSE_TEXT % (x, y, heading, state, label))
+            rows.append(_ROW_AROUND_POSE % (step, robot, last[5], level, alive_now))
+        self._file.write("".join(rows))
         self.rows += len(robot_ids)
         if time.monotonic() >= self._flush_due_s:
             self.flush()

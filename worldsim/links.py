@@ -31,12 +31,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 from worldsim.walls import Sight
 
 Pose = tuple[float, float, float]  # x_cm, y_cm, heading_rad in the world frame
 Link = tuple[int, float, float]  # receiver id, range_cm, bearing_rad of the sender in the receiver's frame
 Geometry = tuple[float, float, float, float]  # x_cm, y_cm, cos(heading), sin(heading)
+LinksAsObjects = list[Any]  # a list[Link] read where the links are only passed on: compiled code leaves each a tuple
+# (iterating a list[Link] in mypyc's code unboxes every tuple, and putting one in a list makes a new tuple of it)
 
 TWO_PI = 2.0 * math.pi
 
@@ -166,7 +169,8 @@ class Poses:
             if agent_id not in still:
                 links[agent_id] = []
             elif agent_id in losing:
-                links[agent_id] = [link for link in old_links[agent_id] if link[0] in still]
+                kept: LinksAsObjects = old_links[agent_id]
+                links[agent_id] = [link for link in kept if link[0] in still]
             else:
                 links[agent_id] = old_links[agent_id]
                 shared.add(agent_id)

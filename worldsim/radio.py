@@ -46,7 +46,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
 from base.hal import RadioFrame
-from worldsim.links import TWO_PI, Link, Poses
+from worldsim.links import TWO_PI, Link, LinksAsObjects, Poses
 from worldsim.params import RadioParams
 from worldsim.radio_faults import BurstChains, RadioFaults, cut_masks, flip_one_byte
 
@@ -194,7 +194,8 @@ class RadioMedium:
                 set_payload(frame, payload)
                 frames.append(frame)
             self._last_sent[sender] = (payload, links, frames)
-        for link, frame in zip(links, frames, strict=True):
+        receivers: LinksAsObjects = links
+        for link, frame in zip(receivers, frames, strict=True):
             inboxes[link[0]].append(frame)
 
     def _admit(self, sender: int, payload: bytes, poses: Poses) -> list[Link]:

@@ -627,14 +627,26 @@ def stalled_summary(
     any run's and marked with the stall; or, if it wrote none (it was killed), what the launcher knows: incomplete,
     why, the last step the world said it was at."""
     try:
-        world = zenoh_world(read_summary(path))
+        whole = run_summary(path, reports, launcher, secure)
     except SwarmfwError:  # none, or not a whole one
         summary: dict[str, Any] = {"complete": False, "stop_reason": str(stall), "steps_done": stall.step}
         outputs.write_summary(path, cast(ZenohSummary, summary))
         return
-    whole: ZenohSummary = {**world, **agent_reports(reports), "launcher": launcher, "bus_auth": secure}
     whole["complete"], whole["stop_reason"] = False, str(stall)
     outputs.write_summary(path, whole)
+
+
+def run_summary(path: Path, reports: Sequence[AgentReport], launcher: LauncherCounts, secure: bool) -> ZenohSummary:
+    """The world's summary at ``path`` with the agents' reports and the launcher's counts added (not written)."""
+    return {**zenoh_world(read_summary(path)), **agent_reports(reports), "launcher": launcher, "bus_auth": secure}
+
+
+def stopped_early(step: int, steps: int, reason: object, out_dir: Path) -> SwarmfwError:
+    """The one line a run the machine could not hold ends with."""
+    return SwarmfwError(
+        f"the run stopped at step {step} of {steps}: {reason}; what was recorded is in {out_dir} (summary marked "
+        "incomplete)"
+    )
 
 
 def write_scenario(scenario: Scenario, path: Path) -> None:
@@ -744,23 +756,12 @@ def run_zenoh(
             stop_world(world)  # told to stop, it writes what it recorded if it still can
             group.stop_all()
             stalled_summary(summary_path, stall, group.reports(), supervisor.summary(), secure)
-            raise SwarmfwError(
-                f"the run stopped at step {stall.step} of {scenario.steps}: {stall}; what was recorded is in "
-                f"{out_dir} (summary marked incomplete)"
-            ) from None
+            raise stopped_early(stall.step, scenario.steps, stall, out_dir) from None
         group.wait_all(GRACE_S)  # agents leave on the world's stop; give them time to report
     if not summary_path.exists():
         raise SwarmfwError(f"the world process wrote no {summary_path}")
-    summary: ZenohSummary = {
-        **zenoh_world(read_summary(summary_path)),
-        **agent_reports(group.reports()),
-        "launcher": supervisor.summary(),
-        "bus_auth": secure,
-    }
+    summary = run_summary(summary_path, group.reports(), supervisor.summary(), secure)
     outputs.write_summary(summary_path, summary)
     if world_status == EXIT_BUS_LOST:
-        raise SwarmfwError(
-            f"the run stopped at step {summary['steps_done']} of {scenario.steps}: {summary.get('stop_reason')}; "
-            f"what was recorded is in {out_dir} (summary marked incomplete)"
-        )
+        raise stopped_early(summary["steps_done"], scenario.steps, summary.get("stop_reason"), out_dir)
     return summary

@@ -81,6 +81,8 @@ def decide(setup: Setup, s: FirmwareState, heard: Heard, t: int, soc: float) -> 
         holds = Condition.GOT_PROPER_LABEL if candidate != NO_LABEL else None
     elif healing.duplicated(setup, s, soc):  # condition (17), whatever state claims the label: we give it up
         candidate, holds = NO_LABEL, Condition.DUPLICATE_LABEL
+        if s.state is State.JOINING and s.old_label != NO_LABEL and setup.params.back_when_move_duplicated:
+            holds = Condition.MOVE_DUPLICATED  # (19): moved from a label of ours: back to it
     elif s.state is State.JOINED and healing.predecessor_gone(setup, s, t):  # (4): not where we think we are
         candidate, holds = NO_LABEL, Condition.PREDECESSOR_LOST
     elif s.state is State.JOINED and (move := healing.move(setup, s, t, heard.vacancy_notices)) is not None:

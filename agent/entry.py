@@ -8,8 +8,10 @@ Theory of operation. What each state's entry action does:
 
 - Asking: from Free, apply for the proper label found. After losing the predecessor (Joining, GoUp), apply again for the
   label we were heading to; going up, with the label we came from kept aside. From Joined (healing), apply for the
-  vacant label found, our own kept aside.
-- Joining: take the confirmed label; the old fix is for another target.
+  vacant label found, our own kept aside. Joining a label we moved to from one of ours and finding it another's, apply
+  again for the one we left (once: refused, we go Free), and leave the other alone for a while.
+- Joining: take the confirmed label; the old fix is for another target. After going down, the label we left is our
+  partner's: forget it.
 - Free: drop the label and back off (staggered by id). A label refused to us, or one given up for a vacancy noticed
   farther off (healing), is left alone for a while.
 - Joined: after a denied exchange, back off. After an arrival blocked short of the target, rest there. After an aborted
@@ -67,12 +69,18 @@ def _enter_asking(setup: Setup, s: FirmwareState, old: State, decision: Decision
             label=NO_LABEL,
             old_label=s.old_label if setup.params.back_when_lost_going_up else NO_LABEL,
         )
+    if Condition.MOVE_DUPLICATED in decision.conditions.holding:  # (19): the label we moved to is another's
+        refused_until = {**s.refused_until, s.label: t + setup.params.refused_label_wait}
+        return replace(s, target_label=s.old_label, label=NO_LABEL, old_label=NO_LABEL, refused_until=refused_until)
     # lost the predecessor while Joining: apply again for the same label
     return replace(s, target_label=s.label, label=NO_LABEL, old_label=NO_LABEL)
 
 
 def _enter_joining(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:
-    return replace(s, label=s.target_label, target_label=NO_LABEL, fix=None, last_guidance_tick=t)
+    joining = replace(s, label=s.target_label, target_label=NO_LABEL, fix=None, last_guidance_tick=t)
+    if old is State.GO_DOWN and setup.params.back_when_move_duplicated:
+        return replace(joining, old_label=NO_LABEL)  # the label we left is our partner's now: no way back
+    return joining
 
 
 def _enter_free(setup: Setup, s: FirmwareState, old: State, decision: Decision, t: int) -> FirmwareState:

@@ -126,6 +126,7 @@ class ForestFirmware:
             record_label_left=False,
             back_when_lost_going_up=False,
             predecessor_gone_timeout=0,
+            back_when_move_duplicated=False,
             notice_beside_free=True,
         )
         self._layout = layout_of(forest, self._off, params.graft_reach_cm)

@@ -1,7 +1,7 @@
 """The behaviour FSM of the paper's Section IV, as data plus one pure step function.
 
 Theory of operation (after crazyflie-firmware's supervisor). The firmware (:mod:`agent.decide`) gathers the conditions
-that hold into a :class:`Conditions`: the eleven of Table II, two recovery and five healing conditions. :func:`step`
+that hold into a :class:`Conditions`: the eleven of Table II, two recovery and six healing conditions. :func:`step`
 then looks the current state up in :data:`TRANSITIONS` and takes the first row whose condition holds. Nothing here reads
 inputs or keeps state.
 
@@ -32,7 +32,7 @@ Three recovery rows are not in Table II; without them a robot could wait forever
 
 The station never leaves Joined: it takes no FSM step at all (:mod:`agent.firmware`).
 
-Six healing rows handle a lost robot, which the paper leaves to future work (:mod:`agent.healing` says when a label is
+Seven healing rows handle a lost robot, which the paper leaves to future work (:mod:`agent.healing` says when a label is
 *vacant*):
 
 - Joined + ``PREDECESSOR_VACANT`` (14) -> Asking: move up, applying for the nearest vacant label above us whose own
@@ -47,6 +47,9 @@ Six healing rows handle a lost robot, which the paper leaves to future work (:mo
   state, one keeps it, :func:`agent.healing.keeps_label`);
 - Joined + ``VACANCY_NOTICED`` (18) -> Free: a leaf hears a vacancy notice for a label lower than its own, out of its
   earshot. It gives its label up, and as a Free robot finds the lowest free label.
+- Joining + ``MOVE_DUPLICATED`` (19) -> Asking: condition 17 for a robot that left a label it held to move (for a
+  vacancy, or up in an exchange and lost its way) and was confirmed: it applies again for the label it left, likely
+  still vacant, rather than going Free (refused, it goes Free);
 - Joined + ``PREDECESSOR_LOST`` (4) -> Free: nobody has been heard holding our predecessor's label for
   ``predecessor_gone_timeout`` ticks (60 s; a Joining robot waits 5 s). A robot in place always hears its
   predecessor, so we are not where we think we are (we arrived by a displaced guide, say): we find a label again.
@@ -109,6 +112,7 @@ class Condition(IntEnum):
     MOVE_REFUSED = 16  # healing: our application to move was rejected or unanswered; we keep our label
     DUPLICATE_LABEL = 17  # healing: another robot claims our label too and keeps it; we give it up
     VACANCY_NOTICED = 18  # healing: a leaf hears of a lower label vacant beyond its earshot; it gives its own up
+    MOVE_DUPLICATED = 19  # healing: the label we moved to is another's, who keeps it; we go back to the one we left
 
 
 @dataclass(frozen=True, slots=True)
@@ -148,6 +152,7 @@ TRANSITIONS: tuple[tuple[State, Condition, State], ...] = (
     (State.JOINED, Condition.VACANCY_NOTICED, State.FREE),
     (State.JOINED, Condition.PREDECESSOR_LOST, State.FREE),
     # healing: two robots that claim one label, whatever their states, leave it to one (agent.healing.keeps_label)
+    (State.JOINING, Condition.MOVE_DUPLICATED, State.ASKING),
     (State.JOINING, Condition.DUPLICATE_LABEL, State.FREE),
     (State.UP_ASKING, Condition.DUPLICATE_LABEL, State.FREE),
     (State.GO_UP, Condition.DUPLICATE_LABEL, State.FREE),

@@ -29,7 +29,9 @@ Theory of operation. The rules, as pure functions of the state value:
 - **claimed twice, in any state** (condition 17 too): two robots that claim one label (:data:`CLAIMING`: Joining,
   Joined, UpAsking, GoUp) leave it to one (:func:`keeps_label`): a robot in place before one on its way, then the one
   with less energy (the nearer to the charger, the better for it), else the lower id; the other goes Free. A partition
-  can leave two robots on their way to the charger, each blocking the other's arrival (issue 22).
+  can leave two robots on their way to the charger, each blocking the other's arrival (issue 22). A Joining robot
+  that left a label of its own to get there (a healing move, or lost going up) applies once more for the label it
+  left instead (condition 19): it was weak enough to be moving up, and a leaf is far from the charger.
 - **blocked**: a robot that has not got ``progress_cm`` closer to its target for ``blocked_wait`` ticks is blocked (a
   dead robot's body may stand on the target). A Joining or GoUp robot blocked within ``blocked_arrive_cm`` of its target
   has arrived (conditions 5 and 11). As a Joined robot it closes in again only when pushed farther than where it came to

@@ -67,6 +67,11 @@ class FirmwareParams:
     # (chaos: a robot Joined 330 cm from its label, out of its predecessor's range, ran empty there): it goes Free
     # and finds a label again (0: never; a forest's robots do not, yet: not measured there)
     predecessor_gone_timeout: int = 600
+    # a robot that moved for a vacancy (healing) or went up, and finds the label it moved to held by a robot that keeps
+    # it, goes back to the label it left instead of going Free (chaos: robot 6 moved up in a burst of lost frames, met
+    # the holder it had not heard, went Free and re-entered at a leaf 300 steps later: min SoC 0.239); a forest's
+    # robots do not, yet (not measured there)
+    back_when_move_duplicated: bool = True
     notice_beside_free: bool = False  # a vacancy noticed beside Free robots too (in a forest they may look elsewhere)
     # a leaf gone Free for a notice leaves its label alone this long: time to orbit into earshot of the vacant label's
     # predecessor (with refused_label_wait it took its label back again and again, and the hole stayed open for 1500

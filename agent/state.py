@@ -59,7 +59,9 @@ class FirmwareState:
     fix: GuidanceFix | None = None  # the guidance the estimate rests on; reset whenever the target changes
     last_guidance_tick: int = 0  # Joining / GoUp: when the predecessor was last heard guiding us (or we set off)
     partner_id: int = -1  # GoDown: the robot taking our place. GoUp: the robot whose place we take
-    old_label: int = NO_LABEL  # GoDown: the label we gave up. Asking from Joined: the label we keep if refused
+    # GoDown: the label we gave up. Asking from Joined: the label we keep if refused. Joining after such a move: the
+    # label we apply for again if the new one is another's
+    old_label: int = NO_LABEL
     sidestep_sign: float = 1.0  # GoDown: +1 steps aside to the left of the partner's bearing, -1 to the right
     room_tick: int = -1  # GoDown: when we began to step aside for the partner (-1: we still hold our place)
     # successor label -> (applicant id, tick confirmed); never changed in place, replaced by a new mapping

@@ -465,6 +465,16 @@ CHAOS_FOUND: tuple[tuple[str, str, str, str], ...] = (
         "again (agent/healing.py, predecessor_gone_timeout): min SoC 0.38",
         "tests/agent/test_healing.py, tests/deploy/test_chaos_schedules.py",
     ),
+    (
+        "swarmfw run --scenario b7 --steps 8000 --seed 23146 --faults partition=2017-2455:0,"
+        "burst=0.28:19@2214-3131,partition=4795-4890:1+2+5+6",
+        "min SoC 0.24 (chaos, 1 of 100 b-7 schedules of seed 1): in a burst of lost frames robot 6, weak, moved up "
+        "by healing from label 3 to label 2, which robot 7 held in place; hearing it, robot 6 gave label 2 up, went "
+        "Free and re-entered at a leaf, 300 steps from the queue it had been in",
+        "a robot that moved from a label of its own (healing, or lost going up) and finds the new one another's "
+        "applies again for the one it left, once, before it goes Free (agent/decide.py, condition 19): min SoC 0.27",
+        "tests/agent/test_healing.py, tests/deploy/test_chaos_schedules.py",
+    ),
 )
 """Schedules ``swarmfw chaos`` found that broke the swarm, what broke, the fix and its tests (issue 22)."""
 

@@ -64,6 +64,7 @@ HEALING_ROWS = {
     (State.JOINED, Condition.LOWER_LABEL_VACANT, State.ASKING),  # a leaf fills a lower vacant label
     (State.ASKING, Condition.MOVE_REFUSED, State.JOINED),  # refused: keep the label we hold
     (State.JOINED, Condition.DUPLICATE_LABEL, State.FREE),  # another robot keeps our label: give it up
+    (State.JOINING, Condition.MOVE_DUPLICATED, State.ASKING),  # ... having moved from a label: apply for it again
     (State.JOINING, Condition.DUPLICATE_LABEL, State.FREE),  # ... in any state that claims a label
     (State.UP_ASKING, Condition.DUPLICATE_LABEL, State.FREE),
     (State.GO_UP, Condition.DUPLICATE_LABEL, State.FREE),
@@ -74,7 +75,8 @@ HEALING_ROWS = {
 
 def test_recovery_and_healing_rows_are_the_only_extra_rows() -> None:
     table = {(src, dst) for src, dst in TABLE_II.values()}
-    extra = {(src, cond, dst) for src, cond, dst in TRANSITIONS if (src, dst) not in table}
+    # a row is extra if Table II has no such transition, or if a condition not in Table II drives it
+    extra = {(src, cond, dst) for src, cond, dst in TRANSITIONS if (src, dst) not in table or cond > max(TABLE_II)}
     assert extra == RECOVERY_ROWS | HEALING_ROWS
 
 

@@ -12,7 +12,7 @@ import pytest
 
 from agent import healing
 from agent.act import wheels
-from agent.decide import answer_applications, condition, decide
+from agent.decide import Decision, answer_applications, condition, decide
 from agent.entry import enter
 from agent.firmware import Firmware
 from agent.fsm import NO_LABEL, Condition, Conditions, State
@@ -197,6 +197,35 @@ def test_a_joined_robot_gives_its_label_up_to_a_lower_id_joined_at_it_too() -> N
     assert enter(setup(), s, State.FREE, d, T).label == NO_LABEL
     for other in (neighbour(ME + 1, State.JOINED, 3), neighbour(ME - 1, State.GO_DOWN, 3)):
         assert healing.move(setup(), joined(3, other), T) is None
+
+
+def test_a_robot_that_moved_and_finds_its_new_label_held_applies_again_for_the_one_it_left() -> None:
+    # chaos, b-7 seed 23146: robot 6 moved up from label 3 to 2 in a burst of lost frames, met label 2's holder (in
+    # place: it keeps the label), went Free and re-entered at a leaf 300 steps later (min SoC 0.239)
+    holder = neighbour(ME + 1, State.JOINED, 3, heard_tick=T)
+    mover = FirmwareState(neighbours=table(holder), state=State.JOINING, label=3, old_label=5, entered_tick=T - 9)
+    d = decide(setup(), mover, Heard(), T, 1.0)
+    assert d.conditions == Conditions.of(Condition.MOVE_DUPLICATED)
+    after = enter(setup(), mover, State.ASKING, d, T)
+    assert (after.state, after.target_label, after.label, after.old_label) == (State.ASKING, 5, NO_LABEL, NO_LABEL)
+    assert after.refused_until[3] == T + PARAMS.refused_label_wait  # the label another keeps: left alone a while
+    # once only: refused there too, it goes Free (Asking with no label kept aside), as does a robot that never moved
+    assert condition(setup(), after, Heard(label_reply=False), T + 1, 1.0) is Condition.LABEL_REJECTED
+    for s, params in (
+        (replace(mover, old_label=NO_LABEL), PARAMS),
+        (mover, replace(PARAMS, back_when_move_duplicated=False)),
+    ):
+        assert decide(setup(params=params), s, Heard(), T, 1.0).conditions == Conditions.of(Condition.DUPLICATE_LABEL)
+
+
+def test_a_robot_that_went_down_has_no_label_to_go_back_to() -> None:
+    # the label it gave up is its partner's now
+    down = FirmwareState(neighbours=table(), state=State.GO_DOWN, old_label=3, target_label=5, partner_id=ME + 1)
+    d = Decision(Conditions.of(Condition.SUCCESSOR_TAKING_PLACE))
+    after = enter(setup(), down, State.JOINING, d, T)
+    assert (after.label, after.old_label) == (5, NO_LABEL)
+    kept = enter(setup(params=replace(PARAMS, back_when_move_duplicated=False)), down, State.JOINING, d, T)
+    assert kept.old_label == 3  # as before, in a forest
 
 
 # ---------------------------------------------------------------------------------------- blocked short of the target

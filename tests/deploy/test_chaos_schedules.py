@@ -28,7 +28,7 @@ from deploy.testing import SwarmFactory
 
 LIVELOCK = "partition=2921-3039:0+9"
 HEAL = 3039
-JOINED, GO_UP, JOINING, UP_ASKING = 3, 5, 2, 4
+ASKING, JOINED, GO_UP, JOINING, UP_ASKING = 1, 3, 5, 2, 4
 CLAIMING = {JOINING, JOINED, UP_ASKING, GO_UP}
 
 
@@ -123,6 +123,23 @@ def test_a_robot_joined_out_of_its_predecessors_range_finds_a_label_again(swarm:
     joined = [row for row in s.trace() if row.step >= 5500 and row.state == JOINED]
     assert {row.robot for row in joined} == set(range(1, 10))
     assert all(math.dist((row.x_cm, row.y_cm), positions[row.label]) < 30.0 for row in joined)
+
+
+MOVED_INTO_A_HELD_LABEL = "partition=2017-2455:0,burst=0.28:19@2214-3131,partition=4795-4890:1+2+5+6"  # b-7 #27
+
+
+def test_a_robot_that_moved_into_a_held_label_applies_for_the_one_it_left(swarm: SwarmFactory) -> None:
+    # chaos, b-7 seed 23146: in the burst of lost frames robot 6 (weak) moved up by healing from label 3 to label 2,
+    # which robot 7 held in place; hearing it at step 3099 it went Free and re-entered at a leaf: min SoC 0.239. Now
+    # it applies for label 3 again at once (robot 1 had just taken it: refused, it goes Free, two ticks on)
+    s = swarm(load_scenario("b7"), seed=23146, steps=8000, faults=[MOVED_INTO_A_HELD_LABEL])
+    s.run_to(3102)
+    robot6 = {row.step: (row.state, row.label) for row in s.trace() if row.robot == 6 and 3098 <= row.step <= 3101}
+    assert robot6[3098] == (JOINING, 2)
+    assert robot6[3099] == (ASKING, 3)  # Asking announces the label applied for
+    summary = s.finish()
+    assert summary["depleted"] == 0
+    assert summary["min_soc"] is not None and summary["min_soc"] >= 0.25
 
 
 CHAOS_FOUND = [

@@ -14,8 +14,10 @@ what it measures and how (:mod:`deploy.tools.benchmarks.lockstep` makes the firs
    spread layout (:mod:`deploy.tools.benchmarks.realtime`);
 5. **scale, in process**: the cost of one robot-step from 10 to 1,000 robots (:mod:`deploy.tools.benchmarks.scale`).
 
-``--skip-lockstep`` (1 to 3), ``--skip-realtime`` and ``--skip-scale`` leave measurements out. A benchmark prints
-figures; nothing here asserts on time.
+``--skip-lockstep`` (1 to 3), ``--skip-realtime`` and ``--skip-scale`` leave measurements out. ``--readme FILE`` also
+writes the run's table, every figure beside its ratios (:mod:`deploy.tools.bench_report`), between the file's
+markers; ``--from bench.json --readme FILE`` writes it from a run on disk. A benchmark prints figures; nothing here
+asserts on time.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -30,6 +33,7 @@ from typing import Any
 
 from agent.native import running_compiled
 from base.errors import SwarmfwError
+from deploy.tools import bench_report
 from deploy.tools.benchmarks.common import say
 from deploy.tools.benchmarks.lockstep import bench_lockstep
 from deploy.tools.benchmarks.realtime import QUICK_LEVELS, REALTIME_LEVELS, SPREAD_REALTIME_LEVELS, bench_realtime
@@ -58,11 +62,38 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--skip-lockstep", action="store_true", help="no lockstep runs (c-9, its ceilings, memory)")
     parser.add_argument("--skip-realtime", action="store_true", help="no real-time ramps")
     parser.add_argument("--skip-scale", action="store_true", help="no scale section (in process, 10 to 1000 robots)")
+    parser.add_argument(
+        "--readme", type=Path, help="put the table of figures and ratios between this file's swarmfw bench markers"
+    )
+    parser.add_argument(
+        "--from",
+        dest="from_json",
+        type=Path,
+        metavar="BENCH_JSON",
+        help="measure nothing: write --readme's table from this bench.json",
+    )
     return parser
+
+
+def world_running_compiled() -> bool:
+    """True when this process runs the world's compiled modules (:data:`base.native.WORLD_COMPILED`)."""
+    from worldsim import world
+
+    return not str(world.__file__).endswith(".py")
 
 
 def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
+    command = shlex.join(["swarmfw", "bench", *argv])
+    if args.readme is not None:
+        bench_report.check_markers(args.readme)  # before anything runs
+    if args.from_json is not None:
+        if args.readme is None:
+            raise SwarmfwError("--from writes --readme's table from a bench.json: give --readme too")
+        measured = bench_report.load_result(args.from_json)
+        bench_report.write_readme(args.readme, measured, str(measured.get("command", command)))
+        say(f"written the table of {args.from_json} into {args.readme}")
+        return 0
     steps: int = (500 if args.quick else 3000) if args.steps is None else args.steps
     rt_steps: int = (50 if args.quick else 300) if args.realtime_steps is None else args.realtime_steps
     repeats: int = (1 if args.quick else 3) if args.repeats is None else args.repeats
@@ -85,12 +116,15 @@ def main(argv: list[str]) -> int:
     os.environ.setdefault("RERUN_ANALYTICS", "0")
     started = time.monotonic()
     firmware = "compiled (mypyc)" if running_compiled() else "pure Python"
+    world = "compiled (mypyc)" if world_running_compiled() else "pure Python"
     say(
         f"machine: {os.cpu_count()} cores, Python {sys.version.split()[0]}, load average {os.getloadavg()[0]:.2f}; "
-        f"firmware {firmware}"
+        f"firmware {firmware}, world {world}"
     )
     result: dict[str, Any] = {
+        "command": command,
         "firmware": firmware,
+        "world": world,
         "machine": {
             "cpus": os.cpu_count(),
             "python": sys.version.split()[0],
@@ -131,4 +165,7 @@ def main(argv: list[str]) -> int:
                 )
             )
     say(f"written {path}")
+    if args.readme is not None:
+        bench_report.write_readme(args.readme, result, command)
+        say(f"written the table into {args.readme}")
     return 0

@@ -25,7 +25,7 @@ from deploy.tools.proc_memory import MemorySampler
 from worldsim.world import World
 
 REALTIME_LEVELS = (10, 25, 50, 75, 100, 150, 200)
-SPREAD_REALTIME_LEVELS = (50, 100, 150, 200, 250, 300)
+SPREAD_REALTIME_LEVELS = (50, 100, 150, 200, 250, 300, 350, 400)
 QUICK_LEVELS = (10, 25)
 LATE_LIMIT = 0.01
 

@@ -12,6 +12,7 @@ between :data:`BEGIN_MARKER` and :data:`END_MARKER` of a file such as the README
 from __future__ import annotations
 
 import json
+import textwrap
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,8 @@ from base.errors import SwarmfwError
 
 BEGIN_MARKER = "<!-- begin: written by swarmfw bench (edits between these markers are overwritten) -->"
 END_MARKER = "<!-- end: written by swarmfw bench -->"
+PROSE_WIDTH = 116
+"""The section's prose is wrapped to this width (its table is not)."""
 
 LOCKSTEP_ROWS = (
     ("inproc", "c-9 in process"),
@@ -71,6 +74,13 @@ def bench_section(result: Mapping[str, Any], command: str) -> str:
     machine = result.get("machine", {})
     start, end = machine.get("load_average_at_start", [None])[0], machine.get("load_average_at_end", [None])[0]
     wall = result.get("bench_wall_s")
+    prose = (
+        f"One run on {machine.get('cpus', '?')} cores, Python {machine.get('python', '?')}, firmware "
+        f"{result.get('firmware', '?')}, world {result.get('world', 'not said')}; load average {_num(start, 2)} at the "
+        f"start, {_num(end, 2)} at the end"
+        + (f"; {wall / 60:.0f} min in all" if isinstance(wall, int | float) else "")
+        + ". Lockstep figures are medians of the run's rounds (min-max), each ratio a ratio of medians of that run."
+    )
     lines = [
         "Written by",
         "",
@@ -78,11 +88,7 @@ def bench_section(result: Mapping[str, Any], command: str) -> str:
         command,
         "```",
         "",
-        f"One run on {machine.get('cpus', '?')} cores, Python {machine.get('python', '?')}, firmware "
-        f"{result.get('firmware', '?')}, world {result.get('world', 'not said')}; load average {_num(start, 2)} at the "
-        f"start, {_num(end, 2)} at the end"
-        + (f"; {wall / 60:.0f} min in all" if isinstance(wall, int | float) else "")
-        + ". Lockstep figures are medians of the run's rounds (min-max), each ratio a ratio of medians of that run.",
+        *textwrap.wrap(prose, PROSE_WIDTH, break_on_hyphens=False),
         "",
         "| measurement | figure | ratios in the same run |",
         "|---|---|---|",
@@ -159,7 +165,8 @@ def _realtime_rows(realtime: Mapping[str, Any] | None) -> list[str]:
             f"{held.get('agents_lost', 0)} lost)"
         )
     failing = realtime.get("first_failing_level")
-    beyond = f"{failing} fail: {realtime.get('limited_by')}" if failing is not None else "every level held"
+    why = str(realtime.get("limited_by")).split("; what was recorded")[0]  # where its files are: not for a table
+    beyond = f"{failing} fail: {why}" if failing is not None else "every level held"
     levels = ", ".join(str(level.get("agents")) for level in realtime.get("levels", []))
     return [
         f"| real time at 10 Hz, {realtime.get('start')} start, < 1 % late ticks (levels {levels}) | {figure} "

@@ -72,7 +72,7 @@ RESULT: dict[str, Any] = {
         "levels": [level(10, True), level(25, True), level(50, False, "world 1.2% late steps")],
         "limit_agents": 25,
         "first_failing_level": 50,
-        "limited_by": "world 1.2% late steps",
+        "limited_by": "world 1.2% late steps; what was recorded is in out/bench/realtime-cluster-50",
     },
     "scale": {
         "levels": [
@@ -108,6 +108,8 @@ def test_every_lockstep_figure_stands_beside_its_ratios_of_the_same_run() -> Non
     assert ratios == "0.15 x in process, 0.75 x the null firmware, 0.50 x bare Zenoh; authenticated / open bus 0.97"
     assert table["ceiling: the null firmware over Zenoh (swarmfw's transport)"][1] == "0.67 x bare Zenoh"
     assert "swarmfw bench --readme README.md" in section and "2 cores" in section and "world compiled" in section
+    prose = [line for line in section.splitlines() if line and not line.startswith(("|", "`", "swarmfw"))]
+    assert prose and max(len(line) for line in prose) <= bench_report.PROSE_WIDTH
 
 
 def test_memory_real_time_and_scale_rows_say_what_held_and_what_failed() -> None:

@@ -116,6 +116,8 @@ class ForestFirmware:
         self._free_since = 0  # when the robot last became Free
         self._was_free = True
         self._switches = 0  # trees taken since start (the first one included)
+        self._first_range: float | None = None  # how near the first tree was heard when taken (None once applying)
+        self._first_stations: frozenset[int] = frozenset()  # the stations heard then
         self._tried: dict[int, int] = {}  # tree -> when we last took it
         self._passed_on: dict[int, int] = {}  # label -> when we last sent a notice of it (a station's: it is off)
         self._follow: Follow | None = None  # a notice to follow
@@ -262,6 +264,8 @@ class ForestFirmware:
         nearest: dict[int, float] = {}  # tree -> range of the nearest robot heard announcing one of its labels
         noticed: list[int] = []  # trees whose vacancy notices we heard
         heard_notices: dict[int, Follow] = {}  # tree -> the notice to follow
+        station_ranges: dict[int, float] = {}  # tree -> range of its station, heard this tick
+        n_stations = self.forest.n_stations
         followed = self._follow[4] if self._follow is not None else -1
         sends: list[bytes] = []
         for frame in frames:
@@ -295,6 +299,8 @@ class ForestFirmware:
                 tree = tree_of[label]
                 if tree >= 0 and frame.range_cm < nearest.get(tree, 1e18):
                     nearest[tree] = frame.range_cm
+                if tree >= 0 and label < n_stations:  # the station itself
+                    station_ranges[tree] = frame.range_cm
         off = self._off
         if any(until > t for until in off_until) or off:
             off = frozenset(k for k, until in enumerate(off_until) if until > t)
@@ -302,13 +308,14 @@ class ForestFirmware:
                 self._relayout(off, t)
         state = self._inner.state
         if state is not State.FREE:
-            self._was_free = False
+            self._was_free, self._first_range = False, None
             return sends
         if not self._was_free:
             self._was_free, self._free_since = True, t
         current = self._tree
         self._keep_following(heard_notices.get(current), t)
         usable = {tree: r for tree, r in nearest.items() if tree not in off}
+        stations = {tree: r for tree, r in station_ranges.items() if tree not in off}
         if not usable:
             return sends
         follow = self._follow
@@ -318,6 +325,10 @@ class ForestFirmware:
         others = {tree: r for tree, r in usable.items() if tree != current}
         if current < 0:
             self._take(_nearest(usable), t)
+            self._first_range, self._first_stations = usable[self._tree], frozenset(stations)
+        elif (nearer := self._nearer_station(stations, current, t)) is not None:
+            self._take(nearer, t)
+            self._first_range = None  # once
         elif drawn:
             self._take(_nearest(drawn), t)
             self._drawn = True
@@ -379,6 +390,21 @@ class ForestFirmware:
             )
         else:
             self._take(tree, t)
+
+    def _nearer_station(self, stations: dict[int, float], current: int, t: int) -> int | None:
+        """Just started (the first ``label_search_wait`` ticks of the first tree, before any application): the tree
+        of a station heard nearer than the tree we took. Over Zenoh in real time each agent powers on and ticks at a
+        phase of its own, so a robot may take a far tree before its own station's first beacon reaches it (forest100:
+        the 7 robots around station 16 took other trees, and tree 16 stayed empty for 3,000 steps). Only a station
+        not heard when we took the tree counts: in lockstep every station in range sends its first beacon in the
+        robot's first tick, so nothing changes there (a robot orbiting nearer another station it heard does not
+        switch)."""
+        first = self._first_range
+        if first is None or self._switches != 1 or t - self._free_since >= self.params.label_search_wait:
+            return None
+        known = self._first_stations
+        nearer = {tree: r for tree, r in stations.items() if tree not in known and r < first}
+        return _nearest(nearer) if nearer else None
 
     def _take(self, tree: int, t: int) -> None:
         """Serve ``tree`` from now (-1: none), as a fresh Free robot: labels mean another tree's positions now."""

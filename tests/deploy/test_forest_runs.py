@@ -5,6 +5,7 @@ Every agent runs the forest firmware (agent/forest_firmware.py); these tests che
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections import Counter
@@ -182,3 +183,16 @@ def test_a_forest_of_100_forms_with_no_robot_left_looking_and_keeps_its_floor(tm
         if int(step) >= 500 and state == "0":
             free[robot] += 1
     assert max(free.values(), default=0) < 300  # nobody left looking for a label (a straggler was Free for 4,000)
+
+
+def test_a_robot_that_took_a_far_tree_before_its_own_station_was_heard_takes_its_own() -> None:
+    """Over Zenoh in real time each agent powers on at a phase of its own: the 7 robots around station 16 of
+    forest100 took other trees before station 16's first beacon reached them, and tree 16 stayed empty for 3,000
+    steps. Station 16 unheard for the first 3 steps does the same in process: now a robot that hears, in its first
+    ticks, a station it did not hear when it took a tree, nearer than that tree, takes the station's tree."""
+    scenario = apply_overrides(load_scenario("forest100"), steps=1000)
+    late = dataclasses.replace(scenario, faults=(*scenario.faults, "partition=0-3:16"))
+    summary = run_inproc(late, None, progress=False)
+    tree16 = next(tree for tree in summary["trees"] if tree["station"] == 16)
+    assert tree16["robots_serving"] == tree16["positions"] == 7 and tree16["formed_step"] is not None
+    assert summary["formed_step"] is not None

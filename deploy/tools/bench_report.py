@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from base.errors import SwarmfwError
+from deploy.tools.readme_section import Markers
 
 BEGIN_MARKER = "<!-- begin: written by swarmfw bench (edits between these markers are overwritten) -->"
 END_MARKER = "<!-- end: written by swarmfw bench -->"
@@ -33,27 +34,14 @@ LOCKSTEP_ROWS = (
 )
 
 
-def check_markers(path: Path) -> str:
-    """The file's text, if it has :data:`BEGIN_MARKER` once, then :data:`END_MARKER` once (else a one-line error)."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise SwarmfwError(f"{path}: cannot read: {err.strerror or err}") from None
-    if (
-        text.count(BEGIN_MARKER) != 1
-        or text.count(END_MARKER) != 1
-        or text.index(BEGIN_MARKER) > text.index(END_MARKER)
-    ):
-        raise SwarmfwError(f"{path}: expected the line {BEGIN_MARKER} once, then the line {END_MARKER} once")
-    return text
+MARKERS = Markers(BEGIN_MARKER, END_MARKER)
+check_markers = MARKERS.check
+"""The file's text, if it has the bench's markers once each, in order (else a one-line error)."""
 
 
 def write_readme(path: Path, result: Mapping[str, Any], command: str) -> None:
-    """Put :func:`bench_section` of ``result`` between the two markers of ``path``."""
-    text = check_markers(path)
-    head, rest = text.split(BEGIN_MARKER)
-    _, tail = rest.split(END_MARKER)
-    path.write_text(f"{head}{BEGIN_MARKER}\n{bench_section(result, command)}{END_MARKER}{tail}", encoding="utf-8")
+    """Put :func:`bench_section` of ``result`` between the bench's markers of ``path``."""
+    MARKERS.rewrite(path, bench_section(result, command))
 
 
 def load_result(path: Path) -> dict[str, Any]:

@@ -22,11 +22,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from base.errors import SwarmfwError
 from deploy.config.sweep_file import GridPoint, Run, format_value, point_label, short_key
 from deploy.experiment.metrics import SETTLED_FROM_STEP
 from deploy.experiment.summary import RunSummary, TreeSummary, TreeWindow
 from deploy.tools.boxplot import box_plot_svg
+from deploy.tools.readme_section import Markers
 
 RUNS_CSV = "runs.csv"
 RESULTS_MD = "results.md"
@@ -339,24 +339,8 @@ def _ranges(values: Sequence[int]) -> str:
     return ", ".join(parts)
 
 
-def check_markers(path: Path) -> str:
-    """The file's text, if it has :data:`BEGIN_MARKER` once, then :data:`END_MARKER` once (else a one-line error)."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise SwarmfwError(f"{path}: cannot read: {err.strerror or err}") from None
-    if (
-        text.count(BEGIN_MARKER) != 1
-        or text.count(END_MARKER) != 1
-        or text.index(BEGIN_MARKER) > text.index(END_MARKER)
-    ):
-        raise SwarmfwError(f"{path}: expected the line {BEGIN_MARKER} once, then the line {END_MARKER} once")
-    return text
-
-
-def rewrite_between_markers(path: Path, section: str) -> None:
-    """Replace what stands between the two markers of ``path`` with ``section``."""
-    text = check_markers(path)
-    head, rest = text.split(BEGIN_MARKER)
-    _, tail = rest.split(END_MARKER)
-    path.write_text(f"{head}{BEGIN_MARKER}\n{section}{END_MARKER}{tail}", encoding="utf-8")
+MARKERS = Markers(BEGIN_MARKER, END_MARKER)
+check_markers = MARKERS.check
+"""The file's text, if it has the sweep's markers once each, in order (else a one-line error)."""
+rewrite_between_markers = MARKERS.rewrite
+"""Replace what stands between the sweep's markers of a file with a section."""

@@ -12,7 +12,6 @@ from base.hal import RadioFrame, TickInputs
 from deploy import cli
 from deploy.config.plugin import load_factory, plugin_firmware
 from deploy.config.scenario import apply_overrides, default_scenario
-from deploy.tools import bench
 from deploy.tools.benchmarks.common import median_spread, ratio, spread_text, with_start
 from deploy.tools.benchmarks.lockstep import ZENOH_VARIANTS, round_order
 from deploy.tools.benchmarks.null_firmware import ENTRY, NULL_OUTPUTS
@@ -33,13 +32,8 @@ from deploy.tools.benchmarks.scale import scale_steps
     ],
 )
 def test_bad_input_is_one_line_and_runs_nothing(
-    argv: list[str], said: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+    argv: list[str], said: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], no_benchmarks: None
 ) -> None:
-    def ran(*_args: object, **_options: object) -> None:
-        raise AssertionError("a benchmark ran")
-
-    for name in ("bench_lockstep", "bench_realtime", "bench_scale"):
-        monkeypatch.setattr(bench, name, ran)
     out = tmp_path / "bench"
     assert cli.main(["bench", "--out", str(out), *argv]) == 2
     captured = capsys.readouterr()

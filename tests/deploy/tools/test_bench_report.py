@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 
 from deploy import cli
-from deploy.tools import bench, bench_report
+from deploy.tools import bench_report
 
 
 def spread(median: float, low: float, high: float, runs: int = 3) -> dict[str, float | int]:
@@ -139,13 +139,8 @@ def readme(tmp_path: Path) -> Path:
 
 
 def test_from_a_bench_json_the_table_goes_between_the_markers_and_nothing_runs(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, no_benchmarks: None
 ) -> None:
-    def ran(*_args: object, **_options: object) -> None:
-        raise AssertionError("a benchmark ran")
-
-    for name in ("bench_lockstep", "bench_realtime", "bench_scale"):
-        monkeypatch.setattr(bench, name, ran)
     source = tmp_path / "bench.json"
     source.write_text(json.dumps(RESULT), encoding="utf-8")
     path = readme(tmp_path)
@@ -167,13 +162,8 @@ def test_from_a_bench_json_the_table_goes_between_the_markers_and_nothing_runs(
     ],
 )
 def test_bad_input_is_one_line_and_writes_nothing(
-    argv: list[str], said: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+    argv: list[str], said: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], no_benchmarks: None
 ) -> None:
-    def ran(*_args: object, **_options: object) -> None:
-        raise AssertionError("a benchmark ran")
-
-    for name in ("bench_lockstep", "bench_realtime", "bench_scale"):
-        monkeypatch.setattr(bench, name, ran)
     files = {
         "json": tmp_path / "bench.json",
         "bad": tmp_path / "bad.json",

@@ -264,8 +264,9 @@ class ForestFirmware:
         nearest: dict[int, float] = {}  # tree -> range of the nearest robot heard announcing one of its labels
         noticed: list[int] = []  # trees whose vacancy notices we heard
         heard_notices: dict[int, Follow] = {}  # tree -> the notice to follow
-        station_ranges: dict[int, float] = {}  # tree -> range of its station, heard this tick
-        n_stations = self.forest.n_stations
+        station_ranges: dict[int, float] = {}  # tree -> range of its station, heard this tick ...
+        # ... while the first-tree rule may act (:meth:`_nearer_station`; else no station counts: 0)
+        n_stations = self.forest.n_stations if self._tree < 0 or self._first_range is not None else 0
         followed = self._follow[4] if self._follow is not None else -1
         sends: list[bytes] = []
         for frame in frames:
@@ -299,7 +300,7 @@ class ForestFirmware:
                 tree = tree_of[label]
                 if tree >= 0 and frame.range_cm < nearest.get(tree, 1e18):
                     nearest[tree] = frame.range_cm
-                if tree >= 0 and label < n_stations:  # the station itself
+                if label < n_stations and tree >= 0:  # the station itself
                     station_ranges[tree] = frame.range_cm
         off = self._off
         if any(until > t for until in off_until) or off:

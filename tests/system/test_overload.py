@@ -22,7 +22,7 @@ from tests.helpers.processes import wait_gone, wait_until
 
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 
-AGENTS = 150
+AGENTS = 250
 STEPS = 600
 LEASE_MS = 1000  # a Zenoh session a peer has not heard for this long is closed (Zenoh's default: 10 s)
 SESSION = """{{ mode: "{mode}", scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
@@ -43,7 +43,7 @@ def one_core() -> Iterator[None]:
 def test_more_agents_than_the_machine_holds_end_the_run_with_one_line_and_what_was_recorded(
     tmp_path: Path, one_core: None
 ) -> None:
-    # 150 agent processes on one core in real time, with a lease of 1 s: starved processes miss it, their sessions
+    # 250 agent processes on one core in real time, with a lease of 1 s: starved processes miss it, their sessions
     # close and they give up on the world (exit status 3); the world ends the run at the first of them
     router, client = tmp_path / "router.json5", tmp_path / "client.json5"
     router.write_text(SESSION.format(mode="router", lease=LEASE_MS), encoding="utf-8")

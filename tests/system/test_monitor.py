@@ -34,15 +34,18 @@ from tests.helpers.recordings import read_rrd, read_trace
 
 pytestmark = pytest.mark.system
 
-STEPS = 6000
-FAULTS = ["kill=2@4000", "restart=2@4300", "pause=3@4100-4400", "partition=4500-4800:1+3"]
+# long enough that, on a fast machine too, the monitors attach before the faults and the one that leaves does so
+# before the end (with 6,000 steps an idle machine ran to the end while the monitor stopped)
+STEPS = 20000
+FIRST_FAULT = 16000
+FAULTS = ["kill=2@16000", "restart=2@16300", "pause=3@16100-16400", "partition=16500-16800:1+3"]
 FAULT_EVENTS = {
     "R2 killed: its firmware process is gone",
     "R2 restarted: a fresh firmware boots Free",
     "R3 paused: its firmware is frozen, its motors stop",
     "R3 resumed",
-    "radio partition=4500-4800:1+3 starts",
-    "radio partition=4500-4800:1+3 ends",
+    "radio partition=16500-16800:1+3 starts",
+    "radio partition=16500-16800:1+3 ends",
 }
 
 
@@ -84,7 +87,7 @@ def test_monitors_attached_to_a_running_swarm_draw_it_and_leave_it_unchanged(
     static, temporal = read_rrd(first_rrd)
     robots = temporal["/swarm/robots"]
     attached = robots["step"][0]
-    assert 0 < attached < 4000, f"the monitor attached at step {attached}: too late to see the faults"
+    assert 0 < attached < FIRST_FAULT, f"the monitor attached at step {attached}: too late to see the faults"
     assert robots["step"] == list(range(attached, STEPS))  # one row per step from the attach step on
     trace = read_trace(out / "trace.csv")
     for row, step in enumerate(robots["step"]):

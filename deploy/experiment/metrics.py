@@ -32,9 +32,11 @@ the run ended by step 2000) is the whole run instead, and its ``from_step`` says
 the run has a step.
 
 After a robot is removed (:meth:`Metrics.disrupted`), ``healed_step`` is the first step at which labels 1..(live robots)
-are each held by a Joined robot within ``network_tolerance_cm``: the swarm holds the tree's prefix again. Per step it
-then keeps the share of live robots in Joined. ``trajectory_sha256`` is SHA-256 over every robot's pose at every step,
-quantised to mm and mrad (``round(x_cm * 10)``, ``round(y_cm * 10)``, ``round(heading_rad * 1000)``) and packed as
+are each held by a Joined robot within ``network_tolerance_cm``: the swarm holds the tree's prefix again. In a forest
+(below) robots may serve any tree, so it is the first step with as many labels held as there are live robots (or
+positions), and in every tree the labels held are the tree's first ones: each tree holds a prefix of its own. Per step
+it then keeps the share of live robots in Joined. ``trajectory_sha256`` is SHA-256 over every robot's pose at every
+step, quantised to mm and mrad (``round(x_cm * 10)``, ``round(y_cm * 10)``, ``round(heading_rad * 1000)``) and packed as
 little-endian int32 in id order. Same seed, same firmware: the same digest.
 
 The pattern labels are 1..K with K = min(robots, N). With fewer robots than labels, the pattern to form is the subtree
@@ -117,6 +119,12 @@ class OneTree:
         return 0
 
 
+def _prefix(labels: Sequence[int], held: set[int]) -> bool:
+    """The held ones of a tree's ``labels`` (in label order) are its first ones."""
+    count = sum(1 for label in labels if label in held)
+    return all(label in held for label in labels[:count])
+
+
 def as_forest(model: PatternTree | PatternForest) -> PatternForest:
     """The pattern model as a forest: a forest as it is, a tree as the forest of its one station."""
     return model if isinstance(model, PatternForest) else OneTree(model)
@@ -138,6 +146,8 @@ class Metrics:
         self.labels = labels
         self.label_positions = {label: forest.position_cm(label) for label in labels}
         self.trees = TreeMeasures(forest, labels, robots)
+        # a forest's prefix is one per tree (None: one tree, whose prefix is labels first..first+K-1)
+        self._tree_labels = self.trees.labels if forest.n_stations > 1 else None
         self._positions = list(self.label_positions.values())
         self._robots = robots
         self._in_place2 = params.in_place_tolerance_cm**2
@@ -231,8 +241,11 @@ class Metrics:
         self.depleted = len(alive) - live - len(removed)
         self.joined_live_fraction.append(joined / live if live else 0.0)
         prefix = min(live, len(positions))
-        first = self.labels.start
-        self.prefix_held.append(all(label in held for label in range(first, first + prefix)))
+        if self._tree_labels is None:
+            first = self.labels.start
+            self.prefix_held.append(all(label in held for label in range(first, first + prefix)))
+        else:
+            self.prefix_held.append(len(held) >= prefix and all(_prefix(tree, held) for tree in self._tree_labels))
         covered_flags, occupied_flags = self._near(x_cm, y_cm, alive)
         covered, occupied = sum(covered_flags), sum(occupied_flags)
         removed_index = {i for i, robot_id in enumerate(robots.robot_id) if robot_id in removed} if removed else ()

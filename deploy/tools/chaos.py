@@ -6,10 +6,10 @@ as the fault grammar's records (:mod:`deploy.config.faults`) and kept only when 
 so far, so that every schedule is valid and prints as the grammar. Each run goes to the sweep's pool of workers
 (:func:`deploy.tools.sweep.execute`) with a runner of its own that also watches the run (:class:`Watch`): from
 the last fault's step (the *quiet* step) on, when each robot was Joined, and when the swarm first held the tree's
-prefix again (:attr:`deploy.experiment.metrics.Metrics.prefix_held`). In process the watch is a boundary hook of
-the run; over Zenoh it replays the run's trace through the same metrics, and a lockstep run is also run in process
-(its twin) to compare the trajectories. A run directory keeps scenario.toml, watch.json and summary.json
-(written last); a run with all three for the same scenario is finished and skipped next time.
+prefix again, in a forest each tree's (:attr:`deploy.experiment.metrics.Metrics.prefix_held`). In process the watch
+is a boundary hook of the run; over Zenoh it replays the run's trace through the same metrics, and a lockstep run is
+also run in process (its twin) to compare the trajectories. A run directory keeps scenario.toml, watch.json and
+summary.json (written last); a run with all three for the same scenario is finished and skipped next time.
 
 Then every run is checked (:func:`check`) and the command prints a table: the count of runs that broke each
 invariant, the worst run, and for every violation the ``swarmfw run`` command that reproduces it. ``chaos.json``
@@ -29,7 +29,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NoReturn
 
-from agent.forest import Forest
 from agent.fsm import State
 from base.errors import SwarmfwError
 from deploy.config.faults import (
@@ -42,6 +41,7 @@ from deploy.config.faults import (
     Partition,
     Pause,
     RobotEvent,
+    StationOff,
     parse_faults,
 )
 from deploy.config.scenario import (
@@ -51,7 +51,8 @@ from deploy.config.scenario import (
     apply_overrides,
     fault_plan,
     load_scenario,
-    scenario_tree,
+    scenario_model,
+    scenario_stations,
 )
 from deploy.config.sweep_file import Run
 from deploy.experiment import run_files
@@ -94,20 +95,21 @@ def quiet_step(plan: FaultPlan) -> int:
     return max((fault.start if fault.end is None else fault.end for fault in plan.faults), default=0)
 
 
-def draw_schedule(rng: random.Random, robots: int, steps: int, nemesis: Nemesis) -> FaultPlan:
-    """A valid schedule of ``nemesis.faults`` faults (fewer only if none fits after many tries)."""
+def draw_schedule(rng: random.Random, robots: int, steps: int, nemesis: Nemesis, stations: int = 1) -> FaultPlan:
+    """A valid schedule of ``nemesis.faults`` faults (fewer only if none fits after many tries) for a run of
+    ``stations`` stations (agents 0..stations-1) and ``robots`` robots after them."""
     count = rng.randint(*nemesis.faults)
     faults: list[Fault] = []
     for _ in range(50 * count):
         if len(faults) >= count:
             break
-        drawn = _draw(rng, rng.choice(nemesis.kinds), robots, nemesis.window)
+        drawn = _draw(rng, rng.choice(nemesis.kinds), robots, nemesis.window, stations)
         candidate = [*faults, *drawn][:count]
         if len(removed_for_good(candidate)) > nemesis.removed:
             continue
         specs = FaultPlan(tuple(candidate)).to_specs()
         try:
-            plan = parse_faults(specs, robots, steps)
+            plan = parse_faults(specs, robots, steps, stations)
         except SwarmfwError:
             continue
         assert plan.faults == tuple(candidate), specs  # the grammar spells what was drawn
@@ -115,15 +117,17 @@ def draw_schedule(rng: random.Random, robots: int, steps: int, nemesis: Nemesis)
     return FaultPlan(tuple(faults))
 
 
-def _draw(rng: random.Random, kind: str, robots: int, window: tuple[int, int]) -> tuple[Fault, ...]:
-    """One fault of ``kind`` inside ``window`` (a kill may bring its restart along)."""
+def _draw(rng: random.Random, kind: str, robots: int, window: tuple[int, int], stations: int) -> tuple[Fault, ...]:
+    """One fault of ``kind`` inside ``window`` (a kill may bring its restart along); robot events hit the robots
+    (ids stations..stations+robots-1), partitions any agent. A charger goes off only in a forest, for a while: a
+    tree's robots can go to the stations around (one station: the draw is skipped, the same random numbers used)."""
     lo, hi = window
 
     def span(shortest: int, longest: int) -> tuple[int, int]:
         start = rng.randrange(lo, hi - shortest)
         return start, min(hi, start + rng.randint(shortest, longest))
 
-    robot = rng.randint(1, robots)
+    robot = rng.randint(stations, stations + robots - 1)
     if kind in ("loss", "dup", "corrupt"):
         top = 0.1 if kind == "corrupt" else 0.3
         return (Chance(kind, round(rng.uniform(0.01, top), 2), *span(100, 1000)),)  # type: ignore[arg-type]
@@ -132,11 +136,16 @@ def _draw(rng: random.Random, kind: str, robots: int, window: tuple[int, int]) -
     if kind == "delay":
         return (Delay(rng.randint(1, 5), rng.randint(0, 3), *span(100, 1000)),)
     if kind == "partition":
-        size = rng.randint(1, max(1, (robots + 1) // 2))
-        return (Partition(frozenset(rng.sample(range(robots + 1), size)), *span(50, 600)),)
+        agents = stations + robots
+        size = rng.randint(1, max(1, agents // 2))
+        return (Partition(frozenset(rng.sample(range(agents), size)), *span(50, 600)),)
     if kind == "pause":
         return (Pause(robot, *span(50, 500)),)
     at = rng.randrange(lo, hi)
+    if kind == "station_off":
+        if stations == 1:
+            return ()
+        return (StationOff(rng.randrange(stations), *span(100, 1000)),)
     if kind == "kill" and rng.random() < 0.5 and at + 100 < hi:
         return RobotEvent("kill", robot, at), RobotEvent("restart", robot, rng.randint(at + 100, min(hi, at + 1000)))
     return (RobotEvent(kind, robot, at),)  # type: ignore[arg-type]
@@ -182,7 +191,7 @@ def run_watched(job: sweep.Job, progress: Callable[[int], None]) -> RunSummary:
 
         swarm = Swarm(scenario, out_dir=job.run_dir, transport="zenoh", clock=scenario.clock)
         summary: RunSummary = swarm.finish()
-        metrics = Metrics(Forest.of_tree(scenario_tree(scenario)), scenario.world, scenario.robots)
+        metrics = Metrics(scenario_model(scenario), scenario.world, scenario.robots)
         rows = swarm.trace()
         robots = scenario.robots
         for first in range(0, len(rows), robots):
@@ -260,8 +269,11 @@ def check(
         broken.append(f"min SoC >= {limits.min_soc}: {summary.get('min_soc')}")
     robots = summary.get("faults", {}).get("robots", {})
     gone = _removed(robots)
+    first = len(summary.get("trees") or [None])  # the robots come after the stations
     never = [
-        r for r in range(1, int(summary.get("robots", 0)) + 1) if r not in gone and str(r) not in watch["first_joined"]
+        r
+        for r in range(first, first + int(summary.get("robots", 0)))
+        if r not in gone and str(r) not in watch["first_joined"]
     ]
     if never:
         broken.append(f"Joined again: robot(s) {'+'.join(map(str, never))} never after step {watch['quiet_step']}")
@@ -374,11 +386,12 @@ def plan_runs(args: argparse.Namespace) -> list[ChaosRun]:
         if not 0 <= args.removed < base.robots:
             raise SwarmfwError(f"--removed {args.removed}: between 0 and {base.robots - 1} robots")
         nemesis = Nemesis(kinds, _pair(args.faults, "--faults"), window, args.removed)
+        stations = scenario_stations(base)
         name = Path(given).stem
         for index in range(args.schedules):
             rng = random.Random(f"chaos/{args.seed}/{name}/{index}")
             seed = rng.randrange(1, 100_000)
-            plan = draw_schedule(rng, base.robots, base.steps, nemesis)
+            plan = draw_schedule(rng, base.robots, base.steps, nemesis, stations)
             scenario = replace(base, seed=seed, faults=(*base.faults, *plan.to_specs()))
             words = ["swarmfw", "run", "--scenario", given, "--steps", str(base.steps), "--seed", str(seed)]
             if plan.faults:

@@ -329,3 +329,22 @@ def test_a_one_station_run_has_one_tree_with_the_runs_own_figures() -> None:
     assert window["all_labels_occupied"] == late["all_labels_occupied"]
     assert window["exchanges_per_1000_steps"] == late["exchanges_per_1000_steps"]
     assert window["robots_serving"]["median"] == 4.0
+
+
+def test_a_forest_holds_its_prefix_when_each_tree_holds_its_first_labels() -> None:
+    """Robots may serve either tree, so healed in a forest is: as many labels held as live robots, and in every tree
+    the held labels are its first ones (tree 0: 2, 4, 6; tree 1: 3, 5). Five robots, one of them dead."""
+    records = Records(two_trees(), robots=5)
+    spot = {2: (0.0, 0.0), 3: (300.0, 0.0), 4: (0.0, 100.0), 5: (300.0, 100.0), 6: (0.0, 200.0)}
+    dead: Robot = (500.0, 500.0, FREE, NO_LABEL, 0.0, False)
+
+    def held(*labels: int, free: int = 0) -> bool:
+        robots: list[Robot] = [(*spot[label], JOINED, label, 0.9, True) for label in labels]
+        robots += [(500.0, 500.0, FREE, NO_LABEL, 0.9, True)] * free
+        return bool(records.record([*robots, dead][:5]).prefix_held[-1])
+
+    assert held(2, 4, 6, 3)  # tree 0 whole, tree 1 its charging spot: not labels 2..5, yet a prefix of each tree
+    assert held(2, 3, 4, 5)  # labels 2..5
+    assert not held(2, 4, 6, 5)  # tree 1's label 5 without its charging spot 3: a hole
+    assert not held(2, 3, 4, free=1)  # a live robot holds no label
+    assert not held(2, 6, 3, 5)  # label 6 without label 4

@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from deploy import cli
-from deploy.config.faults import FaultPlan, RobotEvent, parse_faults
+from deploy.config.faults import FaultPlan, Partition, RobotEvent, StationOff, parse_faults
 from deploy.experiment.summary import ExperimentSummary
 from deploy.tools.chaos import RESULTS_FILE, Limits, Nemesis, check, draw_schedule, quiet_step, removed_for_good
 
@@ -46,6 +46,39 @@ def test_the_kinds_asked_for_are_the_kinds_drawn() -> None:
     for seed in range(20):
         plan = draw_schedule(random.Random(seed), 9, 8000, nemesis)
         assert {fault.name for fault in plan.faults} <= {"pause", "partition"}
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000))
+def test_in_a_forest_robot_faults_hit_robots_and_chargers_go_off_for_a_while(seed: int) -> None:
+    """7 stations (agents 0..6), 25 robots (7..31): robot events hit the robots, partitions any agent, and a station's
+    charger goes off and comes back inside the window."""
+    nemesis = Nemesis(faults=(3, 5), window=(1500, 5000))
+    plan = draw_schedule(random.Random(seed), 25, 8000, nemesis, stations=7)
+    assert parse_faults(plan.to_specs(), 25, 8000, stations=7) == plan
+    for fault in plan.faults:
+        if isinstance(fault, RobotEvent):
+            assert 7 <= fault.robot <= 31
+        elif isinstance(fault, Partition):
+            assert fault.robots <= set(range(32))
+        elif isinstance(fault, StationOff):
+            assert 0 <= fault.station < 7 and fault.end is not None and fault.end <= 5000
+
+
+def test_only_a_forest_switches_a_charger_off() -> None:
+    kinds = Nemesis(kinds=("station_off", "pause"))
+    forest = [draw_schedule(random.Random(seed), 25, 8000, kinds, stations=7) for seed in range(10)]
+    assert any(isinstance(fault, StationOff) for plan in forest for fault in plan.faults)
+    one = [draw_schedule(random.Random(seed), 9, 8000, kinds) for seed in range(10)]
+    assert all(fault.name == "pause" for plan in one for fault in plan.faults)
+
+
+def test_a_forest_run_must_bring_back_its_robots_not_its_stations() -> None:
+    forest = SUMMARY | {"robots": 2, "trees": [{}, {}, {}], "faults": {"robots": {}}}
+    assert check(forest, WATCH | {"first_joined": {"3": 600, "4": 610}}, None, Limits()) == []
+    assert check(forest, WATCH | {"first_joined": {"1": 600, "2": 610, "3": 620}}, None, Limits()) == [
+        "Joined again: robot(s) 4 never after step 500"
+    ]
 
 
 def test_removed_for_good_and_the_quiet_step() -> None:
@@ -160,3 +193,20 @@ def test_bad_options_are_one_line_and_exit_2(
     code, _, err = chaos([*argv, "--out", str(tmp_path)], capsys)
     assert code == 2
     assert err.count("\n") == 1 and message in err and "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_a_forest_batch_hits_robots_switches_chargers_off_and_heals(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "chaos"
+    batch = ["--scenario", "forest25", "--schedules", "3", "--steps", "3000", "--window", "800-1800"]
+    batch += ["--heal-within", "1000", "--kinds", "station_off,kill,pause,partition", "--jobs", "1"]
+    code, stdout, _ = chaos([*batch, "--out", str(out)], capsys)
+    assert code == 0, stdout
+    results = json.loads((out / RESULTS_FILE).read_text(encoding="utf-8"))
+    assert [r["broken"] for r in results] == [[], [], []]
+    plans = [parse_faults([r["faults"]], 25, 3000, stations=7).faults for r in results]
+    assert any(isinstance(fault, StationOff) for plan in plans for fault in plan)
+    assert all(7 <= fault.robot <= 31 for plan in plans for fault in plan if isinstance(fault, RobotEvent))
+    assert all(r["healed_after"] is not None and r["healed_after"] <= 1000 for r in results)

@@ -123,14 +123,7 @@ class ForestFirmware:
         self._follow: Follow | None = None  # a notice to follow
         self._drawn = False  # taken to our tree by another tree's vacancy notice
         # a tree's firmware in a forest notices beside Free robots too (they may be looking in another tree)
-        self._inner_params = dataclasses.replace(
-            params,
-            record_label_left=False,
-            back_when_lost_going_up=False,
-            predecessor_gone_timeout=0,
-            back_when_move_duplicated=False,
-            notice_beside_free=True,
-        )
+        self._inner_params = dataclasses.replace(params, notice_beside_free=True)
         self._layout = layout_of(forest, self._off, params.graft_reach_cm)
         if station:
             if not 0 <= robot_id < n:

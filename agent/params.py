@@ -58,19 +58,19 @@ class FirmwareParams:
     vacancy_notice_period: int = 20
     vacancy_notice_hops: int = 3
     # a robot leaving its label for a vacancy counts it held until then, so the hole it leaves is noticed from its new
-    # label (chaos: label 8 unheld for ever after its holder moved up to label 6); a forest's robots do not
+    # label (chaos: label 8 unheld for ever after its holder moved up to label 6)
     record_label_left: bool = True
     # a robot that loses its way going up keeps the label it came from aside and takes it back when refused (chaos:
-    # the weakest robot went Free and healing closed its label); a forest's robots do not, yet (not measured there)
+    # the weakest robot went Free and healing closed its label)
     back_when_lost_going_up: bool = True
     # a Joined robot that has heard its predecessor's label held by nobody for this long is not where it thinks it is
     # (chaos: a robot Joined 330 cm from its label, out of its predecessor's range, ran empty there): it goes Free
-    # and finds a label again (0: never; a forest's robots do not, yet: not measured there)
+    # and finds a label again (0: never). In a forest it also frees a robot whose tree came back after its station was
+    # off (chaos, forest25: the charging spot stayed empty, its successor never heard it held and ran down to 0.10)
     predecessor_gone_timeout: int = 600
     # a robot that moved for a vacancy (healing) or went up, and finds the label it moved to held by a robot that keeps
     # it, goes back to the label it left instead of going Free (chaos: robot 6 moved up in a burst of lost frames, met
-    # the holder it had not heard, went Free and re-entered at a leaf 300 steps later: min SoC 0.239); a forest's
-    # robots do not, yet (not measured there)
+    # the holder it had not heard, went Free and re-entered at a leaf 300 steps later: min SoC 0.239)
     back_when_move_duplicated: bool = True
     notice_beside_free: bool = False  # a vacancy noticed beside Free robots too (in a forest they may look elsewhere)
     # a leaf gone Free for a notice leaves its label alone this long: time to orbit into earshot of the vacant label's

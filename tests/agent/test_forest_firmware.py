@@ -126,13 +126,7 @@ def test_a_tree_of_a_forest_moves_as_the_tree_alone_and_announces_forest_labels(
     0), the forest's labels in the telemetry."""
     tree, params = resolve_pattern("c"), FirmwareParams()
     forest = two_trees(tree)
-    as_in_a_forest = dataclasses.replace(
-        params,
-        record_label_left=False,
-        back_when_lost_going_up=False,
-        predecessor_gone_timeout=0,
-        notice_beside_free=True,
-    )  # a forest's
+    as_in_a_forest = dataclasses.replace(params, notice_beside_free=True)  # a forest's
     alone = run(lambda agent: Firmware(agent, tree, as_in_a_forest, station=agent == 0), 9, 1500)
     in_forest = run(lambda agent: ForestFirmware(agent, forest, params, station=agent == 0), 9, 1500)
     assert [(x, y, s) for x, y, s, _ in in_forest] == [(x, y, s) for x, y, s, _ in alone]

@@ -396,5 +396,5 @@ def test_a_joined_robot_that_has_not_heard_its_predecessors_label_held_for_a_min
     never_heard = replace(joined(9), label_tick=T)  # counted from when we took our label
     assert not healing.predecessor_gone(setup(), never_heard, T + gone)
     assert healing.predecessor_gone(setup(), never_heard, T + gone + 1)
-    off = setup(params=replace(PARAMS, predecessor_gone_timeout=0))  # as in a forest, for now
+    off = setup(params=replace(PARAMS, predecessor_gone_timeout=0))  # 0: never
     assert not healing.predecessor_gone(off, s, T + 10 * gone)

@@ -5,6 +5,7 @@ Every agent runs the forest firmware (agent/forest_firmware.py); these tests che
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import math
@@ -196,3 +197,22 @@ def test_a_robot_that_took_a_far_tree_before_its_own_station_was_heard_takes_its
     tree16 = next(tree for tree in summary["trees"] if tree["station"] == 16)
     assert tree16["robots_serving"] == tree16["positions"] == 7 and tree16["formed_step"] is not None
     assert summary["formed_step"] is not None
+
+
+@pytest.mark.slow
+def test_a_tree_whose_station_came_back_fills_its_charging_spot_again(tmp_path: Path) -> None:
+    """Chaos, forest25 #44 (seed 86417): station 0 off for 136 steps. Its charging spot's robot went to another
+    tree and did not come back; the spot's successor, serving tree 0 again, never heard the spot held, so it saw no
+    vacancy and no predecessor to exchange with, and ran down to SoC 0.10. Lost in place (agent/healing.py) frees it
+    after ``predecessor_gone_timeout`` and, Free, it takes the empty spot."""
+    faults = "burst=0.12:8@2385-2965,pause=22@3521-3749,station_off=0@3444-3580"
+    scenario = dataclasses.replace(load_scenario("forest25"), seed=86417, steps=5000, faults=(faults,))
+    summary = run_inproc(scenario, tmp_path, progress=False)
+    assert summary["depleted"] == 0 and summary["min_soc"] >= 0.5
+    spot = str(resolve_forest("forest25").charging_label(0))
+    held = [
+        int(row["step"])
+        for row in csv.DictReader((tmp_path / "trace.csv").open(encoding="utf-8"))
+        if row["label"] == spot and row["state"] == "3" and int(row["step"]) > 3580
+    ]
+    assert held and held[0] <= 3580 + scenario.firmware.predecessor_gone_timeout + 300

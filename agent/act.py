@@ -33,6 +33,9 @@ from protocol import radio
 IN_PATTERN = (State.JOINING, State.JOINED)  # robots a Free robot orbits around (Section IV-B)
 GUIDED = (State.JOINING, State.JOINED, State.UP_ASKING, State.GO_UP)  # states that receive guidance
 STILL = (State.JOINED, State.UP_ASKING)  # states that hold their place
+# a neighbour's state is a plain int: compared with ints rather than the enum's members it compares natively when
+# compiled, not through the interpreter's rich comparison (a sixth of a Free robot's tick at 1,000 robots)
+JOINING, JOINED = int(State.JOINING), int(State.JOINED)
 
 
 def wheels(setup: Setup, s: FirmwareState, t: int) -> tuple[float, float]:
@@ -41,7 +44,9 @@ def wheels(setup: Setup, s: FirmwareState, t: int) -> tuple[float, float]:
     state = s.state
     u: tuple[float, float] | None = None
     if state is State.FREE or (state is State.ASKING and s.old_label == NO_LABEL):
-        pattern = [(n.range_cm, n.bearing_rad) for n in s.neighbours.by_id.values() if n.state in IN_PATTERN]
+        pattern = [
+            (n.range_cm, n.bearing_rad) for n in s.neighbours.by_id.values() if n.state == JOINING or n.state == JOINED
+        ]  # the neighbours in IN_PATTERN
         if pattern:
             u = nav.orbit_force(pattern, p.orbit_distance_cm, p.orbit_tangential)
     elif state is State.JOINING or state is State.GO_UP:
@@ -69,9 +74,7 @@ def obstacles(s: FirmwareState) -> list[tuple[float, float]]:
     fix = s.fix
     pred_id = fix.pred_id if fix is not None else -1
     return [
-        (n.range_cm, n.bearing_rad)
-        for n in s.neighbours.by_id.values()
-        if n.state == State.JOINED and n.robot_id != pred_id
+        (n.range_cm, n.bearing_rad) for n in s.neighbours.by_id.values() if n.state == JOINED and n.robot_id != pred_id
     ]
 
 

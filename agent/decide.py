@@ -31,6 +31,7 @@ from agent.tree import Tree
 from protocol import radio
 
 BUSY_SUCCESSOR = (State.JOINING, State.GO_UP, State.GO_DOWN)  # a successor in these blocks exchanges
+JOINED = int(State.JOINED)  # a neighbour's state is a plain int: compared with an int, natively when compiled
 QUEUEING = (State.JOINED, State.UP_ASKING, State.GO_UP)  # a robot in these holds or climbs to a label: it queues
 
 Granted = Mapping[int, tuple[int, int]]  # successor label -> (applicant id, tick confirmed)
@@ -163,7 +164,7 @@ def proper_label(tree: Tree, s: FirmwareState, t: int) -> int:
     for n in s.neighbours.by_id.values():
         if n.state > 0:
             occupied.add(n.label)
-        if n.state == State.JOINED:
+        if n.state == JOINED:
             joined.add(n.label)
     refused_until = s.refused_until
     for label in range(1, tree.n_labels + 1):

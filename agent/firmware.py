@@ -27,6 +27,7 @@ applications for label 1, denies every exchange request, and beacons and guides 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -40,7 +41,7 @@ from agent.params import FirmwareParams
 from agent.sense import DecodeMemo, FrameDecoder, quantised_soc, sense
 from agent.state import FirmwareState, Setup, free_robot_state, station_state
 from agent.tree import Tree
-from base.hal import Telemetry, TickInputs, TickOutputs
+from base.hal import IDLE_OUTPUTS, OFF_STATE, Telemetry, TickInputs, TickOutputs
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,6 +68,14 @@ class Firmware:
         self.station = station
         self._decoder = FrameDecoder(decode_memo or DecodeMemo(params.decode_cache_size))
         self._transitions = 0
+        # the outputs of the last tick, handed out again while the next ones are equal: a robot at rest commands the
+        # same every tick, and building a TickOutputs and its Telemetry (frozen, interpreted __init__) costs more than
+        # comparing them (about a tenth of a robot's tick at 1,000 robots). These are placeholders: no firmware
+        # reports OFF_STATE, so the first tick makes its own
+        self._outputs, self._telemetry = IDLE_OUTPUTS, IDLE_OUTPUTS.telemetry
+        self._left, self._right, self._processing = 0.0, 0.0, False
+        self._frames: tuple[bytes, ...] = ()
+        self._telemetry_state, self._telemetry_label = OFF_STATE, -1
         self._tick: Callable[[TickInputs], TickOutputs]
         if station:  # the one place the station differs from a robot
             self._state = start if start is not None else station_state(params)
@@ -81,7 +90,7 @@ class Firmware:
     def _robot_tick(self, inputs: TickInputs) -> TickOutputs:
         setup, t, s = self.setup, inputs.tick, self._state
         soc = quantised_soc(inputs.battery_soc)
-        heard = sense(setup, s, inputs.frames, t, self._decoder.decode)  # 1. sense (updates s.neighbours)
+        heard = sense(setup, s, inputs.frames, t, self._decoder)  # 1. sense (updates s.neighbours)
         if heard.guidance is not None:  # 2. estimate (and how we get on toward the target)
             s.error_angle_rad = updated_error_angle(setup.params, heard.guidance, s.error_angle_rad)
             s.fix, s.last_guidance_tick = heard.guidance, t
@@ -102,17 +111,36 @@ class Firmware:
         left, right = wheels(setup, s, t)  # 5. act
         replies = decision.replies + decision.notices if decision.notices else decision.replies
         frames = broadcasts(setup, s, replies, t, soc)
-        return TickOutputs(left, right, frames, processing(s), Telemetry(int(s.state), s.announced_label))
+        return self._outputs_of(left, right, frames, processing(s), int(s.state), s.announced_label)
 
     def _station_tick(self, inputs: TickInputs) -> TickOutputs:
         setup, t, s = self.setup, inputs.tick, self._state
-        heard = sense(setup, s, inputs.frames, t, self._decoder.decode)
+        heard = sense(setup, s, inputs.frames, t, self._decoder)
         denials = deny_exchange_requests(setup.tree, s, heard.exchange_requests)
         confirmations, granted = answer_applications(setup, s, heard.applications, t, accepting=True)
         if granted is not None:
             s.granted = granted
         frames = broadcasts(setup, s, denials + confirmations, t, quantised_soc(inputs.battery_soc))
-        return TickOutputs(0.0, 0.0, frames, False, Telemetry(int(s.state), s.announced_label))
+        return self._outputs_of(0.0, 0.0, frames, False, int(s.state), s.announced_label)
+
+    def _outputs_of(
+        self, left: float, right: float, frames: tuple[bytes, ...], load: bool, state: int, label: int
+    ) -> TickOutputs:
+        """``TickOutputs(left, right, frames, load, Telemetry(state, label))``: the last tick's value when equal (the
+        records are frozen, so sharing one is safe), a new one otherwise."""
+        if state != self._telemetry_state or label != self._telemetry_label:
+            self._telemetry = Telemetry(state, label)
+            self._telemetry_state, self._telemetry_label = state, label
+        elif (
+            load is self._processing
+            and _same_float(left, self._left)
+            and _same_float(right, self._right)
+            and frames == self._frames
+        ):
+            return self._outputs
+        self._left, self._right, self._frames, self._processing = left, right, frames, load
+        self._outputs = TickOutputs(left, right, frames, load, self._telemetry)
+        return self._outputs
 
     # ------------------------------------------------------------------ read-only views
     @property
@@ -148,6 +176,11 @@ class Firmware:
     def target_shared(self, t: int) -> tuple[float, float] | None:
         """The vector to this robot's target in the shared frame, when fresh guidance allows it."""
         return target_shared(self.setup.tree, self.setup.params, self._state, t)
+
+
+def _same_float(a: float, b: float) -> bool:
+    """``a`` and ``b`` are the same value, bit for bit as far as a command goes: 0.0 and -0.0 differ."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
 
 
 def make_firmware(

@@ -16,40 +16,66 @@ own bad frames.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
-
 from agent.fsm import HOLDING, State
 from agent.state import FirmwareState, GuidanceFix, Setup
 from base.hal import RadioFrame
 from protocol import radio
 
 
-@dataclass(slots=True)
 class Heard:
-    """Frames of one tick that matter to this robot, sorted by kind."""
+    """Frames of one tick that matter to this robot, sorted by kind.
 
-    applications: list[tuple[int, int, bool]] = field(default_factory=list)  # (sender, label, is_go_down)
-    exchange_requests: list[tuple[int, int, float]] = field(default_factory=list)  # (sender, label, soc)
-    label_reply: bool | None = None  # True confirmed, False rejected, None no reply
-    exchange_reply: bool | None = None  # True approved, False denied, None no reply
-    exchange_replier: int = -1  # the predecessor that replied to our exchange request
-    guidance: GuidanceFix | None = None  # the last guidance this tick for our label from our predecessor
-    vacancy_notices: list[tuple[int, int]] = field(default_factory=list)  # (label, hops left) (agent.healing)
+    A plain class, not a dataclass: one is made every tick, and mypyc compiles an ``__init__`` written out, where a
+    dataclass's generated one runs interpreted (3,600 instructions, an eighth of sensing at 1,000 robots)."""
+
+    def __init__(
+        self,
+        *,
+        applications: list[tuple[int, int, bool]] | None = None,
+        exchange_requests: list[tuple[int, int, float]] | None = None,
+        label_reply: bool | None = None,
+        exchange_reply: bool | None = None,
+        exchange_replier: int = -1,
+        guidance: GuidanceFix | None = None,
+        vacancy_notices: list[tuple[int, int]] | None = None,
+    ) -> None:
+        # (sender, label, is_go_down)
+        self.applications: list[tuple[int, int, bool]] = [] if applications is None else applications
+        # (sender, label, soc)
+        self.exchange_requests: list[tuple[int, int, float]] = [] if exchange_requests is None else exchange_requests
+        self.label_reply = label_reply  # True confirmed, False rejected, None no reply
+        self.exchange_reply = exchange_reply  # True approved, False denied, None no reply
+        self.exchange_replier = exchange_replier  # the predecessor that replied to our exchange request
+        self.guidance = guidance  # the last guidance this tick for our label from our predecessor
+        # (label, hops left) (agent.healing)
+        self.vacancy_notices: list[tuple[int, int]] = [] if vacancy_notices is None else vacancy_notices
 
 
 GO_DOWN = int(State.GO_DOWN)
 
-Decode = Callable[[bytes], radio.Message | None]
+
+class Decoded:
+    """A good payload's message, and a beacon's fields as this module's own attributes: the message classes are
+    interpreted (:mod:`protocol.radio`), and at 1,000 robots nearly every frame heard is a beacon, whose three
+    fields sensing would otherwise read through the interpreter on every frame."""
+
+    __slots__ = ("beacon", "label", "message", "soc", "state")
+
+    def __init__(self, message: radio.Message) -> None:
+        self.message = message
+        if isinstance(message, radio.Beacon):
+            self.beacon, self.state, self.label, self.soc = True, message.state, message.label, message.soc
+        else:
+            self.beacon, self.state, self.label, self.soc = False, -1, -1, 0.0
 
 
 class DecodeMemo:
     """Payloads decoded lately and their messages (good frames only); forgets them all once ``size`` are held."""
 
-    __slots__ = ("messages", "size")
+    __slots__ = ("decoded", "size")
 
     def __init__(self, size: int) -> None:
-        self.messages: dict[bytes, radio.Message] = {}
+        self.decoded: dict[bytes, Decoded] = {}
         self.size = size
 
 
@@ -66,22 +92,28 @@ class FrameDecoder:
         self.rejected: dict[str, int] = {}  # reason -> frames
 
     def decode(self, payload: bytes) -> radio.Message | None:
-        cache = self._memo.messages
-        msg = cache.get(payload)
-        if msg is None:
+        """The message in ``payload``; None for a bad frame."""
+        decoded = self.decoded(payload)
+        return None if decoded is None else decoded.message
+
+    def decoded(self, payload: bytes) -> Decoded | None:
+        """:meth:`decode`, as a :class:`Decoded`."""
+        cache = self._memo.decoded
+        decoded = cache.get(payload)
+        if decoded is None:
             try:
-                msg = radio.decode(payload)
+                decoded = Decoded(radio.decode(payload))
             except radio.RemoteProtocolError as err:
                 self.bad_frames += 1
                 self.rejected[err.reason] = self.rejected.get(err.reason, 0) + 1
                 return None
             if len(cache) >= self._memo.size:
                 cache.clear()
-            cache[payload] = msg
-        return msg
+            cache[payload] = decoded
+        return decoded
 
 
-def sense(setup: Setup, s: FirmwareState, frames: tuple[RadioFrame, ...], t: int, decode: Decode) -> Heard:
+def sense(setup: Setup, s: FirmwareState, frames: tuple[RadioFrame, ...], t: int, decoder: FrameDecoder) -> Heard:
     """Everything heard at tick ``t``; ``s.neighbours`` is brought up to date (and stale neighbours forgotten)."""
     heard = Heard()
     table = s.neighbours
@@ -91,11 +123,12 @@ def sense(setup: Setup, s: FirmwareState, frames: tuple[RadioFrame, ...], t: int
     original_pred = s.partner_id if s.state is State.GO_UP else -1
     for frame in frames:
         nb = table.heard(frame.sender, frame.range_cm, frame.bearing_rad, t)
-        msg = decode(frame.payload)
-        if msg is None:
+        decoded = decoder.decoded(frame.payload)
+        if decoded is None:
             continue
-        if isinstance(msg, radio.Beacon):
-            nb.state, nb.label, nb.soc = msg.state, msg.label, msg.soc
+        msg = decoded.message
+        if decoded.beacon:
+            nb.state, nb.label, nb.soc = decoded.state, decoded.label, decoded.soc
         elif isinstance(msg, radio.Guidance):
             # from our predecessor (or a sender whose beacon we have not heard yet: it gets the benefit); going up,
             # from our original predecessor while our new one is not heard (paper, GoUp)

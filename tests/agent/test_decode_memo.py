@@ -19,7 +19,7 @@ def test_decoders_sharing_a_memo_decode_a_payload_once_and_count_their_own_bad_f
     assert second.decode(BEACON) is message  # the second decoder found it in the shared memo
     assert second.decode(b"\xff\x00") is None and first.decode(BEACON[:-1] + b"\x00") is None
     assert (first.bad_frames, second.bad_frames) == (1, 1)
-    assert list(memo.messages) == [BEACON]  # bad frames are never remembered
+    assert list(memo.decoded) == [BEACON]  # bad frames are never remembered
 
 
 def test_a_full_memo_forgets_and_starts_again() -> None:
@@ -28,7 +28,7 @@ def test_a_full_memo_forgets_and_starts_again() -> None:
     payloads = [radio.encode(radio.Beacon(state=1, label=label, soc=1.0)) for label in (1, 2, 3)]
     for payload in payloads:
         assert decoder.decode(payload) == radio.decode(payload)
-    assert list(memo.messages) == payloads[2:]
+    assert list(memo.decoded) == payloads[2:]
 
 
 def test_a_swarm_sharing_one_memo_moves_as_one_with_a_memo_each() -> None:

@@ -87,7 +87,7 @@ def broadcasts(
     state = s.state
     period = p.beacon_period_still if state in STILL else p.beacon_period
     if t == s.entered_tick or (t + setup.robot_id) % period == 0:  # staggered by id
-        out.append(radio.encode_beacon(int(state), s.announced_label, soc))
+        out.append(beacon_frame(int(state), s.announced_label, soc))
     resend = (t - s.entered_tick) % p.request_period == 0
     if state is State.ASKING and resend:
         out.append(radio.encode(radio.LabelApply(s.target_label)))
@@ -104,6 +104,22 @@ def broadcasts(
     elif state is State.JOINED and s.error_angle_rad is not None:
         out.extend(guidance(setup, s.label, s, t, s.error_angle_rad))
     return tuple(out)
+
+
+_BEACONS: dict[tuple[int, int, float], bytes] = {}  # beacon_frame's memo: (state, label, SoC) -> frame
+_BEACONS_SIZE = 4096  # entries; emptied when full (SoC is quantised: a swarm beacons a few hundred distinct frames)
+
+
+def beacon_frame(state: int, label: int, soc: float) -> bytes:
+    """``radio.encode_beacon(state, label, soc)``, remembered: a moving robot beacons every tick, and a look-up here
+    costs less than the call into the interpreted codec. Only good frames are remembered: a bad value still raises."""
+    key = (state, label, soc)
+    frame = _BEACONS.get(key)
+    if frame is None:
+        if len(_BEACONS) >= _BEACONS_SIZE:
+            _BEACONS.clear()
+        frame = _BEACONS[key] = radio.encode_beacon(state, label, soc)
+    return frame
 
 
 def processing(s: FirmwareState) -> bool:

@@ -208,7 +208,8 @@ def test_a_tree_whose_station_came_back_fills_its_charging_spot_again(tmp_path: 
     faults = "burst=0.12:8@2385-2965,pause=22@3521-3749,station_off=0@3444-3580"
     scenario = dataclasses.replace(load_scenario("forest25"), seed=86417, steps=5000, faults=(faults,))
     summary = run_inproc(scenario, tmp_path, progress=False)
-    assert summary["depleted"] == 0 and summary["min_soc"] >= 0.5
+    min_soc = summary["min_soc"]
+    assert summary["depleted"] == 0 and min_soc is not None and min_soc >= 0.5
     spot = str(resolve_forest("forest25").charging_label(0))
     held = [
         int(row["step"])

@@ -33,10 +33,11 @@ the run has a step.
 
 After a robot is removed (:meth:`Metrics.disrupted`), ``healed_step`` is the first step at which labels 1..(live robots)
 are each held by a Joined robot within ``network_tolerance_cm``: the swarm holds the tree's prefix again. In a forest
-(below) robots may serve any tree, so it is the first step with as many labels held as there are live robots (or
-positions), and in every tree the labels held are the tree's first ones: each tree holds a prefix of its own. Per step
-it then keeps the share of live robots in Joined. ``trajectory_sha256`` is SHA-256 over every robot's pose at every
-step, quantised to mm and mrad (``round(x_cm * 10)``, ``round(y_cm * 10)``, ``round(heading_rad * 1000)``) and packed as
+(below) robots may serve any tree, and with a hundred robots some exchange is nearly always under way somewhere: a
+tree holds its prefix when its first K labels are held so, K the robots serving it (any state but Free), and the
+forest has healed by the step by which every tree has held its own (``tree_prefix_held``). Per step it then keeps
+the share of live robots in Joined. ``trajectory_sha256`` is SHA-256 over every robot's pose at every step,
+quantised to mm and mrad (``round(x_cm * 10)``, ``round(y_cm * 10)``, ``round(heading_rad * 1000)``) and packed as
 little-endian int32 in id order. Same seed, same firmware: the same digest.
 
 The pattern labels are 1..K with K = min(robots, N). With fewer robots than labels, the pattern to form is the subtree
@@ -119,10 +120,12 @@ class OneTree:
         return 0
 
 
-def _prefix(labels: Sequence[int], held: set[int]) -> bool:
-    """The held ones of a tree's ``labels`` (in label order) are its first ones."""
-    count = sum(1 for label in labels if label in held)
-    return all(label in held for label in labels[:count])
+def healed_since(tree_prefix_held: Sequence[Sequence[int]], start: int) -> int | None:
+    """The first step from ``start`` by which every tree has held its prefix at some step (a tree's at once, the
+    trees' one after another: in a large forest some exchange is always under way somewhere); None if one never
+    has."""
+    firsts = [next((step for step in range(start, len(held)) if held[step]), None) for held in tree_prefix_held]
+    return None if any(first is None for first in firsts) else max(first for first in firsts if first is not None)
 
 
 def as_forest(model: PatternTree | PatternForest) -> PatternForest:
@@ -148,6 +151,11 @@ class Metrics:
         self.trees = TreeMeasures(forest, labels, robots)
         # a forest's prefix is one per tree (None: one tree, whose prefix is labels first..first+K-1)
         self._tree_labels = self.trees.labels if forest.n_stations > 1 else None
+        self.prefix_held: array[int] = array("b")  # per step: labels 1..live robots each held by a Joined robot
+        # per tree, per step: its prefix held (a forest; of one tree, the one above)
+        self.tree_prefix_held: list[array[int]] = (
+            [self.prefix_held] if self._tree_labels is None else [array("b") for _ in self._tree_labels]
+        )
         self._positions = list(self.label_positions.values())
         self._robots = robots
         self._in_place2 = params.in_place_tolerance_cm**2
@@ -168,7 +176,6 @@ class Metrics:
         self.all_labels_occupied: array[int] = array("b")  # per step, Fig. 7 caption: 1 if every label occupied
         self.joined: array[float] = array("d")  # per step: share of robots in Joined
         self.joined_live_fraction: array[float] = array("d")  # per step: share of live robots in Joined
-        self.prefix_held: array[int] = array("b")  # per step: labels 1..live robots each held by a Joined robot
         self.exchange_steps: list[int] = []  # the step of every completed exchange, in order
         self.disrupted_step: int | None = None  # the last step a robot was removed (killed, emptied, lost)
         self.min_soc = math.inf
@@ -240,18 +247,20 @@ class Metrics:
         live = sum(alive)
         self.depleted = len(alive) - live - len(removed)
         self.joined_live_fraction.append(joined / live if live else 0.0)
-        prefix = min(live, len(positions))
-        if self._tree_labels is None:
-            first = self.labels.start
-            self.prefix_held.append(all(label in held for label in range(first, first + prefix)))
-        else:
-            self.prefix_held.append(len(held) >= prefix and all(_prefix(tree, held) for tree in self._tree_labels))
         covered_flags, occupied_flags = self._near(x_cm, y_cm, alive)
         covered, occupied = sum(covered_flags), sum(occupied_flags)
         removed_index = {i for i, robot_id in enumerate(robots.robot_id) if robot_id in removed} if removed else ()
         self.trees.record(
             step, states, labels, alive, robots.soc, removed_index, covered_flags, occupied_flags, in_place, exchanged
         )
+        if self._tree_labels is None:
+            first = self.labels.start
+            self.prefix_held.append(all(label in held for label in range(first, first + min(live, len(positions)))))
+        else:  # each tree: its first labels, as many as robots serve it, held by Joined robots
+            serving = self.trees.serving
+            for tree, members in enumerate(self._tree_labels):
+                self.tree_prefix_held[tree].append(all(label in held for label in members[: serving[tree][-1]]))
+            self.prefix_held.append(all(flags[-1] for flags in self.tree_prefix_held))
         self.robots_at_position.append(len(in_place) / self._robots)
         self.labels_covered.append(covered / len(positions))
         self.all_labels_occupied.append(occupied == len(positions))
@@ -325,12 +334,10 @@ class Metrics:
     @property
     def healed_step(self) -> int | None:
         """After the last removal: the first step with labels 1..(live robots) each held by a Joined robot within
-        the coverage tolerance (the swarm holds the tree's prefix again); None if it never did (or nothing broke)."""
+        the coverage tolerance (the swarm holds the tree's prefix again); in a forest the step by which every tree
+        has held its own prefix again. None if it never did (or nothing broke)."""
         start = self.disrupted_step
-        if start is None:
-            return None
-        held = self.prefix_held
-        return next((step for step in range(start, len(held)) if held[step]), None)
+        return None if start is None else healed_since(self.tree_prefix_held, start)
 
     def joined_live_mean(self, from_step: int) -> float | None:
         """The mean share of live robots in Joined over the steps from ``from_step`` on."""

@@ -156,22 +156,26 @@ def _draw(rng: random.Random, kind: str, robots: int, window: tuple[int, int], s
 
 @dataclass(slots=True)
 class Watch:
-    """What a run did from its quiet step on: each robot's first step in Joined, and the first step the swarm held
-    the tree's prefix again (labels 1..live robots, each Joined within the coverage tolerance)."""
+    """What a run did from its quiet step on: each robot's first step in Joined, and the first step by which the swarm
+    held the tree's prefix again (labels 1..live robots, each Joined within the coverage tolerance), in a forest
+    every tree its own (:attr:`deploy.experiment.metrics.Metrics.tree_prefix_held`)."""
 
     quiet_step: int
     first_joined: dict[int, int] = field(default_factory=dict)
     healed_step: int | None = None
+    trees_held: set[int] = field(default_factory=set)  # the trees seen holding their prefix since the quiet step
 
-    def observe(self, step: int, robots: RobotColumns, prefix_held: bool) -> None:
-        """The world after ``step``."""
+    def observe(self, step: int, robots: RobotColumns, prefix_held: Sequence[bool]) -> None:
+        """The world after ``step``; ``prefix_held``: per tree, whether it holds its prefix."""
         if step < self.quiet_step:
             return
         for robot_id, state, alive in zip(robots.robot_id, robots.state, robots.alive, strict=True):
             if alive and state == JOINED:
                 self.first_joined.setdefault(robot_id, step)
-        if prefix_held and self.healed_step is None:
-            self.healed_step = step
+        if self.healed_step is None:
+            self.trees_held.update(tree for tree, held in enumerate(prefix_held) if held)
+            if len(self.trees_held) == len(prefix_held):
+                self.healed_step = step
 
     def as_dict(self) -> dict[str, object]:
         return {
@@ -207,7 +211,7 @@ def run_watched(job: sweep.Job, progress: Callable[[int], None]) -> RunSummary:
                 [r.alive for r in at],
             )
             metrics.record(at[0].step, columns)
-            watch.observe(at[0].step, columns, bool(metrics.prefix_held[-1]))
+            watch.observe(at[0].step, columns, [bool(held[-1]) for held in metrics.tree_prefix_held])
         if scenario.clock == "lockstep":
             twin = _run_in_process(replace(scenario, transport="inproc"), lambda _: None, Watch(watch.quiet_step))
             extra["twin_trajectory_sha256"] = twin["trajectory_sha256"]
@@ -226,7 +230,9 @@ def _run_in_process(scenario: Scenario, progress: Callable[[int], None], watch: 
 
     def observe(step: int) -> None:  # boundary ``step``: the world after step - 1, before any fault of this one
         if step > 0:
-            watch.observe(step - 1, exp.world.columns(), bool(exp.metrics.prefix_held[step - 1]))
+            watch.observe(
+                step - 1, exp.world.columns(), [bool(held[step - 1]) for held in exp.metrics.tree_prefix_held]
+            )
 
     run.driver.hooks.insert(0, observe)
     try:

@@ -8,6 +8,7 @@ import dataclasses
 import json
 import random
 import sys
+from array import array
 from pathlib import Path
 
 import pytest
@@ -17,7 +18,7 @@ from agent.fsm import NO_LABEL, State
 from agent.tree import Tree, Vertex
 from deploy.config.patterns import resolve_forest
 from deploy.config.scenario import apply_overrides, default_scenario
-from deploy.experiment.metrics import SETTLED_FROM_STEP, Metrics, pattern_labels
+from deploy.experiment.metrics import SETTLED_FROM_STEP, Metrics, healed_since, pattern_labels
 from deploy.experiment.records import SceneForest, read_scene, scene_of, write_scene
 from deploy.processes.run import run_inproc
 from worldsim.params import WorldParams
@@ -332,19 +333,30 @@ def test_a_one_station_run_has_one_tree_with_the_runs_own_figures() -> None:
 
 
 def test_a_forest_holds_its_prefix_when_each_tree_holds_its_first_labels() -> None:
-    """Robots may serve either tree, so healed in a forest is: as many labels held as live robots, and in every tree
-    the held labels are its first ones (tree 0: 2, 4, 6; tree 1: 3, 5). Five robots, one of them dead."""
+    """Robots may serve either tree, and in a large forest some exchange is always under way somewhere: a tree holds
+    its prefix when its first K labels are held by Joined robots, K the robots serving it (tree 0: 2, 4, 6; tree 1:
+    3, 5), and the forest heals by the step by which every tree has. Five robots, one of them dead."""
     records = Records(two_trees(), robots=5)
     spot = {2: (0.0, 0.0), 3: (300.0, 0.0), 4: (0.0, 100.0), 5: (300.0, 100.0), 6: (0.0, 200.0)}
     dead: Robot = (500.0, 500.0, FREE, NO_LABEL, 0.0, False)
 
-    def held(*labels: int, free: int = 0) -> bool:
+    def held(*labels: int, free: int = 0, going_up: int = NO_LABEL) -> list[int]:
         robots: list[Robot] = [(*spot[label], JOINED, label, 0.9, True) for label in labels]
         robots += [(500.0, 500.0, FREE, NO_LABEL, 0.9, True)] * free
-        return bool(records.record([*robots, dead][:5]).prefix_held[-1])
+        if going_up != NO_LABEL:
+            robots.append((*spot[going_up], GO_UP, going_up, 0.9, True))
+        metrics = records.record([*robots, dead][:5])
+        return [flags[-1] for flags in metrics.tree_prefix_held]
 
-    assert held(2, 4, 6, 3)  # tree 0 whole, tree 1 its charging spot: not labels 2..5, yet a prefix of each tree
-    assert held(2, 3, 4, 5)  # labels 2..5
-    assert not held(2, 4, 6, 5)  # tree 1's label 5 without its charging spot 3: a hole
-    assert not held(2, 3, 4, free=1)  # a live robot holds no label
-    assert not held(2, 6, 3, 5)  # label 6 without label 4
+    assert held(2, 4, 6, 3) == [1, 1]  # tree 0 whole, tree 1 its charging spot: not labels 2..5, a prefix of each
+    assert held(2, 3, 4, 5) == [1, 1]  # labels 2..5
+    assert held(2, 4, 6, 5) == [1, 0]  # tree 1's label 5 without its charging spot 3: a hole
+    assert held(2, 6, 3, 5) == [0, 1]  # label 6 without label 4
+    assert held(2, 3, 4, free=1) == [1, 1]  # a Free robot serves no tree (swarmfw chaos asks it to join again)
+    assert held(2, 3, 4, going_up=5) == [1, 0]  # tree 1 serves two robots, one of them not in place yet
+
+
+def test_a_forest_heals_by_the_step_its_last_tree_holds_its_prefix() -> None:
+    assert healed_since([array("b", [0, 1, 0, 0]), array("b", [0, 0, 0, 1])], 0) == 3  # not at once
+    assert healed_since([array("b", [1, 0, 1, 0]), array("b", [1, 0, 0, 1])], 1) == 3
+    assert healed_since([array("b", [1, 1]), array("b", [1, 0])], 1) is None

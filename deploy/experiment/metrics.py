@@ -124,8 +124,13 @@ def healed_since(tree_prefix_held: Sequence[Sequence[int]], start: int) -> int |
     """The first step from ``start`` by which every tree has held its prefix at some step (a tree's at once, the
     trees' one after another: in a large forest some exchange is always under way somewhere); None if one never
     has."""
-    firsts = [next((step for step in range(start, len(held)) if held[step]), None) for held in tree_prefix_held]
-    return None if any(first is None for first in firsts) else max(first for first in firsts if first is not None)
+    last = start
+    for held in tree_prefix_held:
+        first = next((step for step in range(start, len(held)) if held[step]), None)
+        if first is None:
+            return None
+        last = max(last, first)
+    return last
 
 
 def as_forest(model: PatternTree | PatternForest) -> PatternForest:
@@ -151,11 +156,8 @@ class Metrics:
         self.trees = TreeMeasures(forest, labels, robots)
         # a forest's prefix is one per tree (None: one tree, whose prefix is labels first..first+K-1)
         self._tree_labels = self.trees.labels if forest.n_stations > 1 else None
-        self.prefix_held: array[int] = array("b")  # per step: labels 1..live robots each held by a Joined robot
-        # per tree, per step: its prefix held (a forest; of one tree, the one above)
-        self.tree_prefix_held: list[array[int]] = (
-            [self.prefix_held] if self._tree_labels is None else [array("b") for _ in self._tree_labels]
-        )
+        # per tree, per step: the tree holds its prefix (one tree: labels 1..live robots each held by a Joined robot)
+        self.tree_prefix_held: list[array[int]] = [array("b") for _ in range(forest.n_stations)]
         self._positions = list(self.label_positions.values())
         self._robots = robots
         self._in_place2 = params.in_place_tolerance_cm**2
@@ -255,12 +257,12 @@ class Metrics:
         )
         if self._tree_labels is None:
             first = self.labels.start
-            self.prefix_held.append(all(label in held for label in range(first, first + min(live, len(positions)))))
+            prefix = range(first, first + min(live, len(positions)))
+            self.tree_prefix_held[0].append(all(label in held for label in prefix))
         else:  # each tree: its first labels, as many as robots serve it, held by Joined robots
             serving = self.trees.serving
             for tree, members in enumerate(self._tree_labels):
                 self.tree_prefix_held[tree].append(all(label in held for label in members[: serving[tree][-1]]))
-            self.prefix_held.append(all(flags[-1] for flags in self.tree_prefix_held))
         self.robots_at_position.append(len(in_place) / self._robots)
         self.labels_covered.append(covered / len(positions))
         self.all_labels_occupied.append(occupied == len(positions))

@@ -6,7 +6,7 @@ as the fault grammar's records (:mod:`deploy.config.faults`) and kept only when 
 so far, so that every schedule is valid and prints as the grammar. Each run goes to the sweep's pool of workers
 (:func:`deploy.tools.sweep.execute`) with a runner of its own that also watches the run (:class:`Watch`): from
 the last fault's step (the *quiet* step) on, when each robot was Joined, and when the swarm first held the tree's
-prefix again, in a forest each tree's (:attr:`deploy.experiment.metrics.Metrics.prefix_held`). In process the watch
+prefix again, in a forest each tree's (:attr:`deploy.experiment.metrics.Metrics.tree_prefix_held`). In process the watch
 is a boundary hook of the run; over Zenoh it replays the run's trace through the same metrics, and a lockstep run is
 also run in process (its twin) to compare the trajectories. A run directory keeps scenario.toml, watch.json and
 summary.json (written last); a run with all three for the same scenario is finished and skipped next time.
@@ -166,7 +166,7 @@ class Watch:
     trees_held: set[int] = field(default_factory=set)  # the trees seen holding their prefix since the quiet step
 
     def observe(self, step: int, robots: RobotColumns, prefix_held: Sequence[bool]) -> None:
-        """The world after ``step``; ``prefix_held``: per tree, whether it holds its prefix."""
+        """The world after ``step``; ``prefix_held``: per tree, whether it holds its prefix now."""
         if step < self.quiet_step:
             return
         for robot_id, state, alive in zip(robots.robot_id, robots.state, robots.alive, strict=True):

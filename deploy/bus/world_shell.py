@@ -94,6 +94,7 @@ class WorldStats:
     radio_rx_by_tick: int = 0  # sensor envelopes sent by tick (and last calls), with the frames since the last
     radio_rx_late: int = 0  # of those and the last calls, sent after that tick had started (heard a tick later)
     start_wait_s: float = 0.0
+    first_step_monotonic_s: float = 0.0  # time.monotonic() when every agent was alive and the steps could begin
     loop_cpu_s: float = 0.0  # process CPU time of the step loop (all threads: barrier, proxy, physics)
     phase_s: dict[str, float] = dataclasses.field(default_factory=dict)  # the step loop's wall time, by phase
 
@@ -330,7 +331,9 @@ class WorldShell(abc.ABC):
                     missing = sorted(self._robot_ids - self._ever_live)
                 shown = ", ".join(map(str, missing[:10])) + (" ..." if len(missing) > 10 else "")
                 raise SwarmfwError(f"agents {shown} did not come alive within {timeout_s:g} s")
-        self.stats.start_wait_s = time.monotonic() - start
+        alive = time.monotonic()
+        self.stats.start_wait_s = alive - start
+        self.stats.first_step_monotonic_s = alive  # CLOCK_MONOTONIC: the launcher's clock too (one machine)
         if self._progress:
             log(f"{len(self._robot_ids)} agents alive after {self.stats.start_wait_s:.1f} s")
 

@@ -260,6 +260,7 @@ class WorldCounts(TypedDict):
     radio_rx_by_tick: int
     radio_rx_late: int
     start_wait_s: float
+    first_step_monotonic_s: float  # the world's time.monotonic() when every agent was alive (its first step next)
     loop_cpu_s: float
     phase_s: dict[str, float]
 

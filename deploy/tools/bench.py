@@ -1,7 +1,7 @@
 """``swarmfw bench``: the figures of the Zenoh transport, measured in one run on this machine.
 
-Five measurements, printed as they come and written together to ``DIR/bench.json``; each benchmark's module says
-what it measures and how (:mod:`deploy.tools.benchmarks.lockstep` makes the first three):
+Six measurements, in this order, printed as they come and written together to ``DIR/bench.json``; each benchmark's
+module says what it measures and how (:mod:`deploy.tools.benchmarks.lockstep` makes the first three):
 
 1. **lockstep, in process**: c-9, ``--steps`` steps;
 2. **lockstep over Zenoh**: the same with the world and 10 agent processes on an authenticated and on an open
@@ -10,11 +10,14 @@ what it measures and how (:mod:`deploy.tools.benchmarks.lockstep` makes the firs
    their spread and as ratios of medians, the trajectory hash (the same), where a step's time goes
    (``--profile`` adds a run under cProfile);
 3. **memory** of every agent process, sampled (:mod:`deploy.tools.proc_memory`) in one more run of its own;
-4. **real-time capacity**: how many agent processes the world holds at 10 Hz, from the start cluster and on the
-   spread layout (:mod:`deploy.tools.benchmarks.realtime`);
-5. **scale, in process**: the cost of one robot-step from 10 to 1,000 robots (:mod:`deploy.tools.benchmarks.scale`).
+4. **lockstep at 100 agent processes** (``--wide-agents``), beside the null firmware and a bare Zenoh barrier of as
+   many processes, rounds alternated (:mod:`deploy.tools.benchmarks.lockstep_wide`);
+5. **scale, in process**: the cost of one robot-step from 10 to 1,000 robots (:mod:`deploy.tools.benchmarks.scale`),
+   before the real-time ramps, whose hundreds of processes leave the machine loaded for a while after them;
+6. **real-time capacity**: how many agent processes the world holds at 10 Hz, from the start cluster and on the
+   spread layout (:mod:`deploy.tools.benchmarks.realtime`).
 
-``--skip-lockstep`` (1 to 3), ``--skip-realtime`` and ``--skip-scale`` leave measurements out. ``--readme FILE`` also
+``--skip-lockstep`` (1 to 3), ``--skip-wide`` (4), ``--skip-scale`` and ``--skip-realtime`` leave measurements out. ``--readme FILE`` also
 writes the run's table, every figure beside its ratios (:mod:`deploy.tools.bench_report`), between the file's
 markers; ``--from bench.json --readme FILE`` writes it from a run on disk. A benchmark prints figures; nothing here
 asserts on time.
@@ -36,6 +39,9 @@ from base.errors import SwarmfwError
 from deploy.tools import bench_report
 from deploy.tools.benchmarks.common import say
 from deploy.tools.benchmarks.lockstep import bench_lockstep
+from deploy.tools.benchmarks.lockstep_wide import AGENTS as WIDE_AGENTS
+from deploy.tools.benchmarks.lockstep_wide import STEPS as WIDE_STEPS
+from deploy.tools.benchmarks.lockstep_wide import bench_lockstep_wide
 from deploy.tools.benchmarks.realtime import QUICK_LEVELS, REALTIME_LEVELS, SPREAD_REALTIME_LEVELS, bench_realtime
 from deploy.tools.benchmarks.scale import bench_scale
 
@@ -60,6 +66,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--all-levels", action="store_true", help="run every real-time level, even after one fails")
     parser.add_argument("--skip-lockstep", action="store_true", help="no lockstep runs (c-9, its ceilings, memory)")
+    parser.add_argument(
+        "--wide-agents", type=int, help=f"agent processes of the wide lockstep section (default {WIDE_AGENTS}; --quick 20)"
+    )
+    parser.add_argument("--wide-steps", type=int, help=f"steps of each wide lockstep run (default {WIDE_STEPS})")
+    parser.add_argument("--skip-wide", action="store_true", help="no wide lockstep section (100 agent processes)")
     parser.add_argument("--skip-realtime", action="store_true", help="no real-time ramps")
     parser.add_argument("--skip-scale", action="store_true", help="no scale section (in process, 10 to 1000 robots)")
     parser.add_argument(
@@ -97,6 +108,8 @@ def main(argv: list[str]) -> int:
     steps: int = (500 if args.quick else 3000) if args.steps is None else args.steps
     rt_steps: int = (50 if args.quick else 300) if args.realtime_steps is None else args.realtime_steps
     repeats: int = (1 if args.quick else 3) if args.repeats is None else args.repeats
+    wide_agents: int = (20 if args.quick else WIDE_AGENTS) if args.wide_agents is None else args.wide_agents
+    wide_steps: int = (200 if args.quick else WIDE_STEPS) if args.wide_steps is None else args.wide_steps
     if args.levels:
         try:
             levels = spread_levels = tuple(int(part) for part in args.levels.split(","))
@@ -105,8 +118,12 @@ def main(argv: list[str]) -> int:
     else:
         levels = QUICK_LEVELS if args.quick else REALTIME_LEVELS
         spread_levels = QUICK_LEVELS if args.quick else SPREAD_REALTIME_LEVELS
-    if steps < 1 or rt_steps < 1 or any(n < 2 for n in levels):
-        raise SwarmfwError("--steps and --realtime-steps must be positive, --levels at least 2 agents each")
+    if steps < 1 or rt_steps < 1 or wide_steps < 1 or any(n < 2 for n in levels):
+        raise SwarmfwError(
+            "--steps, --realtime-steps and --wide-steps must be positive, --levels at least 2 agents each"
+        )
+    if wide_agents < 2:
+        raise SwarmfwError(f"--wide-agents {wide_agents}: at least 2 (the station and a robot)")
     if not 1 <= repeats <= MAX_REPEATS:
         raise SwarmfwError(f"--repeats {repeats}: expected 1 to {MAX_REPEATS} rounds")
     if args.radio_flush_ms is not None and not 0.0 <= args.radio_flush_ms <= 1000.0:
@@ -135,6 +152,10 @@ def main(argv: list[str]) -> int:
     if not args.skip_lockstep:
         result["lockstep"] = bench_lockstep(out, steps, args.profile, repeats)
         result["memory"] = result["lockstep"].pop("memory")
+    if not args.skip_wide:
+        result["lockstep_wide"] = bench_lockstep_wide(out, wide_agents, wide_steps, repeats)
+    if not args.skip_scale:
+        result["scale"] = bench_scale(args.quick)
     if not args.skip_realtime:
         for key, start, ramp in (("realtime", "cluster", levels), ("realtime_spread", "spread", spread_levels)):
             result[key] = bench_realtime(
@@ -146,8 +167,6 @@ def main(argv: list[str]) -> int:
                 start=start,
                 radio_by_age=args.radio_by_age,
             )
-    if not args.skip_scale:
-        result["scale"] = bench_scale(args.quick)
     result["bench_wall_s"] = round(time.monotonic() - started, 1)
     result["machine"]["load_average_at_end"] = list(os.getloadavg())
     path = out / "bench.json"

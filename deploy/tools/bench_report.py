@@ -83,6 +83,7 @@ def bench_section(result: Mapping[str, Any], command: str) -> str:
     ]
     lines += _lockstep_rows(result.get("lockstep"))
     lines += _memory_rows(result.get("memory"))
+    lines += _wide_rows(result.get("lockstep_wide"))
     for key in ("realtime", "realtime_spread"):
         lines += _realtime_rows(result.get(key))
     lines += _scale_rows(result.get("scale"))
@@ -123,6 +124,36 @@ def _lockstep_rows(lockstep: Mapping[str, Any] | None) -> list[str]:
         rows.append(
             f"| where an authenticated c-9 step goes | world CPU {world_us} µs a step; an agent's tick {agent_us} µs "
             f"of CPU, firmware {firmware_us} µs of it | |"
+        )
+    return rows
+
+
+def _wide_rows(wide: Mapping[str, Any] | None) -> list[str]:
+    """The lockstep runs at many agent processes: the firmware's figure beside its two ceilings at that width."""
+    if not wide:
+        return []
+    stats: Mapping[str, Mapping[str, Any]] = wide.get("steps_per_s", {})
+    agents, robots = wide.get("agents"), (wide.get("agents") or 1) - 1
+    rows = []
+    if "firmware" in stats:
+        same = "same" if wide.get("same_trajectory_sha256") else "NOT the same"
+        first: Mapping[str, Any] = wide.get("to_first_step_s") or {}
+        rows.append(
+            f"| c over Zenoh, {agents} agent processes ({robots} robots spread), authenticated bus | "
+            f"{_spread(stats['firmware'])} steps/s, {same} trajectory hash as in process, "
+            f"{wide.get('lagging_ticks', 0)} lagging ticks; first step {_spread(first)} s after the call | "
+            f"{_num(wide.get('over_null_firmware'), 2)} x the null firmware, {_num(wide.get('over_bare_zenoh'), 2)} x "
+            f"bare Zenoh, at {agents} processes |"
+        )
+    if "null_firmware" in stats:
+        rows.append(
+            f"| ceiling: the null firmware, {agents} agent processes | {_spread(stats['null_firmware'])} steps/s | "
+            f"{_num(wide.get('null_firmware_over_bare_zenoh'), 2)} x bare Zenoh |"
+        )
+    if "bare_zenoh" in stats:
+        rows.append(
+            f"| ceiling: a bare Zenoh barrier of {agents} Python processes | {_spread(stats['bare_zenoh'])} steps/s | "
+            "the machine's own ceiling at that width |"
         )
     return rows
 

@@ -14,5 +14,5 @@ def no_benchmarks(monkeypatch: pytest.MonkeyPatch) -> None:
     def ran(*_args: object, **_options: object) -> None:
         raise AssertionError("a benchmark ran")
 
-    for name in ("bench_lockstep", "bench_realtime", "bench_scale"):
+    for name in ("bench_lockstep", "bench_lockstep_wide", "bench_realtime", "bench_scale"):
         monkeypatch.setattr(bench, name, ran)

@@ -14,6 +14,9 @@ from deploy.config.plugin import load_factory, plugin_firmware
 from deploy.config.scenario import apply_overrides, default_scenario
 from deploy.tools.benchmarks.common import median_spread, ratio, spread_text, with_start
 from deploy.tools.benchmarks.lockstep import ZENOH_VARIANTS, round_order
+from deploy.tools.benchmarks.lockstep_wide import VARIANTS as WIDE_VARIANTS
+from deploy.tools.benchmarks.lockstep_wide import round_order as wide_round_order
+from deploy.tools.benchmarks.lockstep_wide import wide_scenario
 from deploy.tools.benchmarks.null_firmware import ENTRY, NULL_OUTPUTS
 from deploy.tools.benchmarks.realtime import hearing_fraction
 from deploy.tools.benchmarks.scale import scale_steps
@@ -24,8 +27,10 @@ from deploy.tools.benchmarks.scale import scale_steps
     [
         (["--levels", "10,many"], "--levels '10,many': expected comma-separated integers"),
         (["--levels", "1"], "--levels at least 2 agents each"),
-        (["--steps", "0"], "--steps and --realtime-steps must be positive"),
-        (["--realtime-steps", "-1"], "--steps and --realtime-steps must be positive"),
+        (["--steps", "0"], "--steps, --realtime-steps and --wide-steps must be positive"),
+        (["--realtime-steps", "-1"], "--steps, --realtime-steps and --wide-steps must be positive"),
+        (["--wide-steps", "0"], "--steps, --realtime-steps and --wide-steps must be positive"),
+        (["--wide-agents", "1"], "--wide-agents 1: at least 2 (the station and a robot)"),
         (["--radio-flush-ms", "2000"], "--radio-flush-ms 2000: expected 0 to 1000 ms"),
         (["--repeats", "0"], "--repeats 0: expected 1 to 20 rounds"),
         (["--quick", "--repeats", "21"], "--repeats 21: expected 1 to 20 rounds"),
@@ -75,6 +80,14 @@ def test_the_lockstep_rounds_alternate_the_order_of_the_zenoh_runs() -> None:
     assert round_order(0) == ZENOH_VARIANTS == ("authenticated", "open_bus", "null_firmware", "bare_zenoh")
     assert round_order(1) == tuple(reversed(ZENOH_VARIANTS)) == round_order(3)
     assert round_order(2) == ZENOH_VARIANTS
+
+
+def test_the_wide_section_alternates_its_runs_over_a_spread_swarm_of_that_many_agents() -> None:
+    assert wide_round_order(0) == WIDE_VARIANTS == ("firmware", "null_firmware", "bare_zenoh")
+    assert wide_round_order(1) == tuple(reversed(WIDE_VARIANTS))
+    scenario = wide_scenario(100, 600)
+    assert (scenario.robots, scenario.steps, scenario.transport, scenario.clock) == (99, 600, "zenoh", "lockstep")
+    assert scenario.world.start == "spread" and 0.0 < hearing_fraction(scenario) < 0.2
 
 
 def test_the_null_firmware_answers_every_tick_with_the_same_outputs_the_world_accepts() -> None:

@@ -67,6 +67,22 @@ RESULT: dict[str, Any] = {
         "sampled_run_steps_per_s": 580.0,
         "sampled_run_over_ceilings": {"null_firmware": 0.731, "bare_zenoh": 0.483},
     },
+    "lockstep_wide": {
+        "agents": 100,
+        "steps": 600,
+        "repeats": 3,
+        "steps_per_s": {
+            "firmware": spread(75.0, 63.5, 83.0),
+            "null_firmware": spread(110.0, 92.1, 129.5),
+            "bare_zenoh": spread(125.0, 115.1, 136.2),
+        },
+        "over_null_firmware": 0.682,
+        "over_bare_zenoh": 0.6,
+        "null_firmware_over_bare_zenoh": 0.88,
+        "same_trajectory_sha256": True,
+        "lagging_ticks": 0,
+        "to_first_step_s": spread(3.4, 3.1, 4.0),
+    },
     "realtime": {
         "start": "cluster",
         "levels": [level(10, True), level(25, True), level(50, False, "world 1.2% late steps")],
@@ -123,10 +139,22 @@ def test_memory_real_time_and_scale_rows_say_what_held_and_what_failed() -> None
     assert scale[0] == "27 / 24 µs" and scale[1].startswith("1000 robots: 41.0 steps/s")
 
 
+def test_the_wide_lockstep_figure_stands_beside_its_ceilings_at_the_same_width() -> None:
+    table = rows(bench_report.bench_section(RESULT, "swarmfw bench"))
+    figure, ratios = table["c over Zenoh, 100 agent processes (99 robots spread), authenticated bus"]
+    assert figure == (
+        "75.0 (63.5-83.0) steps/s, same trajectory hash as in process, 0 lagging ticks; first step 3.4 (3.1-4.0) s "
+        "after the call"
+    )
+    assert ratios == "0.68 x the null firmware, 0.60 x bare Zenoh, at 100 processes"
+    assert table["ceiling: the null firmware, 100 agent processes"] == ["110.0 (92.1-129.5) steps/s", "0.88 x bare Zenoh"]
+    assert table["ceiling: a bare Zenoh barrier of 100 Python processes"][0] == "125.0 (115.1-136.2) steps/s"
+
+
 def test_a_run_that_skipped_parts_has_only_the_rows_it_measured() -> None:
-    skipped = {key: value for key, value in RESULT.items() if key not in ("realtime", "scale", "memory")}
-    table = rows(bench_report.bench_section(skipped, "swarmfw bench --skip-realtime --skip-scale"))
-    assert not any(name.startswith(("real time", "in process,", "memory")) for name in table)
+    skipped = {key: value for key, value in RESULT.items() if key not in ("realtime", "scale", "memory", "lockstep_wide")}
+    table = rows(bench_report.bench_section(skipped, "swarmfw bench --skip-realtime --skip-scale --skip-wide"))
+    assert not any(name.startswith(("real time", "in process,", "memory", "c over Zenoh, 100")) for name in table)
     assert "c-9 in process" in table
 
 

@@ -17,10 +17,10 @@ module says what it measures and how (:mod:`deploy.tools.benchmarks.lockstep` ma
 6. **real-time capacity**: how many agent processes the world holds at 10 Hz, from the start cluster and on the
    spread layout (:mod:`deploy.tools.benchmarks.realtime`).
 
-``--skip-lockstep`` (1 to 3), ``--skip-wide`` (4), ``--skip-scale`` and ``--skip-realtime`` leave measurements out. ``--readme FILE`` also
-writes the run's table, every figure beside its ratios (:mod:`deploy.tools.bench_report`), between the file's
-markers; ``--from bench.json --readme FILE`` writes it from a run on disk. A benchmark prints figures; nothing here
-asserts on time.
+``--skip-lockstep`` (1 to 3), ``--skip-wide`` (4), ``--skip-scale`` and ``--skip-realtime`` leave measurements out.
+``--readme FILE`` also writes the run's table, every figure beside its ratios (:mod:`deploy.tools.bench_report`),
+between the file's markers; ``--from bench.json --readme FILE`` writes it from a run on disk. A benchmark prints
+figures; nothing here asserts on time.
 """
 
 from __future__ import annotations
@@ -67,7 +67,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--all-levels", action="store_true", help="run every real-time level, even after one fails")
     parser.add_argument("--skip-lockstep", action="store_true", help="no lockstep runs (c-9, its ceilings, memory)")
     parser.add_argument(
-        "--wide-agents", type=int, help=f"agent processes of the wide lockstep section (default {WIDE_AGENTS}; --quick 20)"
+        "--wide-agents",
+        type=int,
+        help=f"agent processes of the wide lockstep section (default {WIDE_AGENTS}; --quick 20)",
     )
     parser.add_argument("--wide-steps", type=int, help=f"steps of each wide lockstep run (default {WIDE_STEPS})")
     parser.add_argument("--skip-wide", action="store_true", help="no wide lockstep section (100 agent processes)")

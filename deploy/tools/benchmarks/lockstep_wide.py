@@ -62,7 +62,9 @@ def bench_lockstep_wide(out: Path, agents: int = AGENTS, steps: int = STEPS, rep
     """``repeats`` rounds of the three runs at ``agents`` processes; the figures (module docstring)."""
     scenario = wide_scenario(agents, steps)
     null = dataclasses.replace(scenario, firmware_entry=NULL_ENTRY, firmware_path=None, firmware_params={})
-    reference = str(run_inproc(dataclasses.replace(scenario, transport="inproc"), out / "inproc", False)["trajectory_sha256"])
+    reference = str(
+        run_inproc(dataclasses.replace(scenario, transport="inproc"), out / "inproc", False)["trajectory_sha256"]
+    )
     runs: dict[str, list[float]] = {name: [] for name in VARIANTS}
     to_first_step: list[float] = []
     hashes: set[str] = set()

@@ -147,12 +147,17 @@ def test_the_wide_lockstep_figure_stands_beside_its_ceilings_at_the_same_width()
         "after the call"
     )
     assert ratios == "0.68 x the null firmware, 0.60 x bare Zenoh, at 100 processes"
-    assert table["ceiling: the null firmware, 100 agent processes"] == ["110.0 (92.1-129.5) steps/s", "0.88 x bare Zenoh"]
+    assert table["ceiling: the null firmware, 100 agent processes"] == [
+        "110.0 (92.1-129.5) steps/s",
+        "0.88 x bare Zenoh",
+    ]
     assert table["ceiling: a bare Zenoh barrier of 100 Python processes"][0] == "125.0 (115.1-136.2) steps/s"
 
 
 def test_a_run_that_skipped_parts_has_only_the_rows_it_measured() -> None:
-    skipped = {key: value for key, value in RESULT.items() if key not in ("realtime", "scale", "memory", "lockstep_wide")}
+    skipped = {
+        key: value for key, value in RESULT.items() if key not in ("realtime", "scale", "memory", "lockstep_wide")
+    }
     table = rows(bench_report.bench_section(skipped, "swarmfw bench --skip-realtime --skip-scale --skip-wide"))
     assert not any(name.startswith(("real time", "in process,", "memory", "c over Zenoh, 100")) for name in table)
     assert "c-9 in process" in table

@@ -155,6 +155,11 @@ def _wide_rows(wide: Mapping[str, Any] | None) -> list[str]:
             f"| ceiling: a bare Zenoh barrier of {agents} Python processes | {_spread(stats['bare_zenoh'])} steps/s | "
             "the machine's own ceiling at that width |"
         )
+    failed: list[Mapping[str, Any]] = wide.get("failed") or []
+    if failed:
+        runs = ", ".join(f"{row.get('run')} (round {row.get('round')})" for row in failed)
+        why = str(failed[0].get("why")).split("; what was recorded")[0]  # where its files are: not for a table
+        rows.append(f"| lockstep, {agents} agent processes: runs that failed | {runs} | first: {why} |")
     return rows
 
 

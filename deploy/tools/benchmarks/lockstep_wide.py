@@ -17,6 +17,11 @@ Each figure is the median of its rounds with its spread (min-max), the firmware'
 here, not timed against the others). The seconds from the call to :func:`run_zenoh` until the world saw every agent
 alive and could step (its ``first_step_monotonic_s``: the machine's monotonic clock, which the launcher reads too)
 are printed as the median of the firmware runs: agents are forked by the zygote (:mod:`deploy.processes.zygote`).
+
+A run that fails (a machine that cannot hold this many processes ends a run with one line: bus lost, a stalled
+world) is printed and recorded under ``failed`` with its reason, and the rounds go on: the figures are those of the
+runs that completed, and a variant none of whose runs completed has none (nor its ratios), so the rest of
+``swarmfw bench`` still runs and writes what it measured.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from base.errors import SwarmfwError
 from deploy.config.scenario import Scenario, apply_overrides, default_scenario
 from deploy.processes.launcher import run_zenoh
 from deploy.processes.run import run_inproc
@@ -66,35 +72,47 @@ def bench_lockstep_wide(out: Path, agents: int = AGENTS, steps: int = STEPS, rep
         run_inproc(dataclasses.replace(scenario, transport="inproc"), out / "inproc", False)["trajectory_sha256"]
     )
     runs: dict[str, list[float]] = {name: [] for name in VARIANTS}
+    failed: list[dict[str, Any]] = []
     to_first_step: list[float] = []
     hashes: set[str] = set()
     lagging = 0
     barrier_clean = True
     say(f"lockstep, {agents} agent processes (c, {agents - 1} robots spread), {steps} steps, {repeats} round(s):")
     for index in range(repeats):
+        said: list[str] = []
         for variant in round_order(index):
-            if variant == "bare_zenoh":
-                bare = bench_zenoh_barrier(agents, steps)
-                barrier_clean = barrier_clean and bool(bare["agents_exited_cleanly"])
-                runs[variant].append(float(bare["steps_per_s"] or 0.0))
-                continue
             firmware = variant == "firmware"
             called = time.monotonic()
-            summary = run_zenoh(scenario if firmware else null, out / f"wide-{variant.replace('_', '-')}")
-            runs[variant].append(float(summary["steps_per_s"] or 0.0))
+            try:
+                if variant == "bare_zenoh":
+                    bare = bench_zenoh_barrier(agents, steps)
+                    barrier_clean = barrier_clean and bool(bare["agents_exited_cleanly"])
+                    steps_per_s = float(bare["steps_per_s"] or 0.0)
+                else:
+                    summary = run_zenoh(scenario if firmware else null, out / f"wide-{variant.replace('_', '-')}")
+                    steps_per_s = float(summary["steps_per_s"] or 0.0)
+            except SwarmfwError as err:
+                failed.append({"round": index + 1, "run": variant, "why": str(err)})
+                said.append(f"{variant} failed ({err})")
+                continue
+            runs[variant].append(steps_per_s)
+            said.append(f"{variant} {steps_per_s}")
             if firmware:
                 hashes.add(str(summary["trajectory_sha256"]))
                 lagging += int(summary["lagging_ticks"])
                 to_first_step.append(round(float(summary["first_step_monotonic_s"]) - called, 2))
-        say(f"  round {index + 1}: " + ", ".join(f"{name} {runs[name][-1]}" for name in round_order(index)))
-    stats = {name: median_spread(values) for name, values in runs.items()}
-    medians = {name: float(value["median"]) for name, value in stats.items()}
+        say(f"  round {index + 1}: " + ", ".join(said))
+    stats = {name: median_spread(values) for name, values in runs.items() if values}
+    medians: dict[str, float | None] = {name: stats[name]["median"] if name in stats else None for name in VARIANTS}
     shares = {ceiling: ratio(medians["firmware"], medians[ceiling]) for ceiling in CEILINGS}
     null_over_bare = ratio(medians["null_firmware"], medians["bare_zenoh"])
-    same = hashes == {reference}
-    first = median_spread(to_first_step)
+    same = bool(hashes) and hashes == {reference}
+    first = median_spread(to_first_step) if to_first_step else None
     say("  medians (min-max), steps/s:")
     for name, label in LABELS.items():
+        if name not in stats:
+            say(f"    {label}: no run completed")
+            continue
         line = f"    {label}: {spread_text(stats[name])}"
         if name == "firmware":
             line += f" = {shares['null_firmware']} x the null firmware, {shares['bare_zenoh']} x bare Zenoh"
@@ -103,7 +121,8 @@ def bench_lockstep_wide(out: Path, agents: int = AGENTS, steps: int = STEPS, rep
         say(line)
     say(
         f"  same trajectory hash as in process, every run: {same}; {lagging} lagging ticks; first step "
-        f"{spread_text(first)} s after the call (median, zygote); bare barrier agents exited cleanly: {barrier_clean}"
+        f"{'-' if first is None else spread_text(first)} s after the call (median, zygote); bare barrier agents "
+        f"exited cleanly: {barrier_clean}" + (f"; {len(failed)} run(s) failed" if failed else "")
     )
     return {
         "agents": agents,
@@ -118,4 +137,5 @@ def bench_lockstep_wide(out: Path, agents: int = AGENTS, steps: int = STEPS, rep
         "lagging_ticks": lagging,
         "to_first_step_s": first,
         "bare_barrier_exited_cleanly": barrier_clean,
+        "failed": failed,
     }

@@ -1,17 +1,21 @@
 """``swarmfw bench`` without running it: its bad input, the scale section's step budget, the real-time ramp's
-share of robot pairs in radio range, the statistics of repeated runs, the lockstep rounds' order, and the null
-firmware."""
+share of robot pairs in radio range, the statistics of repeated runs, the lockstep rounds' order, the null
+firmware, and the wide lockstep section's rounds with runs that fail (stand-ins for the runs)."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
+from base.errors import SwarmfwError
 from base.hal import RadioFrame, TickInputs
 from deploy import cli
 from deploy.config.plugin import load_factory, plugin_firmware
 from deploy.config.scenario import apply_overrides, default_scenario
+from deploy.tools.benchmarks import lockstep_wide
 from deploy.tools.benchmarks.common import median_spread, ratio, spread_text, with_start
 from deploy.tools.benchmarks.lockstep import ZENOH_VARIANTS, round_order
 from deploy.tools.benchmarks.lockstep_wide import VARIANTS as WIDE_VARIANTS
@@ -98,3 +102,59 @@ def test_the_null_firmware_answers_every_tick_with_the_same_outputs_the_world_ac
         for tick in range(3):
             assert firmware.tick(TickInputs(tick, (frame,) * tick, 0.5)) is NULL_OUTPUTS
         assert firmware.rejected == {}  # the world's output check passes every tick
+
+
+class FakeRuns:
+    """run_zenoh / bench_zenoh_barrier / run_inproc stand-ins: each firmware run in ``fail`` (by call number) raises."""
+
+    def __init__(self, fail: set[int]) -> None:
+        self.fail, self.firmware_calls = fail, 0
+
+    def inproc(self, *_args: object, **_options: object) -> dict[str, object]:
+        return {"trajectory_sha256": "h"}
+
+    def zenoh(self, scenario: Any, *_args: object, **_options: object) -> dict[str, object]:
+        if scenario.firmware_entry is not None:  # the null firmware
+            return {"steps_per_s": 120.0, "trajectory_sha256": "n", "lagging_ticks": 0, "first_step_monotonic_s": 0.0}
+        self.firmware_calls += 1
+        if self.firmware_calls in self.fail:
+            raise SwarmfwError(f"bus lost in run {self.firmware_calls}")
+        first = time.monotonic() + 1.5
+        return {
+            "steps_per_s": 80.0 + self.firmware_calls,
+            "trajectory_sha256": "h",
+            "lagging_ticks": 0,
+            "first_step_monotonic_s": first,
+        }
+
+    def bare(self, agents: int, steps: int) -> dict[str, object]:
+        return {"steps_per_s": 150.0, "agents_exited_cleanly": True}
+
+
+def wide_with(monkeypatch: pytest.MonkeyPatch, tmp_path: Path, fail: set[int]) -> dict[str, Any]:
+    fake = FakeRuns(fail)
+    monkeypatch.setattr(lockstep_wide, "run_inproc", fake.inproc)
+    monkeypatch.setattr(lockstep_wide, "run_zenoh", fake.zenoh)
+    monkeypatch.setattr(lockstep_wide, "bench_zenoh_barrier", fake.bare)
+    return lockstep_wide.bench_lockstep_wide(tmp_path, agents=5, steps=10, repeats=3)
+
+
+def test_a_failed_wide_run_is_recorded_and_the_rounds_go_on(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    result = wide_with(monkeypatch, tmp_path, fail={2})
+    assert result["runs_steps_per_s"] == {
+        "firmware": [81.0, 83.0],
+        "null_firmware": [120.0] * 3,
+        "bare_zenoh": [150.0] * 3,
+    }
+    assert [(row["round"], row["run"]) for row in result["failed"]] == [(2, "firmware")]
+    assert "bus lost in run 2" in result["failed"][0]["why"]
+    assert result["over_null_firmware"] == ratio(82.0, 120.0) and result["same_trajectory_sha256"] is True
+    assert result["to_first_step_s"]["runs"] == 2 and result["to_first_step_s"]["median"] >= 1.5
+
+
+def test_a_wide_variant_that_never_completed_has_no_figure(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    result = wide_with(monkeypatch, tmp_path, fail={1, 2, 3})
+    assert "firmware" not in result["steps_per_s"] and len(result["failed"]) == 3
+    assert result["over_null_firmware"] is None and result["over_bare_zenoh"] is None
+    assert result["same_trajectory_sha256"] is False and result["to_first_step_s"] is None
+    assert result["null_firmware_over_bare_zenoh"] == ratio(120.0, 150.0)

@@ -154,6 +154,22 @@ def test_the_wide_lockstep_figure_stands_beside_its_ceilings_at_the_same_width()
     assert table["ceiling: a bare Zenoh barrier of 100 Python processes"][0] == "125.0 (115.1-136.2) steps/s"
 
 
+def test_a_wide_run_that_failed_is_in_the_table_and_a_variant_with_no_run_has_no_row() -> None:
+    wide = dict(RESULT["lockstep_wide"])
+    wide["steps_per_s"] = {name: value for name, value in wide["steps_per_s"].items() if name != "firmware"}
+    wide["failed"] = [
+        {"round": 1, "run": "firmware", "why": "the run stopped at step 9 of 600: bus lost; what was recorded is in x"},
+        {"round": 2, "run": "firmware", "why": "the world stalled"},
+    ]
+    table = rows(bench_report.bench_section(RESULT | {"lockstep_wide": wide}, "swarmfw bench"))
+    assert not any(name.startswith("c over Zenoh, 100") for name in table)
+    assert table["lockstep, 100 agent processes: runs that failed"] == [
+        "firmware (round 1), firmware (round 2)",
+        "first: the run stopped at step 9 of 600: bus lost",
+    ]
+    assert table["ceiling: the null firmware, 100 agent processes"][0] == "110.0 (92.1-129.5) steps/s"
+
+
 def test_a_run_that_skipped_parts_has_only_the_rows_it_measured() -> None:
     skipped = {
         key: value for key, value in RESULT.items() if key not in ("realtime", "scale", "memory", "lockstep_wide")

@@ -26,7 +26,10 @@ While the loop runs, the cyclic garbage collector's first threshold is :data:`LO
 CPython's 700 (:func:`fewer_collections`; the thresholds before are restored after). A step makes and drops
 thousands of objects (inputs, outputs, frames, link tuples), nearly none of them in a cycle, and at 700 the collector
 ran about nine times a step with 1,000 robots, its older generations over every firmware and body, a quarter of the
-CPU time. Collections do not touch what a run computes, so no trajectory depends on them.
+CPU time. In real time the radio proxy holds a tick's frames until they are sent (20,000 and more from the cluster
+at 150 agents), so at 10,000 a collection came every few milliseconds and walked them all: 3.9-7.1 s of collections
+in a 150-agent run, 0.2-0.36 s at 200,000 (docs/performance.md). Collections do not touch what a run computes, so no
+trajectory depends on them.
 """
 
 from __future__ import annotations
@@ -48,7 +51,7 @@ ControllerFactory = Callable[[int, bool], Controller]
 
 PHASES = ("pace", "boundary", "sense", "answer", "advance", "after")
 
-LOOP_GC_THRESHOLD = 10_000
+LOOP_GC_THRESHOLD = 200_000
 """The garbage collector's first threshold (net allocations of tracked objects) while the step loop runs."""
 
 

@@ -112,8 +112,8 @@ def test_the_loop_collects_garbage_less_often_and_restores_the_thresholds() -> N
         gc.set_threshold(700, 10, 10)
         assert thresholds_in_the_loop(2) == [(LOOP_GC_THRESHOLD, 10, 10)] * 3
         assert gc.get_threshold() == (700, 10, 10)
-        gc.set_threshold(50_000, 5, 5)  # a process that collects less often already keeps its thresholds
-        assert thresholds_in_the_loop(1) == [(50_000, 5, 5)] * 2
-        assert gc.get_threshold() == (50_000, 5, 5)
+        gc.set_threshold(500_000, 5, 5)  # a process that collects less often already keeps its thresholds
+        assert thresholds_in_the_loop(1) == [(500_000, 5, 5)] * 2
+        assert gc.get_threshold() == (500_000, 5, 5)
     finally:
         gc.set_threshold(*before)

@@ -56,7 +56,7 @@ from deploy.config.scenario import (
 )
 from deploy.config.sweep_file import Run
 from deploy.experiment import run_files
-from deploy.experiment.metrics import Metrics
+from deploy.experiment.metrics import Metrics, healed_since
 from deploy.experiment.summary import ExperimentSummary, RunSummary
 from deploy.tools import sweep
 from worldsim.world import RobotColumns
@@ -156,31 +156,26 @@ def _draw(rng: random.Random, kind: str, robots: int, window: tuple[int, int], s
 
 @dataclass(slots=True)
 class Watch:
-    """What a run did from its quiet step on: each robot's first step in Joined, and the first step by which the swarm
-    held the tree's prefix again (labels 1..live robots, each Joined within the coverage tolerance), in a forest
-    every tree its own (:attr:`deploy.experiment.metrics.Metrics.tree_prefix_held`)."""
+    """What a run did from its quiet step on: each robot's first step in Joined; and, from the run's metrics, the first
+    step by which the swarm held the tree's prefix again (labels 1..live robots, each Joined within the coverage
+    tolerance), in a forest every tree its own (:func:`deploy.experiment.metrics.healed_since`)."""
 
     quiet_step: int
     first_joined: dict[int, int] = field(default_factory=dict)
-    healed_step: int | None = None
-    trees_held: set[int] = field(default_factory=set)  # the trees seen holding their prefix since the quiet step
 
-    def observe(self, step: int, robots: RobotColumns, prefix_held: Sequence[bool]) -> None:
-        """The world after ``step``; ``prefix_held``: per tree, whether it holds its prefix now."""
+    def observe(self, step: int, robots: RobotColumns) -> None:
+        """The world after ``step``."""
         if step < self.quiet_step:
             return
         for robot_id, state, alive in zip(robots.robot_id, robots.state, robots.alive, strict=True):
             if alive and state == JOINED:
                 self.first_joined.setdefault(robot_id, step)
-        if self.healed_step is None:
-            self.trees_held.update(tree for tree, held in enumerate(prefix_held) if held)
-            if len(self.trees_held) == len(prefix_held):
-                self.healed_step = step
 
-    def as_dict(self) -> dict[str, object]:
+    def as_dict(self, metrics: Metrics) -> dict[str, object]:
+        """The watch, with the healed step of ``metrics`` (the run's, every step recorded)."""
         return {
             "quiet_step": self.quiet_step,
-            "healed_step": self.healed_step,
+            "healed_step": healed_since(metrics.tree_prefix_held, self.quiet_step),
             "first_joined": {str(k): v for k, v in sorted(self.first_joined.items())},
         }
 
@@ -211,18 +206,19 @@ def run_watched(job: sweep.Job, progress: Callable[[int], None]) -> RunSummary:
                 [r.alive for r in at],
             )
             metrics.record(at[0].step, columns)
-            watch.observe(at[0].step, columns, [bool(held[-1]) for held in metrics.tree_prefix_held])
+            watch.observe(at[0].step, columns)
         if scenario.clock == "lockstep":
-            twin = _run_in_process(replace(scenario, transport="inproc"), lambda _: None, Watch(watch.quiet_step))
+            twin, _ = _run_in_process(replace(scenario, transport="inproc"), lambda _: None, Watch(watch.quiet_step))
             extra["twin_trajectory_sha256"] = twin["trajectory_sha256"]
     else:
-        summary = _run_in_process(scenario, progress, watch)
-    record = {**watch.as_dict(), **extra}
+        summary, metrics = _run_in_process(scenario, progress, watch)
+    record = {**watch.as_dict(metrics), **extra}
     (job.run_dir / WATCH_FILE).write_text(json.dumps(record, indent=1, sort_keys=True) + "\n", encoding="utf-8")
     return summary
 
 
-def _run_in_process(scenario: Scenario, progress: Callable[[int], None], watch: Watch) -> RunSummary:
+def _run_in_process(scenario: Scenario, progress: Callable[[int], None], watch: Watch) -> tuple[RunSummary, Metrics]:
+    """The run in this process, ``watch`` observing it: its summary and its metrics."""
     from deploy.processes.run import InProcessRun
 
     run = InProcessRun(scenario, None, progress=progress)
@@ -230,16 +226,14 @@ def _run_in_process(scenario: Scenario, progress: Callable[[int], None], watch: 
 
     def observe(step: int) -> None:  # boundary ``step``: the world after step - 1, before any fault of this one
         if step > 0:
-            watch.observe(
-                step - 1, exp.world.columns(), [bool(held[step - 1]) for held in exp.metrics.tree_prefix_held]
-            )
+            watch.observe(step - 1, exp.world.columns())
 
     run.driver.hooks.insert(0, observe)
     try:
         run.run_to(scenario.steps)
     finally:
         run.close()
-    return run.finish()
+    return run.finish(), exp.metrics
 
 
 # --- checking -------------------------------------------------------------------------------------------------

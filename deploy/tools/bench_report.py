@@ -158,7 +158,7 @@ def _wide_rows(wide: Mapping[str, Any] | None) -> list[str]:
     failed: list[Mapping[str, Any]] = wide.get("failed") or []
     if failed:
         runs = ", ".join(f"{row.get('run')} (round {row.get('round')})" for row in failed)
-        why = str(failed[0].get("why")).split("; what was recorded")[0]  # where its files are: not for a table
+        why = _without_files(failed[0].get("why"))
         rows.append(f"| lockstep, {agents} agent processes: runs that failed | {runs} | first: {why} |")
     return rows
 
@@ -189,7 +189,7 @@ def _realtime_rows(realtime: Mapping[str, Any] | None) -> list[str]:
             f"{held.get('agents_lost', 0)} lost)"
         )
     failing = realtime.get("first_failing_level")
-    why = str(realtime.get("limited_by")).split("; what was recorded")[0]  # where its files are: not for a table
+    why = _without_files(realtime.get("limited_by"))
     beyond = f"{failing} fail: {why}" if failing is not None else "every level held"
     levels = ", ".join(str(level.get("agents")) for level in realtime.get("levels", []))
     return [
@@ -216,6 +216,11 @@ def _scale_rows(scale: Mapping[str, Any] | None) -> list[str]:
             "frames heard a robot-step |"
         )
     return rows
+
+
+def _without_files(why: Any) -> str:
+    """A failure's reason without where its run's files are (not for a table)."""
+    return str(why).split("; what was recorded")[0]
 
 
 def _spread(stat: Mapping[str, Any]) -> str:

@@ -38,6 +38,12 @@ def median_spread(values: Sequence[float]) -> dict[str, float | int]:
     }
 
 
+def alternated(variants: tuple[str, ...], round_index: int) -> tuple[str, ...]:
+    """The runs of round ``round_index`` (from 0), alternated so that none always follows the same one while the
+    machine's load drifts: even rounds in the order of ``variants``, odd ones reversed."""
+    return variants if round_index % 2 == 0 else variants[::-1]
+
+
 def ratio(numerator: float | None, denominator: float | None) -> float | None:
     """``numerator / denominator`` to 3 decimals; None when either is missing or the denominator is not positive."""
     if numerator is None or denominator is None or denominator <= 0:

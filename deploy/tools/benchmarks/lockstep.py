@@ -35,7 +35,7 @@ from deploy.config.scenario import Scenario, agent_ids, apply_overrides, default
 from deploy.experiment.summary import ZenohSummary
 from deploy.processes.launcher import run_zenoh
 from deploy.processes.run import run_inproc
-from deploy.tools.benchmarks.common import cpu_share, median_spread, ratio, say, spread_text
+from deploy.tools.benchmarks.common import alternated, cpu_share, median_spread, ratio, say, spread_text
 from deploy.tools.benchmarks.null_firmware import ENTRY as NULL_ENTRY
 from deploy.tools.benchmarks.zenoh_barrier import bench_zenoh_barrier
 from deploy.tools.proc_memory import FIGURES, MemorySampler
@@ -59,8 +59,8 @@ def _c9(steps: int) -> Scenario:
 
 
 def round_order(round_index: int) -> tuple[str, ...]:
-    """The Zenoh runs of round ``round_index`` (from 0), alternated: even rounds forward, odd ones reversed."""
-    return ZENOH_VARIANTS if round_index % 2 == 0 else ZENOH_VARIANTS[::-1]
+    """The Zenoh runs of round ``round_index`` (from 0), alternated (:func:`alternated`)."""
+    return alternated(ZENOH_VARIANTS, round_index)
 
 
 def bench_lockstep(out: Path, steps: int, profile: bool, repeats: int = 3) -> dict[str, Any]:

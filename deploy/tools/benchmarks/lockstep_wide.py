@@ -35,7 +35,7 @@ from base.errors import SwarmfwError
 from deploy.config.scenario import Scenario, apply_overrides, default_scenario
 from deploy.processes.launcher import run_zenoh
 from deploy.processes.run import run_inproc
-from deploy.tools.benchmarks.common import median_spread, ratio, say, spread_text, with_start
+from deploy.tools.benchmarks.common import alternated, median_spread, ratio, say, spread_text, with_start
 from deploy.tools.benchmarks.null_firmware import ENTRY as NULL_ENTRY
 from deploy.tools.benchmarks.zenoh_barrier import bench_zenoh_barrier
 
@@ -59,11 +59,6 @@ def wide_scenario(agents: int, steps: int) -> Scenario:
     return dataclasses.replace(with_start(scenario, "spread"), clock="lockstep")
 
 
-def round_order(round_index: int) -> tuple[str, ...]:
-    """The runs of round ``round_index`` (from 0): even rounds forward, odd ones reversed."""
-    return VARIANTS if round_index % 2 == 0 else VARIANTS[::-1]
-
-
 def bench_lockstep_wide(out: Path, agents: int = AGENTS, steps: int = STEPS, repeats: int = 3) -> dict[str, Any]:
     """``repeats`` rounds of the three runs at ``agents`` processes; the figures (module docstring)."""
     scenario = wide_scenario(agents, steps)
@@ -80,7 +75,7 @@ def bench_lockstep_wide(out: Path, agents: int = AGENTS, steps: int = STEPS, rep
     say(f"lockstep, {agents} agent processes (c, {agents - 1} robots spread), {steps} steps, {repeats} round(s):")
     for index in range(repeats):
         said: list[str] = []
-        for variant in round_order(index):
+        for variant in alternated(VARIANTS, index):
             firmware = variant == "firmware"
             called = time.monotonic()
             try:

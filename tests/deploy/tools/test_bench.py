@@ -16,10 +16,9 @@ from deploy import cli
 from deploy.config.plugin import load_factory, plugin_firmware
 from deploy.config.scenario import apply_overrides, default_scenario
 from deploy.tools.benchmarks import lockstep_wide
-from deploy.tools.benchmarks.common import median_spread, ratio, spread_text, with_start
+from deploy.tools.benchmarks.common import alternated, median_spread, ratio, spread_text, with_start
 from deploy.tools.benchmarks.lockstep import ZENOH_VARIANTS, round_order
 from deploy.tools.benchmarks.lockstep_wide import VARIANTS as WIDE_VARIANTS
-from deploy.tools.benchmarks.lockstep_wide import round_order as wide_round_order
 from deploy.tools.benchmarks.lockstep_wide import wide_scenario
 from deploy.tools.benchmarks.null_firmware import ENTRY, NULL_OUTPUTS
 from deploy.tools.benchmarks.realtime import hearing_fraction
@@ -87,8 +86,8 @@ def test_the_lockstep_rounds_alternate_the_order_of_the_zenoh_runs() -> None:
 
 
 def test_the_wide_section_alternates_its_runs_over_a_spread_swarm_of_that_many_agents() -> None:
-    assert wide_round_order(0) == WIDE_VARIANTS == ("firmware", "null_firmware", "bare_zenoh")
-    assert wide_round_order(1) == tuple(reversed(WIDE_VARIANTS))
+    assert alternated(WIDE_VARIANTS, 0) == WIDE_VARIANTS == ("firmware", "null_firmware", "bare_zenoh")
+    assert alternated(WIDE_VARIANTS, 1) == tuple(reversed(WIDE_VARIANTS)) == alternated(WIDE_VARIANTS, 3)
     scenario = wide_scenario(100, 600)
     assert (scenario.robots, scenario.steps, scenario.transport, scenario.clock) == (99, 600, "zenoh", "lockstep")
     assert scenario.world.start == "spread" and 0.0 < hearing_fraction(scenario) < 0.2

@@ -119,10 +119,13 @@ def _first_party_modules() -> list[str]:
     return found
 
 
-def test_only_the_drawing_code_imports_rerun_and_numpy() -> None:
-    # deploy/views/viz.py: the one drawing code; the monitor and the replay draw through it
-    importers = [module for module in _first_party_modules() if matching(imports_of(module), ("rerun", "numpy"))]
-    assert importers == ["deploy.views.viz"]
+def test_only_the_drawing_code_imports_rerun_and_numpy_besides_the_real_time_proxy_s_arrays() -> None:
+    # deploy/views/viz.py: the one drawing code; the monitor and the replay draw through it. deploy/bus/radio_log.py:
+    # the real-time proxy's frames of a crowded radio, as arrays
+    modules = _first_party_modules()
+    assert [module for module in modules if matching(imports_of(module), ("rerun",))] == ["deploy.views.viz"]
+    numpy = [module for module in modules if matching(imports_of(module), ("numpy",))]
+    assert numpy == ["deploy.bus.radio_log", "deploy.views.viz"]
 
 
 def test_no_test_module_imports_another() -> None:

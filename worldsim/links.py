@@ -94,6 +94,16 @@ class Poses:
         """The live agents, ascending."""
         return tuple(self._geometry)
 
+    @property
+    def geometry(self) -> Mapping[int, Geometry]:
+        """Each live agent's x, y, cos and sin of its heading (ascending id; read only): what the links are made of."""
+        return self._geometry
+
+    @property
+    def sighted(self) -> bool:
+        """Whether a line of sight (walls, bodies) may block a link in range."""
+        return self._sight is not None
+
     def links(self, sender: int, range_cm: float) -> list[Link]:
         """The receivers within ``range_cm`` of ``sender`` (ascending id) with range and bearing. The first call
         for a range finds the links of every sender at once (each pair of agents once), later ones look them up."""

@@ -128,6 +128,32 @@ class RadioMedium:
         self._cells = cut_masks(faults.partitions)
         self._bursts.set_faults(faults)
 
+    @property
+    def clean(self) -> bool:
+        """No noise, no fault in force and no channel capacity: a frame is its broadcast stamped, nothing drawn
+        (a proxy may then stamp frames itself, :meth:`admit` and :meth:`delivered` keep the counters)."""
+        return not self._faulty and not self.params.channel_capacity
+
+    def admit(self, sender: int, payload: bytes, poses: Poses) -> bool:
+        """Count one broadcast as :meth:`deliver` does; whether it goes on the air (not oversize, a live sender).
+        A proxy that stamps the frames itself counts them with :meth:`delivered`."""
+        stats = self.stats
+        stats.sent += 1
+        size = len(payload)
+        if size > stats.max_frame_bytes:
+            stats.max_frame_bytes = size
+        if size > self.params.mtu_bytes:
+            stats.oversize += 1
+            return False
+        if sender not in poses:
+            stats.dead += 1
+            return False
+        return True
+
+    def delivered(self, frames: int) -> None:
+        """Count ``frames`` handed to receivers by a proxy that stamped them itself (after :meth:`admit`)."""
+        self.stats.delivered += frames
+
     def deliver(self, sender: int, payload: bytes, poses: Poses) -> list[Delivery]:
         """The frames to hand to each receiver now for one broadcast of ``payload`` by ``sender``."""
         links = self._admit(sender, payload, poses)
@@ -200,16 +226,7 @@ class RadioMedium:
 
     def _admit(self, sender: int, payload: bytes, poses: Poses) -> list[Link]:
         """Count the broadcast; the sender's links, or [] when it is refused (oversize) or the sender is dead."""
-        stats = self.stats
-        stats.sent += 1
-        size = len(payload)
-        if size > stats.max_frame_bytes:
-            stats.max_frame_bytes = size
-        if size > self.params.mtu_bytes:
-            stats.oversize += 1
-            return []
-        if sender not in poses:
-            stats.dead += 1
+        if not self.admit(sender, payload, poses):
             return []
         ranges = self.ranges
         return poses.links(sender, ranges.get(sender, self.params.range_cm) if ranges else self.params.range_cm)

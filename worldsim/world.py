@@ -221,6 +221,11 @@ class World:
         self._columns = self._make_columns()
         self.step += 1
 
+    @property
+    def poses(self) -> Poses:
+        """The live agents' poses now (after the last step), with their links: what the radio stamps frames by."""
+        return self._poses
+
     def deliver(self, sender: int, payload: bytes) -> list[Delivery]:
         """Route one broadcast through the radio medium at the current poses (for a real-time radio proxy)."""
         return self.medium.deliver(sender, payload, self._poses)

@@ -41,8 +41,10 @@ from collections.abc import Iterable, Mapping
 from typing import NamedTuple, Protocol
 
 from base.hal import RadioFrame, TickInputs
+from deploy.bus.radio_log import FrameLog, Stamps, radio_rx_batch
+from deploy.bus.radio_log import sensor_envelope as sensor_rows_envelope
 from protocol.checks import MAX_FRAMES
-from protocol.envelope import encode_radio_rx_batch, encode_sensor
+from protocol.envelope import encode_sensor
 
 POLL_S = 0.05
 """The flusher's longest sleep with nothing due (it also looks for :meth:`RadioBatcher.close` this often)."""
@@ -94,7 +96,7 @@ class RadioBatcher:
         self._lead_s = lead_s
         self._period_s = period_s
         self._lock = threading.Lock()
-        self._batches: dict[int, list[RadioFrame]] = {}  # frames waiting, per receiver
+        self._log = FrameLog(radio_publishers)  # frames waiting, per receiver
         self._since_s: dict[int, float] = {}  # when the oldest of them was added
         self._due_s: dict[int, float] = {}  # when they go out on their own (by age, or a last call)
         self._last_call_s: dict[int, float] = {}  # a last call: the tick it is for
@@ -111,6 +113,11 @@ class RadioBatcher:
         self.late_sends = 0  # sends by tick (and last calls) that went out after the tick they were for
         self.max_wait_s = 0.0  # the longest a frame stayed in the outbox: added to the end of its round of sends
         self._thread = threading.Thread(target=self._run, name="radio-flusher", daemon=True)
+
+    @property
+    def slots(self) -> Mapping[int, int]:
+        """Each robot's slot, as :class:`deploy.bus.radio_log.Stamps` for :meth:`add_broadcast` number them."""
+        return self._log.slots
 
     def start(self) -> None:
         self._thread.start()
@@ -158,7 +165,7 @@ class RadioBatcher:
             return
         self._readings.pop(rid, None)
         self._fresh.discard(rid)
-        if rid in self._batches and rid not in self._due_s:  # its frames were waiting for its tick
+        if self._log.waiting(rid) and rid not in self._due_s:  # its frames were waiting for its tick
             self._due_s[rid] = now + self._flush_s
 
     def read(self, step: int, readings: Mapping[int, TickInputs]) -> set[int]:
@@ -179,29 +186,44 @@ class RadioBatcher:
     def add(self, deliveries: Iterable[tuple[int, RadioFrame]]) -> None:
         """Radio frames delivered to their receivers now."""
         now = time.monotonic()
-        flush_s, period = self._flush_s, self._period_s
+        due = False
         with self._lock:
-            batches, next_s, due_s = self._batches, self._next_s, self._due_s
-            soonest = math.inf
+            add_frame = self._log.add_frame
             for rid, frame in deliveries:
-                batch = batches.get(rid)
-                if batch is not None:
-                    batch.append(frame)
-                    continue
-                batches[rid] = [frame]
-                self._since_s[rid] = now
-                tick_s = next_s.get(rid)
-                if tick_s is None:  # by age
-                    due_s[rid] = now + flush_s
-                elif now + flush_s < tick_s - period:  # its tick's send has gone: a last call, as by age
-                    due_s[rid] = now + flush_s
-                    self._last_call_s[rid] = tick_s - period
-                else:  # it rides the next send by tick
-                    continue
-                soonest = min(soonest, now + flush_s)
-            wake = soonest < self._flusher_at_s
+                if add_frame(rid, frame) and self._first_frame(rid, now):
+                    due = True
+            wake = due and now + self._flush_s < self._flusher_at_s
         if wake:
             self._wake.set()
+
+    def add_broadcast(self, stamps: Stamps, sender: int, payload: bytes) -> int:
+        """One broadcast of ``sender``, heard by those ``stamps`` say now; how many hear it."""
+        now = time.monotonic()
+        due = False
+        with self._lock:
+            receivers, fresh = self._log.add_broadcast(stamps, sender, payload)
+            for rid in fresh:
+                if self._first_frame(rid, now):
+                    due = True
+            wake = due and now + self._flush_s < self._flusher_at_s
+        if wake:
+            self._wake.set()
+        return receivers
+
+    def _first_frame(self, rid: int, now: float) -> bool:
+        """(Under the lock.) The first frame waiting for ``rid`` came now: whether it goes out on its own, in
+        ``flush_s``, rather than with the next send by tick."""
+        self._since_s[rid] = now
+        flush_s = self._flush_s
+        tick_s = self._next_s.get(rid)
+        if tick_s is None:  # by age
+            self._due_s[rid] = now + flush_s
+        elif now + flush_s < tick_s - self._period_s:  # its tick's send has gone: a last call, as by age
+            self._due_s[rid] = now + flush_s
+            self._last_call_s[rid] = tick_s - self._period_s
+        else:  # it rides the next send by tick
+            return False
+        return True
 
     def flush_now(self) -> None:
         """Send every radio rx batch going by age now (sends by tick and last calls keep their time)."""
@@ -247,25 +269,27 @@ class RadioBatcher:
         sends: list[_Send] = []
         oldest_s = now
         with self._lock:
-            batches, since_s, due_s, next_s = self._batches, self._since_s, self._due_s, self._next_s
-            for rid in [rid for rid, tick_s in next_s.items() if tick_s - lead_s <= until_s]:
+            since_s, due_s, next_s = self._since_s, self._due_s, self._next_s
+            by_tick = [rid for rid, tick_s in next_s.items() if tick_s - lead_s <= until_s]
+            ticking = set(by_tick)
+            by_age = [rid for rid, due in due_s.items() if due <= until_s and rid not in ticking]
+            taken = self._log.take(by_tick + by_age)  # every receiver of the round at once
+            for rid, rows in zip(by_tick, taken, strict=False):
                 tick_s = next_s[rid]
                 next_s[rid] = self._tick_after(self._phases[rid], max(tick_s, now + lead_s))
-                frames = batches.pop(rid, [])
-                if frames:
+                if rows[0]:
                     oldest_s = min(oldest_s, since_s.pop(rid))
                     due_s.pop(rid, None)
                     self._last_call_s.pop(rid, None)
-                if frames or rid in self._fresh:  # nothing new (a paused robot): nothing to send
-                    sends.append(self._envelope(rid, frames, tick_s - lead_s, tick_s))
-            for rid in [rid for rid, due in due_s.items() if due <= until_s]:
-                frames = batches.pop(rid)
+                if rows[0] or rid in self._fresh:  # nothing new (a paused robot): nothing to send
+                    sends.append(self._envelope(rid, rows, tick_s - lead_s, tick_s))
+            for rid, rows in zip(by_age, taken[len(by_tick) :], strict=True):
                 oldest_s = min(oldest_s, since_s.pop(rid))
-                sends.append(self._envelope(rid, frames, due_s.pop(rid), self._last_call_s.pop(rid, None)))
+                sends.append(self._envelope(rid, rows, due_s.pop(rid), self._last_call_s.pop(rid, None)))
         sends.sort(key=lambda send: send.due_s)
         for send in sends:
             send.publisher.put(send.payload)
-            self.frames_sent += min(len(send.frames), MAX_FRAMES)
+            self.frames_sent += send.frames
             if send.reading:
                 self.readings_sent += 1
             else:
@@ -275,23 +299,26 @@ class RadioBatcher:
         if sends:
             self.max_wait_s = max(self.max_wait_s, time.monotonic() - oldest_s)
 
-    def _envelope(self, rid: int, frames: list[RadioFrame], due_s: float, tick_s: float | None) -> _Send:
+    def _envelope(self, rid: int, rows: tuple[int, bytes], due_s: float, tick_s: float | None) -> _Send:
         """(Under the lock.) What goes to ``rid``: by tick (``tick_s``) a sensor envelope with its newest reading and
-        ``frames``, so that everything for one tick comes in order on one key; by age (or with no reading yet) a
-        radio rx batch."""
+        its frames (``rows``: how many, their bytes), so that everything for one tick comes in order on one key; by
+        age (or with no reading yet) a radio rx batch."""
+        count, data = rows
         kept = self._readings.get(rid) if tick_s is not None else None
         if kept is None:
-            return _Send(due_s, self._radio_pubs[rid], _batch(frames), frames, False, tick_s)
+            return _Send(due_s, self._radio_pubs[rid], radio_rx_batch(count, data), count, False, tick_s)
         self._fresh.discard(rid)
         step, reading = kept
-        return _Send(due_s, self._sensor_pubs[rid], sensor_envelope(step, reading, frames), frames, True, tick_s)
+        return _Send(
+            due_s, self._sensor_pubs[rid], sensor_rows_envelope(step, reading, count, data), count, True, tick_s
+        )
 
 
 class _Send(NamedTuple):
     due_s: float
     publisher: Publishing
     payload: bytes
-    frames: list[RadioFrame]
+    frames: int  # how many radio frames it carries
     reading: bool  # a sensor envelope (by tick, or a last call), else a radio rx batch
     tick_s: float | None  # the tick it is for (by tick and last calls)
 
@@ -301,7 +328,3 @@ def sensor_envelope(step: int, reading: TickInputs, frames: list[RadioFrame]) ->
     MAX_FRAMES of them) in place of the frames the world held back for the proxy."""
     frames_kept = tuple(frames[-MAX_FRAMES:])
     return encode_sensor(step, TickInputs(reading.tick, frames_kept, reading.battery_soc, reading.proximity_cm))
-
-
-def _batch(frames: list[RadioFrame]) -> bytes:
-    return encode_radio_rx_batch(frames[-MAX_FRAMES:])

@@ -22,11 +22,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING
 
 import zenoh
 
 from base.hal import RadioFrame, TickInputs, TickOutputs
 from deploy.bus.radio_batcher import RadioBatcher, sensor_envelope
+from deploy.bus.radio_log import Stamps
 from deploy.bus.world_shell import ExperimentLike, Subscription, WorldShell
 from deploy.bus.zenoh_config import StopFlag
 from deploy.experiment.pacing import Pacer
@@ -35,10 +37,16 @@ from protocol import keys
 from protocol.contract import PERIOD_S
 from protocol.envelope import EnvelopeError, decode_radio_tx
 
+if TYPE_CHECKING:
+    from worldsim.links import Poses
+
 DEFAULT_RADIO_FLUSH_S = 0.005
 """By age: a frame waits at most this long in the proxy before its receiver's batch is sent."""
 DEFAULT_RADIO_LEAD_S = 0.010
 """By tick: a robot's reading and frames go out this long before its next tick."""
+ARRAY_FANOUT = 16.0
+"""Stamp a step's broadcasts as arrays (:mod:`deploy.bus.radio_log`) when those of the step before reached this
+many receivers each on average; below that, frame by frame costs less than every pair's stamps."""
 
 
 class RealtimeShell(WorldShell):
@@ -60,7 +68,10 @@ class RealtimeShell(WorldShell):
         progress: bool = False,
         max_speed_cm_s: float = math.inf,
         gone_after_s: float | None = None,
+        array_fanout: float = ARRAY_FANOUT,
     ) -> None:
+        """``array_fanout``: receivers per broadcast from which a step's frames are stamped as arrays (0: always,
+        where the medium allows; ``math.inf``: never)."""
         # a stale reading is useless: drop it rather than wait for a slow link
         super().__init__(
             session,
@@ -79,6 +90,9 @@ class RealtimeShell(WorldShell):
         self.radio = RadioBatcher(
             radio_pubs, radio_flush_s, sensor_publishers=self.sensor_pubs, lead_s=radio_lead_s, period_s=period_s
         )
+        self._air: tuple[Poses | None, Stamps | None] = (None, None)  # the poses stamps were decided for, and them
+        self._air_counts = (0, 0)  # the medium's frames sent and delivered when the step's way was decided
+        self._array_fanout = array_fanout
 
     def _subscriptions(self) -> list[Subscription]:
         return [*super()._subscriptions(), (keys.all_radio_tx(self._run), self._on_radio_tx)]
@@ -86,6 +100,7 @@ class RealtimeShell(WorldShell):
     def _token_changed(self, rid: int) -> None:
         self.latest.pop(rid, None)  # a lost or fresh process's commands count from its own first
         self.radio.forget(rid)  # and its tick timer is its own
+        self._air = (None, None)  # and the step's stamps know who hears
 
     def _agent_left(self, rid: int) -> None:
         return None  # no step waits for an agent
@@ -105,9 +120,8 @@ class RealtimeShell(WorldShell):
             if previous is None or tick > previous[0]:
                 self.latest[rid] = (tick, dataclasses.replace(outputs, broadcasts=()) if broadcasts else outputs)
                 self.radio.ticked(rid, tick)
-            deliveries = self._heard(rid, broadcasts)
-        if deliveries:
-            self.radio.add(deliveries)
+            deliveries, stamps, stamped = self._heard(rid, broadcasts)
+        self._hand_over(rid, deliveries, stamps, stamped)
 
     def _on_radio_tx(self, sample: zenoh.Sample) -> None:
         """A raw frame on a robot's radio tx key (a radio bridge's way in): on the air now, like a broadcast."""
@@ -121,18 +135,61 @@ class RealtimeShell(WorldShell):
                 self._reject("radio_tx", err.reason)
             return
         with self.lock:
-            deliveries = self._heard(sender, (payload,))
-        if deliveries:
-            self.radio.add(deliveries)
+            deliveries, stamps, stamped = self._heard(sender, (payload,))
+        self._hand_over(sender, deliveries, stamps, stamped)
 
-    def _heard(self, sender: int, payloads: tuple[bytes, ...]) -> list[tuple[int, RadioFrame]]:
-        """(Under the lock.) Who among the live robots hears each of ``sender``'s broadcasts, stamped in their frames
-        at the world's current poses; nothing from a robot that is not live."""
+    def _heard(
+        self, sender: int, payloads: tuple[bytes, ...]
+    ) -> tuple[list[tuple[int, RadioFrame]], Stamps | None, list[bytes]]:
+        """(Under the lock.) Who among the live robots hears each of ``sender``'s broadcasts at the world's current
+        poses: the frames the medium stamped, or the step's stamps and the broadcasts to stamp with them (a crowded
+        radio, :meth:`_stamps`); nothing from a robot that is not live."""
         live = self.live
         if not payloads or sender not in live:
-            return []
+            return [], None, []
+        stamps = self._stamps()
+        if stamps is not None:
+            poses, medium = self._exp.air()
+            admitted = [payload for payload in payloads if medium.admit(sender, payload, poses)]
+            if admitted:
+                medium.delivered(stamps.receivers(sender) * len(admitted))
+            return [], stamps, admitted
         deliver = self._exp.deliver
-        return [(rid, frame) for payload in payloads for rid, frame in deliver(sender, payload) if rid in live]
+        return (
+            [(rid, frame) for payload in payloads for rid, frame in deliver(sender, payload) if rid in live],
+            None,
+            [],
+        )
+
+    def _hand_over(
+        self, sender: int, deliveries: list[tuple[int, RadioFrame]], stamps: Stamps | None, stamped: list[bytes]
+    ) -> None:
+        """What :meth:`_heard` found, to the outbox (outside the shell's lock: the outbox has its own)."""
+        if deliveries:
+            self.radio.add(deliveries)
+        if stamps is not None:
+            for payload in stamped:
+                self.radio.add_broadcast(stamps, sender, payload)
+
+    def _stamps(self) -> Stamps | None:
+        """(Under the lock.) This step's stamps when the radio is crowded, else None (frame by frame). Decided at
+        the step's first broadcast from the step before's frames per broadcast (:data:`ARRAY_FANOUT`), and only
+        where the medium draws nothing (no noise, fault or channel capacity) and no wall or body blocks a link."""
+        poses, medium = self._exp.air()
+        decided, stamps = self._air
+        if decided is poses:
+            return stamps
+        stats = medium.stats
+        sent, delivered = stats.sent - self._air_counts[0], stats.delivered - self._air_counts[1]
+        self._air_counts = (stats.sent, stats.delivered)
+        fanout = self._array_fanout
+        crowded = fanout == 0.0 or (sent > 0 and delivered >= fanout * sent)
+        if crowded and medium.clean and not poses.sighted:
+            stamps = Stamps(poses, self.radio.slots, medium.params.range_cm, medium.ranges, self.live)
+        else:
+            stamps = None
+        self._air = (poses, stamps)
+        return stamps
 
     def _drive(self, steps: int, hooks: list[BoundaryHook], progress: Callable[[int], None]) -> StepDriver:
         """The hooks run under the shell's lock (the radio proxy shares the world)."""

@@ -33,7 +33,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
-from typing import Any, ClassVar, Protocol
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import zenoh
 
@@ -47,6 +47,10 @@ from protocol.checks import check_outputs
 from protocol.contract import EXIT_BUS_LOST, STOP_PAYLOAD
 from protocol.envelope import EnvelopeError, decode_actuator
 
+if TYPE_CHECKING:
+    from worldsim.links import Poses
+    from worldsim.radio import RadioMedium
+
 Subscription = tuple[str, Callable[[zenoh.Sample], None]]
 """A key expression and the callback that handles its samples (on a Zenoh thread)."""
 
@@ -59,6 +63,8 @@ class ExperimentLike(Protocol):
     def advance(self, outputs: Mapping[int, TickOutputs]) -> None: ...
 
     def deliver(self, sender: int, payload: bytes) -> list[tuple[int, RadioFrame]]: ...
+
+    def air(self) -> tuple[Poses, RadioMedium]: ...
 
     def kill(self, robot_id: int, why: str) -> None: ...
 

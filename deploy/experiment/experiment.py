@@ -40,7 +40,9 @@ from deploy.experiment.stats import DIGITS
 from deploy.experiment.summary import ExperimentSummary, RadioCounts, RunSummary, SwarmMeasures
 from protocol.telemetry import LoggedEvent, StepRecord
 from worldsim.battery import SECONDS_PER_HOUR
+from worldsim.links import Poses
 from worldsim.physics import deal
+from worldsim.radio import RadioMedium
 from worldsim.world import World
 
 
@@ -123,6 +125,10 @@ class Experiment:
 
     def deliver(self, sender: int, payload: bytes) -> list[tuple[int, RadioFrame]]:
         return self.world.deliver(sender, payload)
+
+    def air(self) -> tuple[Poses, RadioMedium]:
+        """The poses frames are stamped at now, and the radio medium (a real-time proxy that stamps them itself)."""
+        return self.world.poses, self.world.medium
 
     # --- faults on bodies ---------------------------------------------------------------------------------------
 

@@ -24,7 +24,7 @@ from deploy.tools.benchmarks.common import cpu_share, say, with_start
 from deploy.tools.proc_memory import MemorySampler
 from worldsim.world import World
 
-REALTIME_LEVELS = (10, 25, 50, 75, 100, 150, 200)
+REALTIME_LEVELS = (10, 25, 50, 75, 100, 150, 200, 250)  # the aim is 200; 250 shows how far past it
 SPREAD_REALTIME_LEVELS = (50, 100, 150, 200, 250, 300, 350, 400)
 QUICK_LEVELS = (10, 25)
 LATE_LIMIT = 0.01

@@ -3,13 +3,14 @@ on the air when they arrive, stamped in each receiver's frame; the command kept 
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
 import zenoh
 
 from base.hal import Telemetry, TickOutputs
-from deploy.bus.realtime import RealtimeShell
+from deploy.bus.realtime import ARRAY_FANOUT, RealtimeShell
 from deploy.bus.zenoh_config import StopFlag
 from deploy.config.scenario import apply_overrides, default_scenario
 from deploy.experiment.experiment import Experiment
@@ -22,14 +23,20 @@ RUN = "proxy-test"
 BEACON = radio.encode(radio.Beacon(3, 1, 1.0))
 
 
-@pytest.fixture
-def shell(tmp_path: Path) -> RealtimeShell:
+def make_shell(out: Path, array_fanout: float = ARRAY_FANOUT) -> RealtimeShell:
     scenario = apply_overrides(default_scenario("c"), robots=3, steps=10, seed=1, transport="zenoh")
-    exp = Experiment(scenario, tmp_path / "out")
+    exp = Experiment(scenario, out)
     ids = frozenset(exp.world.ids)
-    shell = RealtimeShell(Session(), RUN, exp, ids, StopFlag(), radio_flush_s=60.0)  # type: ignore[arg-type]
+    session = Session()
+    shell = RealtimeShell(session, RUN, exp, ids, StopFlag(), radio_flush_s=60.0, array_fanout=array_fanout)  # type: ignore[arg-type]
     shell.live = set(ids)
     return shell
+
+
+@pytest.fixture(params=["frames", "arrays"])
+def shell(request: pytest.FixtureRequest, tmp_path: Path) -> RealtimeShell:
+    """Both ways of stamping: frame by frame (a swarm this small) and as arrays (a crowded radio: here always)."""
+    return make_shell(tmp_path / "out", ARRAY_FANOUT if request.param == "frames" else 0.0)
 
 
 def heard(shell: RealtimeShell, rid: int) -> list[tuple[int, bytes]]:
@@ -99,3 +106,29 @@ def test_a_fresh_process_s_commands_count_from_its_own_first(shell: RealtimeShel
     shell._on_alive(arriving(keys.alive(RUN, 1)))  # a restarted process declares its token anew
     shell._on_actuator(actuator(0, (), left_cm_s=3.0))  # it counts its ticks from 0
     assert shell.latest[1][0] == 0 and shell.latest[1][1].wheel_left_cm_s == 3.0
+
+
+def test_both_ways_hand_every_receiver_the_same_frames_and_count_them_alike(tmp_path: Path) -> None:
+    shells = [make_shell(tmp_path / "frames"), make_shell(tmp_path / "arrays", 0.0)]
+    for shell in shells:
+        for tick, sender in enumerate((1, 2, 3, 0, 1)):
+            if sender == 1:
+                shell._on_actuator(actuator(tick, (BEACON,)))
+            else:
+                shell._on_radio_tx(raw_frame(sender))
+        flushed(shell, (0, 1, 2, 3))
+    frames, arrays = shells
+    assert frames._stamps() is None and arrays._stamps() is not None
+    assert [heard(frames, rid) for rid in range(4)] == [heard(arrays, rid) for rid in range(4)]
+    assert frames._exp.air()[1].stats == arrays._exp.air()[1].stats
+    assert arrays._exp.air()[1].stats.delivered == 15  # five broadcasts, three receivers each
+
+
+def test_a_medium_that_draws_is_stamped_frame_by_frame(tmp_path: Path) -> None:
+    shell = make_shell(tmp_path / "out", 0.0)
+    medium = shell._exp.air()[1]
+    medium.set_faults(dataclasses.replace(medium.faults, loss_probability=0.5))
+    assert shell._stamps() is None  # the loss fault draws for every frame: the medium stamps them
+    shell._exp.advance({})  # a step later, the fault off again: arrays
+    medium.set_faults(dataclasses.replace(medium.faults, loss_probability=0.0))
+    assert shell._stamps() is not None

@@ -154,18 +154,13 @@ class _Run:
         lines[:, _STAMP_AT + 9 : _STAMP_AT + 17] = stamps.bearing_be[pair].view(np.uint8).reshape(-1, 8)
         data = lines[self.used[entry]].tobytes()
         ends = np.cumsum(self.lengths[entry])
-        rows_at = np.searchsorted(receiver, np.arange(len(slots) + 1)).tolist()  # each receiver's first row
-        bytes_at = [0, *ends.tolist()]
-        found = []
-        for index in range(len(slots)):
-            first, last = rows_at[index], rows_at[index + 1]
-            start = bytes_at[first]
-            found.append(
-                _Rows(
-                    last - first, data[start : bytes_at[last]], self.seqs[entry[first:last]], ends[first:last] - start
-                )
-            )
-        return found
+        rows_at = np.searchsorted(receiver, np.arange(len(slots) + 1))  # each receiver's first row
+        bytes_at = np.concatenate(([0], ends))[rows_at].tolist()
+        rows_at_list = rows_at.tolist()
+        return [
+            _Rows(last - first, data[start:end], entry[first:last], ends[first:last], start)
+            for first, last, start, end in zip(rows_at_list, rows_at_list[1:], bytes_at, bytes_at[1:], strict=False)
+        ]
 
 
 class _Rows(NamedTuple):
@@ -173,8 +168,15 @@ class _Rows(NamedTuple):
 
     rows: int
     data: bytes
-    seqs: IntArray  # each row's seq
-    ends: IntArray  # where each row ends in data
+    entries: IntArray  # the run's entries they are
+    ends: IntArray  # where each ends, counted from ``start``
+    start: int
+
+    def split(self, run_seqs: IntArray) -> list[tuple[int, bytes]]:
+        """Each row with its seq (``run_seqs``: the run's)."""
+        bounds = [0, *(self.ends - self.start).tolist()]
+        data = self.data
+        return [(seq, data[bounds[i] : bounds[i + 1]]) for i, seq in enumerate(run_seqs[self.entries].tolist())]
 
 
 def row_template(sender: int, payload: bytes) -> tuple[bytes, int]:
@@ -280,7 +282,7 @@ class FrameLog:
         gathered for all of them at once."""
         since = self._since
         waiting = [rid for rid in rids if rid in since and rid in self.slots]
-        found: dict[int, list[_Rows]] = {rid: [] for rid in waiting}
+        found: dict[int, list[tuple[_Run, _Rows]]] = {rid: [] for rid in waiting}
         if waiting:
             slots = np.array([self.slots[rid] for rid in waiting], dtype=np.intp)
             firsts = np.array([since[rid] for rid in waiting], dtype=np.intp)
@@ -290,7 +292,7 @@ class FrameLog:
                 if run.last_seq >= oldest:
                     for rid, rows in zip(waiting, run.gather(slots, firsts), strict=True):
                         if rows.rows:
-                            found[rid].append(rows)
+                            found[rid].append((run, rows))
         out = []
         for rid in rids:
             first = since.pop(rid, None)
@@ -301,18 +303,17 @@ class FrameLog:
         return out
 
     @staticmethod
-    def _joined(parts: list[_Rows], singles: list[tuple[int, RadioFrame]]) -> tuple[int, bytes]:
+    def _joined(parts: list[tuple[_Run, _Rows]], singles: list[tuple[int, RadioFrame]]) -> tuple[int, bytes]:
         """One receiver's rows from the runs and its single frames, in the order they came (the newest
         ``MAX_FRAMES``)."""
-        count = len(singles) + sum(part.rows for part in parts)
+        count = len(singles) + sum(rows.rows for _, rows in parts)
         if not singles and count <= MAX_FRAMES:  # the usual case: the gathered rows as they are
-            return count, b"".join(part.data for part in parts)
-        rows = [(seq, frame_row(frame)) for seq, frame in singles]
-        for part in parts:
-            starts = [0, *part.ends.tolist()]
-            rows.extend((seq, part.data[starts[i] : starts[i + 1]]) for i, seq in enumerate(part.seqs.tolist()))
-        rows.sort(key=lambda row: row[0])
-        kept = rows[-MAX_FRAMES:]
+            return count, b"".join(rows.data for _, rows in parts)
+        every = [(seq, frame_row(frame)) for seq, frame in singles]
+        for run, rows in parts:
+            every.extend(rows.split(run.seqs))
+        every.sort(key=lambda row: row[0])
+        kept = every[-MAX_FRAMES:]
         return len(kept), b"".join(row for _, row in kept)
 
     def _prune(self) -> None:

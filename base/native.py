@@ -4,8 +4,8 @@ while they are exactly today's source.
 ``make install`` compiles every module of ``agent`` but its loader (:mod:`agent.native`) and the package itself, and
 :data:`WORLD_COMPILED` of ``worldsim``, with mypyc (:mod:`deploy.tools.build_native`) into ``build/native/`` at the
 repository root, in one build. The compiled modules of a package are never mixed with pure-Python copies of them;
-the other modules of ``worldsim`` (pymunk's physics, the world's step, the faults) stay pure Python and are called as
-such.
+the other modules of ``worldsim`` (the parameters, the walls, the faults) stay pure Python and are called as such,
+and so is pymunk (a C library) from the compiled physics.
 
 Theory of operation. The build has a manifest naming the interpreter it is for, the modules, and a copy of every
 source it read (:data:`SOURCE_PACKAGES`). When ``agent`` or ``worldsim`` is imported, before any of its modules,
@@ -32,7 +32,7 @@ MANIFEST = "manifest.json"
 SOURCES = "sources"  # the copies of the sources a build read, under the native directory
 SOURCE_PACKAGES = ("agent", "base", "protocol", "worldsim")  # what compiled code may have taken in (types, constants)
 NOT_COMPILED = frozenset({"__init__", "native"})  # of agent
-WORLD_COMPILED = ("battery", "links", "radio", "world")  # of worldsim: what runs for every robot or frame of a step
+WORLD_COMPILED = ("battery", "links", "physics", "radio", "world")  # of worldsim: what runs for every robot or frame
 MANIFEST_KEYS = {"agent": "modules", "worldsim": "world_modules"}  # where the manifest lists each package's modules
 PURE_ENV = "SWARMFW_PURE_PYTHON"
 

@@ -70,7 +70,7 @@ def fake_tree(root: Path) -> tuple[Path, Path]:
     for source, text in (("agent/__init__.py", ""), ("agent/native.py", ""), ("agent/fsm.py", "A = 1\n")):
         (repo / source).parent.mkdir(parents=True, exist_ok=True)
         (repo / source).write_text(text)
-    for source in ("agent/sense.py", "base/hal.py", "protocol/radio.py", "worldsim/radio.py", "worldsim/physics.py"):
+    for source in ("agent/sense.py", "base/hal.py", "protocol/radio.py", "worldsim/radio.py", "worldsim/walls.py"):
         (repo / source).parent.mkdir(parents=True, exist_ok=True)
         (repo / source).write_text(f"# {source}\n")
     sources = native.source_files(repo)
@@ -113,7 +113,7 @@ def test_a_build_of_todays_sources_goes_first_on_the_package_path(tmp_path: Path
         (lambda repo, built: (repo / "base/errors.py").write_text(""), "files added or removed"),
         (lambda repo, built: (built / "agent" / f"sense{SUFFIX}").unlink(), "agent.sense is missing"),
         (lambda repo, built: (built / "worldsim" / f"radio{SUFFIX}").unlink(), "worldsim.radio is missing"),
-        (lambda repo, built: (repo / "worldsim/physics.py").write_text("B = 1\n"), "worldsim/physics.py was edited"),
+        (lambda repo, built: (repo / "worldsim/walls.py").write_text("B = 1\n"), "worldsim/walls.py was edited"),
         (lambda repo, built: (repo / "worldsim/links.py").write_text(""), "modules of worldsim/ changed"),
         (lambda repo, built: (built / native.MANIFEST).write_text("{"), "unreadable"),
         (

@@ -1,11 +1,14 @@
-"""What the benchmarks of ``swarmfw bench`` share: how a figure is printed, a CPU share, a start layout, and the
-statistics of repeated runs (median, min-max spread, ratio of medians)."""
+"""What the benchmarks of ``swarmfw bench`` share: how a figure is printed and written, a CPU share, a start layout,
+and the statistics of repeated runs (median, min-max spread, ratio of medians)."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import statistics
+import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from deploy.config.scenario import Scenario
@@ -14,6 +17,18 @@ from deploy.config.scenario import Scenario
 def say(text: str) -> None:
     """Print one line of figures as soon as it is measured."""
     print(text, flush=True)
+
+
+def write_figures(prog: str, path: Path, figures: dict[str, Any]) -> int:
+    """Write a stand-alone benchmark's ``figures`` as JSON to ``path`` and say so: 0, or one line on stderr and 2."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(figures, indent=2) + "\n", encoding="utf-8")
+    except OSError as err:
+        print(f"{prog}: cannot write {path}: {err.strerror or err}", file=sys.stderr)
+        return 2
+    print(f"wrote {path}", flush=True)
+    return 0
 
 
 def cpu_share(cpu_s: Any, wall_s: Any) -> float:

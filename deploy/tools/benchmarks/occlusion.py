@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import random
 import sys
@@ -22,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from base.hal import Telemetry, TickOutputs
+from deploy.tools.benchmarks.common import write_figures
 from worldsim.params import RadioParams, WorldParams
 from worldsim.walls import OCCLUSIONS, Wall
 from worldsim.world import World
@@ -100,14 +100,7 @@ def main(argv: list[str]) -> int:
         print(f"occlusion: --robots {args.robots}: every size must be at least 1", file=sys.stderr)
         return 2
     figures = bench(args.robots, args.walls, args.steps)
-    try:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(figures, indent=2) + "\n", encoding="utf-8")
-    except OSError as err:
-        print(f"occlusion: cannot write {args.json}: {err.strerror or err}", file=sys.stderr)
-        return 2
-    print(f"wrote {args.json}", flush=True)
-    return 0
+    return write_figures("occlusion", args.json, figures)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,6 @@ the figures and writes them as JSON (default ``out/bench-proxy-paths.json``); no
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -24,7 +23,7 @@ from typing import Any
 from base.hal import RadioFrame, Telemetry, TickOutputs
 from deploy.bus.radio_log import FrameLog, Stamps, radio_rx_batch
 from deploy.config.scenario import apply_overrides, default_scenario
-from deploy.tools.benchmarks.common import with_start
+from deploy.tools.benchmarks.common import with_start, write_figures
 from protocol.envelope import decode_radio_rx_batch, encode_radio_rx_batch
 from worldsim.world import World
 
@@ -142,14 +141,7 @@ def main(argv: list[str]) -> int:
         )
         return 2
     figures = bench(args.agents, args.steps, args.start)
-    try:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(figures, indent=2) + "\n", encoding="utf-8")
-    except OSError as err:
-        print(f"proxy_paths: cannot write {args.json}: {err.strerror or err}", file=sys.stderr)
-        return 2
-    print(f"wrote {args.json}", flush=True)
-    return 0
+    return write_figures("proxy_paths", args.json, figures)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,16 @@ class RadioFrame:
     payload: bytes
 
 
+# RadioFrame is a frozen slotted dataclass: its generated __init__ sets each slot through object.__setattr__ (about
+# 0.43 us a frame). The radio medium and the envelope codec make one per frame heard, so they fill the slots
+# directly (about 0.26 us) with these; tests/worldsim/test_radio.py and tests/protocol/test_envelope.py pin that the
+# result equals RadioFrame(...).
+NEW_FRAME = object.__new__
+SET_SENDER, SET_RANGE, SET_BEARING, SET_PAYLOAD = (
+    vars(RadioFrame)[name].__set__ for name in ("sender", "range_cm", "bearing_rad", "payload")
+)
+
+
 @dataclass(frozen=True, slots=True)
 class TickInputs:
     """What the robot senses at one control tick."""

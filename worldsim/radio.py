@@ -45,20 +45,16 @@ import random
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
-from base.hal import RadioFrame
+from base.hal import NEW_FRAME, SET_BEARING, SET_PAYLOAD, SET_RANGE, SET_SENDER, RadioFrame
 from worldsim.links import TWO_PI, Link, LinksAsObjects, Poses
 from worldsim.params import RadioParams
 from worldsim.radio_faults import BurstChains, RadioFaults, cut_masks, flip_one_byte
 
 Delivery = tuple[int, RadioFrame]  # receiver id, the frame it hears
 
-# RadioFrame is a frozen slotted dataclass; its generated __init__ sets each slot through object.__setattr__
-# (0.8 us a frame). The medium builds one frame per receiver, so it fills the slots directly (0.5 us);
-# tests/worldsim/test_radio.py pins that the result equals RadioFrame(...).
-_new_frame = object.__new__
-_set_sender, _set_range, _set_bearing, _set_payload = (
-    vars(RadioFrame)[name].__set__ for name in ("sender", "range_cm", "bearing_rad", "payload")
-)
+# the medium builds one frame per receiver, so it fills the slots directly (base/hal.py)
+_new_frame = NEW_FRAME
+_set_sender, _set_range, _set_bearing, _set_payload = SET_SENDER, SET_RANGE, SET_BEARING, SET_PAYLOAD
 
 
 def make_frame(sender: int, range_cm: float, bearing_rad: float, payload: bytes) -> RadioFrame:

@@ -70,6 +70,17 @@ def test_radio_rx_batch_round_trips_exactly(frames: tuple[RadioFrame, ...]) -> N
     assert exact(envelope.decode_radio_rx_batch(envelope.encode_radio_rx_batch(frames))) == exact(frames)
 
 
+def test_a_decoded_frame_is_the_one_radio_frame_makes_and_as_frozen() -> None:
+    # the codec fills a frame's slots directly (base/hal.py); the result must be a RadioFrame like any other
+    made = RadioFrame(7, 1.5, -0.5, b"ab")
+    decoded = envelope.decode_radio_rx_batch(envelope.encode_radio_rx_batch([made]))[0]
+    assert (
+        type(decoded) is RadioFrame and decoded == made and hash(decoded) == hash(made) and repr(decoded) == repr(made)
+    )
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        decoded.sender = 1  # type: ignore[misc]
+
+
 def test_a_radio_rx_batch_takes_any_iterable_of_frames() -> None:
     frames = [RadioFrame(1, 2, 3, b"\x01"), RadioFrame(4, 5.0, 6.0, b"")]
     assert envelope.encode_radio_rx_batch(iter(frames)) == envelope.encode_radio_rx_batch(tuple(frames))

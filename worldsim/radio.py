@@ -52,18 +52,16 @@ from worldsim.radio_faults import BurstChains, RadioFaults, cut_masks, flip_one_
 
 Delivery = tuple[int, RadioFrame]  # receiver id, the frame it hears
 
-# the medium builds one frame per receiver, so it fills the slots directly (base/hal.py)
-_new_frame = NEW_FRAME
-_set_sender, _set_range, _set_bearing, _set_payload = SET_SENDER, SET_RANGE, SET_BEARING, SET_PAYLOAD
+# the medium builds one frame per receiver, so it fills the slots directly (NEW_FRAME, SET_*: base/hal.py)
 
 
 def make_frame(sender: int, range_cm: float, bearing_rad: float, payload: bytes) -> RadioFrame:
     """``RadioFrame(sender, range_cm, bearing_rad, payload)``, faster."""
-    frame: RadioFrame = _new_frame(RadioFrame)
-    _set_sender(frame, sender)
-    _set_range(frame, range_cm)
-    _set_bearing(frame, bearing_rad)
-    _set_payload(frame, payload)
+    frame: RadioFrame = NEW_FRAME(RadioFrame)
+    SET_SENDER(frame, sender)
+    SET_RANGE(frame, range_cm)
+    SET_BEARING(frame, bearing_rad)
+    SET_PAYLOAD(frame, payload)
     return frame
 
 
@@ -205,8 +203,8 @@ class RadioMedium:
         if last is not None and last[1] is links and last[0] == payload:
             frames = last[2]  # the frames of the step before: the same sender, payload and links
         else:
-            new, frame_type = _new_frame, RadioFrame
-            set_sender, set_range, set_bearing, set_payload = _set_sender, _set_range, _set_bearing, _set_payload
+            new, frame_type = NEW_FRAME, RadioFrame
+            set_sender, set_range, set_bearing, set_payload = SET_SENDER, SET_RANGE, SET_BEARING, SET_PAYLOAD
             frames = []
             for _, range_cm, bearing in links:  # make_frame, inlined: the world's hottest loop
                 frame = new(frame_type)

@@ -41,10 +41,7 @@ from collections.abc import Iterable, Mapping
 from typing import NamedTuple, Protocol
 
 from base.hal import RadioFrame, TickInputs
-from deploy.bus.radio_log import FrameLog, Stamps, radio_rx_batch
-from deploy.bus.radio_log import sensor_envelope as sensor_rows_envelope
-from protocol.checks import MAX_FRAMES
-from protocol.envelope import encode_sensor
+from deploy.bus.radio_log import FrameLog, Stamps, radio_rx_batch, sensor_envelope
 
 POLL_S = 0.05
 """The flusher's longest sleep with nothing due (it also looks for :meth:`RadioBatcher.close` this often)."""
@@ -196,19 +193,18 @@ class RadioBatcher:
         if wake:
             self._wake.set()
 
-    def add_broadcast(self, stamps: Stamps, sender: int, payload: bytes) -> int:
-        """One broadcast of ``sender``, heard by those ``stamps`` say now; how many hear it."""
+    def add_broadcast(self, stamps: Stamps, sender: int, payload: bytes) -> None:
+        """One broadcast of ``sender``, heard by those ``stamps`` say now."""
         now = time.monotonic()
         due = False
         with self._lock:
-            receivers, fresh = self._log.add_broadcast(stamps, sender, payload)
+            fresh = self._log.add_broadcast(stamps, sender, payload)
             for rid in fresh:
                 if self._first_frame(rid, now):
                     due = True
             wake = due and now + self._flush_s < self._flusher_at_s
         if wake:
             self._wake.set()
-        return receivers
 
     def _first_frame(self, rid: int, now: float) -> bool:
         """(Under the lock.) The first frame waiting for ``rid`` came now: whether it goes out on its own, in
@@ -274,7 +270,7 @@ class RadioBatcher:
             ticking = set(by_tick)
             by_age = [rid for rid, due in due_s.items() if due <= until_s and rid not in ticking]
             taken = self._log.take(by_tick + by_age)  # every receiver of the round at once
-            for rid, rows in zip(by_tick, taken, strict=False):
+            for rid, rows in zip(by_tick, taken[: len(by_tick)], strict=True):
                 tick_s = next_s[rid]
                 next_s[rid] = self._tick_after(self._phases[rid], max(tick_s, now + lead_s))
                 if rows[0]:
@@ -309,9 +305,7 @@ class RadioBatcher:
             return _Send(due_s, self._radio_pubs[rid], radio_rx_batch(count, data), count, False, tick_s)
         self._fresh.discard(rid)
         step, reading = kept
-        return _Send(
-            due_s, self._sensor_pubs[rid], sensor_rows_envelope(step, reading, count, data), count, True, tick_s
-        )
+        return _Send(due_s, self._sensor_pubs[rid], sensor_envelope(step, reading, count, data), count, True, tick_s)
 
 
 class _Send(NamedTuple):
@@ -321,10 +315,3 @@ class _Send(NamedTuple):
     frames: int  # how many radio frames it carries
     reading: bool  # a sensor envelope (by tick, or a last call), else a radio rx batch
     tick_s: float | None  # the tick it is for (by tick and last calls)
-
-
-def sensor_envelope(step: int, reading: TickInputs, frames: list[RadioFrame]) -> bytes:
-    """A real-time sensor envelope: the world step's ``reading`` (its tick and battery), with ``frames`` (the newest
-    MAX_FRAMES of them) in place of the frames the world held back for the proxy."""
-    frames_kept = tuple(frames[-MAX_FRAMES:])
-    return encode_sensor(step, TickInputs(reading.tick, frames_kept, reading.battery_soc, reading.proximity_cm))

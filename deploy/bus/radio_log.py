@@ -40,6 +40,7 @@ import numpy.typing as npt
 
 from base.hal import RadioFrame, TickInputs
 from protocol.checks import MAX_FRAMES
+from protocol.envelope import encode_radio_rx_batch
 from worldsim.links import Poses
 
 BoolArray = npt.NDArray[np.bool_]
@@ -56,7 +57,7 @@ _BLANK_FLOAT = b"\xcb" + bytes(8)  # msgpack: a float 64 (big-endian), 0.0
 class Stamps:
     """Range, bearing and who hears whom for every ordered pair of agents at one step (module docstring)."""
 
-    __slots__ = ("bearing_be", "heard", "poses", "range_be", "slots")
+    __slots__ = ("bearing_be", "heard", "hearers", "poses", "range_be", "slots")
 
     def __init__(
         self,
@@ -93,12 +94,14 @@ class Stamps:
         bearing = np.arctan2(c * dy - s * dx, c * dx + s * dy)
         bearing[bearing >= math.pi] -= 2.0 * math.pi  # [-pi, pi), as worldsim.links
         self.heard: BoolArray = heard
+        self.hearers = np.count_nonzero(heard, axis=1).tolist()  # by sender slot: how many hear it
         self.range_be = np.sqrt(dist2).astype(">f8")  # big-endian, as msgpack writes a float
         self.bearing_be = bearing.astype(">f8")
 
     def receivers(self, sender: int) -> int:
         """How many agents hear a broadcast of ``sender``."""
-        return int(np.count_nonzero(self.heard[self.slots[sender]]))
+        count: int = self.hearers[self.slots[sender]]
+        return count
 
 
 class _Run:
@@ -187,11 +190,9 @@ def row_template(sender: int, payload: bytes) -> tuple[bytes, int]:
 
 
 def frame_row(frame: RadioFrame) -> bytes:
-    """One frame's msgpack row, as :mod:`protocol.envelope` writes it inside an envelope."""
-    data: bytes = msgpack.packb(
-        [frame.sender, float(frame.range_cm), float(frame.bearing_rad), frame.payload], use_bin_type=True
-    )
-    return data
+    """One frame's msgpack row, as :mod:`protocol.envelope` writes it inside an envelope: its batch of one, without
+    the array mark."""
+    return encode_radio_rx_batch((frame,))[1:]
 
 
 def array_mark(count: int) -> bytes:
@@ -256,13 +257,12 @@ class FrameLog:
             self._waiting[slot] = True
         return True
 
-    def add_broadcast(self, stamps: Stamps, sender: int, payload: bytes) -> tuple[int, list[int]]:
-        """One broadcast, stamped by ``stamps``: how many receivers hear it, and those it is the first frame for."""
+    def add_broadcast(self, stamps: Stamps, sender: int, payload: bytes) -> list[int]:
+        """One broadcast, stamped by ``stamps``: the receivers it is the first frame for."""
         sender_slot = self.slots[sender]
+        if not stamps.hearers[sender_slot]:
+            return []
         heard = stamps.heard[sender_slot]
-        receivers = int(np.count_nonzero(heard))
-        if not receivers:
-            return 0, []
         seq = next(self._seq)
         runs = self._runs
         if not runs or runs[-1].stamps is not stamps:
@@ -275,7 +275,7 @@ class FrameLog:
         fresh = [ids[slot] for slot in first.tolist()]
         for rid in fresh:
             since[rid] = seq
-        return receivers, fresh
+        return fresh
 
     def take(self, rids: Sequence[int]) -> list[tuple[int, bytes]]:
         """Every frame waiting for each of ``rids`` (the newest ``MAX_FRAMES``), as rows: how many, and their bytes;
@@ -296,9 +296,6 @@ class FrameLog:
         out = []
         for rid in rids:
             first = since.pop(rid, None)
-            slot = self.slots.get(rid)
-            if slot is not None:
-                self._waiting[slot] = False
             out.append((0, b"") if first is None else self._joined(found.get(rid, []), self._frames.pop(rid, [])))
         return out
 

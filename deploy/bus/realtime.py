@@ -27,8 +27,8 @@ from typing import TYPE_CHECKING
 import zenoh
 
 from base.hal import RadioFrame, TickInputs, TickOutputs
-from deploy.bus.radio_batcher import RadioBatcher, sensor_envelope
-from deploy.bus.radio_log import Stamps
+from deploy.bus.radio_batcher import RadioBatcher
+from deploy.bus.radio_log import Stamps, sensor_envelope
 from deploy.bus.world_shell import ExperimentLike, Subscription, WorldShell
 from deploy.bus.zenoh_config import StopFlag
 from deploy.experiment.pacing import Pacer
@@ -39,6 +39,7 @@ from protocol.envelope import EnvelopeError, decode_radio_tx
 
 if TYPE_CHECKING:
     from worldsim.links import Poses
+    from worldsim.radio import RadioMedium
 
 DEFAULT_RADIO_FLUSH_S = 0.005
 """By age: a frame waits at most this long in the proxy before its receiver's batch is sent."""
@@ -147,9 +148,9 @@ class RealtimeShell(WorldShell):
         live = self.live
         if not payloads or sender not in live:
             return [], None, []
-        stamps = self._stamps()
+        poses, medium = self._exp.air()
+        stamps = self._stamps(poses, medium)
         if stamps is not None:
-            poses, medium = self._exp.air()
             admitted = [payload for payload in payloads if medium.admit(sender, payload, poses)]
             if admitted:
                 medium.delivered(stamps.receivers(sender) * len(admitted))
@@ -171,11 +172,10 @@ class RealtimeShell(WorldShell):
             for payload in stamped:
                 self.radio.add_broadcast(stamps, sender, payload)
 
-    def _stamps(self) -> Stamps | None:
+    def _stamps(self, poses: Poses, medium: RadioMedium) -> Stamps | None:
         """(Under the lock.) This step's stamps when the radio is crowded, else None (frame by frame). Decided at
         the step's first broadcast from the step before's frames per broadcast (:data:`ARRAY_FANOUT`), and only
         where the medium draws nothing (no noise, fault or channel capacity) and no wall or body blocks a link."""
-        poses, medium = self._exp.air()
         decided, stamps = self._air
         if decided is poses:
             return stamps
@@ -246,7 +246,7 @@ class RealtimeAgents:
         for rid in radio.read(step, inputs):  # the readings of agents sent by their tick timer go with their frames
             publisher = publishers.get(rid)
             if publisher is not None:
-                publisher.put(sensor_envelope(step, inputs[rid], []))
+                publisher.put(sensor_envelope(step, inputs[rid], 0, b""))  # its frames go through the outbox
         # frames the medium held back (fault model), released this step; then every batch by age goes out
         radio.add([(rid, frame) for rid, reading in inputs.items() for frame in reading.frames])
         radio.flush_now()

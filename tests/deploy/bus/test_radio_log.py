@@ -86,9 +86,9 @@ def test_each_receiver_gets_the_envelope_protocol_envelope_writes_of_its_frames_
                 log.add_frame(receiver, frame)
                 expected[receiver].append(frame)
             payload = random_payload(rng, 40 if sender == 200 else 10)  # a longer one widens the lines
-            receivers, _ = log.add_broadcast(stamps, sender, payload)
+            log.add_broadcast(stamps, sender, payload)
             hearing = [r for r in ids if stamps.heard[stamps.slots[sender], stamps.slots[r]]]
-            assert receivers == len(hearing)
+            assert stamps.receivers(sender) == len(hearing)
             for receiver in hearing:
                 expected[receiver].append(stamped(stamps, sender, receiver, payload))
         if step == 1:  # some receivers are sent their frames in the middle
@@ -109,12 +109,13 @@ def test_a_broadcast_is_the_first_frame_only_for_receivers_with_none_waiting() -
     ids = list(range(5))
     stamps = stamps_of(layout(1, ids, 10.0), ids)  # every one hears every other
     log = FrameLog(ids)
-    assert log.add_broadcast(stamps, 0, b"a") == (4, [1, 2, 3, 4])
+    assert stamps.receivers(0) == 4
+    assert log.add_broadcast(stamps, 0, b"a") == [1, 2, 3, 4]
     assert log.add_frame(0, RadioFrame(9, 1.0, 0.0, b"x"))
-    assert log.add_broadcast(stamps, 1, b"b") == (4, [])
+    assert log.add_broadcast(stamps, 1, b"b") == []
     assert [log.waiting(rid) for rid in ids] == [True] * 5
     log.take([2])
-    assert log.add_broadcast(stamps, 3, b"c") == (4, [2])
+    assert log.add_broadcast(stamps, 3, b"c") == [2]
 
 
 def test_more_frames_than_an_envelope_carries_keeps_the_newest() -> None:

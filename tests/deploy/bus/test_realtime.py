@@ -10,6 +10,7 @@ import pytest
 import zenoh
 
 from base.hal import Telemetry, TickOutputs
+from deploy.bus.radio_log import Stamps
 from deploy.bus.realtime import ARRAY_FANOUT, RealtimeShell
 from deploy.bus.zenoh_config import StopFlag
 from deploy.config.scenario import apply_overrides, default_scenario
@@ -52,6 +53,11 @@ def flushed(shell: RealtimeShell, receivers: tuple[int, ...]) -> None:
         wait_until(lambda: all(heard(shell, rid) for rid in receivers), 10.0, poll_s=0.01)
     finally:
         shell.radio.close()
+
+
+def stamps_now(shell: RealtimeShell) -> Stamps | None:
+    """The stamps the shell would stamp a broadcast with now (None: frame by frame)."""
+    return shell._stamps(*shell._exp.air())
 
 
 def actuator(tick: int, broadcasts: tuple[bytes, ...], left_cm_s: float = 1.0) -> zenoh.Sample:
@@ -118,7 +124,7 @@ def test_both_ways_hand_every_receiver_the_same_frames_and_count_them_alike(tmp_
                 shell._on_radio_tx(raw_frame(sender))
         flushed(shell, (0, 1, 2, 3))
     frames, arrays = shells
-    assert frames._stamps() is None and arrays._stamps() is not None
+    assert stamps_now(frames) is None and stamps_now(arrays) is not None
     assert [heard(frames, rid) for rid in range(4)] == [heard(arrays, rid) for rid in range(4)]
     assert frames._exp.air()[1].stats == arrays._exp.air()[1].stats
     assert arrays._exp.air()[1].stats.delivered == 15  # five broadcasts, three receivers each
@@ -128,7 +134,7 @@ def test_a_medium_that_draws_is_stamped_frame_by_frame(tmp_path: Path) -> None:
     shell = make_shell(tmp_path / "out", 0.0)
     medium = shell._exp.air()[1]
     medium.set_faults(dataclasses.replace(medium.faults, loss_probability=0.5))
-    assert shell._stamps() is None  # the loss fault draws for every frame: the medium stamps them
+    assert stamps_now(shell) is None  # the loss fault draws for every frame: the medium stamps them
     shell._exp.advance({})  # a step later, the fault off again: arrays
     medium.set_faults(dataclasses.replace(medium.faults, loss_probability=0.0))
-    assert shell._stamps() is not None
+    assert stamps_now(shell) is not None

@@ -95,8 +95,10 @@ def pack(obj: list[Any], kind: str) -> bytes:
     return data
 
 
-def unpack(data: bytes, kind: str, length: int | None) -> tuple[Any, ...]:
-    """The msgpack array in ``data`` (of ``length`` elements, unless ``None``), as a tuple."""
+def unpack(data: object, kind: str, length: int | None) -> tuple[Any, ...]:
+    """The msgpack array in ``data`` (of ``length`` elements, unless ``None``), as a tuple. ``data`` is bytes, a
+    bytearray or a memoryview; anything else is ``bad_type``, in the compiled build as in pure Python (so the
+    decoders take any object, not a C-checked ``bytes``)."""
     if not isinstance(data, bytes | bytearray | memoryview):
         raise EnvelopeError(f"{kind} envelope is {type(data).__name__}, not bytes", BAD_TYPE)
     if len(data) > MAX_ENVELOPE_BYTES:
@@ -207,7 +209,7 @@ def encode_sensor(step: int, inputs: TickInputs) -> bytes:
     return pack(obj, "sensor")
 
 
-def decode_sensor(data: bytes) -> tuple[int, TickInputs]:
+def decode_sensor(data: object) -> tuple[int, TickInputs]:
     obj = unpack(data, "sensor", None)
     if len(obj) not in (4, 5):
         raise _reject("sensor", BAD_LENGTH, f"a sensor array of {len(obj)} elements, not 4 or 5")
@@ -249,7 +251,7 @@ def encode_actuator(step: int, outputs: TickOutputs) -> bytes:
     return pack(obj, "actuator")
 
 
-def decode_actuator(data: bytes) -> tuple[int, TickOutputs]:
+def decode_actuator(data: object) -> tuple[int, TickOutputs]:
     step, left, right, broadcasts, load, state, label = unpack(data, "actuator", 7)
     if not (
         type(step) is int
@@ -283,7 +285,7 @@ def encode_radio_rx_batch(frames: Iterable[RadioFrame]) -> bytes:
     return pack(_frame_rows(frames), "radio rx batch")
 
 
-def decode_radio_rx_batch(data: bytes) -> tuple[RadioFrame, ...]:
+def decode_radio_rx_batch(data: object) -> tuple[RadioFrame, ...]:
     return _frames_from_rows(unpack(data, "radio rx batch", None), "radio rx batch")
 
 
@@ -291,8 +293,9 @@ def decode_radio_rx_batch(data: bytes) -> tuple[RadioFrame, ...]:
 # the frame's bytes themselves (protocol.radio), not msgpack: the world checks only what the radio could send
 
 
-def decode_radio_tx(data: bytes) -> bytes:
-    """The frame a robot broadcasts on its radio tx key: ``data`` as bytes, if no longer than the radio MTU.
+def decode_radio_tx(data: object) -> bytes:
+    """The frame a robot broadcasts on its radio tx key: ``data`` as bytes, if it is bytes, a bytearray or a
+    memoryview (anything else is ``bad_type``) no longer than the radio MTU.
 
     The world does not parse it (a medium carries a corrupt frame as the air would; receivers check the CRC).
     """
@@ -321,7 +324,7 @@ def encode_telemetry(
     return pack(obj, "telemetry")
 
 
-def decode_telemetry(data: bytes) -> TelemetryRecord:
+def decode_telemetry(data: object) -> TelemetryRecord:
     step, robot_id, x_cm, y_cm, heading_rad, state, label, soc = unpack(data, "telemetry", 8)
     if not (
         type(step) is int

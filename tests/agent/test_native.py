@@ -18,6 +18,7 @@ from base import native as build
 SUFFIX = EXTENSION_SUFFIXES[0]
 TRAJECTORY = """
 import json, sys
+import protocol.envelope
 import worldsim.radio
 from agent.native import running_compiled
 from deploy.processes.run import InProcessRun
@@ -28,11 +29,12 @@ scenario = with_start(apply_overrides(default_scenario("c"), robots=robots, step
 run = InProcessRun(scenario, None)
 run.run_to(steps)
 world_compiled = not str(worldsim.radio.__file__).endswith(".py")
-print(json.dumps([running_compiled(), world_compiled, run.finish()["trajectory_sha256"]]))
+protocol_compiled = not str(protocol.envelope.__file__).endswith(".py")
+print(json.dumps([running_compiled(), world_compiled, protocol_compiled, run.finish()["trajectory_sha256"]]))
 """
 
 
-def trajectory(pure: bool, robots: int, steps: int, start: str) -> tuple[bool, bool, str]:
+def trajectory(pure: bool, robots: int, steps: int, start: str) -> tuple[bool, bool, bool, str]:
     env = {key: value for key, value in os.environ.items() if key != native.PURE_ENV}
     if pure:
         env[native.PURE_ENV] = "1"
@@ -44,8 +46,8 @@ def trajectory(pure: bool, robots: int, steps: int, start: str) -> tuple[bool, b
         check=True,
         timeout=300,
     )
-    compiled, world_compiled, sha = json.loads(done.stdout.strip().splitlines()[-1])
-    return bool(compiled), bool(world_compiled), str(sha)
+    compiled, world_compiled, protocol_compiled, sha = json.loads(done.stdout.strip().splitlines()[-1])
+    return bool(compiled), bool(world_compiled), bool(protocol_compiled), str(sha)
 
 
 @pytest.mark.parametrize(
@@ -60,8 +62,8 @@ def test_the_compiled_firmware_and_world_move_the_robots_as_the_pure_python_ones
         pytest.skip(f"no usable compiled firmware ({problem}); make install builds it")
     compiled = trajectory(pure=False, robots=robots, steps=steps, start=start)
     pure = trajectory(pure=True, robots=robots, steps=steps, start=start)
-    assert compiled[:2] == (True, True) and pure[:2] == (False, False)
-    assert compiled[2] == pure[2]
+    assert compiled[:3] == (True, True, True) and pure[:3] == (False, False, False)
+    assert compiled[3] == pure[3]
 
 
 def fake_tree(root: Path) -> tuple[Path, Path]:
@@ -70,14 +72,15 @@ def fake_tree(root: Path) -> tuple[Path, Path]:
     for source, text in (("agent/__init__.py", ""), ("agent/native.py", ""), ("agent/fsm.py", "A = 1\n")):
         (repo / source).parent.mkdir(parents=True, exist_ok=True)
         (repo / source).write_text(text)
-    for source in ("agent/sense.py", "base/hal.py", "protocol/radio.py", "worldsim/radio.py", "worldsim/walls.py"):
+    built_from = ("agent/sense.py", "base/hal.py", "protocol/envelope.py", "protocol/radio.py", "worldsim/radio.py")
+    for source in (*built_from, "worldsim/walls.py"):
         (repo / source).parent.mkdir(parents=True, exist_ok=True)
         (repo / source).write_text(f"# {source}\n")
     sources = native.source_files(repo)
     for source in sources:
         (built / native.SOURCES / source).parent.mkdir(parents=True, exist_ok=True)
         (built / native.SOURCES / source).write_bytes((repo / source).read_bytes())
-    for package in ("agent", "worldsim"):
+    for package in build.MANIFEST_KEYS:
         (built / package).mkdir()
         for module in build.compiled_modules(package, repo):
             (built / package / f"{module}{SUFFIX}").write_bytes(b"")
@@ -86,6 +89,7 @@ def fake_tree(root: Path) -> tuple[Path, Path]:
         "suffix": SUFFIX,
         "modules": native.compiled_modules(repo),
         "world_modules": build.compiled_modules("worldsim", repo),
+        "protocol_modules": build.compiled_modules("protocol", repo),
         "sources": sources,
     }
     (built / native.MANIFEST).write_text(json.dumps(manifest))
@@ -96,12 +100,16 @@ def test_a_build_of_todays_sources_goes_first_on_the_package_path(tmp_path: Path
     repo, built = fake_tree(tmp_path)
     assert native.compiled_modules(repo) == ["fsm", "sense"]  # never the package nor its loader
     assert build.compiled_modules("worldsim", repo) == ["radio"]  # only the world's hot modules that are there
+    assert build.compiled_modules("protocol", repo) == ["envelope"]  # the envelope codec, not the frames
     path = ["agent-source-dir"]
     assert native.use_compiled(path, built, repo)
     assert path == [str(built / "agent"), "agent-source-dir"]
     world_path = ["worldsim-source-dir"]
     assert build.use_compiled("worldsim", world_path, built, repo)
     assert world_path == [str(built / "worldsim"), "worldsim-source-dir"]
+    protocol_path = ["protocol-source-dir"]
+    assert build.use_compiled("protocol", protocol_path, built, repo)
+    assert protocol_path == [str(built / "protocol"), "protocol-source-dir"]
 
 
 @pytest.mark.parametrize(
@@ -113,6 +121,8 @@ def test_a_build_of_todays_sources_goes_first_on_the_package_path(tmp_path: Path
         (lambda repo, built: (repo / "base/errors.py").write_text(""), "files added or removed"),
         (lambda repo, built: (built / "agent" / f"sense{SUFFIX}").unlink(), "agent.sense is missing"),
         (lambda repo, built: (built / "worldsim" / f"radio{SUFFIX}").unlink(), "worldsim.radio is missing"),
+        (lambda repo, built: (built / "protocol" / f"envelope{SUFFIX}").unlink(), "protocol.envelope is missing"),
+        (lambda repo, built: (repo / "protocol/envelope.py").write_text("C = 1\n"), "protocol/envelope.py was edited"),
         (lambda repo, built: (repo / "worldsim/walls.py").write_text("B = 1\n"), "worldsim/walls.py was edited"),
         (lambda repo, built: (repo / "worldsim/links.py").write_text(""), "modules of worldsim/ changed"),
         (lambda repo, built: (built / native.MANIFEST).write_text("{"), "unreadable"),

@@ -22,7 +22,7 @@ from protocol.envelope import EnvelopeError
 from protocol.radio import MTU_BYTES, ROBOT_ID_MAX, RemoteProtocolError
 
 NAN, INF = math.nan, math.inf
-DECODERS: dict[str, Callable[[bytes], object]] = {
+DECODERS: dict[str, Callable[[object], object]] = {
     "sensor": envelope.decode_sensor,
     "actuator": envelope.decode_actuator,
     "radio_rx_batch": envelope.decode_radio_rx_batch,
@@ -125,11 +125,33 @@ def test_every_decoding_reason_is_reachable_and_documented() -> None:
     reached = {reason for _, _, reason in REJECTIONS}
     assert reached == set(REASONS) - {"unencodable", "too_fast"}  # those two come from encoders / check_outputs
     with pytest.raises(EnvelopeError) as caught:
-        envelope.decode_radio_tx("text")  # type: ignore[arg-type]
+        envelope.decode_radio_tx("text")
     assert caught.value.reason == "bad_type"
     with pytest.raises(EnvelopeError) as caught:
         envelope.encode_sensor(2**64, TickInputs(0, (), 1.0))
     assert caught.value.reason == "unencodable"
+
+
+GOOD = {
+    "sensor": packed(SENSOR),
+    "actuator": packed(ACTUATOR),
+    "radio_rx_batch": packed([ROW]),
+    "telemetry": packed(TELEMETRY),
+    "radio_tx": b"\x01",
+}
+
+
+@pytest.mark.parametrize("kind", sorted(DECODERS))
+def test_every_decoder_takes_any_buffer_and_names_anything_else_bad_type(kind: str) -> None:
+    """The same in the compiled build (protocol/envelope.py is compiled by make install) as in pure Python: a
+    bytearray or memoryview decodes as its bytes do, a str is an EnvelopeError, never a TypeError."""
+    decode = DECODERS[kind]
+    good = GOOD[kind]
+    assert decode(bytearray(good)) == decode(good) == decode(memoryview(good))
+    for bad in ("text", None, 3):
+        with pytest.raises(EnvelopeError) as caught:
+            decode(bad)
+        assert caught.value.reason == "bad_type"
 
 
 def test_the_valid_neighbours_of_every_limit_decode() -> None:

@@ -13,12 +13,13 @@ one envelope a tick, just before the tick:
   period`` seen (:meth:`RadioBatcher.ticked`) is when the agent's tick 0 was due plus its fastest reply, so the estimate
   is never early. ``lead_s`` before each of its ticks the agent gets one sensor envelope. It holds the newest battery
   reading (:meth:`RadioBatcher.read`, each world step) and every radio frame delivered to it since the last one
-  (:meth:`RadioBatcher.add`, called by the proxy the moment each broadcast arrives). A frame delivered after that send
-  but more than ``flush_s`` before the tick goes in a last call: one more sensor envelope (the same reading) ``flush_s``
-  after it, as by age below. So no frame is heard later than it would be by age. A frame delivered in the last
-  ``flush_s`` waits for the next tick; by age it would miss this one too. A send that goes out after the tick it was for
-  (an overloaded world) is counted in ``late_sends``, and its frames are heard a tick later. A robot the world has no
-  reading of yet gets its frames in radio rx batches.
+  (:meth:`RadioBatcher.add`, called by the proxy the moment each broadcast arrives). The frames delivered after that
+  send but more than ``flush_s`` before the tick go in the tick's last call: one more sensor envelope (the same
+  reading) ``flush_s`` before the tick, with all of them. By age (below) each would go out ``flush_s`` after it came,
+  before that tick too, so no frame is heard later than it would be by age, and an agent gets at most two envelopes a
+  tick. A frame delivered in the last ``flush_s`` waits for the next tick; by age it would miss this one too. A send
+  that goes out after the tick it was for (an overloaded world) is counted in ``late_sends``, and its frames are heard
+  a tick later. A robot the world has no reading of yet gets its frames in radio rx batches.
 - **by age** (an agent the world has not seen tick yet, a fresh process, or ``lead_s=None``): the world step publishes
   the readings itself (:meth:`RadioBatcher.read` says for which robots). A receiver's frames go out as one radio rx
   batch ``flush_s`` after the oldest of them arrived, and at once after :meth:`RadioBatcher.flush_now` (each world
@@ -97,6 +98,7 @@ class RadioBatcher:
         self._since_s: dict[int, float] = {}  # when the oldest of them was added
         self._due_s: dict[int, float] = {}  # when they go out on their own (by age, or a last call)
         self._last_call_s: dict[int, float] = {}  # a last call: the tick it is for
+        self._called_s: dict[int, float] = {}  # the tick each robot's last call went out for (one a tick)
         self._phases: dict[int, _Phase] = {}
         self._next_s: dict[int, float] = {}  # by tick: the next tick of each agent the world sends by
         self._readings: dict[int, tuple[int, TickInputs]] = {}  # by tick: (step, reading), the newest
@@ -183,43 +185,46 @@ class RadioBatcher:
     def add(self, deliveries: Iterable[tuple[int, RadioFrame]]) -> None:
         """Radio frames delivered to their receivers now."""
         now = time.monotonic()
-        due = False
+        due_s = math.inf
         with self._lock:
             add_frame = self._log.add_frame
             for rid, frame in deliveries:
-                if add_frame(rid, frame) and self._first_frame(rid, now):
-                    due = True
-            wake = due and now + self._flush_s < self._flusher_at_s
+                if add_frame(rid, frame):
+                    due_s = min(due_s, self._first_frame(rid, now))
+            wake = due_s < self._flusher_at_s
         if wake:
             self._wake.set()
 
     def add_broadcast(self, stamps: Stamps, sender: int, payload: bytes) -> None:
         """One broadcast of ``sender``, heard by those ``stamps`` say now."""
         now = time.monotonic()
-        due = False
+        due_s = math.inf
         with self._lock:
             fresh = self._log.add_broadcast(stamps, sender, payload)
             for rid in fresh:
-                if self._first_frame(rid, now):
-                    due = True
-            wake = due and now + self._flush_s < self._flusher_at_s
+                due_s = min(due_s, self._first_frame(rid, now))
+            wake = due_s < self._flusher_at_s
         if wake:
             self._wake.set()
 
-    def _first_frame(self, rid: int, now: float) -> bool:
-        """(Under the lock.) The first frame waiting for ``rid`` came now: whether it goes out on its own, in
-        ``flush_s``, rather than with the next send by tick."""
+    def _first_frame(self, rid: int, now: float) -> float:
+        """(Under the lock.) The first frame waiting for ``rid`` came now: when it goes out on its own (by age
+        ``flush_s`` from now, or in its tick's last call ``flush_s`` before the tick), or ``inf`` when it rides the
+        next send by tick."""
         self._since_s[rid] = now
         flush_s = self._flush_s
         tick_s = self._next_s.get(rid)
         if tick_s is None:  # by age
-            self._due_s[rid] = now + flush_s
-        elif now + flush_s < tick_s - self._period_s:  # its tick's send has gone: a last call, as by age
-            self._due_s[rid] = now + flush_s
-            self._last_call_s[rid] = tick_s - self._period_s
-        else:  # it rides the next send by tick
-            return False
-        return True
+            due_s = self._due_s[rid] = now + flush_s
+            return due_s
+        this_tick_s = tick_s - self._period_s
+        # its tick's send has gone: the tick's last call, with the frames after it (one a tick: a round of sends
+        # takes what is due within GROUP_S, so a last call may go before its time, and later frames wait)
+        if now + flush_s < this_tick_s and self._called_s.get(rid) != this_tick_s:
+            due_s = self._due_s[rid] = this_tick_s - flush_s
+            self._last_call_s[rid] = this_tick_s
+            return due_s
+        return math.inf  # it rides the next send by tick
 
     def flush_now(self) -> None:
         """Send every radio rx batch going by age now (sends by tick and last calls keep their time)."""
@@ -237,7 +242,8 @@ class RadioBatcher:
     # --- the flusher -----------------------------------------------------------------------------------------------
 
     def _tick_after(self, phase: _Phase, after_s: float) -> float:
-        """The first tick of ``phase``'s agent due after ``after_s``."""
+        """The first tick of ``phase``'s agent due after ``after_s`` (for ``after_s`` on a tick, that tick or the
+        next: the division rounds)."""
         period = self._period_s
         return phase.zero_s + (math.floor((after_s - phase.zero_s) / period) + 1) * period
 
@@ -272,7 +278,8 @@ class RadioBatcher:
             taken = self._log.take(by_tick + by_age)  # every receiver of the round at once
             for rid, rows in zip(by_tick, taken[: len(by_tick)], strict=True):
                 tick_s = next_s[rid]
-                next_s[rid] = self._tick_after(self._phases[rid], max(tick_s, now + lead_s))
+                # the tick after this one (half a period on: tick_s itself may come back from the float division)
+                next_s[rid] = self._tick_after(self._phases[rid], max(tick_s + 0.5 * self._period_s, now + lead_s))
                 if rows[0]:
                     oldest_s = min(oldest_s, since_s.pop(rid))
                     due_s.pop(rid, None)
@@ -281,7 +288,10 @@ class RadioBatcher:
                     sends.append(self._envelope(rid, rows, tick_s - lead_s, tick_s))
             for rid, rows in zip(by_age, taken[len(by_tick) :], strict=True):
                 oldest_s = min(oldest_s, since_s.pop(rid))
-                sends.append(self._envelope(rid, rows, due_s.pop(rid), self._last_call_s.pop(rid, None)))
+                call_s = self._last_call_s.pop(rid, None)
+                if call_s is not None:
+                    self._called_s[rid] = call_s
+                sends.append(self._envelope(rid, rows, due_s.pop(rid), call_s))
         sends.sort(key=lambda send: send.due_s)
         for send in sends:
             send.publisher.put(send.payload)

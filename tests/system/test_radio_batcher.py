@@ -3,6 +3,7 @@ world has seen an agent tick, one sensor envelope with its reading and frames ju
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Iterator
@@ -164,6 +165,49 @@ def test_a_frame_after_the_send_goes_in_a_last_call_unless_too_late_for_the_tick
     assert recorders[1].sent == []  # everything for a robot sent by tick comes on its sensor key, in order
     assert sensors[1].times[2] - sensors[1].times[0] == pytest.approx(PERIOD_S, abs=GROUP_S + 0.05)
     assert (by_tick.readings_sent, by_tick.batches_sent, by_tick.late_sends) == (3, 0, 0)
+
+
+def test_the_frames_after_the_send_share_one_last_call_flush_s_before_the_tick(
+    by_tick: RadioBatcher, sensors: dict[int, Recorder]
+) -> None:
+    tick_s = seen_ticking(by_tick, 1)
+    by_tick.read(6, {1: reading(0.7)})
+    assert sensors[1].arrived.wait(10.0)  # the send for the tick at tick_s, lead_s before it
+    by_tick.add([(1, frame(2, 1))])
+    time.sleep(3 * FLUSH_S)  # by age this one would have gone out on its own by now
+    by_tick.add([(1, frame(3, 2))])
+    wait_until(lambda: len(sensors[1].sent) >= 2, 10.0, poll_s=0.001)
+    time.sleep(2 * GROUP_S)  # a second last call would come now
+    by_tick.close()
+    assert [inputs.frames for _, inputs in sensors[1].readings()] == [(), (frame(2, 1), frame(3, 2))]
+    assert tick_s - FLUSH_S - GROUP_S - 0.01 <= sensors[1].times[1] <= tick_s  # flush_s before the tick
+    assert (by_tick.readings_sent, by_tick.late_sends) == (2, 0)
+
+
+def test_a_tick_gets_at_most_two_sensor_envelopes_however_its_sends_are_grouped(
+    by_tick: RadioBatcher, sensors: dict[int, Recorder]
+) -> None:
+    """Ticks 2 ms apart share the flusher's rounds (sends due within GROUP_S go together, some before their time):
+    each tick still gets one send lead_s before it and at most one last call, never a second send of its own."""
+    ticks_s = {}
+    for rid in (1, 2, 3):
+        ticks_s[rid] = seen_ticking(by_tick, rid)
+        time.sleep(0.002)
+    end_s = time.monotonic() + 4 * PERIOD_S
+    step = 0
+    while time.monotonic() < end_s:
+        step += 1
+        by_tick.read(step, {rid: reading(0.5) for rid in (1, 2, 3)})
+        for _ in range(20):
+            by_tick.add([(rid, frame(4, 1)) for rid in (1, 2, 3)])
+            time.sleep(0.005)
+    by_tick.close()
+    for rid, first_tick_s in ticks_s.items():
+        per_tick: dict[int, int] = {}
+        for sent_s in sensors[rid].times:
+            tick = math.ceil((sent_s - first_tick_s) / PERIOD_S - 1e-6)  # the first tick at or after the send
+            per_tick[tick] = per_tick.get(tick, 0) + 1
+        assert len(per_tick) >= 3 and max(per_tick.values()) <= 2, (rid, per_tick)
 
 
 def test_no_reading_and_no_frame_sends_nothing_and_frames_alone_go_as_a_batch(

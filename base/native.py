@@ -1,12 +1,12 @@
-"""The compiled build: the firmware (``agent``), the world's hot modules (``worldsim``) and the codecs (``protocol``)
-built with mypyc, used only while they are exactly today's source.
+"""The compiled build: the firmware (``agent``), the world's hot modules (``worldsim``) and the envelope codec
+(``protocol``) built with mypyc, used only while they are exactly today's source.
 
 ``make install`` compiles every module of ``agent`` but its loader (:mod:`agent.native`) and the package itself,
 :data:`WORLD_COMPILED` of ``worldsim`` and :data:`PROTOCOL_COMPILED` of ``protocol``, with mypyc
-(:mod:`deploy.tools.build_native`) into ``build/native/`` at the repository root, in one build, so the firmware calls
-the frame codec natively. The compiled modules of a package are never mixed with pure-Python copies of them; the
-other modules of ``worldsim`` (the parameters, the walls, the faults) and of ``protocol`` (keys, the contract,
-telemetry) stay pure Python and are called as such, and so is pymunk (a C library) from the compiled physics.
+(:mod:`deploy.tools.build_native`) into ``build/native/`` at the repository root, in one build. The compiled modules
+of a package are never mixed with pure-Python copies of them; the other modules of ``worldsim`` (the parameters, the
+walls, the faults) and of ``protocol`` (the radio frames, keys, the contract, telemetry) stay pure Python and are
+called as such, and so is pymunk (a C library) from the compiled physics.
 
 Theory of operation. The build has a manifest naming the interpreter it is for, the modules, and a copy of every
 source it read (:data:`SOURCE_PACKAGES`). When ``agent``, ``worldsim`` or ``protocol`` is imported, before any of its

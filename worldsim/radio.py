@@ -52,11 +52,10 @@ from worldsim.radio_faults import BurstChains, RadioFaults, cut_masks, flip_one_
 
 Delivery = tuple[int, RadioFrame]  # receiver id, the frame it hears
 
-# the medium builds one frame per receiver, so it fills the slots directly (NEW_FRAME, SET_*: base/hal.py)
-
 
 def make_frame(sender: int, range_cm: float, bearing_rad: float, payload: bytes) -> RadioFrame:
-    """``RadioFrame(sender, range_cm, bearing_rad, payload)``, faster."""
+    """``RadioFrame(sender, range_cm, bearing_rad, payload)``, faster: the slots filled directly (base/hal.py), as
+    the medium does for the one frame per receiver it builds."""
     frame: RadioFrame = NEW_FRAME(RadioFrame)
     SET_SENDER(frame, sender)
     SET_RANGE(frame, range_cm)

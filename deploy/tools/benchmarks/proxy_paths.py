@@ -23,7 +23,7 @@ from typing import Any
 from base.hal import RadioFrame, Telemetry, TickOutputs
 from deploy.bus.radio_log import FrameLog, Stamps, radio_rx_batch
 from deploy.config.scenario import apply_overrides, default_scenario
-from deploy.tools.benchmarks.common import with_start, write_figures
+from deploy.tools.benchmarks.common import say, with_start, write_figures
 from protocol.envelope import decode_radio_rx_batch, encode_radio_rx_batch
 from worldsim.world import World
 
@@ -115,11 +115,10 @@ def bench(sizes: list[int], steps: int, start: str) -> dict[str, Any]:
     for agents in sizes:
         row = measure(agents, steps, start)
         rows.append(row)
-        print(
+        say(
             f"{agents} agents, {start}: {row['frames_per_step']} frames a step; frame by frame "
             f"{row['frame_by_frame_ms_per_step']} ms a step, as arrays {row['arrays_ms_per_step']} ms "
-            f"({row['arrays_over_frame_by_frame']} x); the same frames: {row['same_frames']}",
-            flush=True,
+            f"({row['arrays_over_frame_by_frame']} x); the same frames: {row['same_frames']}"
         )
     return {"benchmark": "proxy_paths", "python": sys.version.split()[0], "rows": rows}
 

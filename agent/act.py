@@ -14,10 +14,12 @@ Theory of operation. :func:`wheels` applies the navigation rule of the robot's s
 - Every moving robot is pushed away from Joined robots nearer than the safety distance.
 
 :func:`broadcasts` sends this tick's replies first. Then come the state beacon (on entering a state, then every beacon
-period, staggered by id), the repeated application or exchange request of Asking, GoDown and UpAsking, and a Joined
-robot's guidance. A GoDown robot still on its place guides its other successors and the partner going up to it, as a
-Joined robot would. A GoUp robot near the place it takes guides its partner going down. :func:`processing` says when the
-robot carries a base station's processing load: Joined, and GoDown until the partner has taken its place.
+period, staggered by id: every tick while moving, every ``beacon_period_still`` ticks holding a place and every
+``beacon_period_free`` while Free, every tick by default), the repeated application or exchange request of Asking,
+GoDown and UpAsking, and a Joined robot's guidance. A GoDown robot still on its place guides its other successors and
+the partner going up to it, as a Joined robot would. A GoUp robot near the place it takes guides its partner going down.
+:func:`processing` says when the robot carries a base station's processing load: Joined, and GoDown until the partner
+has taken its place.
 """
 
 from __future__ import annotations
@@ -85,7 +87,10 @@ def broadcasts(
     p = setup.params
     out = [radio.encode(reply) for reply in replies] if replies else []
     state = s.state
-    period = p.beacon_period_still if state in STILL else p.beacon_period
+    if state in STILL:
+        period = p.beacon_period_still
+    else:
+        period = p.beacon_period_free if state is State.FREE else p.beacon_period
     if t == s.entered_tick or (t + setup.robot_id) % period == 0:  # staggered by id
         out.append(beacon_frame(int(state), s.announced_label, soc))
     resend = (t - s.entered_tick) % p.request_period == 0

@@ -105,6 +105,12 @@ class FirmwareParams:
     # --- radio duty: a robot that holds still needs to say so less often ---
     beacon_period: int = 1  # ticks between two state beacons of a moving robot (any state change is sent at once)
     beacon_period_still: int = 5  # ... of a robot holding its place (Joined, UpAsking, the station)
+    # ... of a Free robot. Nobody steers by a Free robot's range and bearing (the orbit, the avoidance and the guidance
+    # read robots in the pattern); that it is there counts (deployment, healing), and at 5 it stays in every table
+    # (neighbour_expiry) with one beacon of two lost: a crowd of Free robots sends 5 times fewer frames. Left at 1 (as
+    # before) until the sweeps and chaos batches are run on 5: a GoDown robot's side and other reads of a Free
+    # robot's bearing move some runs (docs/performance.md, Free robots' beacons)
+    beacon_period_free: int = 1
     guidance_period: int = 1  # ticks between two guidance frames to a moving successor (Joining, GoUp)
     guidance_period_still: int = 5  # ... to a successor holding its place
     # --- forests (agent/forest_firmware.py): which tree a robot serves ---

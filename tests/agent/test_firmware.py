@@ -7,6 +7,7 @@ tick, and checks its state, label, wheels and broadcasts.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from agent.firmware import Firmware
 from agent.fsm import NO_LABEL, State
@@ -54,10 +55,10 @@ def test_free_robot_asks_for_the_lowest_label_whose_predecessor_is_joined() -> N
 
 def test_free_robot_without_a_joined_predecessor_keeps_orbiting() -> None:
     fw = firmware()
-    for t in range(60):  # hears only a Free robot: no label is proper
-        out = tick(fw, t, beacon(7, State.FREE, NO_LABEL))
+    outs = [tick(fw, t, beacon(7, State.FREE, NO_LABEL)) for t in range(60)]  # hears only a Free robot: no label
     assert fw.state is State.FREE
-    assert radio.Beacon(int(State.FREE), NO_LABEL, 1.0) in sent(out)
+    last_period = [m for out in outs[-PARAMS.beacon_period_free :] for m in sent(out)]
+    assert radio.Beacon(int(State.FREE), NO_LABEL, 1.0) in last_period
 
 
 def test_accepted_application_joins_rejected_one_frees() -> None:
@@ -290,6 +291,26 @@ def test_a_moving_robot_beacons_every_tick_a_still_one_every_still_period() -> N
     still = beacon_ticks(firmware(joined(2), robot_id=8))
     assert still == [t for t in range(100, 120) if (t + 8) % period == 0]  # staggered by id
     assert len(still) == 20 // period
+
+
+def test_a_free_robot_beacons_every_free_period_and_at_once_on_entering_free() -> None:
+    # nobody steers by a Free robot's range and bearing; that it is there, the tables keep (neighbour_expiry)
+    assert PARAMS.beacon_period_free == 1  # the default: every tick, as before
+    params = replace(PARAMS, beacon_period_free=5)
+    period = params.beacon_period_free
+    assert period <= params.neighbour_expiry // 2  # one beacon of two lost still keeps it in every table
+    fw = firmware(robot_id=3, params=params)
+    ticks = [t for t in range(40) if any(isinstance(m, radio.Beacon) for m in sent(tick(fw, t)))]
+    assert fw.state is State.FREE
+    assert ticks == [0] + [t for t in range(1, 40) if (t + 3) % period == 0]  # on entering, then staggered by id
+    # an Asking robot whose application goes unanswered goes back to Free and says so in the tick it does
+    asking = FirmwareState(neighbours=table(), state=State.ASKING, target_label=2, entered_tick=0)
+    fw = firmware(asking, robot_id=3, params=params)
+    timeout = params.reply_timeout
+    outs = {t: tick(fw, t) for t in range(timeout, timeout + 3)}
+    entered = next(t for t, out in outs.items() if out.telemetry.state == int(State.FREE))
+    assert (entered + 3) % period != 0  # not a tick of the period: the beacon is the one on entering Free
+    assert radio.Beacon(outs[entered].telemetry.state, outs[entered].telemetry.label, 1.0) in sent(outs[entered])
 
 
 # ---------------------------------------------------------------------------------------- GoDown sidestep

@@ -122,14 +122,31 @@ class Scenario:
         fault_plan(self)  # a bad schedule is a one-line error now, not at its step
 
 
+PERIODS = (
+    "beacon_period",
+    "beacon_period_still",
+    "beacon_period_free",
+    "guidance_period",
+    "guidance_period_still",
+    "request_period",
+    "retry_jitter_modulus",
+    "walk_leg_ticks",
+)
+"""The firmware's fields that count ticks modulo themselves: 0 would divide by zero at the first tick."""
+
+
 def check_firmware(params: FirmwareParams) -> None:
-    """The firmware's thresholds must make sense: finite, 0 <= lower < upper <= 1 (one-line error otherwise)."""
+    """The firmware's thresholds must make sense: finite, 0 <= lower < upper <= 1, every period at least one tick
+    (one-line error otherwise)."""
     values = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
     for name, value in values.items():
         if isinstance(value, float) and not math.isfinite(value):
             raise SwarmfwError(f"[firmware] {name} = {value!r}: must be a finite number")
         if isinstance(value, int | float) and not isinstance(value, bool) and value < 0:
             raise SwarmfwError(f"[firmware] {name} = {value!r}: must not be negative")
+    for name in PERIODS:
+        if values[name] < 1:
+            raise SwarmfwError(f"[firmware] {name} = {values[name]!r}: must be at least 1 (ticks)")
     lower, upper = params.lower_threshold_soc, params.upper_threshold_soc
     if not 0.0 <= lower < upper <= 1.0:
         raise SwarmfwError(

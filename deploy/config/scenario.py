@@ -142,11 +142,11 @@ def check_firmware(params: FirmwareParams) -> None:
     for name, value in values.items():
         if isinstance(value, float) and not math.isfinite(value):
             raise SwarmfwError(f"[firmware] {name} = {value!r}: must be a finite number")
-        if isinstance(value, int | float) and not isinstance(value, bool) and value < 0:
-            raise SwarmfwError(f"[firmware] {name} = {value!r}: must not be negative")
-    for name in PERIODS:
-        if values[name] < 1:
-            raise SwarmfwError(f"[firmware] {name} = {values[name]!r}: must be at least 1 (ticks)")
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            if name in PERIODS and value < 1:
+                raise SwarmfwError(f"[firmware] {name} = {value!r}: must be at least 1 (ticks)")
+            if value < 0:
+                raise SwarmfwError(f"[firmware] {name} = {value!r}: must not be negative")
     lower, upper = params.lower_threshold_soc, params.upper_threshold_soc
     if not 0.0 <= lower < upper <= 1.0:
         raise SwarmfwError(

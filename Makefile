@@ -23,7 +23,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
-# the firmware, the world's hot modules and the envelope codec compiled with mypyc (base/native.py runs them only while they match these
+# the firmware, the world's hot modules, the envelope codec and the input records compiled with mypyc (base/native.py runs them only while they match these
 # sources); when the build fails everything runs pure Python, so install goes on
 $(NATIVE): $(STAMP) $(FIRMWARE_SOURCES)
 	-$(BIN)/python -m deploy.tools.build_native

@@ -25,6 +25,7 @@ has taken its place.
 from __future__ import annotations
 
 import math
+from typing import Final
 
 from agent import navigation as nav
 from agent.estimate import arrived, taking_place, target_shared
@@ -32,12 +33,15 @@ from agent.fsm import NO_LABEL, State
 from agent.state import FirmwareState, Setup
 from protocol import radio
 
-IN_PATTERN = (State.JOINING, State.JOINED)  # robots a Free robot orbits around (Section IV-B)
-GUIDED = (State.JOINING, State.JOINED, State.UP_ASKING, State.GO_UP)  # states that receive guidance
-STILL = (State.JOINED, State.UP_ASKING)  # states that hold their place
+# module constants are Final: compiled, a Final is a C static (or the literal itself), every other module name a
+# look-up in the module's dict each time it is read
+IN_PATTERN: Final = (State.JOINING, State.JOINED)  # robots a Free robot orbits around (Section IV-B)
+GUIDED: Final = (State.JOINING, State.JOINED, State.UP_ASKING, State.GO_UP)  # states that receive guidance
+STILL: Final = (State.JOINED, State.UP_ASKING)  # states that hold their place
 # a neighbour's state is a plain int: compared with ints rather than the enum's members it compares natively when
 # compiled, not through the interpreter's rich comparison (a sixth of a Free robot's tick at 1,000 robots)
-JOINING, JOINED = int(State.JOINING), int(State.JOINED)
+JOINING: Final = int(State.JOINING)
+JOINED: Final = int(State.JOINED)
 
 
 def wheels(setup: Setup, s: FirmwareState, t: int) -> tuple[float, float]:
@@ -111,8 +115,9 @@ def broadcasts(
     return tuple(out)
 
 
-_BEACONS: dict[tuple[int, int, float], bytes] = {}  # beacon_frame's memo: (state, label, SoC) -> frame
-_BEACONS_SIZE = 4096  # entries; emptied when full (SoC is quantised: a swarm beacons a few hundred distinct frames)
+_BEACONS: Final[dict[tuple[int, int, float], bytes]] = {}  # beacon_frame's memo: (state, label, SoC) -> frame
+_BEACONS_SIZE: Final = 4096  # entries; emptied when full (SoC is quantised: a swarm beacons a few hundred distinct
+# frames)
 
 
 def beacon_frame(state: int, label: int, soc: float) -> bytes:

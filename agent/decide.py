@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Final
 
 from agent import healing
 from agent.estimate import arrived, taking_place, target_shared
@@ -30,9 +31,9 @@ from agent.state import FirmwareState, Setup
 from agent.tree import Tree
 from protocol import radio
 
-BUSY_SUCCESSOR = (State.JOINING, State.GO_UP, State.GO_DOWN)  # a successor in these blocks exchanges
-JOINED = int(State.JOINED)  # a neighbour's state is a plain int: compared with an int, natively when compiled
-QUEUEING = (State.JOINED, State.UP_ASKING, State.GO_UP)  # a robot in these holds or climbs to a label: it queues
+BUSY_SUCCESSOR: Final = (State.JOINING, State.GO_UP, State.GO_DOWN)  # a successor in these blocks exchanges
+JOINED: Final = int(State.JOINED)  # a neighbour's state is a plain int: compared with an int, natively when compiled
+QUEUEING: Final = (State.JOINED, State.UP_ASKING, State.GO_UP)  # a robot in these holds or climbs to a label: it queues
 
 Granted = Mapping[int, tuple[int, int]]  # successor label -> (applicant id, tick confirmed)
 
@@ -60,7 +61,7 @@ class Decision:
     noticed: Mapping[int, int] | None = None  # when notices go out: the new record of when each label's went out
 
 
-NOTHING = Decision(Conditions.of())
+NOTHING: Final = Decision(Conditions.of())
 """The decision of most ticks: no condition holds, nothing to answer."""
 
 
@@ -166,6 +167,8 @@ def proper_label(tree: Tree, s: FirmwareState, t: int) -> int:
             occupied.add(n.label)
         if n.state == JOINED:
             joined.add(n.label)
+    if not joined:  # no label has its predecessor heard Joined (most Free robots, far from the pattern)
+        return NO_LABEL
     refused_until = s.refused_until
     for label in range(1, tree.n_labels + 1):
         if label not in occupied and tree.pred(label) in joined and refused_until.get(label, -1) <= t:

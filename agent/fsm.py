@@ -62,8 +62,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Final
 
-NO_LABEL = -1
+NO_LABEL: Final = -1
 
 
 class State(IntEnum):
@@ -76,8 +77,18 @@ class State(IntEnum):
     GO_DOWN = 6
 
 
-HOLDING = frozenset({State.JOINING, State.JOINED, State.UP_ASKING, State.GO_UP, State.GO_DOWN})
+HOLDING: Final = frozenset({State.JOINING, State.JOINED, State.UP_ASKING, State.GO_UP, State.GO_DOWN})
 """The states whose beacon says the robot occupies the label it announces."""
+
+_HOLDING_LOW: Final = int(State.JOINING)  # HOLDING is the states from Joining to GoDown, as ints
+_HOLDING_HIGH: Final = int(State.GO_DOWN)
+
+
+def holding(state: int) -> bool:
+    """``state in HOLDING`` for a state as a plain int (a neighbour's, from its beacon; -1 unheard): two integer
+    comparisons when compiled, where a look-up in the frozenset hashes a boxed int."""
+    return _HOLDING_LOW <= state <= _HOLDING_HIGH
+
 
 STATE_NAMES: dict[State, str] = {
     State.FREE: "Free",
@@ -159,7 +170,7 @@ TRANSITIONS: tuple[tuple[State, Condition, State], ...] = (
 )
 """Rows in priority order: for a state, the first row whose condition holds is taken."""
 
-_ROWS_BY_STATE: dict[State, tuple[tuple[Condition, State], ...]] = {
+_ROWS_BY_STATE: Final[dict[State, tuple[tuple[Condition, State], ...]]] = {
     state: tuple((cond, dst) for src, cond, dst in TRANSITIONS if src is state) for state in State
 }
 

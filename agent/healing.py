@@ -70,15 +70,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Final
 
 from agent.fsm import NO_LABEL, Condition, State
 from agent.params import FirmwareParams
 from agent.state import FirmwareState, Setup
 from agent.tree import Tree
 
-JOINED = int(State.JOINED)
-FREE = int(State.FREE)
-ASKING = int(State.ASKING)
+JOINED: Final = int(State.JOINED)
+FREE: Final = int(State.FREE)
+ASKING: Final = int(State.ASKING)
 
 
 def in_earshot(tree: Tree, params: FirmwareParams, own_label: int, label: int) -> bool:
@@ -211,10 +212,10 @@ def notices_due(setup: Setup, s: FirmwareState, notices: Sequence[tuple[int, int
     }
 
 
-CLAIMING = frozenset({State.JOINING, State.JOINED, State.UP_ASKING, State.GO_UP})
+CLAIMING: Final = frozenset({State.JOINING, State.JOINED, State.UP_ASKING, State.GO_UP})
 """The states whose beacon claims the announced label as the robot's own (Asking and GoDown apply for theirs)."""
-_CLAIMING = frozenset(int(state) for state in CLAIMING)
-_IN_PLACE = frozenset({JOINED, int(State.UP_ASKING)})
+_CLAIMING: Final = frozenset(int(state) for state in CLAIMING)
+_IN_PLACE: Final = frozenset({JOINED, int(State.UP_ASKING)})
 
 
 def duplicated(setup: Setup, s: FirmwareState, soc: float) -> bool:

@@ -18,8 +18,9 @@ speeds (the paper's f(.)).
 from __future__ import annotations
 
 import math
+from typing import Final
 
-TWO_PI = 2.0 * math.pi
+TWO_PI: Final = 2.0 * math.pi
 
 
 def wrap_pi(angle_rad: float) -> float:

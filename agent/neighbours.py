@@ -40,7 +40,8 @@ class NeighbourTable:
         return entry
 
     def expire(self, tick: int) -> None:
-        stale = [rid for rid, n in self.by_id.items() if tick - n.heard_tick > self.expiry_ticks]
+        expiry = self.expiry_ticks  # the values alone: compiled, iterating items() makes a (key, value) tuple each
+        stale = [n.robot_id for n in self.by_id.values() if tick - n.heard_tick > expiry]
         for rid in stale:
             del self.by_id[rid]
 

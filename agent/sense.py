@@ -16,7 +16,9 @@ own bad frames.
 
 from __future__ import annotations
 
-from agent.fsm import HOLDING, State
+from typing import Final
+
+from agent.fsm import State, holding
 from agent.state import FirmwareState, GuidanceFix, Setup
 from base.hal import RadioFrame
 from protocol import radio
@@ -51,7 +53,7 @@ class Heard:
         self.vacancy_notices: list[tuple[int, int]] = [] if vacancy_notices is None else vacancy_notices
 
 
-GO_DOWN = int(State.GO_DOWN)
+GO_DOWN: Final = int(State.GO_DOWN)
 
 
 class Decoded:
@@ -156,7 +158,7 @@ def sense(setup: Setup, s: FirmwareState, frames: tuple[RadioFrame, ...], t: int
             heard.exchange_replier = frame.sender
         elif isinstance(msg, radio.VacancyNotice):
             heard.vacancy_notices.append((msg.label, msg.hops))
-        if nb.state in HOLDING:  # the label its beacon announces is held, as of now
+        if holding(nb.state):  # the label its beacon announces is held, as of now
             held_tick[nb.label] = t
     table.expire(t)
     return heard

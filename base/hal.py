@@ -12,37 +12,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+from base.sensing import RadioFrame, TickInputs
 
-@dataclass(frozen=True, slots=True)
-class RadioFrame:
-    """One range-and-bearing radio frame as the receiver hears it."""
-
-    sender: int
-    range_cm: float
-    bearing_rad: float
-    payload: bytes
-
-
-# RadioFrame is a frozen slotted dataclass: its generated __init__ sets each slot through object.__setattr__ (about
-# 0.43 us a frame). The radio medium and the envelope codec make one per frame heard, so they fill the slots
-# directly (about 0.26 us) with these; tests/worldsim/test_radio.py and tests/protocol/test_envelope.py pin that the
-# result equals RadioFrame(...).
-NEW_FRAME = object.__new__
-SET_SENDER, SET_RANGE, SET_BEARING, SET_PAYLOAD = (
-    vars(RadioFrame)[name].__set__ for name in ("sender", "range_cm", "bearing_rad", "payload")
-)
-
-
-@dataclass(frozen=True, slots=True)
-class TickInputs:
-    """What the robot senses at one control tick."""
-
-    tick: int
-    frames: tuple[RadioFrame, ...]
-    battery_soc: float  # battery gauge reading, 0..1; a station's gauge reads its charger's supply (1 on, 0 off)
-    # the proximity sensor's rays, cm from the rim to the nearest wall or body (ray 0 ahead, counter-clockwise);
-    # empty when the scenario has none ([world] proximity_rays = 0, the default) and for a station
-    proximity_cm: tuple[float, ...] = ()
+__all__ = [
+    "IDLE_OUTPUTS",
+    "OFF_STATE",
+    "OFF_TELEMETRY",
+    "Controller",
+    "RadioFrame",
+    "Telemetry",
+    "TickInputs",
+    "TickOutputs",
+]
 
 
 @dataclass(frozen=True, slots=True)

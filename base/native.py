@@ -1,18 +1,19 @@
-"""The compiled build: the firmware (``agent``), the world's hot modules (``worldsim``) and the envelope codec
-(``protocol``) built with mypyc, used only while they are exactly today's source.
+"""The compiled build: the firmware (``agent``), the world's hot modules (``worldsim``), the envelope codec
+(``protocol``) and the HAL's input records (``base``) built with mypyc, used only while they are exactly today's source.
 
 ``make install`` compiles every module of ``agent`` but its loader (:mod:`agent.native`) and the package itself,
-:data:`WORLD_COMPILED` of ``worldsim`` and :data:`PROTOCOL_COMPILED` of ``protocol``, with mypyc
-(:mod:`deploy.tools.build_native`) into ``build/native/`` at the repository root, in one build. The compiled modules
-of a package are never mixed with pure-Python copies of them; the other modules of ``worldsim`` (the parameters, the
-walls, the faults) and of ``protocol`` (the radio frames, keys, the contract, telemetry) stay pure Python and are
-called as such, and so is pymunk (a C library) from the compiled physics.
+:data:`WORLD_COMPILED` of ``worldsim``, :data:`PROTOCOL_COMPILED` of ``protocol`` and :data:`BASE_COMPILED` of
+``base``, with mypyc (:mod:`deploy.tools.build_native`) into ``build/native/`` at the repository root, in one build.
+The compiled modules of a package are never mixed with pure-Python copies of them; the other modules of ``worldsim``
+(the parameters, the walls, the faults), of ``protocol`` (the radio frames, keys, the contract, telemetry) and of
+``base`` (the errors, the output records, this loader) stay pure Python and are called as such, and so is pymunk (a C
+library) from the compiled physics.
 
 Theory of operation. The build has a manifest naming the interpreter it is for, the modules, and a copy of every
-source it read (:data:`SOURCE_PACKAGES`). When ``agent``, ``worldsim`` or ``protocol`` is imported, before any of its
-modules, :func:`use_compiled` puts the package's compiled modules first on its search path. It does so only if the
-build is complete, for this interpreter, and built from exactly the files in the tree now, byte for byte, none added
-or removed. Otherwise it warns and the pure-Python modules run: they are the reference (tests/agent/test_native.py
+source it read (:data:`SOURCE_PACKAGES`). When ``agent``, ``worldsim``, ``protocol`` or ``base`` is imported, before
+any of its modules, :func:`use_compiled` puts the package's compiled modules first on its search path. It does so only
+if the build is complete, for this interpreter, and built from exactly the files in the tree now, byte for byte, none
+added or removed. Otherwise it warns and the pure-Python modules run: they are the reference (tests/agent/test_native.py
 compares both trajectories) and the fallback. A tree that was never built runs pure Python without a word, and so
 does a process with ``SWARMFW_PURE_PYTHON`` set (non-empty).
 """
@@ -35,18 +36,20 @@ SOURCE_PACKAGES = ("agent", "base", "protocol", "worldsim")  # what compiled cod
 NOT_COMPILED = frozenset({"__init__", "native"})  # of agent
 WORLD_COMPILED = ("battery", "links", "physics", "radio", "world")  # of worldsim: what runs for every robot or frame
 PROTOCOL_COMPILED = ("envelope",)  # of protocol: the envelope codec every tick goes through
-PARTLY_COMPILED = {"worldsim": WORLD_COMPILED, "protocol": PROTOCOL_COMPILED}
+BASE_COMPILED = ("sensing",)  # of base: the input records, built and read for every robot and frame
+PARTLY_COMPILED = {"worldsim": WORLD_COMPILED, "protocol": PROTOCOL_COMPILED, "base": BASE_COMPILED}
 MANIFEST_KEYS = {  # where the manifest lists each package's modules
     "agent": "modules",
     "worldsim": "world_modules",
     "protocol": "protocol_modules",
+    "base": "base_modules",
 }
 PURE_ENV = "SWARMFW_PURE_PYTHON"
 
 
 def compiled_modules(package: str, repo: Path = REPO) -> list[str]:
-    """The modules of ``package`` (``agent``, ``worldsim`` or ``protocol``) a build compiles (names without the
-    package), sorted."""
+    """The modules of ``package`` (``agent``, ``worldsim``, ``protocol`` or ``base``) a build compiles (names
+    without the package), sorted."""
     if package == "agent":
         return sorted(path.stem for path in (repo / "agent").glob("*.py") if path.stem not in NOT_COMPILED)
     return sorted(module for module in PARTLY_COMPILED[package] if (repo / package / f"{module}.py").exists())

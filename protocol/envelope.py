@@ -31,17 +31,8 @@ from typing import Any, NamedTuple
 
 import msgpack
 
-from base.hal import (
-    NEW_FRAME,
-    SET_BEARING,
-    SET_PAYLOAD,
-    SET_RANGE,
-    SET_SENDER,
-    RadioFrame,
-    Telemetry,
-    TickInputs,
-    TickOutputs,
-)
+from base.hal import RadioFrame, Telemetry, TickInputs, TickOutputs
+from base.sensing import make_frame
 from protocol.checks import (
     BAD_LENGTH,
     BAD_TYPE,
@@ -152,8 +143,6 @@ def _frames_from_rows(rows: Any, kind: str) -> tuple[RadioFrame, ...]:
         raise _reject(kind, TOO_MANY_FRAMES, f"{len(rows)} frames, more than {MAX_FRAMES}")
     frames: list[RadioFrame] = []
     append = frames.append
-    new, frame_type = NEW_FRAME, RadioFrame  # the slots filled directly, as RadioFrame(...) would (base/hal.py)
-    set_sender, set_range, set_bearing, set_payload = SET_SENDER, SET_RANGE, SET_BEARING, SET_PAYLOAD
     for row in rows:
         if type(row) is not tuple or len(row) != 4:
             raise _bad_row(row, kind)
@@ -168,12 +157,7 @@ def _frames_from_rows(rows: Any, kind: str) -> tuple[RadioFrame, ...]:
             or len(payload) > MTU_BYTES
         ):
             raise _bad_row(row, kind)
-        frame = new(frame_type)
-        set_sender(frame, sender)
-        set_range(frame, range_cm)
-        set_bearing(frame, bearing_rad)
-        set_payload(frame, payload)
-        append(frame)
+        append(make_frame(sender, range_cm, bearing_rad, payload))  # as RadioFrame(...) would, faster (base/sensing.py)
     return tuple(frames)
 
 

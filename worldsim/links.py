@@ -31,26 +31,44 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Final
 
 from worldsim.walls import Sight
 
 Pose = tuple[float, float, float]  # x_cm, y_cm, heading_rad in the world frame
 Link = tuple[int, float, float]  # receiver id, range_cm, bearing_rad of the sender in the receiver's frame
 Geometry = tuple[float, float, float, float]  # x_cm, y_cm, cos(heading), sin(heading)
+# a list[Link] read where its range and bearing are only handed on: compiled, a typed float is unboxed when read and
+# boxed anew (a new float object) when handed to interpreted code, an Any is passed as the object it is
+LinkPassed = list[tuple[int, Any, Any]]
 LinksAsObjects = list[Any]  # a list[Link] read where the links are only passed on: compiled code leaves each a tuple
 # (iterating a list[Link] in mypyc's code unboxes every tuple, and putting one in a list makes a new tuple of it)
+Member = tuple[int, Geometry]  # an agent in a grid cell
+Grid = dict[tuple[int, int], list[Member]]  # square cell -> its agents, ascending id
+Reusable = tuple[dict[int, Pose], dict[int, Geometry], dict[float, dict[int, list[Link]]], dict[float, Grid]]
 
-TWO_PI = 2.0 * math.pi
+TWO_PI: Final = 2.0 * math.pi
 
-GRID_MIN_AGENTS = 40  # from this many live agents on, receivers are found through the grid (faster from ~30)
-GRID_CELL_SLACK = 1.001  # cells a little wider than the range: rounding at a cell's border never hides a receiver
+GRID_MIN_AGENTS: Final = 40  # from this many live agents on, receivers are found through the grid (faster from ~30)
+# cells a little wider than the range: rounding at a cell's border never hides a receiver
+GRID_CELL_SLACK: Final = 1.001
 
 
 class Poses:
     """Every live agent's pose at one step, with what the radio needs precomputed."""
 
-    __slots__ = ("_before", "_geometry", "_links", "_poses", "_sight", "_still", "_use_grid")
+    __slots__ = (
+        "_before",
+        "_geometry",
+        "_grids",
+        "_links",
+        "_moved",
+        "_poses",
+        "_same_agents",
+        "_sight",
+        "_still",
+        "_use_grid",
+    )
 
     def __init__(
         self,
@@ -68,19 +86,31 @@ class Poses:
         self._sight = sight
         # bodies that move may block a link between two that do not: links are then never reused
         reuse = previous is not None and not (sight is not None and sight.bodies)
-        self._before = previous._reusable() if reuse and previous is not None else None
+        self._before: Reusable | None = previous._reusable() if reuse and previous is not None else None
         old_poses, old_geometry = (self._before[0], self._before[1]) if self._before is not None else ({}, {})
         cos, sin = math.cos, math.sin
         self._geometry: dict[int, Geometry] = {}
         self._still: set[int] = set()  # the agents at the pose they had in self._before
-        for agent_id, pose in self._poses.items():
-            if old_poses.get(agent_id) == pose:
-                self._geometry[agent_id] = old_geometry[agent_id]
+        self._moved: list[int] = []  # the others, ascending id
+        # read as objects: compiled, a typed pose is unboxed to compare it and its floats boxed anew to store them
+        poses_read: dict[int, Any] = self._poses
+        old_read: dict[int, Any] = old_poses
+        old_geometry_read: dict[int, Any] = old_geometry
+        geometry: dict[int, Any] = self._geometry
+        came = 0  # agents that were not there in self._before
+        for agent_id, pose in poses_read.items():
+            if old_read.get(agent_id) == pose:
+                geometry[agent_id] = old_geometry_read[agent_id]
                 self._still.add(agent_id)
             else:
                 x, y, heading = pose
-                self._geometry[agent_id] = (x, y, cos(heading), sin(heading))
+                geometry[agent_id] = (x, y, cos(heading), sin(heading))
+                self._moved.append(agent_id)
+                if agent_id not in old_read:
+                    came += 1
+        self._same_agents = came == 0 and len(old_poses) == len(self._poses)  # none came or went since self._before
         self._links: dict[float, dict[int, list[Link]]] = {}  # range_cm -> sender -> its links
+        self._grids: dict[float, Grid] = {}  # range_cm -> the agents by cell (:meth:`_grid`)
         self._use_grid = len(self._geometry) >= GRID_MIN_AGENTS if grid is None else grid
 
     def __contains__(self, agent_id: object) -> bool:
@@ -135,15 +165,17 @@ class Poses:
             out[sender] = kept
         return out
 
-    def _reusable(self) -> tuple[dict[int, Pose], dict[int, Geometry], dict[float, dict[int, list[Link]]]] | None:
-        """What the next step's poses may reuse: these poses and their links, or, while none have been asked for,
-        what these could reuse themselves (poses rebuilt between two steps by a fault lose nothing)."""
-        return (self._poses, self._geometry, self._links) if self._links else self._before
+    def _reusable(self) -> Reusable | None:
+        """What the next step's poses may reuse: these poses, their links and grids, or, while no links have been
+        asked for, what these could reuse themselves (poses rebuilt between two steps by a fault lose nothing)."""
+        return (self._poses, self._geometry, self._links, self._grids) if self._links else self._before
 
     def _link_all(self, range_cm: float) -> dict[int, list[Link]]:
         before, self._before = self._before, None  # asked for once: the poses before are no longer needed
         old_links = None if before is None else before[2].get(range_cm)
-        if old_links is not None and self._still:
+        if before is not None and old_links is not None and self._still:
+            if self._same_agents and self._use_grid:
+                return self._relink_movers(range_cm, old_links, before)
             return self._relink(range_cm, old_links)
         links: dict[int, list[Link]] = {agent_id: [] for agent_id in self._geometry}
         range2 = range_cm * range_cm
@@ -174,16 +206,17 @@ class Poses:
         # neither), so those are exactly the still agents an agent that moved or went had a link to
         losing = {link[0] for agent_id, old in old_links.items() if agent_id not in still for link in old}
         links: dict[int, list[Link]] = {}
-        shared: set[int] = set()  # still agents whose list is the one of the step before, unchanged so far
+        fresh: set[int] = set()  # agents whose list is made this step (the others keep the one of the step before)
         for agent_id in self._geometry:
             if agent_id not in still:
                 links[agent_id] = []
+                fresh.add(agent_id)
             elif agent_id in losing:
                 kept: LinksAsObjects = old_links[agent_id]
                 links[agent_id] = [link for link in kept if link[0] in still]
+                fresh.add(agent_id)
             else:
                 links[agent_id] = old_links[agent_id]
-                shared.add(agent_id)
         range2 = range_cm * range_cm
         members = list(self._geometry.items())
         grid = self._grid(range_cm) if self._use_grid else None
@@ -193,24 +226,91 @@ class Poses:
                 continue
             near = members if grid is None else _around(grid, mover[1], range_cm)
             # each pair once: with an agent that has not moved, or with a later mover (never with itself)
-            _link_pairs((mover,), [m for m in near if m[0] in still or m[0] > mover_id], range2, links, shared)
-        for agent_id, agent_links in links.items():
-            if agent_id not in shared:  # a list of the step before is sorted already
-                agent_links.sort()  # ascending receiver id (ids are unique: the floats are never compared)
+            _link_pairs((mover,), [m for m in near if m[0] in still or m[0] > mover_id], range2, links, fresh)
+        for agent_id in fresh:  # a list of the step before is sorted already
+            links[agent_id].sort()  # ascending receiver id (ids are unique: the floats are never compared)
         return links
 
-    def _grid(self, range_cm: float) -> dict[tuple[int, int], list[tuple[int, Geometry]]]:
-        """The agents by square cell a little wider than ``range_cm``, each cell's in ascending id."""
+    def _relink_movers(
+        self, range_cm: float, old_links: dict[int, list[Link]], before: Reusable
+    ) -> dict[int, list[Link]]:
+        """:meth:`_relink` when the same agents are live as in ``before`` and some moved: the same links, in time
+        proportional to the movers and their neighbours rather than to the swarm (most robots stand still). Every
+        list starts as the one of the step before (``old_links`` is in ascending id, as every links dict is); the
+        movers' lists are made anew, those of the still agents that had a link to a mover are filtered, and the
+        pairs of each mover are computed as :meth:`_relink` computes them, through the grid of the step before
+        with the movers moved (:meth:`_moved_grid`)."""
+        still, moved, geometry = self._still, self._moved, self._geometry
+        links = dict(old_links)
+        fresh = set(moved)
+        for mover_id in moved:
+            links[mover_id] = []
+        for agent_id in {link[0] for mover_id in moved for link in old_links[mover_id]}:
+            if agent_id in still:  # loses its link to a mover (links come in pairs: both directions, or neither)
+                kept: LinksAsObjects = old_links[agent_id]
+                links[agent_id] = [link for link in kept if link[0] in still]
+                fresh.add(agent_id)
+        grid = self._moved_grid(range_cm, before)
+        range2 = range_cm * range_cm
+        for mover_id in moved:
+            mover = (mover_id, geometry[mover_id])
+            near = _around(grid, mover[1], range_cm)
+            _link_pairs((mover,), [m for m in near if m[0] in still or m[0] > mover_id], range2, links, fresh)
+        for agent_id in fresh:
+            links[agent_id].sort()
+        return links
+
+    def _moved_grid(self, range_cm: float, before: Reusable) -> Grid:
+        """:meth:`_grid`, from the grid of ``before`` (the same agents) with the movers taken out of their old cell
+        and put in their new one: the same cells with the same members in the same order. The grid of ``before``
+        is left as it was (a cell that changes is copied)."""
+        old_grid = before[3].get(range_cm)
+        if old_grid is None:
+            return self._grid(range_cm)
+        old_geometry, geometry = before[1], self._geometry
         cell_cm = range_cm * GRID_CELL_SLACK
-        grid: dict[tuple[int, int], list[tuple[int, Geometry]]] = {}
+        floor = math.floor
+        grid = dict(old_grid)
+        copied: set[tuple[int, int]] = set()
+        for mover_id in self._moved:
+            was = old_geometry[mover_id]
+            key = (floor(was[0] / cell_cm), floor(was[1] / cell_cm))
+            grid[key] = [member for member in grid[key] if member[0] != mover_id]
+            copied.add(key)
+            if not grid[key]:
+                del grid[key]
+        for mover_id in self._moved:
+            now = geometry[mover_id]
+            key = (floor(now[0] / cell_cm), floor(now[1] / cell_cm))
+            cell = grid.get(key)
+            if cell is None:
+                grid[key] = [(mover_id, now)]
+                copied.add(key)
+                continue
+            if key not in copied:
+                cell = grid[key] = cell.copy()
+                copied.add(key)
+            cell.append((mover_id, now))
+            cell.sort(key=_member_id)  # ascending id, as _grid makes it
+        self._grids[range_cm] = grid
+        return grid
+
+    def _grid(self, range_cm: float) -> Grid:
+        """The agents by square cell a little wider than ``range_cm``, each cell's in ascending id (kept for the next
+        step's poses, :meth:`_moved_grid`)."""
+        cell_cm = range_cm * GRID_CELL_SLACK
+        grid: Grid = {}
         for member in self._geometry.items():
             grid.setdefault((math.floor(member[1][0] / cell_cm), math.floor(member[1][1] / cell_cm)), []).append(member)
+        self._grids[range_cm] = grid
         return grid
 
 
-def _around(
-    grid: dict[tuple[int, int], list[tuple[int, Geometry]]], geometry: Geometry, range_cm: float
-) -> list[tuple[int, Geometry]]:
+def _member_id(member: Member) -> int:
+    return member[0]
+
+
+def _around(grid: Grid, geometry: Geometry, range_cm: float) -> list[Member]:
     """The agents of :meth:`Poses._grid` in the 3 x 3 cells around the one ``geometry`` is in: every agent within
     ``range_cm`` of it, and others."""
     cell_cm, empty = range_cm * GRID_CELL_SLACK, ()
@@ -219,15 +319,15 @@ def _around(
 
 
 def _link_pairs(
-    first: Sequence[tuple[int, Geometry]],
-    second: Sequence[tuple[int, Geometry]],
+    first: Sequence[Member],
+    second: Sequence[Member],
     range2: float,
     links: dict[int, list[Link]],
-    shared: set[int] | None = None,
+    fresh: set[int] | None = None,
 ) -> None:
-    """Append to ``links`` both directions of every pair (one agent of ``first``, one of ``second``) in range. A list
-    of an agent of ``second`` in ``shared`` (a list of the step before) is copied before it gains a link, and the
-    agent leaves ``shared``.
+    """Append to ``links`` both directions of every pair (one agent of ``first``, one of ``second``) in range. With
+    ``fresh`` (the agents whose list was made this step), the list of an agent of ``second`` not in it (a list of the
+    step before) is copied before it gains a link, and the agent joins ``fresh``.
 
     Range and bearing are those a sender-by-sender scan computes: the sender's position minus the receiver's,
     turned into the receiver's frame; the distance is computed once, as the square of a difference does not
@@ -249,7 +349,7 @@ def _link_pairs(
             bearing = atan2(ci * dy - si * dx, ci * dx + si * dy)
             if bearing >= pi:
                 bearing -= TWO_PI
-            if shared is not None and j in shared:
-                shared.discard(j)
+            if fresh is not None and j not in fresh:
+                fresh.add(j)
                 links[j] = links[j].copy()
             links[j].append((i, dist, bearing))

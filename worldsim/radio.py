@@ -45,23 +45,13 @@ import random
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
-from base.hal import NEW_FRAME, SET_BEARING, SET_PAYLOAD, SET_RANGE, SET_SENDER, RadioFrame
-from worldsim.links import TWO_PI, Link, LinksAsObjects, Poses
+from base.hal import RadioFrame
+from base.sensing import make_frame
+from worldsim.links import TWO_PI, Link, LinkPassed, Poses
 from worldsim.params import RadioParams
 from worldsim.radio_faults import BurstChains, RadioFaults, cut_masks, flip_one_byte
 
 Delivery = tuple[int, RadioFrame]  # receiver id, the frame it hears
-
-
-def make_frame(sender: int, range_cm: float, bearing_rad: float, payload: bytes) -> RadioFrame:
-    """``RadioFrame(sender, range_cm, bearing_rad, payload)``, faster: the slots filled directly (base/hal.py), as
-    the medium does for the one frame per receiver it builds."""
-    frame: RadioFrame = NEW_FRAME(RadioFrame)
-    SET_SENDER(frame, sender)
-    SET_RANGE(frame, range_cm)
-    SET_BEARING(frame, bearing_rad)
-    SET_PAYLOAD(frame, payload)
-    return frame
 
 
 def wrap_pi(angle_rad: float) -> float:
@@ -188,7 +178,7 @@ class RadioMedium:
                 stats.collided += extra
                 stats.delivered -= extra
 
-    def deliver_into(self, sender: int, payload: bytes, poses: Poses, inboxes: Mapping[int, list[RadioFrame]]) -> None:
+    def deliver_into(self, sender: int, payload: bytes, poses: Poses, inboxes: dict[int, list[RadioFrame]]) -> None:
         """:meth:`deliver`, appending each frame to its receiver's list (every live agent needs one)."""
         links = self._admit(sender, payload, poses)
         if not links:
@@ -202,20 +192,14 @@ class RadioMedium:
         if last is not None and last[1] is links and last[0] == payload:
             frames = last[2]  # the frames of the step before: the same sender, payload and links
         else:
-            new, frame_type = NEW_FRAME, RadioFrame
-            set_sender, set_range, set_bearing, set_payload = SET_SENDER, SET_RANGE, SET_BEARING, SET_PAYLOAD
-            frames = []
-            for _, range_cm, bearing in links:  # make_frame, inlined: the world's hottest loop
-                frame = new(frame_type)
-                set_sender(frame, sender)
-                set_range(frame, range_cm)
-                set_bearing(frame, bearing)
-                set_payload(frame, payload)
-                frames.append(frame)
+            frames = [make_frame(sender, range_cm, bearing, payload) for _, range_cm, bearing in links]
             self._last_sent[sender] = (payload, links, frames)
-        receivers: LinksAsObjects = links
-        for link, frame in zip(receivers, frames, strict=True):
-            inboxes[link[0]].append(frame)
+        # the frames were made from these links, one each, in order: a plain index pairs them (compiled, zip with
+        # strict=True is a call into the interpreter with a keyword, once per broadcast), and a link unpacked as
+        # typed reads its receiver natively, where indexing it as an object would not
+        routed: LinkPassed = links  # range and bearing not read: not unboxed
+        for index, (receiver, _, _) in enumerate(routed):
+            inboxes[receiver].append(frames[index])
 
     def _admit(self, sender: int, payload: bytes, poses: Poses) -> list[Link]:
         """Count the broadcast; the sender's links, or [] when it is refused (oversize) or the sender is dead."""

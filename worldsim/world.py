@@ -36,10 +36,11 @@ from __future__ import annotations
 import math
 import random
 from collections.abc import Mapping, Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from base.errors import SwarmfwError
 from base.hal import IDLE_OUTPUTS, OFF_TELEMETRY, RadioFrame, Telemetry, TickInputs, TickOutputs
+from base.sensing import make_inputs
 from worldsim.battery import Battery
 from worldsim.links import Pose, Poses
 from worldsim.params import WorldParams
@@ -50,26 +51,6 @@ from worldsim.walls import Sight, wall_segments
 
 ORIGIN = ((0.0, 0.0),)
 """The stations of a one-station world: station 0 at the origin."""
-
-# TickInputs is a frozen slotted dataclass like RadioFrame, and the world builds one per agent per step: it fills
-# the slots directly, as the radio medium builds its frames (tests/worldsim/test_world.py pins that the result
-# equals TickInputs(...)).
-_new_inputs = object.__new__
-_set_tick, _set_frames, _set_soc, _set_proximity = (
-    vars(TickInputs)[name].__set__ for name in ("tick", "frames", "battery_soc", "proximity_cm")
-)
-
-
-def make_inputs(
-    tick: int, frames: tuple[RadioFrame, ...], battery_soc: float, proximity_cm: tuple[float, ...] = ()
-) -> TickInputs:
-    """``TickInputs(tick, frames, battery_soc, proximity_cm)``, faster."""
-    inputs: TickInputs = _new_inputs(TickInputs)
-    _set_tick(inputs, tick)
-    _set_frames(inputs, frames)
-    _set_soc(inputs, battery_soc)
-    _set_proximity(inputs, proximity_cm)
-    return inputs
 
 
 class RobotColumns(NamedTuple):
@@ -165,17 +146,21 @@ class World:
 
     def sense(self) -> dict[int, TickInputs]:
         """The inputs of the current step for every live agent, the stations included."""
-        tick, inbox, empty, make = self.step, self._inbox, (), make_inputs
-        inputs = {k: make(tick, tuple(inbox.get(k, empty)), supply) for k, supply in enumerate(self._supply)}
+        # make_inputs is called by name, not through a local alias: compiled, that is a direct call of the C
+        # function rather than one through the interpreter's calling convention (so is the medium's deliver_into)
+        tick, inbox, empty = self.step, self._inbox, ()
+        inputs = {k: make_inputs(tick, tuple(inbox.get(k, empty)), supply) for k, supply in enumerate(self._supply)}
         if self._proximity is not None:
             readings = self.proximity()
             for robot_id, is_alive, battery in zip(self.robot_ids, self._alive, self._batteries, strict=True):
                 if is_alive:
-                    inputs[robot_id] = make(tick, tuple(inbox.get(robot_id, empty)), battery.soc, readings[robot_id])
+                    inputs[robot_id] = make_inputs(
+                        tick, tuple(inbox.get(robot_id, empty)), battery.soc, readings[robot_id]
+                    )
             return inputs
         for robot_id, is_alive, battery in zip(self.robot_ids, self._alive, self._batteries, strict=True):
             if is_alive:
-                inputs[robot_id] = make(tick, tuple(inbox.get(robot_id, empty)), battery.soc)
+                inputs[robot_id] = make_inputs(tick, tuple(inbox.get(robot_id, empty)), battery.soc)
         return inputs
 
     def proximity(self) -> dict[int, tuple[float, ...]]:
@@ -192,7 +177,9 @@ class World:
     def advance(self, outputs: Mapping[int, TickOutputs]) -> None:
         """Apply the agents' outputs and move the world on by one step."""
         physics, alive, telemetry, limits = self._physics, self._alive, self._telemetry, self._limits
-        clamp = physics.clamp
+        # a dict's get and the physics' clamp called as such: compiled, a direct call each, where a Mapping's get or a
+        # bound method kept in a local is a call through the interpreter (two a robot a step)
+        outputs = outputs if isinstance(outputs, dict) else dict(outputs)
         for station_id in self.station_ids:
             station_out = outputs.get(station_id)
             if station_out is not None:
@@ -207,7 +194,7 @@ class World:
                 continue
             telemetry[robot_id] = out.telemetry
             if limits is None:
-                left, right = clamp(out.wheel_left_cm_s), clamp(out.wheel_right_cm_s)
+                left, right = physics.clamp(out.wheel_left_cm_s), physics.clamp(out.wheel_right_cm_s)
             else:  # a heterogeneous swarm: each robot its own top speed
                 limit = limits[index]
                 left = max(-limit, min(limit, out.wheel_left_cm_s))
@@ -351,10 +338,15 @@ class World:
     def _live_poses(self, previous: Poses | None) -> Poses:
         """The poses of the live agents now (``previous``: those they replace, whose links they may reuse)."""
         physics = self._physics
-        poses = dict(self._station_poses)
+        # read as objects: compiled, a typed float is unboxed and boxed anew (a new object) to go in the tuple; the
+        # very floats of a robot standing still make a pose Poses finds equal to the one before at once (identity)
+        x_cm: list[Any] = physics.x_cm
+        y_cm: list[Any] = physics.y_cm
+        heading_rad: list[Any] = physics.heading_rad
+        poses: dict[int, Any] = dict(self._station_poses)
         for index, robot_id in enumerate(self.robot_ids):
             if self._alive[index]:
-                poses[robot_id] = (physics.x_cm[index], physics.y_cm[index], physics.heading_rad[index])
+                poses[robot_id] = (x_cm[index], y_cm[index], heading_rad[index])
         return Poses(poses, previous=previous, sight=self._sight)
 
     def _on_charger(self) -> int | None:
@@ -397,17 +389,16 @@ class World:
                 self._alive[index] = False
                 self._stop_body(index)
 
-    def _route(self, outputs: Mapping[int, TickOutputs], poses: Poses) -> dict[int, list[RadioFrame]]:
+    def _route(self, outputs: dict[int, TickOutputs], poses: Poses) -> dict[int, list[RadioFrame]]:
         inbox: dict[int, list[RadioFrame]] = {agent_id: [] for agent_id in poses.ids}
         medium = self.medium
         for receiver, frame in medium.release(poses):
             inbox[receiver].append(frame)
-        deliver_into = medium.deliver_into
         for sender in self.ids:
             out = outputs.get(sender)
             if out is not None:
                 for payload in out.broadcasts:
-                    deliver_into(sender, payload, poses, inbox)
+                    medium.deliver_into(sender, payload, poses, inbox)
         medium.limit(inbox)
         return inbox
 

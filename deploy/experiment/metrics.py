@@ -169,7 +169,18 @@ class Metrics:
             tuple((cx + i, cy + j) for i in (-1, 0, 1) for j in (-1, 0, 1))
             for cx, cy in ((math.floor(x / cell), math.floor(y / cell)) for x, y in self._positions)
         ]
-        self._pack = struct.Struct(f"<{3 * robots}i").pack
+        # _near_by_grid's box: the positions' bounding box widened by the larger tolerance; a robot outside it is
+        # farther than either tolerance from every position (a pattern of a few labels among a thousand robots)
+        xs, ys = [x for x, _ in self._positions], [y for _, y in self._positions]
+        self._box = (
+            (min(xs) - self._cell_cm, max(xs) + self._cell_cm, min(ys) - self._cell_cm, max(ys) + self._cell_cm)
+            if self._positions
+            else (math.inf, -math.inf, math.inf, -math.inf)
+        )
+        self._pack_pose = struct.Struct("<3i").pack
+        # per robot: its last pose, as the very float objects, and their quantised bytes; the world keeps a robot's
+        # floats while it stands still, and a still robot's bytes are not computed again
+        self._pose_bytes: list[tuple[float, float, float, bytes] | None] = [None] * robots
         self._digest = hashlib.sha256()
         self.steps = 0
         self.soc: list[array[float]] = [array("d") for _ in range(robots)]  # per robot, per step
@@ -198,22 +209,15 @@ class Metrics:
         x_cm, y_cm, heading_rad = robots.x_cm, robots.y_cm, robots.heading_rad
         alive, states, labels, soc = robots.alive, robots.state, robots.label, robots.soc
         self.steps += 1
-        rnd = round
-        self._digest.update(
-            self._pack(
-                *[
-                    value
-                    for i in range(self._robots)
-                    for value in (rnd(x_cm[i] * 10.0), rnd(y_cm[i] * 10.0), rnd(heading_rad[i] * 1000.0))
-                ]
-            )
-        )
+        self._digest.update(b"".join(self._quantised(x_cm, y_cm, heading_rad)))
         for series, level in zip(self.soc, soc, strict=True):
             series.append(level)
         last = self._last_xy
-        if last is not None:
+        if last is not None:  # a robot whose floats are those of the step before adds hypot(0, 0) = 0.0: left out
             hypot = math.hypot
-            self.distance_cm += sum(hypot(x - a, y - b) for x, y, a, b in zip(x_cm, y_cm, *last, strict=True))
+            self.distance_cm += sum(
+                [hypot(x - a, y - b) for x, y, a, b in zip(x_cm, y_cm, *last, strict=True) if x is not a or y is not b]
+            )
         self._last_xy = (x_cm, y_cm)
         if removed:
             soc = [level for robot_id, level in zip(robots.robot_id, soc, strict=True) if robot_id not in removed]
@@ -270,6 +274,19 @@ class Metrics:
         if self.formed_step is None and len(in_place) == len(positions):
             self.formed_step = step
 
+    def _quantised(self, x_cm: Sequence[float], y_cm: Sequence[float], heading_rad: Sequence[float]) -> list[bytes]:
+        """Every robot's pose in the digest's units (``round(x_cm * 10)``, ``round(y_cm * 10)``,
+        ``round(heading_rad * 1000)``) as little-endian int32, one bytes of 12 per robot in id order."""
+        cache, pack = self._pose_bytes, self._pack_pose
+        parts: list[bytes] = []
+        for i in range(self._robots):
+            x, y, heading = x_cm[i], y_cm[i], heading_rad[i]
+            last = cache[i]
+            if last is None or not (last[0] is x and last[1] is y and last[2] is heading):
+                last = cache[i] = (x, y, heading, pack(round(x * 10.0), round(y * 10.0), round(heading * 1000.0)))
+            parts.append(last[3])
+        return parts
+
     def _near(
         self, x_cm: Sequence[float], y_cm: Sequence[float], alive: Sequence[bool]
     ) -> tuple[list[bool], list[bool]]:
@@ -308,8 +325,10 @@ class Metrics:
         cell, network2, occupied2 = self._cell_cm, self._network2, self._in_place2
         floor = math.floor
         buckets: dict[tuple[int, int], list[tuple[float, float]]] = {}
+        low_x, high_x, low_y, high_y = self._box
         for x, y in live:
-            buckets.setdefault((floor(x / cell), floor(y / cell)), []).append((x, y))
+            if low_x <= x <= high_x and low_y <= y <= high_y:  # near no position otherwise (the box, __init__)
+                buckets.setdefault((floor(x / cell), floor(y / cell)), []).append((x, y))
         covered: list[bool] = []
         occupied: list[bool] = []
         get, nowhere = buckets.get, ()

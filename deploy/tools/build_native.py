@@ -1,13 +1,14 @@
-"""``python -m deploy.tools.build_native``: compile the firmware, the world's hot modules and the envelope codec with
-mypyc into ``build/native/``.
+"""``python -m deploy.tools.build_native``: compile the firmware, the world's hot modules, the envelope codec and the
+HAL's input records with mypyc into ``build/native/``.
 
 ``make install`` runs it. The firmware is ``mypy --strict`` clean, so mypyc can compile it to C extension modules, about
 1.5 times as fast as the same code interpreted; so is the world, of which the modules that run for every robot or
 frame of a step (:data:`base.native.WORLD_COMPILED`: the world's step, the battery, the links, the radio medium) are
-compiled too, and so is the envelope codec every tick of an agent process goes through
-(:data:`base.native.PROTOCOL_COMPILED`). The sources (``agent/``, ``base/``, ``protocol/``, ``worldsim/``) are copied
-to a temporary directory, and mypyc compiles every module of ``agent`` there but the package and its loader, and
-those of ``worldsim`` and ``protocol``, in one build (gcc, about a minute). The extension modules land in
+compiled too, and so are the envelope codec every tick of an agent process goes through
+(:data:`base.native.PROTOCOL_COMPILED`) and the radio frame and tick inputs every robot reads
+(:data:`base.native.BASE_COMPILED`). The sources (``agent/``, ``base/``, ``protocol/``, ``worldsim/``) are copied to
+a temporary directory, and mypyc compiles every module of ``agent`` there but the package and its loader, and those
+of ``worldsim``, ``protocol`` and ``base``, in one build (gcc, about a minute). The extension modules land in
 ``build/native/`` with ``manifest.json`` (the interpreter they are for, the modules) and a copy of every source the
 build read. So :mod:`base.native` can tell, byte for byte, whether they are still today's code, and uses them only
 then. The old build is removed first: a build that fails leaves none, and everything then runs pure Python. The
@@ -81,7 +82,10 @@ def main() -> int:
         print(f"swarmfw build-native: {err}; the firmware runs pure Python", file=sys.stderr)
         return 1
     counts = ", ".join(f"{len(compiled_modules(package))} of {package}" for package in MANIFEST_KEYS)
-    print(f"compiled the firmware, the world's hot modules and the envelope codec in {NATIVE_DIR} ({counts})")
+    print(
+        "compiled the firmware, the world's hot modules, the envelope codec and the input records "
+        f"in {NATIVE_DIR} ({counts})"
+    )
     return 0
 
 

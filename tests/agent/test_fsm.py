@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import itertools
 
-from agent.fsm import STATE_NAMES, TRANSITIONS, Condition, Conditions, State, step
+from agent.fsm import HOLDING, STATE_NAMES, TRANSITIONS, Condition, Conditions, State, holding, step
 
 PAPER_STATE_NAMES = ["Free", "Asking", "Joining", "Joined", "UpAsking", "GoUp", "GoDown"]
 
@@ -93,3 +93,10 @@ def test_an_exchange_granted_to_a_successor_wins_over_a_healing_move() -> None:
 def test_a_refused_move_and_a_refused_application_lead_to_different_states() -> None:
     assert step(State.ASKING, Conditions.of(Condition.MOVE_REFUSED)) is State.JOINED
     assert step(State.ASKING, Conditions.of(Condition.LABEL_REJECTED)) is State.FREE
+
+
+def test_holding_is_membership_of_holding_for_any_int_state() -> None:
+    # a neighbour's state is a plain int from its beacon (-1 while none was heard); holding() compares it natively
+    for state in range(-3, 12):
+        assert holding(state) is (state in HOLDING), state
+    assert [s for s in State if holding(int(s))] == sorted(HOLDING)

@@ -72,7 +72,14 @@ def fake_tree(root: Path) -> tuple[Path, Path]:
     for source, text in (("agent/__init__.py", ""), ("agent/native.py", ""), ("agent/fsm.py", "A = 1\n")):
         (repo / source).parent.mkdir(parents=True, exist_ok=True)
         (repo / source).write_text(text)
-    built_from = ("agent/sense.py", "base/hal.py", "protocol/envelope.py", "protocol/radio.py", "worldsim/radio.py")
+    built_from = (
+        "agent/sense.py",
+        "base/hal.py",
+        "base/sensing.py",
+        "protocol/envelope.py",
+        "protocol/radio.py",
+        "worldsim/radio.py",
+    )
     for source in (*built_from, "worldsim/walls.py"):
         (repo / source).parent.mkdir(parents=True, exist_ok=True)
         (repo / source).write_text(f"# {source}\n")
@@ -90,6 +97,7 @@ def fake_tree(root: Path) -> tuple[Path, Path]:
         "modules": native.compiled_modules(repo),
         "world_modules": build.compiled_modules("worldsim", repo),
         "protocol_modules": build.compiled_modules("protocol", repo),
+        "base_modules": build.compiled_modules("base", repo),
         "sources": sources,
     }
     (built / native.MANIFEST).write_text(json.dumps(manifest))
@@ -101,6 +109,7 @@ def test_a_build_of_todays_sources_goes_first_on_the_package_path(tmp_path: Path
     assert native.compiled_modules(repo) == ["fsm", "sense"]  # never the package nor its loader
     assert build.compiled_modules("worldsim", repo) == ["radio"]  # only the world's hot modules that are there
     assert build.compiled_modules("protocol", repo) == ["envelope"]  # the envelope codec, not the frames
+    assert build.compiled_modules("base", repo) == ["sensing"]  # the input records, not the output ones nor the loader
     path = ["agent-source-dir"]
     assert native.use_compiled(path, built, repo)
     assert path == [str(built / "agent"), "agent-source-dir"]

@@ -94,12 +94,14 @@ def every_link(poses: Poses, ids: list[int], range_cm: float) -> list[tuple[int,
     st.integers(min_value=2, max_value=60),
     st.floats(min_value=0.0, max_value=1.0),
     st.booleans(),
+    st.sampled_from([0.05, 0.0]),
 )
 def test_links_reused_from_the_step_before_are_the_links_from_scratch(
-    seed: int, agents: int, moving_share: float, grid: bool
+    seed: int, agents: int, moving_share: float, grid: bool, churn: float
 ) -> None:
-    """Step after step some agents move, a few die or come back, the rest stand still: the poses built from the
-    step before (``previous``) give, bit for bit, the links of poses built from scratch."""
+    """Step after step some agents move, a few die or come back (``churn``, each step; none at 0: the same agents
+    throughout, whose links and grid are carried over mover by mover), the rest stand still: the poses built from
+    the step before (``previous``) give, bit for bit, the links of poses built from scratch."""
     rng = random.Random(seed)
     range_cm = rng.choice((300.0, 120.0))
     poses: dict[int, Pose] = {
@@ -114,7 +116,7 @@ def test_links_reused_from_the_step_before_are_the_links_from_scratch(
             if rng.random() < moving_share:
                 x, y, heading = poses[agent_id]
                 poses[agent_id] = (x + rng.uniform(-30, 30), y + rng.uniform(-30, 30), heading + rng.uniform(-1, 1))
-            if rng.random() < 0.05:
+            if rng.random() < churn:
                 alive ^= {agent_id}  # dies, or comes back
         live = {agent_id: poses[agent_id] for agent_id in sorted(alive)}
         current = Poses(live, grid=grid, previous=previous)
@@ -140,3 +142,28 @@ def assert_unchanged_lists_are_kept(
         before = previous.links(sender, range_cm)
         unchanged = sender not in moved and now == before and not moved.intersection(link[0] for link in now)
         assert (now is before) == unchanged, (sender, now, before)
+
+
+@settings(max_examples=examples(10), deadline=None)
+@given(st.integers(min_value=0, max_value=10_000))
+def test_a_swarm_of_few_movers_keeps_its_grid_and_links_step_after_step(seed: int) -> None:
+    """Hundreds of agents, a handful moving each step, none coming or going (a spread swarm): the grid carried over
+    from the step before, mover by mover, is the grid made from scratch, cell by cell and in order, and so are the
+    links."""
+    rng = random.Random(seed)
+    range_cm = 120.0
+    poses: dict[int, Pose] = {
+        agent_id: (rng.uniform(-1500, 1500), rng.uniform(-1500, 1500), rng.uniform(-math.pi, math.pi))
+        for agent_id in range(300)
+    }
+    previous: Poses | None = None
+    for _ in range(20):
+        for agent_id in rng.sample(sorted(poses), rng.randint(1, 8)):
+            x, y, heading = poses[agent_id]
+            poses[agent_id] = (x + rng.uniform(-130, 130), y + rng.uniform(-130, 130), heading + rng.uniform(-1, 1))
+        current = Poses(dict(poses), previous=previous)
+        scratch = Poses(dict(poses))
+        ids = sorted(poses)
+        assert every_link(current, ids, range_cm) == every_link(scratch, ids, range_cm)
+        assert current._grids[range_cm] == scratch._grids[range_cm]
+        previous = current

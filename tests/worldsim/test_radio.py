@@ -14,7 +14,7 @@ from protocol.radio import MTU_BYTES
 from tests.helpers.stand_ins import Scripted
 from worldsim.links import Poses
 from worldsim.params import RadioParams, WorldParams
-from worldsim.radio import RadioMedium, make_frame, wrap_pi
+from worldsim.radio import RadioMedium, wrap_pi
 from worldsim.world import World
 
 PI = math.pi
@@ -26,13 +26,6 @@ def medium(seed: int = 1, **params: object) -> RadioMedium:
 
 def heard(deliveries: list[tuple[int, RadioFrame]]) -> dict[int, RadioFrame]:
     return dict(deliveries)
-
-
-def test_make_frame_is_a_radio_frame() -> None:
-    frame = make_frame(3, 12.5, -0.25, b"abc")
-    assert frame == RadioFrame(3, 12.5, -0.25, b"abc")
-    assert type(frame) is RadioFrame
-    assert repr(frame) == repr(RadioFrame(3, 12.5, -0.25, b"abc"))
 
 
 def inboxes_after(medium: RadioMedium, poses: Poses, payload: bytes) -> dict[int, list[RadioFrame]]:

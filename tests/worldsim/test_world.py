@@ -10,12 +10,12 @@ import pytest
 
 from agent.fsm import NO_LABEL, State
 from base.errors import SwarmfwError
-from base.hal import RadioFrame, Telemetry, TickInputs, TickOutputs
+from base.hal import Telemetry, TickInputs, TickOutputs
 from deploy.experiment.metrics import Metrics
 from deploy.experiment.stepper import InProcessAgents, StepDriver
 from tests.helpers.stand_ins import Circler, LineTree
 from worldsim.params import RadioParams, WorldParams
-from worldsim.world import World, make_inputs
+from worldsim.world import World
 
 JOINED, GO_UP, FREE = int(State.JOINED), int(State.GO_UP), int(State.FREE)
 
@@ -159,11 +159,3 @@ def test_a_dead_body_is_pushed_off_only_when_pushable(dead_body: str, pushed: bo
         world.advance(drive)
     assert (world.pose(1)[0] > 5.0) is pushed
     assert not world.alive(1)
-
-
-def test_make_inputs_is_tick_inputs() -> None:
-    frames = (RadioFrame(3, 12.5, -0.25, b"abc"),)
-    inputs = make_inputs(7, frames, 0.625)
-    assert inputs == TickInputs(7, frames, 0.625)
-    assert type(inputs) is TickInputs
-    assert repr(inputs) == repr(TickInputs(7, frames, 0.625))

@@ -24,7 +24,10 @@ the world hands each step's :class:`Poses` the one before (``previous``): an age
 keeps its cos/sin, two such agents keep the link they had (the same range and bearing), and only the pairs with an
 agent that moved, came or went are computed again (``tests/worldsim/test_links.py`` checks that this gives the
 links computed from scratch, step after step). An agent none of whose links changed keeps the very list of the step
-before (the radio then reuses its frames, :mod:`worldsim.radio`); a list that changes is a new one.
+before (the radio then reuses its frames, :mod:`worldsim.radio`); a list that changes is a new one. When the same
+agents are live as the step before, the work follows the movers alone (:meth:`Poses._relink_movers`): the links
+start as the step before's, and the grid is the step before's with the movers moved, so a spread swarm of 1,000 in
+which a dozen move costs the dozen and their neighbours, not the thousand.
 """
 
 from __future__ import annotations

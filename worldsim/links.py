@@ -220,19 +220,7 @@ class Poses:
                 fresh.add(agent_id)
             else:
                 links[agent_id] = old_links[agent_id]
-        range2 = range_cm * range_cm
-        members = list(self._geometry.items())
-        grid = self._grid(range_cm) if self._use_grid else None
-        for mover in members:
-            mover_id = mover[0]
-            if mover_id in still:
-                continue
-            near = members if grid is None else _around(grid, mover[1], range_cm)
-            # each pair once: with an agent that has not moved, or with a later mover (never with itself)
-            _link_pairs((mover,), [m for m in near if m[0] in still or m[0] > mover_id], range2, links, fresh)
-        for agent_id in fresh:  # a list of the step before is sorted already
-            links[agent_id].sort()  # ascending receiver id (ids are unique: the floats are never compared)
-        return links
+        return self._pair_movers(range_cm, links, fresh, self._grid(range_cm) if self._use_grid else None)
 
     def _relink_movers(
         self, range_cm: float, old_links: dict[int, list[Link]], before: Reusable
@@ -243,7 +231,7 @@ class Poses:
         movers' lists are made anew, those of the still agents that had a link to a mover are filtered, and the
         pairs of each mover are computed as :meth:`_relink` computes them, through the grid of the step before
         with the movers moved (:meth:`_moved_grid`)."""
-        still, moved, geometry = self._still, self._moved, self._geometry
+        still, moved = self._still, self._moved
         links = dict(old_links)
         fresh = set(moved)
         for mover_id in moved:
@@ -253,14 +241,23 @@ class Poses:
                 kept: LinksAsObjects = old_links[agent_id]
                 links[agent_id] = [link for link in kept if link[0] in still]
                 fresh.add(agent_id)
-        grid = self._moved_grid(range_cm, before)
+        return self._pair_movers(range_cm, links, fresh, self._moved_grid(range_cm, before))
+
+    def _pair_movers(
+        self, range_cm: float, links: dict[int, list[Link]], fresh: set[int], grid: Grid | None
+    ) -> dict[int, list[Link]]:
+        """The relinking's last part: every pair with a mover appended to ``links`` (through ``grid``, or over all
+        agents without one), then the lists made this step (``fresh``) sorted; ``links``."""
+        still, geometry = self._still, self._geometry
+        members = list(geometry.items()) if grid is None else []
         range2 = range_cm * range_cm
-        for mover_id in moved:
+        for mover_id in self._moved:  # ascending id
             mover = (mover_id, geometry[mover_id])
-            near = _around(grid, mover[1], range_cm)
+            near = members if grid is None else _around(grid, mover[1], range_cm)
+            # each pair once: with an agent that has not moved, or with a later mover (never with itself)
             _link_pairs((mover,), [m for m in near if m[0] in still or m[0] > mover_id], range2, links, fresh)
-        for agent_id in fresh:
-            links[agent_id].sort()
+        for agent_id in fresh:  # a list of the step before is sorted already
+            links[agent_id].sort()  # ascending receiver id (ids are unique: the floats are never compared)
         return links
 
     def _moved_grid(self, range_cm: float, before: Reusable) -> Grid:

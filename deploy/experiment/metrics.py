@@ -198,7 +198,6 @@ class Metrics:
         self._near_seen: tuple[Sequence[float], Sequence[float], Sequence[bool]] | None = None  # _near's last input
         self._near_flags: tuple[list[bool], list[bool]] = ([], [])  # and its answer
         self.distance_cm = 0.0  # every robot's path, added up (from the first step's poses on)
-        self._last_xy: tuple[Sequence[float], Sequence[float]] | None = None
 
     @property
     def exchanges(self) -> int:
@@ -209,16 +208,11 @@ class Metrics:
         x_cm, y_cm, heading_rad = robots.x_cm, robots.y_cm, robots.heading_rad
         alive, states, labels, soc = robots.alive, robots.state, robots.label, robots.soc
         self.steps += 1
-        self._digest.update(b"".join(self._quantised(x_cm, y_cm, heading_rad)))
+        quantised, paths = self._poses_seen(x_cm, y_cm, heading_rad)
+        self._digest.update(b"".join(quantised))
+        self.distance_cm += sum(paths)
         for series, level in zip(self.soc, soc, strict=True):
             series.append(level)
-        last = self._last_xy
-        if last is not None:  # a robot whose floats are those of the step before adds hypot(0, 0) = 0.0: left out
-            hypot = math.hypot
-            self.distance_cm += sum(
-                [hypot(x - a, y - b) for x, y, a, b in zip(x_cm, y_cm, *last, strict=True) if x is not a or y is not b]
-            )
-        self._last_xy = (x_cm, y_cm)
         if removed:
             soc = [level for robot_id, level in zip(robots.robot_id, soc, strict=True) if robot_id not in removed]
         lowest = min(soc, default=math.inf)
@@ -274,18 +268,25 @@ class Metrics:
         if self.formed_step is None and len(in_place) == len(positions):
             self.formed_step = step
 
-    def _quantised(self, x_cm: Sequence[float], y_cm: Sequence[float], heading_rad: Sequence[float]) -> list[bytes]:
+    def _poses_seen(
+        self, x_cm: Sequence[float], y_cm: Sequence[float], heading_rad: Sequence[float]
+    ) -> tuple[list[bytes], list[float]]:
         """Every robot's pose in the digest's units (``round(x_cm * 10)``, ``round(y_cm * 10)``,
-        ``round(heading_rad * 1000)``) as little-endian int32, one bytes of 12 per robot in id order."""
-        cache, pack = self._pose_bytes, self._pack_pose
+        ``round(heading_rad * 1000)``) as little-endian int32, one bytes of 12 per robot in id order; and, in id order,
+        the distance each robot that moved since the step before covered (one whose floats are those of the step
+        before adds hypot(0, 0) = 0.0, and is left out; nothing at the first step)."""
+        cache, pack, hypot = self._pose_bytes, self._pack_pose, math.hypot
         parts: list[bytes] = []
+        paths: list[float] = []
         for i in range(self._robots):
             x, y, heading = x_cm[i], y_cm[i], heading_rad[i]
             last = cache[i]
             if last is None or not (last[0] is x and last[1] is y and last[2] is heading):
+                if last is not None and (last[0] is not x or last[1] is not y):
+                    paths.append(hypot(x - last[0], y - last[1]))
                 last = cache[i] = (x, y, heading, pack(round(x * 10.0), round(y * 10.0), round(heading * 1000.0)))
             parts.append(last[3])
-        return parts
+        return parts, paths
 
     def _near(
         self, x_cm: Sequence[float], y_cm: Sequence[float], alive: Sequence[bool]
